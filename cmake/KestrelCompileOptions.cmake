@@ -1,0 +1,25 @@
+# Compile flags shared by every Kestrel target.
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_C_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+# Integer kernels must give the same bits on every ISA: no contraction of a*b+c into FMA
+# anywhere a float touches a result (the preprocessing and output stages are integer anyway).
+add_compile_options(-ffp-contract=off)
+
+if(KESTREL_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# kestrel_warnings: what all our own code compiles with.
+add_library(kestrel_warnings INTERFACE)
+target_compile_options(kestrel_warnings INTERFACE -Wall -Wextra -Werror)
+
+# kestrel_embedded_flags: the onboard rules (DESIGN.md): no exceptions, no RTTI.
+add_library(kestrel_embedded_flags INTERFACE)
+target_compile_options(kestrel_embedded_flags INTERFACE
+  $<$<COMPILE_LANGUAGE:CXX>:-fno-exceptions -fno-rtti> -fno-asynchronous-unwind-tables)

@@ -1,0 +1,33 @@
+# Finds the Debian packages Kestrel builds on. Header-only pieces the runtime needs are exposed
+# as INTERFACE targets with just their include directory, so cross builds do not pull the host's
+# /usr/include into the search path.
+
+find_program(FLATC_EXECUTABLE flatc REQUIRED NO_CMAKE_FIND_ROOT_PATH)
+find_path(FLATBUFFERS_INCLUDE_DIR flatbuffers/flatbuffers.h REQUIRED NO_CMAKE_FIND_ROOT_PATH
+          PATHS /usr/include)
+find_path(GEMMLOWP_INCLUDE_DIR fixedpoint/fixedpoint.h REQUIRED NO_CMAKE_FIND_ROOT_PATH
+          PATHS /usr/include/gemmlowp)
+
+# Stage the header-only dependencies in the build tree: a cross compiler then sees exactly
+# these headers and never the host's /usr/include.
+set(KESTREL_STAGED_INCLUDE "${CMAKE_BINARY_DIR}/staged-include")
+file(MAKE_DIRECTORY "${KESTREL_STAGED_INCLUDE}")
+file(CREATE_LINK "${FLATBUFFERS_INCLUDE_DIR}/flatbuffers" "${KESTREL_STAGED_INCLUDE}/flatbuffers" SYMBOLIC)
+file(CREATE_LINK "${GEMMLOWP_INCLUDE_DIR}" "${KESTREL_STAGED_INCLUDE}/gemmlowp" SYMBOLIC)
+
+add_library(kestrel_header_deps INTERFACE)
+target_include_directories(kestrel_header_deps SYSTEM INTERFACE "${KESTREL_STAGED_INCLUDE}")
+
+if(NOT KESTREL_RUNTIME_ONLY)
+  find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+  find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs dnn)
+  find_package(Torch REQUIRED)
+  find_package(CLI11 QUIET)
+  find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp REQUIRED)
+  find_package(nlohmann_json 3 REQUIRED)
+  find_package(Threads REQUIRED)
+endif()
+
+if(KESTREL_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+endif()

@@ -1,0 +1,11 @@
+# kestrel_runtime: the onboard library. C++17, integer kernels, no heap, no exceptions, no RTTI,
+# no iostream. It depends on the generated schema header, flatbuffers' headers and gemmlowp's
+# fixedpoint.h only (DESIGN.md); tests/runtime/nm_check.cmake proves the no-heap rule on the archive.
+add_library(kestrel_runtime STATIC
+  src/preprocess.cc
+  src/status.cc
+)
+target_include_directories(kestrel_runtime PUBLIC include PRIVATE src)
+target_link_libraries(kestrel_runtime
+  PUBLIC kestrel_schema kestrel_header_deps
+  PRIVATE kestrel_warnings kestrel_embedded_flags)

@@ -1,0 +1,85 @@
+// Integer preprocessing: a camera frame of any size, stride and pixel format becomes the int8
+// model input. The trainer calls this same function, so what the network sees in training and
+// onboard is identical to the bit.
+//
+// The arithmetic (docs/integer-arithmetic.md, "Preprocessing"):
+//  1. Resized size (Wr, Hr): WHOLE_VIEW uses the input size (aspect ratio not kept). CENTER_CROP
+//     scales the shorter side to `resize_shorter_side` S and the longer one to
+//     round_half_up(long * S / short); the crop window starts at `crop` or, when that is
+//     kCentred, at ((Wr - W) / 2, (Hr - H) / 2) rounded down.
+//  2. Source coordinate of output column x (half-pixel centres, as OpenCV and PyTorch):
+//       u = floor((2 * (x + crop_x) + 1) * Ws * 2^15 / Wr) - 2^15          (Q16)
+//     u < 0 becomes 0; x0 = u >> 16, x1 = x0 + 1, weight of x1 a = ((u & 0xFFFF) + 16) >> 5 (Q11);
+//     past the last column x0 = x1 = Ws - 1 and a = 0. Rows likewise.
+//  3. Colour: GRAY networks take Y = (77 R + 150 G + 29 B + 128) >> 8 of each source pixel;
+//     gray frames feed all three channels of a colour network.
+//  4. P = sum of the four taps p * wx * wy (Q22), then per channel c
+//       q = clamp(RoundHalfAwayFromZero((P * pixel_multiplier_q16[c] + pixel_offset_q16[c] * 2^22) / 2^38),
+//                 -128, 127).
+#ifndef KESTREL_PREPROCESS_H_
+#define KESTREL_PREPROCESS_H_
+
+#include <cstddef>
+#include <cstdint>
+
+#include "kestrel/status.h"
+
+namespace kestrel {
+
+enum class PixelFormat : uint8_t { kRgb888, kBgr888, kGray8 };
+
+// A camera frame as the driver hands it over. Row r starts at pixels + r * stride_bytes; the
+// buffer holds at least stride_bytes * (height - 1) + width * bytes_per_pixel bytes, and
+// size_bytes says how many there are so the function can check.
+struct Frame {
+  const uint8_t* pixels = nullptr;
+  size_t size_bytes = 0;
+  int32_t width = 0;
+  int32_t height = 0;
+  int32_t stride_bytes = 0;
+  PixelFormat format = PixelFormat::kRgb888;
+};
+
+int BytesPerPixel(PixelFormat format);
+
+enum class ChannelOrder : uint8_t { kRgb, kBgr, kGray };
+enum class ResizeMode : uint8_t { kWholeView, kCenterCrop };
+
+// Everything preprocessing needs; the runtime fills it from the model's InputSpec and the
+// trainer from its configuration.
+struct InputTransform {
+  int32_t width = 0;   // network input
+  int32_t height = 0;
+  ChannelOrder order = ChannelOrder::kRgb;
+  ResizeMode mode = ResizeMode::kWholeView;
+  int32_t resize_shorter_side = 0;  // kCenterCrop only
+  int32_t pixel_multiplier_q16[3] = {0, 0, 0};
+  int32_t pixel_offset_q16[3] = {0, 0, 0};
+};
+
+inline int OutputChannels(const InputTransform& transform) {
+  return transform.order == ChannelOrder::kGray ? 1 : 3;
+}
+
+// Where the crop window starts in the resized image (kCenterCrop); the trainer passes random
+// offsets for its random crops.
+struct CropOffset {
+  static constexpr int32_t kCentred = -1;
+  int32_t x = kCentred;
+  int32_t y = kCentred;
+};
+
+// Largest frame or input side accepted: keeps every intermediate inside int64.
+constexpr int32_t kMaxImageSide = 32767;
+
+// Size of the image the crop is taken from (the input size itself for kWholeView).
+Status ResizedSize(const Frame& frame, const InputTransform& transform, int32_t* resized_width,
+                   int32_t* resized_height);
+
+// Writes height * width * OutputChannels(transform) int8 values, NHWC, into `out`.
+Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffset crop, int8_t* out,
+                  size_t out_size);
+
+}  // namespace kestrel
+
+#endif  // KESTREL_PREPROCESS_H_

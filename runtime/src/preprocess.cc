@@ -1,0 +1,208 @@
+#include "kestrel/preprocess.h"
+
+#include <cstdint>
+
+namespace kestrel {
+namespace {
+
+constexpr int kWeightBits = 11;  // bilinear tap weights, Q11 (as OpenCV's INTER_LINEAR)
+constexpr int32_t kWeightOne = 1 << kWeightBits;
+constexpr int kPixelFractionBits = 2 * kWeightBits;  // P: two Q11 weights times an 8-bit pixel
+constexpr int kTotalShift = kPixelFractionBits + 16;  // ... times a Q16 multiplier
+
+// x / 2^exponent rounded half away from zero, for int64 (gemmlowp's RoundingDivideByPOT
+// asserts exponent <= 31; this stage needs 38).
+int64_t RoundingDivideByPowerOfTwo(int64_t x, int exponent) {
+  const int64_t mask = (int64_t{1} << exponent) - 1;
+  const int64_t remainder = x & mask;
+  const int64_t threshold = (mask >> 1) + (x < 0 ? 1 : 0);
+  return (x >> exponent) + (remainder > threshold ? 1 : 0);
+}
+
+// One axis of the bilinear map: the two source indices and the Q11 weight of the second.
+struct Tap {
+  int32_t first;
+  int32_t second;
+  int32_t weight_second;
+};
+
+// Output index `index` of an axis resized from `source` to `resized` samples, offset by `crop`.
+Tap ComputeTap(int32_t index, int32_t crop, int32_t source, int32_t resized) {
+  const int64_t numerator = (2 * int64_t{index + crop} + 1) * source * (int64_t{1} << 15);
+  int64_t u = numerator / resized - (int64_t{1} << 15);  // numerator > 0: division floors
+  if (u < 0) u = 0;
+  Tap tap;
+  tap.first = static_cast<int32_t>(u >> 16);
+  if (tap.first >= source - 1) {
+    tap.first = tap.second = source - 1;
+    tap.weight_second = 0;
+  } else {
+    tap.second = tap.first + 1;
+    tap.weight_second = static_cast<int32_t>(((u & 0xFFFF) + 16) >> (16 - kWeightBits));
+  }
+  return tap;
+}
+
+// Per-pixel colour mapping into the network's channel order. Returns channel `c` of the pixel
+// at `p` for a frame of `format`, as the network with `order` expects it.
+inline int32_t Channel(const uint8_t* p, PixelFormat format, ChannelOrder order, int c) {
+  switch (order) {
+    case ChannelOrder::kGray:
+      if (format == PixelFormat::kGray8) return p[0];
+      {
+        const int32_t r = format == PixelFormat::kRgb888 ? p[0] : p[2];
+        const int32_t b = format == PixelFormat::kRgb888 ? p[2] : p[0];
+        return (77 * r + 150 * p[1] + 29 * b + 128) >> 8;
+      }
+    case ChannelOrder::kRgb:
+    case ChannelOrder::kBgr:
+      if (format == PixelFormat::kGray8) return p[0];
+      {
+        const bool frame_is_rgb = format == PixelFormat::kRgb888;
+        const bool network_is_rgb = order == ChannelOrder::kRgb;
+        return p[frame_is_rgb == network_is_rgb ? c : 2 - c];
+      }
+  }
+  return 0;
+}
+
+Status CheckFrame(const Frame& frame) {
+  if (frame.pixels == nullptr) return Status::Error(StatusCode::kInvalidArgument, "frame: pixels is null");
+  if (frame.format != PixelFormat::kRgb888 && frame.format != PixelFormat::kBgr888 &&
+      frame.format != PixelFormat::kGray8) {
+    return Status::Error(StatusCode::kInvalidArgument, "frame: unknown pixel format %d",
+                         static_cast<int>(frame.format));
+  }
+  if (frame.width < 1 || frame.height < 1 || frame.width > kMaxImageSide || frame.height > kMaxImageSide) {
+    return Status::Error(StatusCode::kInvalidArgument, "frame: size %dx%d outside 1..%d", frame.width,
+                         frame.height, kMaxImageSide);
+  }
+  const int64_t row_bytes = int64_t{frame.width} * BytesPerPixel(frame.format);
+  if (frame.stride_bytes < row_bytes) {
+    return Status::Error(StatusCode::kInvalidArgument, "frame: stride %d bytes is less than a row (%lld bytes)",
+                         frame.stride_bytes, static_cast<long long>(row_bytes));
+  }
+  const int64_t needed = int64_t{frame.stride_bytes} * (frame.height - 1) + row_bytes;
+  if (static_cast<uint64_t>(needed) > frame.size_bytes) {
+    return Status::Error(StatusCode::kInvalidArgument, "frame: %dx%d with stride %d needs %lld bytes, buffer has %llu",
+                         frame.width, frame.height, frame.stride_bytes, static_cast<long long>(needed),
+                         static_cast<unsigned long long>(frame.size_bytes));
+  }
+  return Status::Ok();
+}
+
+Status CheckTransform(const InputTransform& transform) {
+  if (transform.width < 1 || transform.height < 1 || transform.width > kMaxImageSide ||
+      transform.height > kMaxImageSide) {
+    return Status::Error(StatusCode::kInvalidArgument, "input transform: size %dx%d outside 1..%d",
+                         transform.width, transform.height, kMaxImageSide);
+  }
+  if (transform.order != ChannelOrder::kRgb && transform.order != ChannelOrder::kBgr &&
+      transform.order != ChannelOrder::kGray) {
+    return Status::Error(StatusCode::kInvalidArgument, "input transform: unknown channel order %d",
+                         static_cast<int>(transform.order));
+  }
+  if (transform.mode == ResizeMode::kCenterCrop) {
+    const int32_t shorter = transform.width < transform.height ? transform.width : transform.height;
+    if (transform.resize_shorter_side < shorter || transform.resize_shorter_side > kMaxImageSide) {
+      return Status::Error(StatusCode::kInvalidArgument,
+                           "input transform: resize_shorter_side %d must lie in %d..%d for a %dx%d crop",
+                           transform.resize_shorter_side, shorter, kMaxImageSide, transform.width,
+                           transform.height);
+    }
+  } else if (transform.mode != ResizeMode::kWholeView) {
+    return Status::Error(StatusCode::kInvalidArgument, "input transform: unknown resize mode %d",
+                         static_cast<int>(transform.mode));
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+int BytesPerPixel(PixelFormat format) { return format == PixelFormat::kGray8 ? 1 : 3; }
+
+Status ResizedSize(const Frame& frame, const InputTransform& transform, int32_t* resized_width,
+                   int32_t* resized_height) {
+  KESTREL_RETURN_IF_ERROR(CheckTransform(transform));
+  if (transform.mode == ResizeMode::kWholeView) {
+    *resized_width = transform.width;
+    *resized_height = transform.height;
+    return Status::Ok();
+  }
+  if (frame.width < 1 || frame.height < 1) {
+    return Status::Error(StatusCode::kInvalidArgument, "frame: size %dx%d is empty", frame.width, frame.height);
+  }
+  const int64_t s = transform.resize_shorter_side;
+  const bool landscape = frame.width > frame.height;
+  const int64_t shorter = landscape ? frame.height : frame.width;
+  const int64_t longer = landscape ? frame.width : frame.height;
+  const int64_t scaled_longer = (2 * longer * s + shorter) / (2 * shorter);  // round half up
+  if (scaled_longer > kMaxImageSide) {
+    return Status::Error(StatusCode::kInvalidArgument, "frame %dx%d resized to shorter side %lld is too long",
+                         frame.width, frame.height, static_cast<long long>(s));
+  }
+  *resized_width = static_cast<int32_t>(landscape ? scaled_longer : s);
+  *resized_height = static_cast<int32_t>(landscape ? s : scaled_longer);
+  return Status::Ok();
+}
+
+Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffset crop, int8_t* out,
+                  size_t out_size) {
+  KESTREL_RETURN_IF_ERROR(CheckFrame(frame));
+  int32_t resized_width = 0;
+  int32_t resized_height = 0;
+  KESTREL_RETURN_IF_ERROR(ResizedSize(frame, transform, &resized_width, &resized_height));
+  const int channels = OutputChannels(transform);
+  const size_t needed = size_t(transform.width) * size_t(transform.height) * size_t(channels);
+  if (out == nullptr || out_size < needed) {
+    return Status::Error(StatusCode::kInvalidArgument, "preprocess: output holds %zu bytes, %dx%dx%d needs %zu",
+                         out == nullptr ? size_t{0} : out_size, transform.height, transform.width, channels, needed);
+  }
+
+  int32_t crop_x = 0;
+  int32_t crop_y = 0;
+  if (transform.mode == ResizeMode::kCenterCrop) {
+    crop_x = crop.x == CropOffset::kCentred ? (resized_width - transform.width) / 2 : crop.x;
+    crop_y = crop.y == CropOffset::kCentred ? (resized_height - transform.height) / 2 : crop.y;
+    if (crop_x < 0 || crop_y < 0 || crop_x > resized_width - transform.width ||
+        crop_y > resized_height - transform.height) {
+      return Status::Error(StatusCode::kInvalidArgument,
+                           "preprocess: crop at (%d, %d) of size %dx%d leaves the %dx%d resized frame", crop_x,
+                           crop_y, transform.width, transform.height, resized_width, resized_height);
+    }
+  }
+
+  const int bpp = BytesPerPixel(frame.format);
+  for (int32_t y = 0; y < transform.height; ++y) {
+    const Tap ty = ComputeTap(y, crop_y, frame.height, resized_height);
+    const uint8_t* row0 = frame.pixels + size_t(ty.first) * size_t(frame.stride_bytes);
+    const uint8_t* row1 = frame.pixels + size_t(ty.second) * size_t(frame.stride_bytes);
+    const int32_t wy1 = ty.weight_second;
+    const int32_t wy0 = kWeightOne - wy1;
+    for (int32_t x = 0; x < transform.width; ++x) {
+      const Tap tx = ComputeTap(x, crop_x, frame.width, resized_width);
+      const int32_t wx1 = tx.weight_second;
+      const int32_t wx0 = kWeightOne - wx1;
+      const uint8_t* p00 = row0 + size_t(tx.first) * bpp;
+      const uint8_t* p01 = row0 + size_t(tx.second) * bpp;
+      const uint8_t* p10 = row1 + size_t(tx.first) * bpp;
+      const uint8_t* p11 = row1 + size_t(tx.second) * bpp;
+      int8_t* dst = out + (size_t(y) * size_t(transform.width) + size_t(x)) * size_t(channels);
+      for (int c = 0; c < channels; ++c) {
+        const int32_t top = Channel(p00, frame.format, transform.order, c) * wx0 +
+                            Channel(p01, frame.format, transform.order, c) * wx1;
+        const int32_t bottom = Channel(p10, frame.format, transform.order, c) * wx0 +
+                               Channel(p11, frame.format, transform.order, c) * wx1;
+        const int64_t p = int64_t{top} * wy0 + int64_t{bottom} * wy1;  // Q22
+        const int64_t acc = p * transform.pixel_multiplier_q16[c] +
+                            int64_t{transform.pixel_offset_q16[c]} * (int64_t{1} << kPixelFractionBits);
+        int64_t q = RoundingDivideByPowerOfTwo(acc, kTotalShift);
+        q = q < -128 ? -128 : (q > 127 ? 127 : q);
+        dst[c] = static_cast<int8_t>(q);
+      }
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace kestrel

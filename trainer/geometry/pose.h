@@ -1,0 +1,46 @@
+// Camera poses and the conventions of DESIGN.md, in one place. All rotation maths uses Eigen.
+//
+// Camera frame: x right, y down, z forward (OpenCV). A pose is the camera centre c in world
+// coordinates (metres) and the unit quaternion q of the camera-to-world rotation R_wc, sign
+// chosen so that w >= 0. A world point X is seen at X_c = R_wc^T (X - c).
+#ifndef KESTREL_TRAINER_GEOMETRY_POSE_H_
+#define KESTREL_TRAINER_GEOMETRY_POSE_H_
+
+#include <Eigen/Geometry>
+
+namespace kestrel::geometry {
+
+struct CameraPose {
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();                   // c
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();      // q_wc, w >= 0
+};
+
+// The representative of +-q with w >= 0 (for w == 0, the first non-zero of x, y, z positive),
+// normalised.
+Eigen::Quaterniond CanonicalQuaternion(const Eigen::Quaterniond& q);
+
+// From a 4x4 camera-to-world matrix (7-Scenes pose files). The rotation block is projected onto
+// the nearest rotation (SVD) first: real files carry 7-digit numbers that are not orthonormal.
+CameraPose PoseFromCameraToWorld(const Eigen::Matrix4d& camera_to_world);
+Eigen::Matrix4d CameraToWorld(const CameraPose& pose);
+
+// Cambridge Landmarks lines hold the centre and the world-to-camera quaternion (W P Q R):
+// q_wc = conj(q_cw).
+CameraPose PoseFromCambridge(const Eigen::Vector3d& centre, const Eigen::Quaterniond& world_to_camera);
+Eigen::Quaterniond CambridgeQuaternion(const CameraPose& pose);  // q_cw with w >= 0
+
+// |c1 - c2| in metres.
+double PositionError(const CameraPose& a, const CameraPose& b);
+// 2 acos(clamp(|<q1, q2>|, 0, 1)) in degrees, both normalised first.
+double OrientationErrorDeg(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b);
+
+// The label of an image rotated counter-clockwise on screen by `theta_rad` about the principal
+// point (the positive angle of OpenCV's getRotationMatrix2D, square pixels): a roll about the
+// camera's z axis, R_wc' = R_wc Rz(theta). Derivation: the rotated image shows normalised
+// coordinates (x', y') = (cos t x + sin t y, -sin t x + cos t y), i.e. X_c' = Rz(-t) X_c =
+// Rz(t)^T R_wc^T (X - c), so R_wc' = R_wc Rz(t).
+CameraPose RollCamera(const CameraPose& pose, double theta_rad);
+
+}  // namespace kestrel::geometry
+
+#endif  // KESTREL_TRAINER_GEOMETRY_POSE_H_
