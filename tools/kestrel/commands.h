@@ -1,0 +1,16 @@
+// The `kestrel` subcommands. Each lives in its own cmd_<name>.cc and adds itself to the app
+// here; main.cc calls every Add*Command in the order `kestrel --help` lists them.
+#ifndef KESTREL_TOOLS_KESTREL_COMMANDS_H_
+#define KESTREL_TOOLS_KESTREL_COMMANDS_H_
+
+#include <CLI/CLI.hpp>
+
+namespace kestrel::tools {
+
+// A subcommand sets its callback to a function that returns the process exit code through
+// this slot; main returns it.
+int& ExitCode();
+
+}  // namespace kestrel::tools
+
+#endif  // KESTREL_TOOLS_KESTREL_COMMANDS_H_
