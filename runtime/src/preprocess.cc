@@ -7,7 +7,7 @@ namespace {
 
 constexpr int kWeightBits = 11;  // bilinear tap weights, Q11 (as OpenCV's INTER_LINEAR)
 constexpr int32_t kWeightOne = 1 << kWeightBits;
-constexpr int kPixelFractionBits = 2 * kWeightBits;  // P: two Q11 weights times an 8-bit pixel
+constexpr int kPixelFractionBits = 2 * kWeightBits;   // P: two Q11 weights times an 8-bit pixel
 constexpr int kTotalShift = kPixelFractionBits + 16;  // ... times a Q16 multiplier
 
 // x / 2^exponent rounded half away from zero, for int64 (gemmlowp's RoundingDivideByPOT
@@ -74,8 +74,8 @@ Status CheckFrame(const Frame& frame) {
                          static_cast<int>(frame.format));
   }
   if (frame.width < 1 || frame.height < 1 || frame.width > kMaxImageSide || frame.height > kMaxImageSide) {
-    return Status::Error(StatusCode::kInvalidArgument, "frame: size %dx%d outside 1..%d", frame.width,
-                         frame.height, kMaxImageSide);
+    return Status::Error(StatusCode::kInvalidArgument, "frame: size %dx%d outside 1..%d", frame.width, frame.height,
+                         kMaxImageSide);
   }
   const int64_t row_bytes = int64_t{frame.width} * BytesPerPixel(frame.format);
   if (frame.stride_bytes < row_bytes) {
@@ -94,8 +94,8 @@ Status CheckFrame(const Frame& frame) {
 Status CheckTransform(const InputTransform& transform) {
   if (transform.width < 1 || transform.height < 1 || transform.width > kMaxImageSide ||
       transform.height > kMaxImageSide) {
-    return Status::Error(StatusCode::kInvalidArgument, "input transform: size %dx%d outside 1..%d",
-                         transform.width, transform.height, kMaxImageSide);
+    return Status::Error(StatusCode::kInvalidArgument, "input transform: size %dx%d outside 1..%d", transform.width,
+                         transform.height, kMaxImageSide);
   }
   if (transform.order != ChannelOrder::kRgb && transform.order != ChannelOrder::kBgr &&
       transform.order != ChannelOrder::kGray) {
@@ -107,8 +107,7 @@ Status CheckTransform(const InputTransform& transform) {
     if (transform.resize_shorter_side < shorter || transform.resize_shorter_side > kMaxImageSide) {
       return Status::Error(StatusCode::kInvalidArgument,
                            "input transform: resize_shorter_side %d must lie in %d..%d for a %dx%d crop",
-                           transform.resize_shorter_side, shorter, kMaxImageSide, transform.width,
-                           transform.height);
+                           transform.resize_shorter_side, shorter, kMaxImageSide, transform.width, transform.height);
     }
   } else if (transform.mode != ResizeMode::kWholeView) {
     return Status::Error(StatusCode::kInvalidArgument, "input transform: unknown resize mode %d",
@@ -146,8 +145,7 @@ Status ResizedSize(const Frame& frame, const InputTransform& transform, int32_t*
   return Status::Ok();
 }
 
-Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffset crop, int8_t* out,
-                  size_t out_size) {
+Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffset crop, int8_t* out, size_t out_size) {
   KESTREL_RETURN_IF_ERROR(CheckFrame(frame));
   int32_t resized_width = 0;
   int32_t resized_height = 0;
@@ -167,8 +165,8 @@ Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffse
     if (crop_x < 0 || crop_y < 0 || crop_x > resized_width - transform.width ||
         crop_y > resized_height - transform.height) {
       return Status::Error(StatusCode::kInvalidArgument,
-                           "preprocess: crop at (%d, %d) of size %dx%d leaves the %dx%d resized frame", crop_x,
-                           crop_y, transform.width, transform.height, resized_width, resized_height);
+                           "preprocess: crop at (%d, %d) of size %dx%d leaves the %dx%d resized frame", crop_x, crop_y,
+                           transform.width, transform.height, resized_width, resized_height);
     }
   }
 
@@ -189,10 +187,10 @@ Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffse
       const uint8_t* p11 = row1 + size_t(tx.second) * bpp;
       int8_t* dst = out + (size_t(y) * size_t(transform.width) + size_t(x)) * size_t(channels);
       for (int c = 0; c < channels; ++c) {
-        const int32_t top = Channel(p00, frame.format, transform.order, c) * wx0 +
-                            Channel(p01, frame.format, transform.order, c) * wx1;
-        const int32_t bottom = Channel(p10, frame.format, transform.order, c) * wx0 +
-                               Channel(p11, frame.format, transform.order, c) * wx1;
+        const int32_t top =
+            Channel(p00, frame.format, transform.order, c) * wx0 + Channel(p01, frame.format, transform.order, c) * wx1;
+        const int32_t bottom =
+            Channel(p10, frame.format, transform.order, c) * wx0 + Channel(p11, frame.format, transform.order, c) * wx1;
         const int64_t p = int64_t{top} * wy0 + int64_t{bottom} * wy1;  // Q22
         const int64_t acc = p * transform.pixel_multiplier_q16[c] +
                             int64_t{transform.pixel_offset_q16[c]} * (int64_t{1} << kPixelFractionBits);

@@ -83,8 +83,8 @@ TEST(Preprocess, MatchesDoubleReferenceWithinOneStep) {
     const int out_w = std::uniform_int_distribution<int>(1, 40)(rng);
     const int out_h = std::uniform_int_distribution<int>(1, 40)(rng);
     const int shorter = std::max(out_w, out_h) + trial % 9;
-    InputTransform t = MakeTransform(out_w, out_h, order, crop ? ResizeMode::kCenterCrop : ResizeMode::kWholeView,
-                                     shorter);
+    InputTransform t =
+        MakeTransform(out_w, out_h, order, crop ? ResizeMode::kCenterCrop : ResizeMode::kWholeView, shorter);
     int32_t rw = 0, rh = 0;
     ASSERT_TRUE(ResizedSize(tf.frame, t, &rw, &rh).ok());
     if (rw < out_w || rh < out_h) continue;  // crop larger than the resized frame: rejected below
@@ -102,9 +102,8 @@ TEST(Preprocess, MatchesDoubleReferenceWithinOneStep) {
         const double sy = (y + oy + 0.5) * tf.frame.height / rh - 0.5;
         for (int c = 0; c < ch; ++c) {
           const double p = ReferenceSample(tf.frame, order, c, sx, sy);
-          const double q = std::clamp(std::round(p * t.pixel_multiplier_q16[c] / 65536.0 +
-                                                 t.pixel_offset_q16[c] / 65536.0),
-                                      -128.0, 127.0);
+          const double q = std::clamp(
+              std::round(p * t.pixel_multiplier_q16[c] / 65536.0 + t.pixel_offset_q16[c] / 65536.0), -128.0, 127.0);
           ASSERT_LE(std::abs(q - out[(size_t(y) * out_w + x) * ch + c]), 1.0)
               << "trial " << trial << " at (" << x << ", " << y << ", " << c << ")";
           ++compared;

@@ -64,8 +64,8 @@ double OrientationErrorDeg(const Eigen::Quaterniond& a, const Eigen::Quaterniond
 
 CameraPose RollCamera(const CameraPose& pose, double theta_rad) {
   CameraPose rolled = pose;
-  rolled.orientation =
-      CanonicalQuaternion(pose.orientation * Eigen::Quaterniond(Eigen::AngleAxisd(theta_rad, Eigen::Vector3d::UnitZ())));
+  rolled.orientation = CanonicalQuaternion(pose.orientation *
+                                           Eigen::Quaterniond(Eigen::AngleAxisd(theta_rad, Eigen::Vector3d::UnitZ())));
   return rolled;
 }
 

@@ -11,8 +11,8 @@
 namespace kestrel::geometry {
 
 struct CameraPose {
-  Eigen::Vector3d position = Eigen::Vector3d::Zero();                   // c
-  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();      // q_wc, w >= 0
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();               // c
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();  // q_wc, w >= 0
 };
 
 // The representative of +-q with w >= 0 (for w == 0, the first non-zero of x, y, z positive),

@@ -48,7 +48,7 @@ enum class ResizeMode : uint8_t { kWholeView, kCenterCrop };
 // Everything preprocessing needs; the runtime fills it from the model's InputSpec and the
 // trainer from its configuration.
 struct InputTransform {
-  int32_t width = 0;   // network input
+  int32_t width = 0;  // network input
   int32_t height = 0;
   ChannelOrder order = ChannelOrder::kRgb;
   ResizeMode mode = ResizeMode::kWholeView;
@@ -57,9 +57,7 @@ struct InputTransform {
   int32_t pixel_offset_q16[3] = {0, 0, 0};
 };
 
-inline int OutputChannels(const InputTransform& transform) {
-  return transform.order == ChannelOrder::kGray ? 1 : 3;
-}
+inline int OutputChannels(const InputTransform& transform) { return transform.order == ChannelOrder::kGray ? 1 : 3; }
 
 // Where the crop window starts in the resized image (kCenterCrop); the trainer passes random
 // offsets for its random crops.
@@ -77,8 +75,7 @@ Status ResizedSize(const Frame& frame, const InputTransform& transform, int32_t*
                    int32_t* resized_height);
 
 // Writes height * width * OutputChannels(transform) int8 values, NHWC, into `out`.
-Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffset crop, int8_t* out,
-                  size_t out_size);
+Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffset crop, int8_t* out, size_t out_size);
 
 }  // namespace kestrel
 

@@ -41,9 +41,9 @@ class Status {
 
 }  // namespace kestrel
 
-#define KESTREL_RETURN_IF_ERROR(expr)             \
-  do {                                            \
-    ::kestrel::Status kestrel_status_ = (expr);   \
+#define KESTREL_RETURN_IF_ERROR(expr)                  \
+  do {                                                 \
+    ::kestrel::Status kestrel_status_ = (expr);        \
     if (!kestrel_status_.ok()) return kestrel_status_; \
   } while (0)
 
