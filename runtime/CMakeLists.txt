@@ -2,6 +2,13 @@
 # no iostream. It depends on the generated schema header, flatbuffers' headers and gemmlowp's
 # fixedpoint.h only (DESIGN.md); tests/runtime/nm_check.cmake proves the no-heap rule on the archive.
 add_library(kestrel_runtime STATIC
+  src/kernels/reference/conv2d.cc
+  src/kernels/reference/copy_channels.cc
+  src/kernels/reference/fully_connected.cc
+  src/kernels/reference/kernel_table.cc
+  src/kernels/reference/lstm_cell.cc
+  src/kernels/reference/pose_output.cc
+  src/kernels/reference/pool2d.cc
   src/preprocess.cc
   src/status.cc
 )

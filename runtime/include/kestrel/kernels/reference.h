@@ -1,0 +1,65 @@
+// Reference kernels: plain loops that follow docs/integer-arithmetic.md literally. They define
+// the runtime's results; every optimised KernelTable must reproduce their bits.
+//
+// Preconditions (the model verifier checks them; under them no kernel has undefined behaviour):
+//  - Views: data covers element (y * width + x) * pixel_stride + c for every y < height,
+//    x < width, c < channels; pixel_stride >= channels; sizes >= 1. An output never overlaps an
+//    input, weight, bias or requantization array (copy_channels: see below).
+//  - Requantization: every shift in [kMinRequantShift, kMaxRequantShift] (requantize.h); count
+//    is 1 or the number of output channels; output_min <= output_max inside the output type's
+//    range. (The multiplier is in [2^30, 2^31) by the format's rules; any int32 is defined.)
+//  - Zero points of int8 inputs lie in [-128, 127], so |q - zero_point| <= 255.
+//  - Accumulators fit int32: for a dot product of K terms (conv K = kernel_h * kernel_w *
+//    in_channels, fully connected K = input_size, LSTM K = input_size and, separately, K = units
+//    for the recurrent part) K * 255 * 128 + max|bias| < 2^31.
+//  - Conv 2D: filter.in_channels == input.channels, filter.out_channels == output.channels,
+//    kernel sizes >= 1. Strides and pads may be any int32: positions are computed in int64 and
+//    taps outside the input are skipped.
+//  - Pools: input.channels == output.channels, filter sizes >= 1, filter_h * filter_w <= 2^23
+//    (the int32 window sum and its rounding cannot overflow), and every window holds at least
+//    one input element: pad_top < filter_h, pad_left < filter_w,
+//    (output.height - 1) * stride_h - pad_top < input.height, and likewise for the width.
+//  - copy_channels: equal height, width and channels; input and output either are the same
+//    memory (same data pointer and pixel_stride: nothing to do) or do not overlap.
+//  - LSTM cell: cell_integer_bits in [kMinCellIntegerBits, kMaxCellIntegerBits]; h_out
+//    overlaps none of x, h_state, c_state.
+#ifndef KESTREL_KERNELS_REFERENCE_H_
+#define KESTREL_KERNELS_REFERENCE_H_
+
+#include <cstdint>
+
+#include "kestrel/kernels/kernel_types.h"
+
+namespace kestrel::kernels {
+
+// The LSTM cell's tanh(c) is gemmlowp's tanh on FixedPoint<int16_t, cell_integer_bits>, a
+// template: the kernel instantiates these values (cell state range +-2^cell_integer_bits).
+constexpr int32_t kMinCellIntegerBits = 0;
+constexpr int32_t kMaxCellIntegerBits = 6;
+
+// Pose output layout: x, y, z in metres as Q15.16, then w, x, y, z as Q1.30.
+constexpr int32_t kPoseOutputSize = 7;
+constexpr int32_t kPositionFractionBits = 16;
+constexpr int32_t kQuaternionFractionBits = 30;
+
+const KernelTable& ReferenceKernels();
+
+namespace reference {
+
+void Conv2D(const Conv2DParams& params, const ConstInt8View& input, const ConvFilter& filter, const Int8View& output);
+void MaxPool2D(const Pool2DParams& params, const ConstInt8View& input, const Int8View& output);
+void AveragePool2D(const Pool2DParams& params, const ConstInt8View& input, const Int8View& output);
+void CopyChannels(const ConstInt8View& input, const Int8View& output);
+void FullyConnectedInt8(const FullyConnectedParams& params, const int8_t* input, const int8_t* weights,
+                        const int32_t* bias, int8_t* output);
+void FullyConnectedInt32(const FullyConnectedParams& params, const int8_t* input, const int8_t* weights,
+                         const int32_t* bias, int32_t* output);
+void LstmCell(const LstmCellParams& params, const int8_t* x, const LstmWeights& weights, int8_t* h_state,
+              int16_t* c_state, int8_t* h_out);
+// position: 3 int32, orientation: 4 int32 (w, x, y, z), pose: kPoseOutputSize int32.
+void PoseOutput(const PoseOutputParams& params, const int32_t* position, const int32_t* orientation, int32_t* pose);
+
+}  // namespace reference
+}  // namespace kestrel::kernels
+
+#endif  // KESTREL_KERNELS_REFERENCE_H_

@@ -1,0 +1,21 @@
+// The reference implementation's KernelTable.
+#include "kestrel/kernels/reference.h"
+
+namespace kestrel::kernels {
+
+const KernelTable& ReferenceKernels() {
+  static constexpr KernelTable kTable = {
+      "reference",
+      reference::Conv2D,
+      reference::MaxPool2D,
+      reference::AveragePool2D,
+      reference::CopyChannels,
+      reference::FullyConnectedInt8,
+      reference::FullyConnectedInt32,
+      reference::LstmCell,
+      reference::PoseOutput,
+  };
+  return kTable;
+}
+
+}  // namespace kestrel::kernels
