@@ -2,3 +2,7 @@ kestrel_add_gtest(runtime_preprocess_test
   SOURCES preprocess_test.cc
   LIBS kestrel_runtime
   LABELS runtime)
+kestrel_add_gtest(runtime_kernel_test
+  SOURCES kernel_conv2d_test.cc kernel_copy_channels_test.cc kernel_pool2d_test.cc kernel_requantize_test.cc
+  LIBS kestrel_runtime
+  LABELS runtime)
