@@ -32,6 +32,10 @@
 
 namespace kestrel::kernels {
 
+// The version of docs/integer-arithmetic.md these kernels implement. Any change that alters one
+// bit of one kernel output, for some input, raises it.
+constexpr int32_t kIntegerArithmeticVersion = 1;
+
 // The LSTM cell's tanh(c) is gemmlowp's tanh on FixedPoint<int16_t, cell_integer_bits>, a
 // template: the kernel instantiates these values (cell state range +-2^cell_integer_bits).
 constexpr int32_t kMinCellIntegerBits = 0;
