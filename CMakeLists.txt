@@ -26,8 +26,10 @@ include(KestrelTesting)
 
 add_subdirectory(schema)
 add_subdirectory(runtime)
+# In KESTREL_RUNTIME_ONLY builds trainer/ contributes only its libtorch-free model writers (the
+# runtime tests build their models with them).
+add_subdirectory(trainer)
 if(NOT KESTREL_RUNTIME_ONLY)
-  add_subdirectory(trainer)
   add_subdirectory(tools)
 endif()
 add_subdirectory(firmware-sim)

@@ -11,6 +11,10 @@ namespace kestrel::tools {
 // this slot; main returns it.
 int& ExitCode();
 
+void AddInspectCommand(CLI::App& app);    // cmd_inspect.cc
+void AddRunCommand(CLI::App& app);        // cmd_run.cc
+void AddTestModelCommand(CLI::App& app);  // cmd_testmodel.cc
+
 }  // namespace kestrel::tools
 
 #endif  // KESTREL_TOOLS_KESTREL_COMMANDS_H_

@@ -1,0 +1,55 @@
+// The interpreter: runs a stage's operators through a KernelTable on the tensors a MemoryPlan
+// placed. It translates each verified operator into the kernels' plain parameters; it checks
+// nothing itself (Model::Load did) and cannot fail.
+#ifndef KESTREL_INTERPRETER_H_
+#define KESTREL_INTERPRETER_H_
+
+#include <cstdint>
+
+#include "kestrel/kernels/kernel_types.h"
+#include "kestrel/memory_planner.h"
+#include "kestrel/model.h"
+
+namespace kestrel {
+
+// Called after every operator with the tensor it wrote (bit-exact comparisons of every layer
+// against the trainer's integer reference use it). `data` holds the tensor's elements; for an NHWC
+// tensor pixel (y, x) starts at element (y * width + x) * pixel_stride.
+struct OperatorObserver {
+  void (*after_operator)(void* context, Stage stage, int32_t op_index, int32_t output_tensor, const void* data,
+                         int32_t pixel_stride) = nullptr;
+  void* context = nullptr;
+};
+
+class Interpreter {
+ public:
+  // `model`, `plan` and `kernels` must outlive the interpreter.
+  void Init(const Model& model, const MemoryPlan& plan, const kernels::KernelTable& kernels);
+  void set_observer(const OperatorObserver& observer) { observer_ = observer; }
+
+  void RunStage(Stage stage) const;
+
+  // The memory of tensor `index`: the model's bytes for a constant, the arena otherwise.
+  const uint8_t* tensor_data(int32_t index) const;
+  uint8_t* mutable_tensor_data(int32_t index) const { return plan_->tensor_data(index); }
+
+ private:
+  void RunConv2D(const fb::Operator& op) const;
+  void RunPool2D(const fb::Operator& op) const;
+  void RunConcat(const fb::Operator& op) const;
+  void RunFullyConnected(const fb::Operator& op) const;
+  void RunLstmCell(const fb::Operator& op) const;
+  void RunPoseOutput(const fb::Operator& op) const;
+
+  kernels::ConstInt8View InputView(int32_t index) const;
+  kernels::Int8View OutputView(int32_t index) const;
+
+  const Model* model_ = nullptr;
+  const MemoryPlan* plan_ = nullptr;
+  const kernels::KernelTable* kernels_ = nullptr;
+  OperatorObserver observer_;
+};
+
+}  // namespace kestrel
+
+#endif  // KESTREL_INTERPRETER_H_

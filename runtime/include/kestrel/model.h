@@ -1,0 +1,89 @@
+// A Kestrel model: a verified, zero-copy view over model bytes the caller owns.
+//
+// Loading is verification (docs/model-format.md, "What the verifier checks"): FlatBuffers'
+// Verifier for the structure, then the runtime's semantic checks for everything a kernel or the
+// planner relies on, then the weights' CRC-32. Any byte string gives either a model every other
+// part of the runtime can use without further checks, or an error Status that names the
+// operator, tensor and field at fault. Nothing is copied and nothing is allocated: the bytes
+// must stay alive and unchanged while the Model (and any Session on it) is in use.
+#ifndef KESTREL_MODEL_H_
+#define KESTREL_MODEL_H_
+
+#include <cstddef>
+#include <cstdint>
+
+#include "kestrel/schema/kestrel_model_generated.h"
+#include "kestrel/status.h"
+
+namespace kestrel {
+
+// The three operator lists of a model, in the order a frame runs them.
+enum class Stage : uint8_t { kBackbone = 0, kRecurrent = 1, kReadout = 2 };
+constexpr int kStageCount = 3;
+const char* StageName(Stage stage);  // "backbone", "head_recurrent", "head_readout"
+
+const char* OperatorTypeName(fb::OperatorOptions type);  // "Conv2D", "Pool2D", ...
+
+// Bytes of one element of `type` (1, 2 or 4); 0 for a value outside the enum.
+size_t ElementBytes(fb::ElementType type);
+
+struct LoadOptions {
+  // Tools that report the CRC status themselves (kestrel inspect) turn this off; a runtime that
+  // is going to execute the model never should.
+  bool check_weights_crc = true;
+};
+
+class Model {
+ public:
+  static constexpr uint32_t kFormatVersion = 1;
+  // Bounds that keep verification and planning cheap and every count inside int32.
+  static constexpr int32_t kMaxTensors = 4096;
+  static constexpr int32_t kMaxOperators = 4096;  // the three lists together
+  static constexpr int32_t kMaxSequenceLength = 1024;
+  static constexpr int32_t kMaxRank = 4;
+  static constexpr int64_t kMaxTensorElements = int64_t{1} << 28;
+  // The caller's pointer must be this aligned; buffers sit at multiples of kBufferAlignment from
+  // the start of the file, so weights are at least kDataAlignment-aligned in memory.
+  static constexpr size_t kDataAlignment = 16;
+  static constexpr size_t kBufferAlignment = 64;
+
+  // Verifies `size` bytes at `data` and, on success, makes this Model a view of them. On failure
+  // the Model is left unloaded.
+  Status Load(const uint8_t* data, size_t size, const LoadOptions& options = LoadOptions());
+
+  bool loaded() const { return model_ != nullptr; }
+  const uint8_t* data() const { return data_; }
+  size_t size() const { return size_; }
+
+  // The verified FlatBuffer. Everything below is a shorthand over it.
+  const fb::Model& fb() const { return *model_; }
+
+  int32_t tensor_count() const { return static_cast<int32_t>(model_->tensors()->size()); }
+  const fb::Tensor& tensor(int32_t index) const { return *model_->tensors()->Get(static_cast<uint32_t>(index)); }
+  // Constant data of a tensor that has a buffer, nullptr for an activation or state tensor.
+  const uint8_t* constant_data(int32_t index) const;
+
+  int32_t operator_count(Stage stage) const;
+  const fb::Operator& op(Stage stage, int32_t index) const;
+
+  int32_t input_tensor() const { return model_->input_tensor(); }
+  int32_t feature_tensor() const { return model_->feature_tensor(); }
+  int32_t output_tensor() const { return model_->output_tensor(); }
+  bool has_recurrent_head() const { return operator_count(Stage::kRecurrent) > 0; }
+
+  // The CRC-32 of every buffer's data in buffer order (what weights_crc32 must hold).
+  uint32_t ComputeWeightsCrc() const;
+
+ private:
+  const uint8_t* data_ = nullptr;
+  size_t size_ = 0;
+  const fb::Model* model_ = nullptr;
+};
+
+// Shape helpers for verified tensors: element count, and bytes of the whole tensor.
+int64_t ElementCount(const fb::Tensor& tensor);
+size_t TensorBytes(const fb::Tensor& tensor);
+
+}  // namespace kestrel
+
+#endif  // KESTREL_MODEL_H_

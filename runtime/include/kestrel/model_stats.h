@@ -1,0 +1,32 @@
+// What a model costs: multiply-adds, parameters and weight bytes, per operator and in total.
+#ifndef KESTREL_MODEL_STATS_H_
+#define KESTREL_MODEL_STATS_H_
+
+#include <cstdint>
+
+#include "kestrel/model.h"
+
+namespace kestrel {
+
+struct OperatorStats {
+  int64_t macs = 0;          // multiply-adds of one run (conv, fully connected and LSTM dot products)
+  int64_t params = 0;        // elements of its constant inputs
+  int64_t weight_bytes = 0;  // bytes of its constant inputs
+};
+
+OperatorStats ComputeOperatorStats(const Model& model, const fb::Operator& op);
+
+struct ModelStats {
+  // One frame with the recurrent head run once (carried state); a sliding window of L frames
+  // runs the recurrent ops L times: add (L - 1) * recurrent_macs.
+  int64_t macs = 0;
+  int64_t recurrent_macs = 0;
+  int64_t params = 0;        // elements of the constant tensors the operators use, each tensor once
+  int64_t weight_bytes = 0;  // bytes of all buffers
+};
+
+ModelStats ComputeModelStats(const Model& model);
+
+}  // namespace kestrel
+
+#endif  // KESTREL_MODEL_STATS_H_

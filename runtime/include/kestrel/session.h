@@ -1,0 +1,88 @@
+// A frame-by-frame session: camera frame in, pose out, all memory in the caller's arena.
+//
+//   kestrel::Model model;          // over the model bytes (16-byte aligned)
+//   model.Load(bytes, size);
+//   kestrel::SessionOptions options;
+//   kestrel::MemoryReport need;    // how big the arena must be (host side, or once at start-up)
+//   kestrel::Session::Measure(model, options, scratch, scratch_size, &need);
+//   kestrel::Session session;
+//   session.Init(model, options, arena, need.arena_bytes);
+//   session.Push(frame, &pose);    // per frame
+//
+// Heads with LSTM cells run in one of two modes:
+//  - carried state: the cells' state persists from frame to frame until Reset();
+//  - sliding window (what training with sequence length L sees): the session keeps the last L
+//    int8 feature vectors in a ring in the arena; each frame it zeroes the state and runs the
+//    cells over the window, oldest first, then the readout. The CNN runs once per frame only.
+//    Until L frames have been pushed since Reset() the window holds the ones there are.
+// A fully connected head ignores the mode: the readout runs on the current frame's feature.
+#ifndef KESTREL_SESSION_H_
+#define KESTREL_SESSION_H_
+
+#include <cstddef>
+#include <cstdint>
+
+#include "kestrel/interpreter.h"
+#include "kestrel/kernels/kernel_types.h"
+#include "kestrel/memory_planner.h"
+#include "kestrel/model.h"
+#include "kestrel/preprocess.h"
+#include "kestrel/status.h"
+
+namespace kestrel {
+
+enum class HeadMode : uint8_t { kCarriedState, kSlidingWindow };
+
+struct SessionOptions {
+  HeadMode head_mode = HeadMode::kSlidingWindow;
+  int32_t window_length = 0;                      // sliding window: frames; 0 = the model's sequence_length
+  const kernels::KernelTable* kernels = nullptr;  // nullptr: the reference kernels
+};
+
+struct Pose {
+  float position[3];     // camera centre in world coordinates, metres
+  float orientation[4];  // unit quaternion (w, x, y, z) of the camera-to-world rotation, w >= 0
+  int32_t raw[7];        // the output tensor: x, y, z as Q15.16, then w, x, y, z as Q1.30
+};
+
+class Session {
+ public:
+  // The planner options a session with `options` uses on `model`.
+  static PlanOptions PlanOptionsFor(const Model& model, const SessionOptions& options);
+  // The arena a session needs, computed in `scratch` (MemoryPlan::BookkeepingBytes(model) bytes).
+  static Status Measure(const Model& model, const SessionOptions& options, uint8_t* scratch, size_t scratch_size,
+                        MemoryReport* report);
+
+  // Plans `model` into `arena` (16-byte aligned) and resets. Model and arena must outlive the session.
+  Status Init(const Model& model, const SessionOptions& options, uint8_t* arena, size_t arena_size);
+
+  // One frame: preprocessing per the model's InputSpec, then the network.
+  Status Push(const Frame& frame, Pose* pose);
+  // One frame whose int8 input tensor (height * width * channels, NHWC) is already made.
+  Status PushInput(const int8_t* input, size_t size, Pose* pose);
+  // Zeroes the LSTM state (real value 0: each state element at its zero point) and empties the window.
+  void Reset();
+
+  const MemoryPlan& plan() const { return plan_; }
+  const Interpreter& interpreter() const { return interpreter_; }
+  void set_observer(const OperatorObserver& observer) { interpreter_.set_observer(observer); }
+  HeadMode head_mode() const { return head_mode_; }
+  int32_t window_length() const { return plan_.window_length(); }
+  int32_t frames_in_window() const { return window_count_; }
+
+ private:
+  void ZeroState();
+  void RunNetwork(Pose* pose);
+
+  const Model* model_ = nullptr;
+  MemoryPlan plan_;
+  Interpreter interpreter_;
+  InputTransform transform_;
+  HeadMode head_mode_ = HeadMode::kSlidingWindow;
+  int32_t window_next_ = 0;  // ring slot the next feature goes to
+  int32_t window_count_ = 0;
+};
+
+}  // namespace kestrel
+
+#endif  // KESTREL_SESSION_H_

@@ -1,0 +1,106 @@
+#include "kestrel/model.h"
+
+#include "kestrel/crc32.h"
+#include "model_verifier.h"
+
+namespace kestrel {
+namespace {
+
+const flatbuffers::Vector<flatbuffers::Offset<fb::Operator>>* OperatorList(const fb::Model& model, Stage stage) {
+  switch (stage) {
+    case Stage::kBackbone:
+      return model.backbone();
+    case Stage::kRecurrent:
+      return model.head_recurrent();
+    case Stage::kReadout:
+      return model.head_readout();
+  }
+  return nullptr;
+}
+
+}  // namespace
+
+const char* StageName(Stage stage) {
+  switch (stage) {
+    case Stage::kBackbone:
+      return "backbone";
+    case Stage::kRecurrent:
+      return "head_recurrent";
+    case Stage::kReadout:
+      return "head_readout";
+  }
+  return "unknown stage";
+}
+
+const char* OperatorTypeName(fb::OperatorOptions type) {
+  switch (type) {
+    case fb::OperatorOptions::Conv2DOptions:
+      return "Conv2D";
+    case fb::OperatorOptions::Pool2DOptions:
+      return "Pool2D";
+    case fb::OperatorOptions::ConcatOptions:
+      return "Concat";
+    case fb::OperatorOptions::FullyConnectedOptions:
+      return "FullyConnected";
+    case fb::OperatorOptions::LstmCellOptions:
+      return "LstmCell";
+    case fb::OperatorOptions::PoseOutputOptions:
+      return "PoseOutput";
+    case fb::OperatorOptions::NONE:
+      return "NONE";
+  }
+  return "unknown";
+}
+
+size_t ElementBytes(fb::ElementType type) {
+  switch (type) {
+    case fb::ElementType::INT8:
+      return 1;
+    case fb::ElementType::INT16:
+      return 2;
+    case fb::ElementType::INT32:
+      return 4;
+  }
+  return 0;
+}
+
+int64_t ElementCount(const fb::Tensor& tensor) {
+  int64_t count = 1;
+  for (const int32_t dim : *tensor.shape()) count *= dim;
+  return count;
+}
+
+size_t TensorBytes(const fb::Tensor& tensor) {
+  return static_cast<size_t>(ElementCount(tensor)) * ElementBytes(tensor.type());
+}
+
+Status Model::Load(const uint8_t* data, size_t size, const LoadOptions& options) {
+  data_ = nullptr;
+  size_ = 0;
+  model_ = nullptr;
+  const fb::Model* model = nullptr;
+  KESTREL_RETURN_IF_ERROR(VerifyModel(data, size, options, &model));
+  data_ = data;
+  size_ = size;
+  model_ = model;
+  return Status::Ok();
+}
+
+const uint8_t* Model::constant_data(int32_t index) const {
+  const uint32_t buffer = tensor(index).buffer();
+  if (buffer == 0) return nullptr;
+  return model_->buffers()->Get(buffer)->data()->data();
+}
+
+int32_t Model::operator_count(Stage stage) const {
+  const auto* list = OperatorList(*model_, stage);
+  return list == nullptr ? 0 : static_cast<int32_t>(list->size());
+}
+
+const fb::Operator& Model::op(Stage stage, int32_t index) const {
+  return *OperatorList(*model_, stage)->Get(static_cast<uint32_t>(index));
+}
+
+uint32_t Model::ComputeWeightsCrc() const { return WeightsCrc(*model_); }
+
+}  // namespace kestrel

@@ -1,0 +1,153 @@
+#include "kestrel/session.h"
+
+#include <cstring>
+
+#include "kestrel/kernels/reference.h"
+
+namespace kestrel {
+namespace {
+
+InputTransform TransformFromSpec(const fb::InputSpec& spec) {
+  InputTransform t;
+  t.width = spec.width();
+  t.height = spec.height();
+  switch (spec.color_order()) {
+    case fb::ColorOrder::RGB:
+      t.order = ChannelOrder::kRgb;
+      break;
+    case fb::ColorOrder::BGR:
+      t.order = ChannelOrder::kBgr;
+      break;
+    case fb::ColorOrder::GRAY:
+      t.order = ChannelOrder::kGray;
+      break;
+  }
+  t.mode = spec.resize() == fb::ResizeMode::CENTER_CROP ? ResizeMode::kCenterCrop : ResizeMode::kWholeView;
+  t.resize_shorter_side = spec.resize_shorter_side();
+  for (uint32_t c = 0; c < spec.pixel_multiplier_q16()->size(); ++c) {
+    t.pixel_multiplier_q16[c] = spec.pixel_multiplier_q16()->Get(c);
+    t.pixel_offset_q16[c] = spec.pixel_offset_q16()->Get(c);
+  }
+  return t;
+}
+
+// Real value = scale * (q - zero_point), so 0 is the zero point.
+void FillWithZeroPoint(uint8_t* data, const fb::Tensor& tensor) {
+  const int32_t zero_point = tensor.quantization()->zero_point()->Get(0);
+  const int64_t count = ElementCount(tensor);
+  if (tensor.type() == fb::ElementType::INT8) {
+    std::memset(data, static_cast<int8_t>(zero_point), static_cast<size_t>(count));
+  } else {
+    std::memset(data, 0, TensorBytes(tensor));  // int16 / int32 zero points are 0
+  }
+}
+
+}  // namespace
+
+PlanOptions Session::PlanOptionsFor(const Model& model, const SessionOptions& options) {
+  PlanOptions plan;
+  if (model.has_recurrent_head() && options.head_mode == HeadMode::kSlidingWindow) {
+    plan.window_length = options.window_length > 0 ? options.window_length : model.fb().sequence_length();
+  }
+  return plan;
+}
+
+Status Session::Measure(const Model& model, const SessionOptions& options, uint8_t* scratch, size_t scratch_size,
+                        MemoryReport* report) {
+  if (!model.loaded()) return Status::Error(StatusCode::kInvalidArgument, "session: the model is not loaded");
+  return MemoryPlan::Measure(model, PlanOptionsFor(model, options), scratch, scratch_size, report);
+}
+
+Status Session::Init(const Model& model, const SessionOptions& options, uint8_t* arena, size_t arena_size) {
+  model_ = nullptr;
+  if (!model.loaded()) return Status::Error(StatusCode::kInvalidArgument, "session: the model is not loaded");
+  if (options.head_mode != HeadMode::kCarriedState && options.head_mode != HeadMode::kSlidingWindow) {
+    return Status::Error(StatusCode::kInvalidArgument, "session: unknown head mode %d",
+                         static_cast<int>(options.head_mode));
+  }
+  if (options.window_length < 0 || options.window_length > Model::kMaxSequenceLength) {
+    return Status::Error(StatusCode::kInvalidArgument, "session: window_length %d outside 0..%d", options.window_length,
+                         Model::kMaxSequenceLength);
+  }
+  KESTREL_RETURN_IF_ERROR(plan_.Create(model, PlanOptionsFor(model, options), arena, arena_size));
+  interpreter_.Init(model, plan_, options.kernels != nullptr ? *options.kernels : kernels::ReferenceKernels());
+  transform_ = TransformFromSpec(*model.fb().input());
+  head_mode_ = options.head_mode;
+  model_ = &model;
+  Reset();
+  return Status::Ok();
+}
+
+void Session::ZeroState() {
+  for (int32_t i = 0; i < model_->tensor_count(); ++i) {
+    const fb::Tensor& t = model_->tensor(i);
+    uint8_t* data = plan_.tensor_data(i);
+    if (t.is_state() && data != nullptr) FillWithZeroPoint(data, t);
+  }
+}
+
+void Session::Reset() {
+  if (model_ == nullptr) return;
+  ZeroState();
+  window_next_ = 0;
+  window_count_ = 0;
+}
+
+Status Session::Push(const Frame& frame, Pose* pose) {
+  if (model_ == nullptr) return Status::Error(StatusCode::kInvalidArgument, "session: Init has not succeeded");
+  if (pose == nullptr) return Status::Error(StatusCode::kInvalidArgument, "session: pose is null");
+  const int32_t input = model_->input_tensor();
+  KESTREL_RETURN_IF_ERROR(Preprocess(frame, transform_, CropOffset(),
+                                     reinterpret_cast<int8_t*>(plan_.tensor_data(input)),
+                                     TensorBytes(model_->tensor(input))));
+  RunNetwork(pose);
+  return Status::Ok();
+}
+
+Status Session::PushInput(const int8_t* input, size_t size, Pose* pose) {
+  if (model_ == nullptr) return Status::Error(StatusCode::kInvalidArgument, "session: Init has not succeeded");
+  if (pose == nullptr) return Status::Error(StatusCode::kInvalidArgument, "session: pose is null");
+  const int32_t index = model_->input_tensor();
+  const size_t bytes = TensorBytes(model_->tensor(index));
+  if (input == nullptr || size != bytes) {
+    return Status::Error(StatusCode::kInvalidArgument, "session: input has %zu bytes, the model's input needs %zu",
+                         input == nullptr ? size_t{0} : size, bytes);
+  }
+  std::memcpy(plan_.tensor_data(index), input, bytes);
+  RunNetwork(pose);
+  return Status::Ok();
+}
+
+void Session::RunNetwork(Pose* pose) {
+  interpreter_.RunStage(Stage::kBackbone);
+  if (model_->has_recurrent_head()) {
+    if (head_mode_ == HeadMode::kCarriedState) {
+      interpreter_.RunStage(Stage::kRecurrent);
+    } else {
+      const int32_t window = plan_.window_length();
+      uint8_t* feature = plan_.tensor_data(model_->feature_tensor());
+      const size_t feature_bytes = TensorBytes(model_->tensor(model_->feature_tensor()));
+      uint8_t* ring = plan_.window_data();
+      std::memcpy(ring + size_t(window_next_) * feature_bytes, feature, feature_bytes);
+      window_next_ = (window_next_ + 1) % window;
+      if (window_count_ < window) ++window_count_;
+      ZeroState();
+      // Oldest first; the last one copied back is the current frame's own feature.
+      for (int32_t k = 0; k < window_count_; ++k) {
+        const int32_t slot = (window_next_ - window_count_ + k + window) % window;
+        std::memcpy(feature, ring + size_t(slot) * feature_bytes, feature_bytes);
+        interpreter_.RunStage(Stage::kRecurrent);
+      }
+    }
+  }
+  interpreter_.RunStage(Stage::kReadout);
+  const auto* raw = reinterpret_cast<const int32_t*>(plan_.tensor_data(model_->output_tensor()));
+  for (int i = 0; i < kernels::kPoseOutputSize; ++i) pose->raw[i] = raw[i];
+  for (int i = 0; i < 3; ++i)
+    pose->position[i] = static_cast<float>(raw[i]) / float(1 << kernels::kPositionFractionBits);
+  for (int i = 0; i < 4; ++i) {
+    pose->orientation[i] = static_cast<float>(raw[3 + i]) / float(1 << kernels::kQuaternionFractionBits);
+  }
+}
+
+}  // namespace kestrel

@@ -1,0 +1,100 @@
+// kestrel run MODEL IMAGE... [--json] [--mode window|carried] [--window L]
+//
+// Runs the runtime on images in the order given, as a camera stream: OpenCV decodes each file
+// here, the runtime sees the raw BGR pixels (and preprocesses them itself). Prints one pose per
+// image: position (m) and orientation quaternion (w, x, y, z).
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "kestrel/model.h"
+#include "kestrel/session.h"
+#include "tools/kestrel/commands.h"
+#include "tools/kestrel/session_flags.h"
+#include "trainer/export/model_file.h"
+
+namespace kestrel::tools {
+namespace {
+
+struct RunFlags {
+  std::string model;
+  std::vector<std::string> images;
+  bool json = false;
+  SessionFlags session;
+};
+
+void Check(const Status& status, const std::string& what) {
+  if (!status.ok()) {
+    throw std::runtime_error(what + ": " + StatusCodeName(status.code()) + ": " + status.message());
+  }
+}
+
+int Run(const RunFlags& flags) {
+  const exporter::AlignedBytes bytes = exporter::ReadFileAligned(flags.model);
+  Model model;
+  Check(model.Load(bytes.data(), bytes.size()), flags.model);
+  const SessionOptions options = flags.session.ToOptions();
+  exporter::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
+  MemoryReport memory;
+  Check(Session::Measure(model, options, scratch.data(), scratch.size(), &memory), "memory plan");
+  exporter::AlignedBytes arena(memory.arena_bytes);
+  Session session;
+  Check(session.Init(model, options, arena.data(), arena.size()), "session");
+
+  nlohmann::json poses = nlohmann::json::array();
+  for (const std::string& path : flags.images) {
+    const cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+    if (image.empty()) throw std::runtime_error("cannot read image '" + path + "'");
+    Frame frame;
+    frame.pixels = image.data;
+    frame.width = image.cols;
+    frame.height = image.rows;
+    frame.stride_bytes = static_cast<int32_t>(image.step[0]);
+    frame.size_bytes = image.step[0] * size_t(image.rows);
+    frame.format = PixelFormat::kBgr888;
+    Pose pose;
+    const auto start = std::chrono::steady_clock::now();
+    Check(session.Push(frame, &pose), path);
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    if (flags.json) {
+      poses.push_back(
+          {{"image", path},
+           {"position", {pose.position[0], pose.position[1], pose.position[2]}},
+           {"orientation", {pose.orientation[0], pose.orientation[1], pose.orientation[2], pose.orientation[3]}},
+           {"raw", std::vector<int32_t>(pose.raw, pose.raw + 7)},
+           {"ms", ms}});
+    } else {
+      std::printf("%s  position %.4f %.4f %.4f  orientation %.6f %.6f %.6f %.6f  (%.1f ms)\n", path.c_str(),
+                  pose.position[0], pose.position[1], pose.position[2], pose.orientation[0], pose.orientation[1],
+                  pose.orientation[2], pose.orientation[3], ms);
+    }
+  }
+  if (flags.json) {
+    const nlohmann::json out = {{"model", flags.model},
+                                {"head_mode", HeadModeName(session.head_mode())},
+                                {"window_length", session.window_length()},
+                                {"arena_bytes", memory.arena_bytes},
+                                {"poses", poses}};
+    std::printf("%s\n", out.dump(2).c_str());
+  }
+  return 0;
+}
+
+}  // namespace
+
+void AddRunCommand(CLI::App& app) {
+  auto flags = std::make_shared<RunFlags>();
+  CLI::App* command = app.add_subcommand("run", "Run a model on images (a stream, in the order given); print poses");
+  command->add_option("model", flags->model, "model file (.kestrel)")->required();
+  command->add_option("images", flags->images, "image files, decoded by OpenCV")->required();
+  command->add_flag("--json", flags->json, "print JSON");
+  flags->session.AddTo(command);
+  command->callback([flags] { ExitCode() = Run(*flags); });
+}
+
+}  // namespace kestrel::tools

@@ -1,0 +1,44 @@
+// Model files on the host: 64-byte aligned memory to load them into (the runtime needs 16), and
+// crash-safe writing (temporary file in the same directory, fsync, rename).
+#ifndef KESTREL_TRAINER_EXPORT_MODEL_FILE_H_
+#define KESTREL_TRAINER_EXPORT_MODEL_FILE_H_
+
+#include <cstddef>
+#include <cstdint>
+#include <cstdlib>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace kestrel::exporter {
+
+// A byte buffer whose data is 64-byte aligned.
+class AlignedBytes {
+ public:
+  static constexpr size_t kAlignment = 64;
+  AlignedBytes() = default;
+  explicit AlignedBytes(size_t size);
+  explicit AlignedBytes(const std::vector<uint8_t>& bytes);
+
+  uint8_t* data() { return data_.get(); }
+  const uint8_t* data() const { return data_.get(); }
+  size_t size() const { return size_; }
+
+ private:
+  struct Free {
+    void operator()(uint8_t* p) const { std::free(p); }
+  };
+  std::unique_ptr<uint8_t, Free> data_;
+  size_t size_ = 0;
+};
+
+// Reads a whole file; throws std::runtime_error naming the path and the reason.
+AlignedBytes ReadFileAligned(const std::string& path);
+
+// Writes `bytes` to `path` so that a crash leaves either the old file or the new one: a
+// temporary file beside it, flushed to disk, then renamed over it. Throws std::runtime_error.
+void WriteFileAtomically(const std::string& path, const std::vector<uint8_t>& bytes);
+
+}  // namespace kestrel::exporter
+
+#endif  // KESTREL_TRAINER_EXPORT_MODEL_FILE_H_
