@@ -103,4 +103,29 @@ const fb::Operator& Model::op(Stage stage, int32_t index) const {
 
 uint32_t Model::ComputeWeightsCrc() const { return WeightsCrc(*model_); }
 
+InputTransform ModelInputTransform(const Model& model) {
+  const fb::InputSpec& spec = *model.fb().input();
+  InputTransform t;
+  t.width = spec.width();
+  t.height = spec.height();
+  switch (spec.color_order()) {
+    case fb::ColorOrder::RGB:
+      t.order = ChannelOrder::kRgb;
+      break;
+    case fb::ColorOrder::BGR:
+      t.order = ChannelOrder::kBgr;
+      break;
+    case fb::ColorOrder::GRAY:
+      t.order = ChannelOrder::kGray;
+      break;
+  }
+  t.mode = spec.resize() == fb::ResizeMode::CENTER_CROP ? ResizeMode::kCenterCrop : ResizeMode::kWholeView;
+  t.resize_shorter_side = spec.resize_shorter_side();
+  for (uint32_t c = 0; c < spec.pixel_multiplier_q16()->size(); ++c) {
+    t.pixel_multiplier_q16[c] = spec.pixel_multiplier_q16()->Get(c);
+    t.pixel_offset_q16[c] = spec.pixel_offset_q16()->Get(c);
+  }
+  return t;
+}
+
 }  // namespace kestrel

@@ -137,8 +137,11 @@ class ModelChecker {
     for (int32_t i = 0; i < TensorCount(); ++i) KESTREL_RETURN_IF_ERROR(CheckTensor(i));
     KESTREL_RETURN_IF_ERROR(CheckInput());
     readable_.Add(model_.input_tensor());
-    for (int s = 0; s < kStageCount; ++s) KESTREL_RETURN_IF_ERROR(CheckStage(static_cast<Stage>(s)));
-    return CheckStageEnds();
+    KESTREL_RETURN_IF_ERROR(CheckStage(Stage::kBackbone));
+    KESTREL_RETURN_IF_ERROR(CheckFeature());
+    KESTREL_RETURN_IF_ERROR(CheckStage(Stage::kRecurrent));
+    KESTREL_RETURN_IF_ERROR(CheckStage(Stage::kReadout));
+    return CheckOutput();
   }
 
  private:
@@ -531,9 +534,9 @@ class ModelChecker {
     const fb::Tensor& t = T(index);
     const fb::Tensor& r = T(reference);
     if (Scale(t) != Scale(r) || ZeroPoint(t) != ZeroPoint(r)) {
-      return OpError(op, "%s has scale %g and zero point %d, tensor %d has %g and %d: %s",
-                     Operand(*this, role, index).text, static_cast<double>(Scale(t)), ZeroPoint(t), reference,
-                     static_cast<double>(Scale(r)), ZeroPoint(r), rule);
+      return OpError(op, "%s: scale %g, zero point %d; tensor %d: %g, %d (%s)", Operand(*this, role, index).text,
+                     static_cast<double>(Scale(t)), ZeroPoint(t), reference, static_cast<double>(Scale(r)),
+                     ZeroPoint(r), rule);
     }
     return Status::Ok();
   }
@@ -755,8 +758,7 @@ class ModelChecker {
         return OpError(op, "%s is %s, the output %s: inputs must match its height and width",
                        Operand(*this, "input", in).text, ShapeText(x).text, ShapeText(y).text);
       }
-      KESTREL_RETURN_IF_ERROR(
-          ExpectSameQuantization(op, "input", in, out, "all inputs of a concat share the output's quantization"));
+      KESTREL_RETURN_IF_ERROR(ExpectSameQuantization(op, "input", in, out, "concat inputs share its quantization"));
       channels += x.d[3];
     }
     if (channels != y.d[3]) {
@@ -855,8 +857,7 @@ class ModelChecker {
     KESTREL_RETURN_IF_ERROR(ExpectType(op, "output", out, fb::ElementType::INT8));
     KESTREL_RETURN_IF_ERROR(ExpectShape(op, "output", out, state_shape));
     KESTREL_RETURN_IF_ERROR(ExpectPerTensorQuantization(op, "output", out));
-    KESTREL_RETURN_IF_ERROR(
-        ExpectSameQuantization(op, "output", out, h_state, "the hidden output has the hidden state's quantization"));
+    KESTREL_RETURN_IF_ERROR(ExpectSameQuantization(op, "output", out, h_state, "h keeps h_state's quantization"));
 
     // Gate pre-activations are Q3.12 (scale 2^-12); o * tanh(c) is Q0.30.
     const double gate_scale = std::ldexp(1.0, -12);
@@ -897,8 +898,8 @@ class ModelChecker {
                         position_scale * std::ldexp(1.0, kernels::kPositionFractionBits), nullptr);
   }
 
-  // The backbone ends at the feature, the readout at the output.
-  Status CheckStageEnds() const {
+  // The backbone ends at the feature, a vector.
+  Status CheckFeature() const {
     const OperatorVector& backbone = *model_.backbone();
     const int32_t last = backbone.Get(backbone.size() - 1)->outputs()->Get(0);
     if (last != model_.feature_tensor()) {
@@ -911,6 +912,11 @@ class ModelChecker {
       return TensorError(last, "the feature is %s %s, expected int8 [1, C] or [1, 1, 1, C]", TypeName(feature.type()),
                          ShapeText(f).text);
     }
+    return Status::Ok();
+  }
+
+  // The readout ends at the output tensor.
+  Status CheckOutput() const {
     const OperatorVector& readout = *model_.head_readout();
     const int32_t pose = readout.Get(readout.size() - 1)->outputs()->Get(0);
     if (pose != model_.output_tensor()) {
@@ -1004,7 +1010,7 @@ Status VerifyModel(const uint8_t* data, size_t size, const LoadOptions& options,
   }
   const fb::Model& root = *fb::GetModel(data);
   KESTREL_RETURN_IF_ERROR(CheckTopLevel(root));
-  KESTREL_RETURN_IF_ERROR(ModelChecker(data, root).Run());
+  // Damaged weights are reported as such, before the checks that read their values.
   if (options.check_weights_crc) {
     const uint32_t crc = WeightsCrc(root);
     if (crc != root.weights_crc32()) {
@@ -1012,6 +1018,7 @@ Status VerifyModel(const uint8_t* data, size_t size, const LoadOptions& options,
                            root.weights_crc32());
     }
   }
+  KESTREL_RETURN_IF_ERROR(ModelChecker(data, root).Run());
   *model = &root;
   return Status::Ok();
 }

@@ -7,30 +7,6 @@
 namespace kestrel {
 namespace {
 
-InputTransform TransformFromSpec(const fb::InputSpec& spec) {
-  InputTransform t;
-  t.width = spec.width();
-  t.height = spec.height();
-  switch (spec.color_order()) {
-    case fb::ColorOrder::RGB:
-      t.order = ChannelOrder::kRgb;
-      break;
-    case fb::ColorOrder::BGR:
-      t.order = ChannelOrder::kBgr;
-      break;
-    case fb::ColorOrder::GRAY:
-      t.order = ChannelOrder::kGray;
-      break;
-  }
-  t.mode = spec.resize() == fb::ResizeMode::CENTER_CROP ? ResizeMode::kCenterCrop : ResizeMode::kWholeView;
-  t.resize_shorter_side = spec.resize_shorter_side();
-  for (uint32_t c = 0; c < spec.pixel_multiplier_q16()->size(); ++c) {
-    t.pixel_multiplier_q16[c] = spec.pixel_multiplier_q16()->Get(c);
-    t.pixel_offset_q16[c] = spec.pixel_offset_q16()->Get(c);
-  }
-  return t;
-}
-
 // Real value = scale * (q - zero_point), so 0 is the zero point.
 void FillWithZeroPoint(uint8_t* data, const fb::Tensor& tensor) {
   const int32_t zero_point = tensor.quantization()->zero_point()->Get(0);
@@ -71,7 +47,7 @@ Status Session::Init(const Model& model, const SessionOptions& options, uint8_t*
   }
   KESTREL_RETURN_IF_ERROR(plan_.Create(model, PlanOptionsFor(model, options), arena, arena_size));
   interpreter_.Init(model, plan_, options.kernels != nullptr ? *options.kernels : kernels::ReferenceKernels());
-  transform_ = TransformFromSpec(*model.fb().input());
+  transform_ = ModelInputTransform(model);
   head_mode_ = options.head_mode;
   model_ = &model;
   Reset();

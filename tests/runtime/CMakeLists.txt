@@ -6,3 +6,16 @@ kestrel_add_gtest(runtime_kernel_test
   SOURCES kernel_conv2d_test.cc kernel_copy_channels_test.cc kernel_fully_connected_test.cc kernel_lstm_cell_test.cc kernel_pool2d_test.cc kernel_pose_output_test.cc kernel_requantize_test.cc
   LIBS kestrel_runtime
   LABELS runtime)
+kestrel_add_gtest(runtime_model_test
+  SOURCES crc32_test.cc memory_planner_test.cc model_verifier_test.cc session_test.cc
+  LIBS kestrel_runtime kestrel_test_model
+  LABELS runtime)
+# Its own binary: it replaces the allocator to count allocations.
+kestrel_add_gtest(runtime_no_heap_test
+  SOURCES no_heap_test.cc
+  LIBS kestrel_runtime kestrel_test_model
+  LABELS runtime)
+add_test(NAME runtime_nm_check
+  COMMAND "${CMAKE_COMMAND}" -DNM=${CMAKE_NM} -DARCHIVE=$<TARGET_FILE:kestrel_runtime>
+          -P "${CMAKE_CURRENT_SOURCE_DIR}/nm_check.cmake")
+set_tests_properties(runtime_nm_check PROPERTIES LABELS runtime)

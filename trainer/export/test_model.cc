@@ -4,6 +4,7 @@
 #include <cmath>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <random>
 #include <stdexcept>
 
@@ -119,8 +120,10 @@ class Generator {
   std::vector<uint8_t> Build() {
     const std::vector<model::Stage> stages =
         options_.arch == TestArch::kTiny ? TinyStages(options_.width) : model::GoogLeNetStages(options_.width);
-    util::Progress progress("testmodel", static_cast<int64_t>(stages.size()) + 2, "layers");
-    const bool show = options_.progress && util::Progress::Enabled();
+    std::optional<util::Progress> progress;
+    if (options_.progress && util::Progress::Enabled()) {
+      progress.emplace("testmodel", static_cast<int64_t>(stages.size()) + 2, "layers");
+    }
 
     Activation x = MakeInput();
     for (size_t i = 0; i < stages.size(); ++i) {
@@ -140,12 +143,12 @@ class Generator {
           x = Inception(stage.inception, x);
           break;
       }
-      if (show) progress.Update(static_cast<int64_t>(i) + 1, name);
+      if (progress) progress->Update(static_cast<int64_t>(i) + 1, name);
     }
     const Activation feature = GlobalAveragePool(x);
     for (auto& emit : backbone_ops_) emit();
     builder_.SetFeatureTensor(feature.tensor);
-    if (show) progress.Update(static_cast<int64_t>(stages.size()) + 1, "heads");
+    if (progress) progress->Update(static_cast<int64_t>(stages.size()) + 1, "heads");
 
     int position = -1;
     int orientation = -1;
@@ -177,7 +180,7 @@ class Generator {
     builder_.AddMetadata("width", std::to_string(options_.width));
     builder_.AddMetadata("seed", std::to_string(options_.seed));
     std::vector<uint8_t> bytes = builder_.Finish();
-    if (show) progress.Finish(std::to_string(bytes.size()) + " bytes");
+    if (progress) progress->Finish(std::to_string(bytes.size()) + " bytes");
     return bytes;
   }
 

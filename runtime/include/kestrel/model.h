@@ -12,6 +12,7 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "kestrel/preprocess.h"
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "kestrel/status.h"
 
@@ -79,6 +80,9 @@ class Model {
   size_t size_ = 0;
   const fb::Model* model_ = nullptr;
 };
+
+// How a camera frame becomes this model's input tensor (its InputSpec, for kestrel::Preprocess).
+InputTransform ModelInputTransform(const Model& model);
 
 // Shape helpers for verified tensors: element count, and bytes of the whole tensor.
 int64_t ElementCount(const fb::Tensor& tensor);

@@ -1,0 +1,96 @@
+// Small generated models, loaded models and sessions for the runtime's model, planner and
+// session tests (the models come from the test-model generator, trainer/export/test_model.h).
+#ifndef KESTREL_TESTS_RUNTIME_MODEL_TEST_SUPPORT_H_
+#define KESTREL_TESTS_RUNTIME_MODEL_TEST_SUPPORT_H_
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "kestrel/model.h"
+#include "kestrel/preprocess.h"
+#include "kestrel/session.h"
+#include "trainer/export/model_builder.h"
+#include "trainer/export/model_file.h"
+#include "trainer/export/test_model.h"
+
+namespace kestrel::testing {
+
+// The tiny architecture at input 16, half width: every operator kind in ~20 KB.
+inline exporter::TestModelOptions SmallModelOptions(exporter::TestHead head, uint32_t seed = 7) {
+  exporter::TestModelOptions options;
+  options.arch = exporter::TestArch::kTiny;
+  options.head = head;
+  options.input_size = 16;
+  options.width = 0.5;
+  options.seed = seed;
+  options.fc_units = 16;
+  options.lstm_units = 4;
+  options.sequence_length = 3;
+  options.progress = false;
+  return options;
+}
+
+inline std::vector<uint8_t> SmallModel(exporter::TestHead head, uint32_t seed = 7) {
+  return exporter::GenerateTestModel(SmallModelOptions(head, seed));
+}
+
+// Model bytes in aligned memory with a Model loaded over them.
+struct LoadedModel {
+  exporter::AlignedBytes bytes;
+  Model model;
+  explicit LoadedModel(const std::vector<uint8_t>& serialized) : bytes(serialized) {
+    const Status status = model.Load(bytes.data(), bytes.size());
+    EXPECT_TRUE(status.ok()) << status.message();
+  }
+};
+
+// A session over `model` with an arena of exactly the size it asks for.
+struct TestSession {
+  exporter::AlignedBytes arena;
+  Session session;
+  TestSession(const Model& model, const SessionOptions& options) {
+    exporter::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
+    MemoryReport report;
+    const Status measured = Session::Measure(model, options, scratch.data(), scratch.size(), &report);
+    EXPECT_TRUE(measured.ok()) << measured.message();
+    arena = exporter::AlignedBytes(report.arena_bytes);
+    const Status status = session.Init(model, options, arena.data(), arena.size());
+    EXPECT_TRUE(status.ok()) << status.message();
+  }
+};
+
+// A random RGB frame of any size (the session resizes it).
+struct TestFrame {
+  std::vector<uint8_t> pixels;
+  Frame frame;
+  TestFrame(int width, int height, std::mt19937& rng) : pixels(size_t(width) * height * 3) {
+    std::uniform_int_distribution<int> byte(0, 255);
+    for (auto& p : pixels) p = static_cast<uint8_t>(byte(rng));
+    frame.pixels = pixels.data();
+    frame.size_bytes = pixels.size();
+    frame.width = width;
+    frame.height = height;
+    frame.stride_bytes = width * 3;
+    frame.format = PixelFormat::kRgb888;
+  }
+  TestFrame(const TestFrame&) = delete;
+  TestFrame(TestFrame&& other) noexcept : pixels(std::move(other.pixels)), frame(other.frame) {
+    frame.pixels = pixels.data();
+  }
+};
+
+inline std::vector<TestFrame> RandomFrames(int count, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::vector<TestFrame> frames;
+  frames.reserve(size_t(count));
+  for (int i = 0; i < count; ++i) frames.emplace_back(40, 30, rng);
+  return frames;
+}
+
+}  // namespace kestrel::testing
+
+#endif  // KESTREL_TESTS_RUNTIME_MODEL_TEST_SUPPORT_H_

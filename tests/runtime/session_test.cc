@@ -1,0 +1,178 @@
+// Sessions: the sliding window equals a from-scratch recomputation of the window, carried state
+// equals an unfilled window, Reset restores the start, and the pose is well formed.
+#include "kestrel/session.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <vector>
+
+#include "kestrel/kernels/reference.h"
+#include "model_test_support.h"
+
+namespace kestrel {
+namespace {
+
+using exporter::TestHead;
+using testing::LoadedModel;
+using testing::RandomFrames;
+using testing::SmallModel;
+using testing::TestSession;
+
+using RawPose = std::array<int32_t, 7>;
+
+SessionOptions Options(HeadMode mode, int32_t window = 0) {
+  SessionOptions options;
+  options.head_mode = mode;
+  options.window_length = window;
+  return options;
+}
+
+RawPose PushFrame(Session& session, const Frame& frame) {
+  Pose pose;
+  const Status status = session.Push(frame, &pose);
+  EXPECT_TRUE(status.ok()) << status.message();
+  RawPose raw;
+  std::copy(pose.raw, pose.raw + 7, raw.begin());
+  return raw;
+}
+
+TEST(Session, SlidingWindowEqualsRecomputingTheWindow) {
+  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const auto frames = RandomFrames(9, 11);
+  constexpr int kWindow = 3;
+  TestSession sliding(loaded.model, Options(HeadMode::kSlidingWindow, kWindow));
+  TestSession scratch(loaded.model, Options(HeadMode::kCarriedState));
+  for (size_t k = 0; k < frames.size(); ++k) {
+    const RawPose windowed = PushFrame(sliding.session, frames[k].frame);
+    EXPECT_EQ(sliding.session.frames_in_window(), std::min<int>(int(k) + 1, kWindow));
+    // From scratch: state zeroed, the CNN and the cells run on every frame of the window.
+    scratch.session.Reset();
+    RawPose recomputed{};
+    for (size_t j = k + 1 - std::min<size_t>(k + 1, kWindow); j <= k; ++j) {
+      recomputed = PushFrame(scratch.session, frames[j].frame);
+    }
+    EXPECT_EQ(windowed, recomputed) << "frame " << k;
+  }
+}
+
+TEST(Session, CarriedStateEqualsAWindowThatIsNotFullYet) {
+  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const auto frames = RandomFrames(6, 12);
+  TestSession carried(loaded.model, Options(HeadMode::kCarriedState));
+  TestSession window(loaded.model, Options(HeadMode::kSlidingWindow, 16));
+  std::vector<RawPose> poses;
+  for (const auto& f : frames) {
+    const RawPose a = PushFrame(carried.session, f.frame);
+    EXPECT_EQ(a, PushFrame(window.session, f.frame));
+    poses.push_back(a);
+  }
+  // The state is carried: the same frame again gives another pose.
+  EXPECT_NE(PushFrame(carried.session, frames.back().frame), poses.back());
+}
+
+TEST(Session, ResetRestartsTheStream) {
+  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const auto frames = RandomFrames(5, 13);
+  for (const HeadMode mode : {HeadMode::kCarriedState, HeadMode::kSlidingWindow}) {
+    TestSession t(loaded.model, Options(mode, 2));
+    std::vector<RawPose> first, second;
+    for (const auto& f : frames) first.push_back(PushFrame(t.session, f.frame));
+    t.session.Reset();
+    EXPECT_EQ(t.session.frames_in_window(), 0);
+    for (const auto& f : frames) second.push_back(PushFrame(t.session, f.frame));
+    EXPECT_EQ(first, second);
+  }
+}
+
+TEST(Session, FullyConnectedHeadIsStateless) {
+  const LoadedModel loaded(SmallModel(TestHead::kFullyConnected));
+  const auto frames = RandomFrames(3, 14);
+  TestSession carried(loaded.model, Options(HeadMode::kCarriedState));
+  TestSession window(loaded.model, Options(HeadMode::kSlidingWindow));
+  EXPECT_EQ(window.session.window_length(), 0);  // no ring for a head without cells
+  const RawPose first = PushFrame(carried.session, frames[0].frame);
+  PushFrame(carried.session, frames[1].frame);
+  EXPECT_EQ(PushFrame(carried.session, frames[0].frame), first);
+  EXPECT_EQ(PushFrame(window.session, frames[0].frame), first);
+}
+
+TEST(Session, PoseIsWellFormed) {
+  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  TestSession t(loaded.model, SessionOptions());
+  EXPECT_EQ(t.session.window_length(), loaded.model.fb().sequence_length());
+  for (const auto& f : RandomFrames(4, 15)) {
+    Pose pose;
+    ASSERT_TRUE(t.session.Push(f.frame, &pose).ok());
+    double norm = 0;
+    for (int i = 0; i < 4; ++i) {
+      EXPECT_FLOAT_EQ(pose.orientation[i], float(pose.raw[3 + i]) / float(1 << kernels::kQuaternionFractionBits));
+      norm += double(pose.orientation[i]) * pose.orientation[i];
+    }
+    EXPECT_NEAR(std::sqrt(norm), 1.0, 1e-6);
+    EXPECT_GE(pose.orientation[0], 0.0f);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_FLOAT_EQ(pose.position[i], float(pose.raw[i]) / float(1 << kernels::kPositionFractionBits));
+    }
+  }
+}
+
+TEST(Session, PushInputEqualsPushOfThePreprocessedFrame) {
+  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const auto frames = RandomFrames(1, 16);
+  TestSession a(loaded.model, SessionOptions());
+  TestSession b(loaded.model, SessionOptions());
+  const RawPose expected = PushFrame(a.session, frames[0].frame);
+  std::vector<int8_t> tensor(TensorBytes(loaded.model.tensor(loaded.model.input_tensor())));
+  ASSERT_TRUE(
+      Preprocess(frames[0].frame, ModelInputTransform(loaded.model), CropOffset(), tensor.data(), tensor.size()).ok());
+  Pose pose;
+  ASSERT_TRUE(b.session.PushInput(tensor.data(), tensor.size(), &pose).ok());
+  EXPECT_TRUE(std::equal(expected.begin(), expected.end(), pose.raw));
+  EXPECT_EQ(b.session.PushInput(tensor.data(), tensor.size() - 1, &pose).code(), StatusCode::kInvalidArgument);
+}
+
+TEST(Session, ObserverSeesEveryOperator) {
+  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  TestSession t(loaded.model, Options(HeadMode::kCarriedState));
+  struct Seen {
+    const Model* model;
+    int calls[kStageCount] = {};
+    bool outputs_match = true;
+  } seen{&loaded.model};
+  OperatorObserver observer;
+  observer.context = &seen;
+  observer.after_operator = [](void* context, Stage stage, int32_t index, int32_t output, const void* data,
+                               int32_t pixel_stride) {
+    auto* s = static_cast<Seen*>(context);
+    ++s->calls[static_cast<int>(stage)];
+    s->outputs_match = s->outputs_match && data != nullptr && pixel_stride > 0 &&
+                       s->model->op(stage, index).outputs()->Get(0) == output;
+  };
+  t.session.set_observer(observer);
+  Pose pose;
+  ASSERT_TRUE(t.session.Push(RandomFrames(1, 17)[0].frame, &pose).ok());
+  for (int s = 0; s < kStageCount; ++s) EXPECT_EQ(seen.calls[s], loaded.model.operator_count(static_cast<Stage>(s)));
+  EXPECT_TRUE(seen.outputs_match);
+}
+
+TEST(Session, RejectsBadArguments) {
+  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  Session session;
+  Pose pose;
+  EXPECT_EQ(session.Push(RandomFrames(1, 18)[0].frame, &pose).code(), StatusCode::kInvalidArgument);
+  Model unloaded;
+  exporter::AlignedBytes arena(1 << 16);
+  EXPECT_EQ(session.Init(unloaded, SessionOptions(), arena.data(), arena.size()).code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(session.Init(loaded.model, Options(HeadMode::kSlidingWindow, -2), arena.data(), arena.size()).code(),
+            StatusCode::kInvalidArgument);
+  TestSession t(loaded.model, SessionOptions());
+  Frame empty;
+  EXPECT_EQ(t.session.Push(empty, &pose).code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(t.session.Push(RandomFrames(1, 19)[0].frame, nullptr).code(), StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace kestrel
