@@ -25,7 +25,9 @@ void CountAllocation() {
 }  // namespace
 
 #if defined(__SANITIZE_ADDRESS__)
-#include <sanitizer/allocator_interface.h>
+// From <sanitizer/allocator_interface.h> (not installed with every compiler).
+extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, size_t),
+                                                         void (*free_hook)(const volatile void*));
 namespace {
 void OnMalloc(const volatile void*, size_t) { CountAllocation(); }
 void OnFree(const volatile void*) {}
@@ -86,14 +88,18 @@ namespace {
 
 using exporter::TestHead;
 
+// The counter works: allocations that escape (so the compiler cannot elide them) are seen.
+std::vector<int>* g_escaped = nullptr;
+void* volatile g_escaped_block = nullptr;
+
 TEST(NoHeap, CountingSeesAllocations) {
   g_allocations = 0;
   g_counting = true;
-  auto* p = new std::vector<int>(100);
-  void* q = std::malloc(10);
+  g_escaped = new std::vector<int>(100);
+  g_escaped_block = std::malloc(10);
   g_counting = false;
-  delete p;
-  std::free(q);
+  delete g_escaped;
+  std::free(g_escaped_block);
   EXPECT_GE(g_allocations.load(), 3);  // the vector, its storage, the malloc
 }
 

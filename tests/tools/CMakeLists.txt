@@ -1,1 +1,6 @@
-# (filled in by the issues that build this layer)
+# The `kestrel` command line, run as a user runs it (KESTREL_BIN_DIR points at the binary).
+kestrel_add_gtest(tools_model_tools_test
+  SOURCES kestrel_model_tools_test.cc
+  LIBS nlohmann_json::nlohmann_json kestrel_schema
+  LABELS tools)
+add_dependencies(tools_model_tools_test kestrel)

@@ -31,7 +31,6 @@ class Interpreter {
 
   // The memory of tensor `index`: the model's bytes for a constant, the arena otherwise.
   const uint8_t* tensor_data(int32_t index) const;
-  uint8_t* mutable_tensor_data(int32_t index) const { return plan_->tensor_data(index); }
 
  private:
   void RunConv2D(const fb::Operator& op) const;

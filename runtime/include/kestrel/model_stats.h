@@ -21,7 +21,7 @@ struct ModelStats {
   // runs the recurrent ops L times: add (L - 1) * recurrent_macs.
   int64_t macs = 0;
   int64_t recurrent_macs = 0;
-  int64_t params = 0;        // elements of the constant tensors the operators use, each tensor once
+  int64_t params = 0;        // elements of all constant tensors, each once
   int64_t weight_bytes = 0;  // bytes of all buffers
 };
 

@@ -1,0 +1,120 @@
+// The model writer: requantization multipliers, the folded input normalisation (checked through
+// the runtime's own preprocessing), alignment, atomic files, and the verification on Finish.
+#include "trainer/export/model_builder.h"
+
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <stdexcept>
+#include <string>
+
+#include "kestrel/model.h"
+#include "kestrel/preprocess.h"
+#include "trainer/export/model_file.h"
+#include "trainer/export/test_model.h"
+
+namespace kestrel::exporter {
+namespace {
+
+double Decode(const QuantizedMultiplier& q) { return std::ldexp(double(q.multiplier), q.shift - 31); }
+
+TEST(QuantizeMultiplier, ExactPowersAndRounding) {
+  EXPECT_EQ(QuantizeMultiplier(1.0).multiplier, 1 << 30);
+  EXPECT_EQ(QuantizeMultiplier(1.0).shift, 1);
+  EXPECT_EQ(QuantizeMultiplier(0.5).shift, 0);
+  EXPECT_EQ(QuantizeMultiplier(std::ldexp(1.0, -31)).shift, -30);
+  // Just below a power of two the fraction rounds up to 2^31: it becomes 2^30 with shift + 1.
+  const QuantizedMultiplier up = QuantizeMultiplier(1.0 - std::ldexp(1.0, -34));
+  EXPECT_EQ(up.multiplier, 1 << 30);
+  EXPECT_EQ(up.shift, 1);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> exponent(-30.0, 30.0);
+  for (int i = 0; i < 10000; ++i) {
+    const double m = std::pow(2.0, exponent(rng));
+    const QuantizedMultiplier q = QuantizeMultiplier(m);
+    EXPECT_GE(q.multiplier, 1 << 30);
+    EXPECT_NEAR(Decode(q) / m, 1.0, std::ldexp(1.0, -30));
+  }
+}
+
+TEST(QuantizeMultiplier, RejectsWhatTheRuntimeCannotRepresent) {
+  EXPECT_THROW(QuantizeMultiplier(0.0), std::invalid_argument);
+  EXPECT_THROW(QuantizeMultiplier(-1.0), std::invalid_argument);
+  EXPECT_THROW(QuantizeMultiplier(std::nan("")), std::invalid_argument);
+  EXPECT_THROW(QuantizeMultiplier(std::ldexp(1.0, 40)), std::invalid_argument);
+  EXPECT_THROW(QuantizeMultiplier(std::ldexp(1.0, -40)), std::invalid_argument);
+}
+
+// A flat frame of value p, through the runtime's preprocessing with the folded arrays, gives
+// the normalised value quantized with the folded scale and zero point (within rounding).
+TEST(FoldNormalization, PreprocessingSeesTheNormalisedPixels) {
+  const std::vector<float> mean = {0.485f, 0.456f, 0.406f}, std = {0.229f, 0.224f, 0.225f};
+  const FoldedNormalization folded = FoldNormalization(mean, std);
+  InputTransform transform;
+  transform.width = transform.height = 4;
+  for (int c = 0; c < 3; ++c) {
+    transform.pixel_multiplier_q16[c] = folded.pixel_multiplier_q16[size_t(c)];
+    transform.pixel_offset_q16[c] = folded.pixel_offset_q16[size_t(c)];
+  }
+  for (int p = 0; p < 256; ++p) {
+    std::vector<uint8_t> pixels(4 * 4 * 3, static_cast<uint8_t>(p));
+    Frame frame;
+    frame.pixels = pixels.data();
+    frame.size_bytes = pixels.size();
+    frame.width = frame.height = 4;
+    frame.stride_bytes = 12;
+    std::vector<int8_t> out(48);
+    ASSERT_TRUE(Preprocess(frame, transform, CropOffset(), out.data(), out.size()).ok());
+    for (int c = 0; c < 3; ++c) {
+      const double real = (p / 255.0 - mean[size_t(c)]) / std[size_t(c)];
+      const double expected = real / folded.scale + folded.zero_point;
+      EXPECT_NEAR(out[size_t(c)], expected, 0.51) << "pixel " << p << " channel " << c;
+      EXPECT_GE(expected, -128.5);  // the folded range holds every pixel value
+      EXPECT_LE(expected, 127.5);
+    }
+  }
+}
+
+TEST(ModelFile, AtomicWriteAndAlignedRead) {
+  const std::string path = "/tmp/kestrel_model_file_test_" + std::to_string(::getpid());
+  const std::vector<uint8_t> first(1000, 7), second(33, 9);
+  WriteFileAtomically(path, first);
+  WriteFileAtomically(path, second);  // replaces
+  const AlignedBytes read = ReadFileAligned(path);
+  ASSERT_EQ(read.size(), second.size());
+  EXPECT_EQ(reinterpret_cast<uintptr_t>(read.data()) % AlignedBytes::kAlignment, 0u);
+  EXPECT_TRUE(std::equal(second.begin(), second.end(), read.data()));
+  EXPECT_NE(access((path + ".tmp." + std::to_string(::getpid())).c_str(), F_OK), 0);  // no temporary left
+  std::remove(path.c_str());
+  EXPECT_THROW(ReadFileAligned(path), std::runtime_error);
+  EXPECT_THROW(WriteFileAtomically("/nonexistent-dir/model.kestrel", first), std::runtime_error);
+}
+
+TEST(ModelBuilder, FinishRejectsWhatTheRuntimeRejects) {
+  ModelBuilder builder;  // no input spec, no operators
+  EXPECT_THROW(builder.Finish(), std::runtime_error);
+  ModelBuilder other;
+  EXPECT_THROW(other.AddWeights("w", {4, 2}, std::vector<int8_t>(8), {1.0f, 2.0f}), std::invalid_argument);
+  EXPECT_THROW(other.AddConcat(Stage::kBackbone, "c", {5}, 6), std::invalid_argument);
+}
+
+TEST(ModelBuilder, WritesAlignedBuffersWithTheCrc) {
+  TestModelOptions options;
+  options.arch = TestArch::kTiny;
+  options.input_size = 32;
+  options.progress = false;
+  const AlignedBytes bytes(GenerateTestModel(options));
+  Model model;
+  ASSERT_TRUE(model.Load(bytes.data(), bytes.size()).ok());
+  EXPECT_EQ(model.ComputeWeightsCrc(), model.fb().weights_crc32());
+  for (const fb::Buffer* buffer : *model.fb().buffers()) {
+    if (buffer->data() == nullptr || buffer->data()->size() == 0) continue;
+    EXPECT_EQ(reinterpret_cast<uintptr_t>(buffer->data()->data()) % 64, 0u);
+  }
+}
+
+}  // namespace
+}  // namespace kestrel::exporter
