@@ -1,8 +1,12 @@
 # The `kestrel` command line. One file per subcommand under kestrel/; they are listed here and
 # registered in kestrel/main.cc.
+add_subdirectory(synth)
+
 add_executable(kestrel
   kestrel/main.cc
+  kestrel/cmd_synth.cc
 )
 target_include_directories(kestrel PRIVATE "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(kestrel PRIVATE KESTREL_VERSION="${PROJECT_VERSION}")
-target_link_libraries(kestrel PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json kestrel_progress kestrel_warnings)
+target_link_libraries(kestrel PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json kestrel_progress kestrel_synth
+                      kestrel_warnings)

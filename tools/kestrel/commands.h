@@ -11,6 +11,8 @@ namespace kestrel::tools {
 // this slot; main returns it.
 int& ExitCode();
 
+void AddSynthCommand(CLI::App& app);
+
 }  // namespace kestrel::tools
 
 #endif  // KESTREL_TOOLS_KESTREL_COMMANDS_H_

@@ -1,0 +1,205 @@
+// `kestrel synth`: a synthetic scene and flights over it, rendered into a dataset in the
+// Cambridge or 7-Scenes layout (and optionally a raw frame stream for firmware-sim).
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "tools/kestrel/commands.h"
+#include "tools/synth/synth.h"
+
+namespace kestrel::tools {
+namespace {
+
+struct SynthArguments {
+  synth::SynthOptions options;
+  std::string format = "cambridge";
+  std::vector<std::string> train_paths = {"lanes", "cross-lanes"};
+  std::vector<std::string> test_paths = {"lanes"};
+  std::string stream_format = "rgb";
+  bool no_bank = false;
+  bool json = false;
+};
+
+std::vector<synth::PathType> PathTypes(const std::vector<std::string>& names) {
+  std::vector<synth::PathType> types;
+  for (const std::string& name : names) {
+    synth::PathType type;
+    if (!synth::ParsePathType(name, &type)) throw CLI::ValidationError("path type", "unknown path type '" + name + "'");
+    types.push_back(type);
+  }
+  return types;
+}
+
+void Run(SynthArguments& a) {
+  synth::SynthOptions& o = a.options;
+  synth::ParseDatasetFormat(a.format, &o.format);
+  o.train_paths = PathTypes(a.train_paths);
+  o.test_paths = PathTypes(a.test_paths);
+  o.flight.bank = !a.no_bank;
+  o.stream_format = a.stream_format == "bgr"    ? PixelFormat::kBgr888
+                    : a.stream_format == "gray" ? PixelFormat::kGray8
+                                                : PixelFormat::kRgb888;
+  const synth::SynthSummary s = synth::RunSynth(o);
+  if (a.json) {
+    std::printf("%s\n", synth::SummaryJson(o, s).dump(2).c_str());
+    return;
+  }
+  const int frames = s.train_frames + s.test_frames;
+  std::printf(
+      "synth: %d train + %d test frames (%dx%d, %s layout) in %s: %.1f MB, %.1f s (%.1f frames/s on %d threads)\n",
+      s.train_frames, s.test_frames, s.camera.width, s.camera.height, a.format.c_str(), o.out.string().c_str(),
+      s.dataset_bytes / 1e6, s.seconds, s.render_seconds > 0 ? frames / s.render_seconds : 0.0, s.threads);
+  if (!o.stream.empty()) {
+    std::printf("synth: frame stream %s: %d test frames, %.1f MB\n", o.stream.string().c_str(), s.stream_frames,
+                s.stream_bytes / 1e6);
+  }
+}
+
+}  // namespace
+
+void AddSynthCommand(CLI::App& app) {
+  auto args = std::make_shared<SynthArguments>();
+  synth::SynthOptions& o = args->options;
+  CLI::App* cmd = app.add_subcommand(
+      "synth",
+      "Generate a synthetic scene (a textured city with a skyline) and render training and test flights over it "
+      "into a dataset in the Cambridge Landmarks or 7-Scenes layout, with exact poses. Same options and seed, same "
+      "bytes (the thread count only changes the speed). Writes synth.json (what was generated) and "
+      "camera-intrinsics.txt beside the frames. See docs/synth.md.");
+  cmd->add_option("--out", o.out, "Output directory (created if needed)")->required();
+  cmd->add_option("--seed", o.seed, "Seed of the scene, flights and textures")->capture_default_str();
+  cmd->add_option("--format", args->format, "Dataset layout")
+      ->check(CLI::IsMember({"cambridge", "7scenes"}))
+      ->capture_default_str();
+  auto* camera = "Camera";
+  cmd->add_option("--width", o.width, "Image width (pixels)")
+      ->group(camera)
+      ->check(CLI::Range(2, 8192))
+      ->capture_default_str();
+  cmd->add_option("--height", o.height, "Image height (pixels)")
+      ->group(camera)
+      ->check(CLI::Range(2, 8192))
+      ->capture_default_str();
+  cmd->add_option("--focal", o.focal,
+                  "Focal length fx = fy (pixels); 0 keeps 7-Scenes' field of view: 585 * width / 640 (57.4 deg across)")
+      ->group(camera)
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--supersample", o.render.supersample, "Rays per pixel along each axis (n x n per pixel)")
+      ->group(camera)
+      ->check(CLI::Range(1, 16))
+      ->capture_default_str();
+  cmd->add_option("--threads", o.render.threads, "Render threads; 0: all cores (the output does not depend on it)")
+      ->group(camera)
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  auto* scene = "Scene";
+  cmd->add_option("--city-size", o.city.size, "Side of the square city (m), rounded to whole blocks; flights cover it")
+      ->group(scene)
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--block-pitch", o.city.block_pitch, "City block pitch, road centre to road centre (m)")
+      ->group(scene)
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--keep-out", o.city.keep_out_margin,
+                  "Clearance between the flights and any shape (m): buildings below a flight are lowered")
+      ->group(scene)
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  auto* flight = "Flights";
+  cmd->add_option("--train-path", args->train_paths,
+                  "Training flights, one sequence each (comma list of lanes, cross-lanes, orbit, waypoints)")
+      ->group(flight)
+      ->delimiter(',')
+      ->check(CLI::IsMember({"lanes", "cross-lanes", "orbit", "waypoints"}))
+      ->capture_default_str();
+  cmd->add_option("--test-path", args->test_paths,
+                  "Test flights (same choices), flown shifted: lanes offset by --test-lane-offset spacings, "
+                  "--test-altitude-offset higher, orbits at 0.8 of the radius, other waypoints")
+      ->group(flight)
+      ->delimiter(',')
+      ->check(CLI::IsMember({"lanes", "cross-lanes", "orbit", "waypoints"}))
+      ->capture_default_str();
+  cmd->add_option("--train-trajectory", o.train_trajectory,
+                  "A Cambridge label file (dataset_train.txt) flown instead of --train-path: each of its sequences "
+                  "becomes one, placed over the city (levelled, centred, scaled down to fit, mean height at "
+                  "--altitude; docs/synth.md)")
+      ->group(flight)
+      ->check(CLI::ExistingFile);
+  cmd->add_option(
+         "--test-trajectory", o.test_trajectory,
+         "A Cambridge label file flown instead of --test-path (placed with the training file by one transform)")
+      ->group(flight)
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--altitude", o.flight.altitude, "Flight altitude above ground (m); orbits fly 10 m higher")
+      ->group(flight)
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--speed", o.flight.speed, "Ground speed (m/s)")
+      ->group(flight)
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--fps", o.flight.frame_rate, "Frames per second along the flights (and of the stream)")
+      ->group(flight)
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--pitch", o.flight.pitch_deg, "Camera (gimbal) angle below the horizon (deg)")
+      ->group(flight)
+      ->check(CLI::Range(-90.0, 90.0))
+      ->capture_default_str();
+  cmd->add_option("--lane-spacing", o.flight.lane_spacing, "Distance between survey lanes (m)")
+      ->group(flight)
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--waypoints", o.flight.waypoints, "Random waypoints of a waypoints flight")
+      ->group(flight)
+      ->check(CLI::Range(2, 1000))
+      ->capture_default_str();
+  cmd->add_option("--look-ahead", o.flight.look_ahead, "The heading aims at the path this far ahead (m)")
+      ->group(flight)
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--yaw-jitter", o.flight.yaw_jitter_deg, "Amplitude of the slow random yaw motion (deg)")
+      ->group(flight)
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--pitch-jitter", o.flight.pitch_jitter_deg, "Amplitude of the slow random pitch motion (deg)")
+      ->group(flight)
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--roll-jitter", o.flight.roll_jitter_deg, "Amplitude of the slow random roll motion (deg)")
+      ->group(flight)
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_flag("--no-bank", args->no_bank, "Keep the camera level in turns (no roll into the turn)")->group(flight);
+  cmd->add_option("--test-lane-offset", o.test_lane_offset, "Test lanes' shift, in lane spacings")
+      ->group(flight)
+      ->capture_default_str();
+  cmd->add_option("--test-altitude-offset", o.test_altitude_offset, "Test flights fly this much higher (m)")
+      ->group(flight)
+      ->capture_default_str();
+  cmd->add_option("--max-frames", o.max_frames,
+                  "At most this many frames per split, the same number from each sequence (its first ones); 0: all")
+      ->group(flight)
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  auto* stream = "Frame stream";
+  cmd->add_option("--stream", o.stream,
+                  "Also write the test flight as a raw frame stream for firmware-sim (docs/frame-stream.md)")
+      ->group(stream);
+  cmd->add_option("--stream-format", args->stream_format, "Pixel format of the stream")
+      ->group(stream)
+      ->check(CLI::IsMember({"rgb", "bgr", "gray"}))
+      ->capture_default_str();
+  cmd->add_option("--stream-row-align", o.stream_row_alignment,
+                  "Stream rows are padded to a multiple of this many bytes (1: no padding)")
+      ->group(stream)
+      ->check(CLI::Range(1, 4096))
+      ->capture_default_str();
+  cmd->add_flag("--json", args->json, "Print a JSON summary (frames, sizes, time) on stdout");
+  cmd->callback([args] { Run(*args); });
+}
+
+}  // namespace kestrel::tools
