@@ -282,7 +282,7 @@ TEST(SynthFlight, LanesFlyAtTheSpeedFrameRateAndAltitudeWithTheCameraAhead) {
     }
   }
   EXPECT_GT(straight, 100);
-  // Smooth attitude: at 8 m/s and 2 Hz a 20 m half-turn takes ~4 frames.
+  // Smooth attitude: at 10 m/s and 2 Hz a half-turn of radius 26.7 m takes ~17 frames.
   EXPECT_LT(max_turn_deg, 60.0);
   std::printf("lanes: %zu frames, largest attitude change between frames %.1f deg\n", lanes.size(), max_turn_deg);
 }
@@ -291,16 +291,16 @@ TEST(SynthFlight, TurnsBankLeftSideDownWhenTurningLeft) {
   FlightOptions o;
   o.roll_jitter_deg = 0.0;
   const FlightSequence lanes = Fly(PathType::kLanes, o, FlightVariant{});
-  // Halfway around the first turn (east end, counter-clockwise): v^2 / r = 64 / 20 m/s^2, 18 degrees.
+  // Around the first turn (east end, counter-clockwise, radius 160 / 3 / 2 m at 10 m/s):
+  // atan(v^2 / (r g)) = atan(100 / (26.67 * 9.81)) = 20.9 degrees.
   double strongest = 0.0;
   for (const FlightFrame& f : lanes) {
-    if (f.pose.position.x() > 85 && f.pose.position.y() > -80 && f.pose.position.y() < -40) {
+    if (f.pose.position.x() > 85 && f.pose.position.y() > -80 && f.pose.position.y() < -80 + 160.0 / 3) {
       const double right_up = f.pose.orientation.toRotationMatrix().col(0).z();  // > 0: left side down
       strongest = std::max(strongest, std::asin(right_up) * 180 / M_PI);
     }
   }
-  EXPECT_GT(strongest, 10.0);
-  EXPECT_LT(strongest, 20.0);
+  EXPECT_NEAR(strongest, 20.9, 1.0);
 }
 
 TEST(SynthFlight, TestFlightsDifferFromTrainingFlights) {
@@ -314,9 +314,10 @@ TEST(SynthFlight, TestFlightsDifferFromTrainingFlights) {
     test_lane_y.insert(std::lround(f.pose.position.y()));
     EXPECT_NEAR(f.pose.position.z(), o.flight.altitude + o.test_altitude_offset, 1e-9);
   }
-  EXPECT_TRUE(train_lane_y.count(-80) && train_lane_y.count(-40) && train_lane_y.count(0));
-  EXPECT_TRUE(test_lane_y.count(-60) && test_lane_y.count(-20) && test_lane_y.count(20));
-  EXPECT_FALSE(test_lane_y.count(-80) || test_lane_y.count(-40));
+  // Lanes 160 / 3 m apart: training at -80, -26.7, 26.7, 80; testing between them.
+  EXPECT_TRUE(train_lane_y.count(-80) && train_lane_y.count(-27) && train_lane_y.count(27) && train_lane_y.count(80));
+  EXPECT_TRUE(test_lane_y.count(-53) && test_lane_y.count(0) && test_lane_y.count(53));
+  EXPECT_FALSE(test_lane_y.count(-80) || test_lane_y.count(-27) || test_lane_y.count(80));
   // Every path type flies over the city at the configured speed.
   for (const PathType type : {PathType::kOrbit, PathType::kWaypoints, PathType::kCrossLanes}) {
     const FlightSequence flight = Fly(type, o.flight, FlightVariant{});
@@ -325,8 +326,9 @@ TEST(SynthFlight, TestFlightsDifferFromTrainingFlights) {
       EXPECT_LE((flight[i].pose.position - flight[i - 1].pose.position).norm(),
                 o.flight.speed / o.flight.frame_rate + 1e-6);
       EXPECT_GE(flight[i].pose.position.z(), 5.0);
-      // Over the area, turns and run-outs included.
-      EXPECT_LT(flight[i].pose.position.head<2>().cwiseAbs().maxCoeff(), 0.5 * o.flight.area_size + 35.0);
+      // Over the area, the 10 m run-outs and the half-turns between lanes included.
+      const double reach = 0.5 * o.flight.area_size + 10.0 + 0.5 * o.flight.area_size / (o.flight.lanes - 1);
+      EXPECT_LE(flight[i].pose.position.head<2>().cwiseAbs().maxCoeff(), reach + 1e-6);
     }
   }
 }
@@ -366,13 +368,13 @@ TEST(SynthTrajectory, CambridgeTrajectoryIsPlacedOverTheCityKeepingItsShape) {
   const TrajectoryPlacement placement = PlaceTrajectory(poses, area, altitude);
   const std::vector<FlightSequence> flights = FlyTrajectory(poses, placement, 2.0);
   size_t frames = 0;
-  double mean_z = 0.0, level = 0.0;
+  double lowest = 1e300, level = 0.0;
   std::vector<geometry::CameraPose> placed;
   for (const FlightSequence& s : flights) {
     for (size_t i = 0; i < s.size(); ++i) {
       EXPECT_EQ(s[i].timestamp_us, static_cast<int64_t>(i) * 500000);
       placed.push_back(s[i].pose);
-      mean_z += s[i].pose.position.z();
+      lowest = std::min(lowest, s[i].pose.position.z());
       EXPECT_LE(s[i].pose.position.head<2>().cwiseAbs().maxCoeff(), 0.45 * area + 1e-6);
       // Hand-held cameras are held upright: their y (down) axes point down in the placed world.
       level += -s[i].pose.orientation.toRotationMatrix().col(1).z();
@@ -380,7 +382,7 @@ TEST(SynthTrajectory, CambridgeTrajectoryIsPlacedOverTheCityKeepingItsShape) {
     }
   }
   ASSERT_EQ(frames, poses.size());
-  EXPECT_NEAR(mean_z / frames, altitude, 1e-6);
+  EXPECT_NEAR(lowest, altitude, 1e-6);
   EXPECT_GT(level / frames, 0.95);
   // A similarity: distances scale by one factor, relative rotations are kept.
   for (size_t i = 1; i < poses.size(); i += 37) {

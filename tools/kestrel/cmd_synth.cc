@@ -124,7 +124,7 @@ void AddSynthCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--train-trajectory", o.train_trajectory,
                   "A Cambridge label file (dataset_train.txt) flown instead of --train-path: each of its sequences "
-                  "becomes one, placed over the city (levelled, centred, scaled down to fit, mean height at "
+                  "becomes one, placed over the city (levelled, centred, scaled down to fit, lowest camera at "
                   "--altitude; docs/synth.md)")
       ->group(flight)
       ->check(CLI::ExistingFile);
@@ -149,9 +149,11 @@ void AddSynthCommand(CLI::App& app) {
       ->group(flight)
       ->check(CLI::Range(-90.0, 90.0))
       ->capture_default_str();
-  cmd->add_option("--lane-spacing", o.flight.lane_spacing, "Distance between survey lanes (m)")
+  cmd->add_option("--lanes", o.flight.lanes,
+                  "Survey lanes of a lanes / cross-lanes flight, the outer two on the city's edges (test flights fly "
+                  "the ones between)")
       ->group(flight)
-      ->check(CLI::PositiveNumber)
+      ->check(CLI::Range(2, 1000))
       ->capture_default_str();
   cmd->add_option("--waypoints", o.flight.waypoints, "Random waypoints of a waypoints flight")
       ->group(flight)

@@ -101,8 +101,9 @@ class Wobble {
 Route Lanes(const FlightOptions& o, const FlightVariant& v, double z) {
   const double h = 0.5 * o.area_size;
   const double run = 10.0;  // straight flight beyond the area before turning
+  const double spacing = o.area_size / (o.lanes - 1);
   std::vector<double> ys;
-  for (double y = -h + v.lane_offset * o.lane_spacing; y <= h + 1e-9; y += o.lane_spacing) ys.push_back(y);
+  for (double y = -h + v.lane_offset * spacing; y <= h + 1e-9; y += spacing) ys.push_back(y);
   if (ys.empty()) throw std::invalid_argument("lanes: no lane fits the area");
   Route route;
   for (size_t k = 0; k < ys.size(); ++k) {
@@ -183,10 +184,10 @@ Eigen::Quaterniond CameraAttitude(double yaw, double pitch, double roll) {
 }
 
 FlightSequence Fly(PathType type, const FlightOptions& o, const FlightVariant& v) {
-  if (!(o.speed > 0.0) || !(o.frame_rate > 0.0) || !(o.area_size > 0.0) || !(o.lane_spacing > 0.0) ||
-      !(o.look_ahead > 0.0)) {
-    throw std::invalid_argument("flight: speed, frame rate, area size, lane spacing and look-ahead must be positive");
+  if (!(o.speed > 0.0) || !(o.frame_rate > 0.0) || !(o.area_size > 0.0) || !(o.look_ahead > 0.0)) {
+    throw std::invalid_argument("flight: speed, frame rate, area size and look-ahead must be positive");
   }
+  if (o.lanes < 2) throw std::invalid_argument("flight: " + std::to_string(o.lanes) + " lanes (at least 2)");
   Random rng = Random(v.seed).Fork(static_cast<uint64_t>(type));
   const double z = o.altitude + v.altitude_offset;
   if (!(z > 1.0)) throw std::invalid_argument("flight: altitude " + std::to_string(z) + " m is below 1 m");

@@ -24,10 +24,10 @@ std::string PathTypeName(PathType type);
 struct FlightOptions {
   double area_size = 160.0;  // side of the square flown over, centred on the origin (m)
   double altitude = 30.0;    // above ground (m); orbits fly 10 m higher
-  double speed = 8.0;        // m/s
+  double speed = 10.0;       // m/s
   double frame_rate = 2.0;   // frames per second
   double pitch_deg = 15.0;   // camera axis below the horizon
-  double lane_spacing = 40.0;
+  int lanes = 4;             // survey lanes across the area, the outer ones on its edges: spacing area / (lanes - 1)
   int waypoints = 8;
   double look_ahead = 12.0;  // m: the heading aims at the path this far ahead
   double yaw_jitter_deg = 4.0;
@@ -38,7 +38,7 @@ struct FlightOptions {
 
 // How a test flight differs from the training flight of the same type.
 struct FlightVariant {
-  double lane_offset = 0.0;  // lanes shifted by this share of the spacing
+  double lane_offset = 0.0;  // lanes shifted by this share of the spacing (those still over the area are flown)
   double altitude_offset = 0.0;
   double radius_scale = 1.0;  // orbit radius
   uint64_t seed = 0;          // waypoints, start of the orbit, jitter

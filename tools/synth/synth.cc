@@ -111,8 +111,16 @@ SynthSummary RunSynth(const SynthOptions& o) {
   const FlightOptions flight = FlightOverCity(o);
   const std::vector<PlannedSequence> plan = PlanFlights(o);
   std::vector<Eigen::Vector3d> keep_out;
-  for (const PlannedSequence& p : plan) {
-    for (const FlightFrame& f : p.frames) keep_out.push_back(f.pose.position);
+  for (size_t s = 0; s < plan.size(); ++s) {
+    for (size_t i = 0; i < plan[s].frames.size(); ++i) {
+      const Eigen::Vector3d& c = plan[s].frames[i].pose.position;
+      if (!(c.z() > 0.1)) {
+        throw std::invalid_argument("synth: sequence " + std::to_string(s + 1) + " (" + plan[s].source + ") frame " +
+                                    std::to_string(i) + ": camera at height " + std::to_string(c.z()) +
+                                    " m, not above the ground (raise --altitude)");
+      }
+      keep_out.push_back(c);
+    }
   }
   const Scene scene = GenerateCity(o.seed, o.city, keep_out, &summary.city);
 
@@ -192,7 +200,7 @@ SynthSummary RunSynth(const SynthOptions& o) {
         {"speed_mps", f.speed},
         {"frame_rate_hz", f.frame_rate},
         {"pitch_deg", f.pitch_deg},
-        {"lane_spacing_m", f.lane_spacing},
+        {"lanes", f.lanes},
         {"waypoints", f.waypoints},
         {"look_ahead_m", f.look_ahead},
         {"yaw_jitter_deg", f.yaw_jitter_deg},

@@ -53,6 +53,7 @@ geometry::CameraPose TrajectoryPlacement::Apply(const geometry::CameraPose& pose
 
 TrajectoryPlacement PlaceTrajectory(const std::vector<LabelledPose>& poses, double area_size, double altitude) {
   if (poses.empty()) throw std::invalid_argument("PlaceTrajectory: no poses");
+  if (!(altitude > 0.0)) throw std::invalid_argument("PlaceTrajectory: altitude " + std::to_string(altitude) + " <= 0");
   TrajectoryPlacement placement;
   Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
   Eigen::Vector3d mean_down = Eigen::Vector3d::Zero();
@@ -77,19 +78,16 @@ TrajectoryPlacement PlaceTrajectory(const std::vector<LabelledPose>& poses, doub
   const Eigen::Vector2d major = axes.eigenvectors().col(1);
   placement.rotation = Eigen::AngleAxisd(-std::atan2(major.y(), major.x()), Eigen::Vector3d::UnitZ()) * level;
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
-  double mean_z = 0.0;
   for (const LabelledPose& p : poses) {
     const Eigen::Vector3d d = placement.rotation * (p.pose.position - placement.centroid);
     lo = lo.cwiseMin(d);
     hi = hi.cwiseMax(d);
-    mean_z += d.z();
   }
-  mean_z /= static_cast<double>(poses.size());
   const double extent = std::max(hi.x() - lo.x(), hi.y() - lo.y());
   placement.scale = extent > 0.9 * area_size ? 0.9 * area_size / extent : 1.0;
   const Eigen::Vector3d box_centre = 0.5 * (lo + hi);
   placement.offset = Eigen::Vector3d(-placement.scale * box_centre.x(), -placement.scale * box_centre.y(),
-                                     altitude - placement.scale * mean_z);
+                                     altitude - placement.scale * lo.z());
   return placement;
 }
 

@@ -6,7 +6,7 @@
 // whatever their pitch (the smallest-eigenvalue eigenvector of sum x_i x_i^T, signed against
 // the mean camera y (down) axis). It is turned onto +z, then the trajectory's principal
 // horizontal axis onto east; the trajectory is scaled down (never up) to fit 90% of the area,
-// its bounding box centred on the city and its mean height put at the flight altitude:
+// its bounding box centred on the city and its lowest camera put at the flight altitude:
 //   c' = scale * rotation * (c - centroid) + offset,   R_wc' = rotation * R_wc.
 #ifndef KESTREL_TOOLS_SYNTH_TRAJECTORY_H_
 #define KESTREL_TOOLS_SYNTH_TRAJECTORY_H_
