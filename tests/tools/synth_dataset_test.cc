@@ -3,6 +3,7 @@
 // separate code), the raw frame stream read back byte by byte, the flights' geometry, the
 // keep-out around flights and real trajectories placed over the city.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
@@ -29,12 +30,20 @@ namespace {
 namespace fs = std::filesystem;
 using Eigen::Vector3d;
 
-fs::path FreshDirectory(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("kestrel-synth-test-" + std::to_string(getpid())) / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+// An empty scratch directory, removed with everything in it when the test ends.
+class ScratchDirectory {
+ public:
+  explicit ScratchDirectory(const std::string& name)
+      : path_(fs::temp_directory_path() / ("kestrel-synth-test-" + std::to_string(getpid())) / name) {
+    fs::remove_all(path_);
+    fs::create_directories(path_);
+  }
+  ~ScratchDirectory() { fs::remove_all(path_.parent_path()); }
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
 
 std::string ReadBytes(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
@@ -75,7 +84,8 @@ void ExpectSamePose(const geometry::CameraPose& written, const geometry::CameraP
 }
 
 TEST(SynthDataset, SameSeedGivesTheSameBytesWhateverTheThreadCount) {
-  const fs::path a = FreshDirectory("same-a"), b = FreshDirectory("same-b"), c = FreshDirectory("other-seed");
+  const ScratchDirectory scratch_a("same-a"), scratch_b("same-b"), scratch_c("other-seed");
+  const fs::path &a = scratch_a.path(), &b = scratch_b.path(), &c = scratch_c.path();
   SynthOptions o = TinyOptions(a, DatasetFormat::kCambridge);
   o.stream = a / "test.kstream";
   o.render.threads = 1;
@@ -99,7 +109,8 @@ TEST(SynthDataset, SameSeedGivesTheSameBytesWhateverTheThreadCount) {
 }
 
 TEST(SynthDataset, CambridgeLabelsHoldThePlannedPoses) {
-  const fs::path dir = FreshDirectory("cambridge");
+  const ScratchDirectory scratch("cambridge");
+  const fs::path& dir = scratch.path();
   const SynthOptions o = TinyOptions(dir, DatasetFormat::kCambridge);
   const SynthSummary summary = RunSynth(o);
   const std::vector<PlannedSequence> plan = PlanFlights(o);
@@ -140,7 +151,8 @@ TEST(SynthDataset, CambridgeLabelsHoldThePlannedPoses) {
 }
 
 TEST(SynthDataset, SevenScenesFilesHoldThePlannedPoses) {
-  const fs::path dir = FreshDirectory("7scenes");
+  const ScratchDirectory scratch("7scenes");
+  const fs::path& dir = scratch.path();
   const SynthOptions o = TinyOptions(dir, DatasetFormat::kSevenScenes);
   const SynthSummary summary = RunSynth(o);
   const std::vector<PlannedSequence> plan = PlanFlights(o);
@@ -188,7 +200,8 @@ struct LittleEndian {
 };
 
 TEST(SynthDataset, FrameStreamHoldsTheTestFlightAsDocumented) {
-  const fs::path dir = FreshDirectory("stream");
+  const ScratchDirectory scratch("stream");
+  const fs::path& dir = scratch.path();
   SynthOptions o = TinyOptions(dir, DatasetFormat::kCambridge);
   o.width = 70;  // 210 bytes a row, padded to 224
   o.test_paths = {PathType::kLanes, PathType::kOrbit};
@@ -396,7 +409,8 @@ TEST(SynthTrajectory, CambridgeTrajectoryIsPlacedOverTheCityKeepingItsShape) {
 }
 
 TEST(SynthTrajectory, MalformedLabelFileSaysWhere) {
-  const fs::path file = FreshDirectory("bad-labels") / "dataset_train.txt";
+  const ScratchDirectory scratch("bad-labels");
+  const fs::path file = scratch.path() / "dataset_train.txt";
   std::ofstream(file) << "Visual Landmark Dataset V1\nImageFile, Camera Position [X Y Z W P Q R]\n\n"
                       << "seq1/frame00001.png 1 2 3 1 0 0 0\nseq1/frame00002.png 1 2 three 1 0 0 0\n";
   try {
