@@ -34,10 +34,11 @@ Vector3f Road(const GroundLayout& g, float across, float along, float x, float y
 }
 
 Vector3f Sidewalk(const GroundLayout& g, float x, float y, float footprint) {
-  const float joints =
-      1.0f - (1.0f - FilteredPulse(x, 1.5f, 0.95f, footprint)) - (1.0f - FilteredPulse(y, 1.5f, 0.95f, footprint));
+  // 1.5 m slabs with dark joints: a slab where both stripe patterns are on.
+  const float slab =
+      Saturate(FilteredPulse(x, 1.5f, 0.95f, footprint) + FilteredPulse(y, 1.5f, 0.95f, footprint) - 1.0f);
   const float n = Fbm(x, y, 5.0f, 2, footprint, g.seed + 21);
-  return g.sidewalk * (0.75f + 0.25f * Saturate(joints)) * (0.9f + 0.2f * n);
+  return g.sidewalk * (0.75f + 0.25f * slab) * (0.9f + 0.2f * n);
 }
 
 Vector3f Grass(const GroundLayout& g, float x, float y, float footprint) {

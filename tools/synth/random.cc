@@ -28,8 +28,6 @@ int Random::UniformInt(int lo, int hi) {
   return static_cast<int>(lo + static_cast<int64_t>(offset));
 }
 
-bool Random::Chance(double probability) { return Uniform(0.0, 1.0) < probability; }
-
 double Random::Normal(double mean, double stddev) {
   const double u1 = 1.0 - Uniform(0.0, 1.0);  // (0, 1]: log is finite
   const double u2 = Uniform(0.0, 1.0);

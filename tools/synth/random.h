@@ -21,9 +21,8 @@ class Random {
   Random Fork(uint64_t stream) const;
 
   uint64_t Bits();
-  double Uniform(double lo, double hi);  // [lo, hi)
-  int UniformInt(int lo, int hi);        // [lo, hi], inclusive
-  bool Chance(double probability);
+  double Uniform(double lo, double hi);       // [lo, hi)
+  int UniformInt(int lo, int hi);             // [lo, hi], inclusive
   double Normal(double mean, double stddev);  // Box-Muller
 
  private:
