@@ -1,7 +1,7 @@
 # flatc generates the C++ header for the model format at build time. The object API (--gen-object-api)
 # is for host-side writers; the runtime only uses the zero-copy accessors and the Verifier.
 set(KESTREL_SCHEMA_OUT "${CMAKE_CURRENT_BINARY_DIR}/include/kestrel/schema")
-set(KESTREL_SCHEMAS kestrel_model)
+set(KESTREL_SCHEMAS kestrel_model kestrel_golden)
 
 set(generated_headers)
 foreach(schema IN LISTS KESTREL_SCHEMAS)
