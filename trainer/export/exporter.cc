@@ -1,0 +1,468 @@
+#include "trainer/export/exporter.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <optional>
+#include <stdexcept>
+
+#include "kestrel/output_shapes.h"
+#include "trainer/data/batch_loader.h"
+#include "trainer/data/dataset.h"
+#include "trainer/export/golden.h"
+#include "trainer/export/model_builder.h"
+#include "trainer/export/model_file.h"
+#include "trainer/model/posenet.h"
+#include "trainer/train/checkpoint.h"
+#include "trainer/train/engine.h"
+#include "trainer/util/progress.h"
+
+namespace kestrel::exporter {
+namespace {
+
+using model::ConvBnReluImpl;
+using model::InceptionImpl;
+using model::StageKind;
+
+// Fixed formats of the head (exporter.h).
+constexpr float kHiddenScale = 1.0f / 127.0f;       // LSTM h = o * tanh(c) lies in (-1, 1)
+const float kPositionScale = std::ldexp(1.0f, -16);  // regressor outputs, int32
+const float kOrientationScale = std::ldexp(1.0f, -20);
+constexpr int kMaxCellIntegerBits = 6;
+constexpr int64_t kAccumulatorLimit = int64_t{1} << 31;
+
+// ---------------------------------------------------------------------------------------------
+// Calibration: the float network run stage by stage, every quantization point observed.
+
+class Calibrator {
+ public:
+  Calibrator(model::PoseNet& net, const ExportOptions& options) : net_(net), options_(options) {}
+
+  void Observe(const std::string& name, const torch::Tensor& t) {
+    const torch::Tensor c = t.detach().to(torch::kCPU, torch::kFloat).contiguous();
+    auto [it, inserted] = observers_.try_emplace(name, observers_.size() + 1);
+    it->second.Observe(c.data_ptr<float>(), static_cast<size_t>(c.numel()));
+  }
+
+  // One batch of windows [B, L, H, W, C] int8.
+  void Run(const torch::Tensor& frames) {
+    torch::NoGradGuard no_grad;
+    const int64_t batch = frames.size(0), length = frames.size(1);
+    torch::Tensor x = net_->Dequantize(frames);
+    for (const auto& stage : net_->backbone->stages()) {
+      switch (stage.spec.kind) {
+        case StageKind::kConv:
+          x = stage.module.forward(x);
+          Observe(stage.spec.conv.name, x);
+          break;
+        case StageKind::kMaxPool:
+          x = stage.module.forward(x);
+          break;
+        case StageKind::kInception: {
+          auto* block = stage.module.ptr()->as<InceptionImpl>();
+          const std::string& n = stage.spec.inception.name;
+          const torch::Tensor b2_reduce = block->branch2->ptr<ConvBnReluImpl>(0)->forward(x);
+          const torch::Tensor b3_reduce = block->branch3->ptr<ConvBnReluImpl>(0)->forward(x);
+          Observe(n + ".branch2.0", b2_reduce);
+          Observe(n + ".branch3.0", b3_reduce);
+          x = torch::cat({block->branch1->forward(x), block->branch2->ptr<ConvBnReluImpl>(1)->forward(b2_reduce),
+                          block->branch3->ptr<ConvBnReluImpl>(1)->forward(b3_reduce), block->branch4->forward(x)},
+                         1);
+          Observe(n, x);
+          break;
+        }
+      }
+    }
+    const torch::Tensor features = torch::adaptive_avg_pool2d(x, {1, 1}).flatten(1);
+    if (net_->options.head() == model::HeadKind::kFc) {
+      Observe("fc_head.fc", torch::relu(net_->fc_head->fc->forward(features)));
+      return;
+    }
+    const torch::Tensor steps = features.view({batch, length, -1});
+    torch::optional<std::tuple<torch::Tensor, torch::Tensor>> position_state, orientation_state;
+    for (int64_t t = 0; t < length; ++t) {
+      position_state = net_->lstm_head->position_cell->forward(steps.select(1, t), position_state);
+      orientation_state = net_->lstm_head->orientation_cell->forward(steps.select(1, t), orientation_state);
+      Observe("lstm_head.position_cell.c", std::get<1>(*position_state));
+      Observe("lstm_head.orientation_cell.c", std::get<1>(*orientation_state));
+    }
+  }
+
+  const RangeObserver& observer(const std::string& name) const {
+    const auto it = observers_.find(name);
+    if (it == observers_.end()) throw std::logic_error("export: no calibration data for '" + name + "'");
+    return it->second;
+  }
+
+  ActivationQuantization Quantize(const std::string& name, std::vector<QuantizationPoint>* report) const {
+    const RangeObserver& o = observer(name);
+    const Range range = ChooseRange(o, options_.calibration, options_.percentile);
+    const ActivationQuantization q = QuantizeRange(range);
+    report->push_back({name, o.min(), o.max(), range.lo, range.hi, q.scale, q.zero_point});
+    return q;
+  }
+
+ private:
+  model::PoseNet& net_;
+  const ExportOptions& options_;
+  std::map<std::string, RangeObserver> observers_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Weights.
+
+struct RealLayer {
+  std::vector<int32_t> shape;  // OHWI for convolutions, [rows, columns] for FC / LSTM
+  std::vector<float> weights;  // in that layout
+  std::vector<float> bias;     // one per output row
+};
+
+std::vector<float> ToVector(const torch::Tensor& t) {
+  const torch::Tensor c = t.detach().to(torch::kCPU, torch::kFloat).contiguous();
+  return {c.data_ptr<float>(), c.data_ptr<float>() + c.numel()};
+}
+
+// conv (no bias) then BatchNorm in eval mode, y = gamma (x - mean) / sqrt(var + eps) + beta,
+// is one conv with w' = w * gamma / sqrt(var + eps) and b' = beta - gamma * mean / sqrt(var + eps).
+RealLayer FoldConvBn(ConvBnReluImpl& m) {
+  torch::NoGradGuard no_grad;
+  const torch::Tensor w = m.conv->weight.detach().to(torch::kCPU, torch::kFloat);
+  const auto& bn = *m.bn;
+  const torch::Tensor inv_std =
+      torch::rsqrt(bn.running_var.detach().to(torch::kCPU, torch::kFloat) + bn.options.eps());
+  const torch::Tensor gamma = bn.weight.detach().to(torch::kCPU, torch::kFloat);
+  const torch::Tensor factor = gamma * inv_std;
+  const torch::Tensor folded = (w * factor.view({-1, 1, 1, 1})).permute({0, 2, 3, 1});  // OIHW -> OHWI
+  const torch::Tensor bias = bn.bias.detach().to(torch::kCPU, torch::kFloat) -
+                             bn.running_mean.detach().to(torch::kCPU, torch::kFloat) * factor;
+  RealLayer layer;
+  for (int64_t d : folded.sizes()) layer.shape.push_back(static_cast<int32_t>(d));
+  layer.weights = ToVector(folded);
+  layer.bias = ToVector(bias);
+  return layer;
+}
+
+RealLayer LinearLayer(const torch::Tensor& weight, const torch::Tensor& bias) {
+  RealLayer layer;
+  layer.shape = {static_cast<int32_t>(weight.size(0)), static_cast<int32_t>(weight.size(1))};
+  layer.weights = ToVector(weight);
+  layer.bias = ToVector(bias);
+  return layer;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The integer graph.
+
+class GraphWriter {
+ public:
+  GraphWriter(const Calibrator& calibration, ExportReport* report) : calibration_(calibration), report_(report) {}
+
+  ModelBuilder& builder() { return builder_; }
+
+  ActivationQuantization Quantization(const std::string& name) { return calibration_.Quantize(name, &report_->points); }
+
+  // Symmetric per-row int8 weights: scale[row] = max |w[row]| / 127.
+  int AddWeights(const std::string& name, const RealLayer& layer) {
+    const int rows = layer.shape.front();
+    const size_t row_size = layer.weights.size() / size_t(rows);
+    std::vector<int8_t> q(layer.weights.size());
+    std::vector<float> scales(size_t(rows));
+    for (int r = 0; r < rows; ++r) {
+      float largest = 0;
+      for (size_t i = 0; i < row_size; ++i) largest = std::max(largest, std::abs(layer.weights[r * row_size + i]));
+      scales[size_t(r)] = largest > 0 ? largest / 127.0f : 1.0f;  // an all-zero row: any scale
+      for (size_t i = 0; i < row_size; ++i) {
+        const float v = std::round(layer.weights[r * row_size + i] / scales[size_t(r)]);
+        q[r * row_size + i] = static_cast<int8_t>(std::clamp(v, -127.0f, 127.0f));
+      }
+    }
+    return builder_.AddWeights(name + ".weight", layer.shape, q, scales);
+  }
+
+  // int32 biases at input_scale * weight_scale[row], kept inside the verifier's accumulator
+  // bound (a clamp would be reported: it never happens with trained weights).
+  int AddBias(const std::string& name, const RealLayer& layer, int input, int weights) {
+    const std::vector<float>& scales = builder_.tensor(weights).quantization->scale;
+    const int64_t row_size = int64_t(layer.weights.size()) / layer.shape.front();
+    const double limit = double(kAccumulatorLimit - 1 - row_size * 255 * 128);
+    const double input_scale = builder_.scale(input);
+    std::vector<int32_t> bias(layer.bias.size());
+    for (size_t r = 0; r < bias.size(); ++r) {
+      const double v = std::round(layer.bias[r] / (input_scale * scales[r]));
+      if (std::abs(v) > limit) ++report_->clamped_biases;
+      bias[r] = static_cast<int32_t>(std::clamp(v, -limit, limit));
+    }
+    return builder_.AddBias(name + ".bias", bias, input, weights);
+  }
+
+  std::pair<int, int> AddLayerWeights(const std::string& name, const RealLayer& layer, int input) {
+    const int weights = AddWeights(name, layer);
+    return {weights, AddBias(name, layer, input, weights)};
+  }
+
+  int Conv(const std::string& name, ConvBnReluImpl& module, int input, const ActivationQuantization& q) {
+    const RealLayer layer = FoldConvBn(module);
+    const auto [weights, bias] = AddLayerWeights(name, layer, input);
+    const auto& in_shape = builder_.tensor(input).shape;
+    const int kernel = layer.shape[1];
+    const int stride = static_cast<int>(module.conv->options.stride()->at(0));
+    const int pad = static_cast<int>(std::get<torch::ExpandingArray<2>>(module.conv->options.padding())->at(0));
+    const int out_h = static_cast<int>(ConvOutputSize(in_shape[1], kernel, stride, pad, pad));
+    const int out_w = static_cast<int>(ConvOutputSize(in_shape[2], kernel, stride, pad, pad));
+    const int output =
+        builder_.AddActivation(name, fb::ElementType::INT8, {1, out_h, out_w, layer.shape[0]}, q.scale, q.zero_point);
+    builder_.AddConv2D(Stage::kBackbone, name, input, weights, bias, output, WindowGeometry::Square(stride, pad), true);
+    return output;
+  }
+
+  int MaxPool(const std::string& name, int input, int kernel, int stride, int pad, bool ceil_mode) {
+    const auto& s = builder_.tensor(input).shape;
+    const int out_h = static_cast<int>(PoolOutputSize(s[1], kernel, stride, pad, pad, ceil_mode));
+    const int out_w = static_cast<int>(PoolOutputSize(s[2], kernel, stride, pad, pad, ceil_mode));
+    const int output = builder_.AddActivation(name, fb::ElementType::INT8, {1, out_h, out_w, s[3]},
+                                              builder_.scale(input), builder_.zero_point(input));
+    builder_.AddPool2D(Stage::kBackbone, name, fb::PoolKind::MAXIMUM, input, output, kernel, kernel,
+                       WindowGeometry::Square(stride, pad), ceil_mode);
+    return output;
+  }
+
+  int Inception(const std::string& n, InceptionImpl& block, int input) {
+    const ActivationQuantization out_q = Quantization(n);
+    const int b1 = Conv(n + ".branch1", *block.branch1, input, out_q);
+    const int b2r = Conv(n + ".branch2.0", *block.branch2->ptr<ConvBnReluImpl>(0), input, Quantization(n + ".branch2.0"));
+    const int b2 = Conv(n + ".branch2.1", *block.branch2->ptr<ConvBnReluImpl>(1), b2r, out_q);
+    const int b3r = Conv(n + ".branch3.0", *block.branch3->ptr<ConvBnReluImpl>(0), input, Quantization(n + ".branch3.0"));
+    const int b3 = Conv(n + ".branch3.1", *block.branch3->ptr<ConvBnReluImpl>(1), b3r, out_q);
+    const int b4p = MaxPool(n + ".branch4.0", input, 3, 1, 1, true);
+    const int b4 = Conv(n + ".branch4.1", *block.branch4->ptr<ConvBnReluImpl>(1), b4p, out_q);
+    const auto& s = builder_.tensor(b1).shape;
+    int channels = 0;
+    for (int branch : {b1, b2, b3, b4}) channels += builder_.tensor(branch).shape[3];
+    const int output =
+        builder_.AddActivation(n, fb::ElementType::INT8, {1, s[1], s[2], channels}, out_q.scale, out_q.zero_point);
+    builder_.AddConcat(Stage::kBackbone, n, {b1, b2, b3, b4}, output);
+    return output;
+  }
+
+  int GlobalAveragePool(int input) {
+    const auto& s = builder_.tensor(input).shape;
+    const int output = builder_.AddActivation("avgpool", fb::ElementType::INT8, {1, 1, 1, s[3]},
+                                              builder_.scale(input), builder_.zero_point(input));
+    builder_.AddPool2D(Stage::kBackbone, "avgpool", fb::PoolKind::AVERAGE, input, output, s[1], s[2], WindowGeometry(),
+                       false);
+    return output;
+  }
+
+  int FullyConnected(Stage stage, const std::string& name, const RealLayer& layer, int input, fb::ElementType type,
+                     float scale, int32_t zero_point, bool relu) {
+    const auto [weights, bias] = AddLayerWeights(name, layer, input);
+    const int output = builder_.AddActivation(name, type, {1, layer.shape[0]}, scale, zero_point);
+    builder_.AddFullyConnected(stage, name, input, weights, bias, output, relu);
+    return output;
+  }
+
+  // One torch::nn::LSTMCell (gate rows i, f, g, o, as the runtime): returns h.
+  int LstmCell(const std::string& name, torch::nn::LSTMCellImpl& cell, int x) {
+    const RealLayer input_part = LinearLayer(cell.weight_ih, cell.bias_ih + cell.bias_hh);
+    const auto [input_weights, bias] = AddLayerWeights(name + ".input", input_part, x);
+    const int units = static_cast<int>(cell.options.hidden_size());
+    const int h_state = builder_.AddState(name + ".h_state", fb::ElementType::INT8, {1, units}, kHiddenScale, 0);
+    const int recurrent_weights = AddWeights(name + ".recurrent", LinearLayer(cell.weight_hh, cell.bias_hh));
+    // Cell state at 2^-(15 - B): the smallest B whose range covers what calibration saw.
+    const RangeObserver& c = calibration_.observer(name + ".c");
+    const float largest = std::max(std::abs(c.min()), std::abs(c.max()));
+    int bits = 0;
+    while (bits < kMaxCellIntegerBits && std::ldexp(1.0f, bits) <= largest) ++bits;
+    report_->points.push_back({name + ".c", c.min(), c.max(), -std::ldexp(1.0f, bits), std::ldexp(1.0f, bits),
+                               std::ldexp(1.0f, -(15 - bits)), 0});
+    const int c_state =
+        builder_.AddState(name + ".c_state", fb::ElementType::INT16, {1, units}, std::ldexp(1.0f, -(15 - bits)), 0);
+    const int h = builder_.AddActivation(name + ".h", fb::ElementType::INT8, {1, units}, kHiddenScale, 0);
+    builder_.AddLstmCell(Stage::kRecurrent, name, x, input_weights, recurrent_weights, bias, h_state, c_state, h, bits);
+    return h;
+  }
+
+ private:
+  const Calibrator& calibration_;
+  ExportReport* report_;
+  ModelBuilder builder_;
+};
+
+fb::InputSpecT MakeInputSpec(const data::InputConfig& input) {
+  const InputTransform transform = data::MakeInputTransform(input);
+  fb::InputSpecT spec;
+  spec.width = input.width;
+  spec.height = input.height;
+  spec.channels = input.Channels();
+  spec.color_order = input.order == ChannelOrder::kGray  ? fb::ColorOrder::GRAY
+                     : input.order == ChannelOrder::kBgr ? fb::ColorOrder::BGR
+                                                         : fb::ColorOrder::RGB;
+  spec.resize = input.resize == data::InputResize::kCrop ? fb::ResizeMode::CENTER_CROP : fb::ResizeMode::WHOLE_VIEW;
+  spec.resize_shorter_side = transform.mode == ResizeMode::kCenterCrop ? transform.resize_shorter_side : 0;
+  for (int c = 0; c < input.Channels(); ++c) {
+    spec.pixel_multiplier_q16.push_back(transform.pixel_multiplier_q16[c]);
+    spec.pixel_offset_q16.push_back(transform.pixel_offset_q16[c]);
+    spec.mean.push_back(input.mean[size_t(c)]);
+    spec.std.push_back(input.std_dev[size_t(c)]);
+  }
+  return spec;
+}
+
+data::LoaderOptions EvaluationLoader(const train::TrainConfig& config, int batch_size) {
+  data::LoaderOptions options;
+  options.batch_size = batch_size;
+  options.shuffle = false;
+  options.random_crop = false;
+  options.input = config.input;
+  options.workers = config.workers;
+  return options;
+}
+
+}  // namespace
+
+std::filesystem::path GoldenPathFor(const std::filesystem::path& model_file) {
+  std::filesystem::path golden = model_file;
+  golden.replace_extension(".golden");
+  return golden;
+}
+
+ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesystem::path& calibration_data,
+                       const ExportOptions& options, const std::filesystem::path& model_file) {
+  if (options.calibration_frames < 1) throw std::invalid_argument("export: --calib-frames must be at least 1");
+  if (options.golden_frames < 0) throw std::invalid_argument("export: --golden must not be negative");
+  const std::filesystem::path checkpoint = train::CheckpointPath(run_dir);
+  const train::TrainConfig config = train::ReadCheckpointConfig(checkpoint);
+  train::ConfigureThreads(options.threads);
+  model::PoseNet net(train::ModelOptions(config));
+  train::LoadCheckpoint(checkpoint, net, nullptr, nullptr, torch::kCPU);
+  net->eval();
+
+  // Calibration windows: the run's sequence length, consecutive frames, until N frames.
+  const data::Dataset calibration_set = data::LoadDataset(calibration_data, data::Split::kTrain, config.format);
+  const int length = std::max(1, config.sequence_length);
+  std::vector<data::Window> windows = data::MakeSequences(calibration_set, length, length);
+  // Spread the windows over the whole set rather than its first recording.
+  const size_t wanted = size_t((options.calibration_frames + length - 1) / length);
+  if (windows.size() > wanted) {
+    std::vector<data::Window> spread;
+    for (size_t i = 0; i < wanted; ++i) spread.push_back(windows[i * windows.size() / wanted]);
+    windows = std::move(spread);
+  }
+  if (windows.empty()) throw std::runtime_error("export: no calibration windows in " + calibration_data.string());
+
+  ExportReport report;
+  report.model_file = model_file;
+  Calibrator calibrator(net, options);
+  {
+    data::BatchLoader loader(calibration_set, windows, EvaluationLoader(config, std::max(1, 8 / length)));
+    std::optional<util::Progress> progress;
+    if (options.progress) progress.emplace("calibrate", int64_t(windows.size()) * length, "frames");
+    data::Batch batch;
+    int64_t done = 0;
+    while (loader.Next(&batch)) {
+      const torch::Tensor frames = torch::from_blob(batch.images.data(), {batch.batch, batch.length, batch.height,
+                                                                          batch.width, batch.channels},
+                                                    torch::kChar);
+      calibrator.Run(frames);
+      done += int64_t(batch.batch) * batch.length;
+      if (progress) progress->Update(done);
+    }
+    report.calibration_frames = static_cast<int>(done);
+  }
+
+  GraphWriter writer(calibrator, &report);
+  ModelBuilder& b = writer.builder();
+  const data::InputConfig& input_config = config.input;
+  const int input = b.AddActivation("input", fb::ElementType::INT8,
+                                    {1, input_config.height, input_config.width, input_config.Channels()},
+                                    input_config.quantization.scale, input_config.quantization.zero_point);
+  b.SetInput(MakeInputSpec(input_config), input);
+  int x = input;
+  for (const auto& stage : net->backbone->stages()) {
+    switch (stage.spec.kind) {
+      case StageKind::kConv:
+        x = writer.Conv(stage.spec.conv.name, *stage.module.ptr()->as<ConvBnReluImpl>(), x,
+                        writer.Quantization(stage.spec.conv.name));
+        break;
+      case StageKind::kMaxPool:
+        x = writer.MaxPool(stage.spec.pool.name, x, stage.spec.pool.kernel, stage.spec.pool.stride,
+                           stage.spec.pool.padding, stage.spec.pool.ceil_mode);
+        break;
+      case StageKind::kInception:
+        x = writer.Inception(stage.spec.inception.name, *stage.module.ptr()->as<InceptionImpl>(), x);
+        break;
+    }
+  }
+  const int feature = writer.GlobalAveragePool(x);
+  b.SetFeatureTensor(feature);
+
+  int position_input = feature, orientation_input = feature;
+  torch::nn::Linear fc_position{nullptr}, fc_orientation{nullptr};
+  if (config.head == model::HeadKind::kFc) {
+    const ActivationQuantization q = writer.Quantization("fc_head.fc");
+    const int hidden = writer.FullyConnected(Stage::kReadout, "fc_head.fc",
+                                             LinearLayer(net->fc_head->fc->weight, net->fc_head->fc->bias), feature,
+                                             fb::ElementType::INT8, q.scale, q.zero_point, true);
+    position_input = orientation_input = hidden;
+    fc_position = net->fc_head->fc_position;
+    fc_orientation = net->fc_head->fc_orientation;
+  } else {
+    position_input = writer.LstmCell("lstm_head.position_cell", *net->lstm_head->position_cell, feature);
+    orientation_input = writer.LstmCell("lstm_head.orientation_cell", *net->lstm_head->orientation_cell, feature);
+    fc_position = net->lstm_head->fc_position;
+    fc_orientation = net->lstm_head->fc_orientation;
+  }
+  const int position = writer.FullyConnected(Stage::kReadout, "fc_position",
+                                             LinearLayer(fc_position->weight, fc_position->bias), position_input,
+                                             fb::ElementType::INT32, kPositionScale, 0, false);
+  const int orientation = writer.FullyConnected(Stage::kReadout, "fc_orientation",
+                                                LinearLayer(fc_orientation->weight, fc_orientation->bias),
+                                                orientation_input, fb::ElementType::INT32, kOrientationScale, 0, false);
+  const int pose = b.AddPoseTensor("pose");
+  b.AddPoseOutput(Stage::kReadout, "pose", position, orientation, pose);
+  b.SetOutputTensor(pose);
+  b.SetSequenceLength(length);
+
+  b.AddMetadata("generator", "kestrel export");
+  b.AddMetadata("project_version", KESTREL_PROJECT_VERSION);
+  b.AddMetadata("training_config", train::ToJson(config).dump());
+  b.AddMetadata("checkpoint", std::filesystem::absolute(run_dir).string());
+  b.AddMetadata("dataset", config.data);
+  b.AddMetadata("input_mode", data::ToString(config.input.resize));
+  b.AddMetadata("calibration_method", ToString(options.calibration));
+  if (options.calibration == CalibrationMethod::kPercentile) {
+    b.AddMetadata("calibration_percentile", std::to_string(options.percentile));
+  }
+  b.AddMetadata("calibration_data", calibration_data.string());
+  b.AddMetadata("calibration_frames", std::to_string(report.calibration_frames));
+  const std::vector<uint8_t> bytes = b.Finish();
+  report.model_bytes = bytes.size();
+
+  if (options.golden_frames > 0) {
+    // The first frames of the calibration data's first recording, in order.
+    std::vector<std::vector<int8_t>> inputs;
+    std::vector<std::string> sources;
+    data::BatchLoader loader(calibration_set, data::MakeSequences(calibration_set, 1, 1), EvaluationLoader(config, 1));
+    data::Batch batch;
+    while (static_cast<int>(inputs.size()) < options.golden_frames && loader.Next(&batch)) {
+      inputs.push_back(batch.images);
+      sources.push_back(calibration_set.frames[batch.frames[0].frame_index].image.string());
+    }
+    const GoldenSet golden = MakeGolden(bytes, HeadMode::kSlidingWindow, length, inputs, sources);
+    const GoldenReplay replay = ReplayGolden(bytes, golden);
+    if (replay.mismatched_values != 0) {
+      throw std::runtime_error("export: the runtime disagrees with the integer reference on the golden frames (" +
+                               std::to_string(replay.mismatched_values) + " values; first: " + replay.first_mismatch +
+                               ")");
+    }
+    report.golden_file = GoldenPathFor(model_file);
+    report.golden_frames = static_cast<int>(golden.frames.size());
+    WriteFileAtomically(report.golden_file.string(), SerializeGolden(golden, bytes));
+  }
+  WriteFileAtomically(model_file.string(), bytes);
+  return report;
+}
+
+}  // namespace kestrel::exporter

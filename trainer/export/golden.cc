@@ -1,0 +1,261 @@
+#include "trainer/export/golden.h"
+
+#include <algorithm>
+#include <cstring>
+#include <stdexcept>
+
+#include "kestrel/model.h"
+#include "kestrel/schema/kestrel_golden_generated.h"
+#include "kestrel/session.h"
+#include "trainer/export/model_file.h"
+
+namespace kestrel::exporter {
+namespace {
+
+constexpr uint32_t kGoldenFormatVersion = 1;
+
+int64_t ElementCountOf(const fb::TensorT& t) {
+  int64_t n = 1;
+  for (int d : t.shape) n *= d;
+  return n;
+}
+
+size_t ElementBytesOf(fb::ElementType type) {
+  return type == fb::ElementType::INT8 ? 1 : type == fb::ElementType::INT16 ? 2 : 4;
+}
+
+std::vector<uint8_t> Encode(const std::vector<int64_t>& values, fb::ElementType type) {
+  const size_t bytes = ElementBytesOf(type);
+  std::vector<uint8_t> out(values.size() * bytes);
+  for (size_t i = 0; i < values.size(); ++i) {
+    const int32_t v = static_cast<int32_t>(values[i]);
+    if (bytes == 1) {
+      out[i] = static_cast<uint8_t>(static_cast<int8_t>(v));
+    } else if (bytes == 2) {
+      const int16_t h = static_cast<int16_t>(v);
+      std::memcpy(&out[2 * i], &h, 2);
+    } else {
+      std::memcpy(&out[4 * i], &v, 4);
+    }
+  }
+  return out;
+}
+
+int64_t LoadElement(const uint8_t* p, fb::ElementType type) {
+  switch (type) {
+    case fb::ElementType::INT8:
+      return static_cast<int8_t>(*p);
+    case fb::ElementType::INT16: {
+      int16_t v;
+      std::memcpy(&v, p, 2);
+      return v;
+    }
+    case fb::ElementType::INT32: {
+      int32_t v;
+      std::memcpy(&v, p, 4);
+      return v;
+    }
+  }
+  return 0;
+}
+
+std::vector<int64_t> Decode(const uint8_t* bytes, size_t size, fb::ElementType type) {
+  const size_t element = ElementBytesOf(type);
+  std::vector<int64_t> out(size / element);
+  for (size_t i = 0; i < out.size(); ++i) out[i] = LoadElement(bytes + i * element, type);
+  return out;
+}
+
+// Reads a runtime tensor (an NHWC view with a pixel stride, or dense) into values.
+std::vector<int64_t> ReadTensor(const fb::Tensor& t, const uint8_t* data, int32_t pixel_stride) {
+  const fb::ElementType type = t.type();
+  const size_t element = ElementBytesOf(type);
+  const auto* shape = t.shape();
+  std::vector<int64_t> out;
+  if (shape->size() == 4 && pixel_stride > 0) {
+    const int64_t pixels = int64_t{shape->Get(1)} * shape->Get(2);
+    const int64_t channels = shape->Get(3);
+    out.reserve(pixels * channels);
+    for (int64_t p = 0; p < pixels; ++p) {
+      for (int64_t c = 0; c < channels; ++c) out.push_back(LoadElement(data + (p * pixel_stride + c) * element, type));
+    }
+  } else {
+    int64_t n = 1;
+    for (int32_t d : *shape) n *= d;
+    for (int64_t i = 0; i < n; ++i) out.push_back(LoadElement(data + i * element, type));
+  }
+  return out;
+}
+
+struct Capture {
+  const Model* model = nullptr;
+  std::map<int, std::vector<int64_t>> tensors;
+};
+
+void AfterOperator(void* context, Stage, int32_t, int32_t output_tensor, const void* data, int32_t pixel_stride) {
+  auto* capture = static_cast<Capture*>(context);
+  capture->tensors[output_tensor] =
+      ReadTensor(capture->model->tensor(output_tensor), static_cast<const uint8_t*>(data), pixel_stride);
+}
+
+}  // namespace
+
+GoldenSet MakeGolden(const std::vector<uint8_t>& model_bytes, HeadMode mode, int window,
+                     const std::vector<std::vector<int8_t>>& inputs, const std::vector<std::string>& sources) {
+  IntegerReference reference(model_bytes, mode, window);
+  const fb::ModelT& model = reference.model();
+  GoldenSet golden;
+  golden.model_weights_crc32 = model.weights_crc32;
+  golden.mode = mode;
+  golden.window = reference.window();
+  for (size_t f = 0; f < inputs.size(); ++f) {
+    GoldenFrame frame;
+    frame.input = inputs[f];
+    frame.pose = reference.Push(inputs[f]);
+    frame.source = f < sources.size() ? sources[f] : "";
+    for (size_t i = 0; i < model.tensors.size(); ++i) {
+      const int index = static_cast<int>(i);
+      if (model.tensors[i]->buffer != 0 || index == model.input_tensor) continue;
+      const std::vector<int64_t>& values = reference.tensor(index);
+      if (static_cast<int64_t>(values.size()) == ElementCountOf(*model.tensors[i])) frame.tensors[index] = values;
+    }
+    golden.frames.push_back(std::move(frame));
+  }
+  return golden;
+}
+
+std::vector<uint8_t> SerializeGolden(const GoldenSet& golden, const std::vector<uint8_t>& model_bytes) {
+  flatbuffers::Verifier verifier(model_bytes.data(), model_bytes.size());
+  if (!fb::VerifyModelBuffer(verifier)) throw std::runtime_error("golden: the model bytes are not a Kestrel model");
+  const fb::Model* model = fb::GetModel(model_bytes.data());
+  fb::GoldenT g;
+  g.format_version = kGoldenFormatVersion;
+  g.model_weights_crc32 = golden.model_weights_crc32;
+  g.head_mode = golden.mode == HeadMode::kCarriedState ? fb::GoldenHeadMode::CARRIED_STATE
+                                                        : fb::GoldenHeadMode::SLIDING_WINDOW;
+  g.window = golden.window;
+  for (const GoldenFrame& frame : golden.frames) {
+    auto f = std::make_unique<fb::GoldenFrameT>();
+    f->input = frame.input;
+    f->pose.assign(frame.pose.begin(), frame.pose.end());
+    f->source = frame.source;
+    for (const auto& [index, values] : frame.tensors) {
+      auto t = std::make_unique<fb::TensorValuesT>();
+      t->tensor = index;
+      t->data = Encode(values, model->tensors()->Get(index)->type());
+      f->tensors.push_back(std::move(t));
+    }
+    g.frames.push_back(std::move(f));
+  }
+  flatbuffers::FlatBufferBuilder builder;
+  builder.Finish(fb::Golden::Pack(builder, &g), fb::GoldenIdentifier());
+  return {builder.GetBufferPointer(), builder.GetBufferPointer() + builder.GetSize()};
+}
+
+GoldenSet ParseGolden(const std::vector<uint8_t>& bytes, const std::vector<uint8_t>& model_bytes) {
+  flatbuffers::Verifier verifier(bytes.data(), bytes.size());
+  if (!fb::VerifyGoldenBuffer(verifier)) throw std::runtime_error("golden: the bytes are not a Kestrel golden file");
+  flatbuffers::Verifier model_verifier(model_bytes.data(), model_bytes.size());
+  if (!fb::VerifyModelBuffer(model_verifier)) throw std::runtime_error("golden: the model bytes are not a Kestrel model");
+  const fb::Golden* g = fb::GetGolden(bytes.data());
+  const fb::Model* model = fb::GetModel(model_bytes.data());
+  if (g->format_version() != kGoldenFormatVersion) {
+    throw std::runtime_error("golden: format version " + std::to_string(g->format_version()) + ", this build reads " +
+                             std::to_string(kGoldenFormatVersion));
+  }
+  if (g->model_weights_crc32() != model->weights_crc32()) {
+    throw std::runtime_error("golden: the vectors belong to a model with weights CRC " +
+                             std::to_string(g->model_weights_crc32()) + ", this model's is " +
+                             std::to_string(model->weights_crc32()));
+  }
+  GoldenSet golden;
+  golden.model_weights_crc32 = g->model_weights_crc32();
+  golden.mode = g->head_mode() == fb::GoldenHeadMode::CARRIED_STATE ? HeadMode::kCarriedState
+                                                                     : HeadMode::kSlidingWindow;
+  golden.window = g->window();
+  if (g->frames() == nullptr) return golden;
+  const uint32_t tensor_count = model->tensors() ? model->tensors()->size() : 0;
+  for (const fb::GoldenFrame* f : *g->frames()) {
+    GoldenFrame frame;
+    if (f->input()) frame.input.assign(f->input()->begin(), f->input()->end());
+    if (!f->pose() || f->pose()->size() != 7) throw std::runtime_error("golden: a frame lacks its 7 pose values");
+    for (uint32_t i = 0; i < 7; ++i) frame.pose[i] = f->pose()->Get(i);
+    if (f->source()) frame.source = f->source()->str();
+    if (f->tensors()) {
+      for (const fb::TensorValues* t : *f->tensors()) {
+        if (t->tensor() < 0 || static_cast<uint32_t>(t->tensor()) >= tensor_count || !t->data()) {
+          throw std::runtime_error("golden: tensor index " + std::to_string(t->tensor()) + " is not in the model");
+        }
+        frame.tensors[t->tensor()] =
+            Decode(t->data()->data(), t->data()->size(), model->tensors()->Get(t->tensor())->type());
+      }
+    }
+    golden.frames.push_back(std::move(frame));
+  }
+  return golden;
+}
+
+GoldenReplay ReplayGolden(const std::vector<uint8_t>& model_bytes, const GoldenSet& golden,
+                          const kernels::KernelTable* kernels) {
+  const AlignedBytes aligned(model_bytes);
+  Model model;
+  Status status = model.Load(aligned.data(), aligned.size());
+  if (!status.ok()) throw std::runtime_error(std::string("golden replay: the model does not load: ") + status.message());
+  if (model.fb().weights_crc32() != golden.model_weights_crc32) {
+    throw std::runtime_error("golden replay: the golden vectors belong to another model (weights CRC differs)");
+  }
+  SessionOptions options;
+  options.head_mode =
+      golden.mode == HeadMode::kCarriedState ? kestrel::HeadMode::kCarriedState : kestrel::HeadMode::kSlidingWindow;
+  options.window_length = golden.window;
+  options.kernels = kernels;
+  std::vector<uint8_t> scratch(MemoryPlan::BookkeepingBytes(model));
+  MemoryReport need;
+  status = Session::Measure(model, options, scratch.data(), scratch.size(), &need);
+  if (!status.ok()) throw std::runtime_error(std::string("golden replay: ") + status.message());
+  AlignedBytes arena(need.arena_bytes);
+  Session session;
+  status = session.Init(model, options, arena.data(), arena.size());
+  if (!status.ok()) throw std::runtime_error(std::string("golden replay: ") + status.message());
+  Capture capture;
+  capture.model = &model;
+  session.set_observer(OperatorObserver{&AfterOperator, &capture});
+
+  GoldenReplay replay;
+  for (size_t f = 0; f < golden.frames.size(); ++f) {
+    const GoldenFrame& frame = golden.frames[f];
+    capture.tensors.clear();
+    Pose pose;
+    status = session.PushInput(frame.input.data(), frame.input.size(), &pose);
+    if (!status.ok()) throw std::runtime_error("golden replay: frame " + std::to_string(f) + ": " + status.message());
+    // State tensors change in place (the observer sees the operators' outputs): read them after the frame.
+    for (int32_t i = 0; i < model.tensor_count(); ++i) {
+      if (model.tensor(i).is_state()) capture.tensors[i] = ReadTensor(model.tensor(i), session.interpreter().tensor_data(i), 0);
+    }
+    auto compare = [&](const std::string& what, int64_t expected, int64_t actual) {
+      ++replay.compared_values;
+      if (expected == actual) return;
+      ++replay.mismatched_values;
+      replay.max_abs_diff = std::max(replay.max_abs_diff, expected > actual ? expected - actual : actual - expected);
+      if (replay.first_mismatch.empty()) {
+        replay.first_mismatch = "frame " + std::to_string(f) + ", " + what + ": golden " + std::to_string(expected) +
+                                ", runtime " + std::to_string(actual);
+      }
+    };
+    for (const auto& [index, expected] : frame.tensors) {
+      const auto found = capture.tensors.find(index);
+      const std::string name = "tensor '" + std::string(model.tensor(index).name() ? model.tensor(index).name()->c_str() : "") + "'";
+      if (found == capture.tensors.end() || found->second.size() != expected.size()) {
+        ++replay.mismatched_values;
+        if (replay.first_mismatch.empty()) replay.first_mismatch = "frame " + std::to_string(f) + ", " + name + " was not written";
+        continue;
+      }
+      for (size_t e = 0; e < expected.size(); ++e) compare(name + " element " + std::to_string(e), expected[e], found->second[e]);
+    }
+    for (int i = 0; i < 7; ++i) compare("pose value " + std::to_string(i), frame.pose[i], pose.raw[i]);
+    ++replay.frames;
+  }
+  return replay;
+}
+
+}  // namespace kestrel::exporter
