@@ -1,0 +1,92 @@
+// Batches of preprocessed int8 frames with their labels, made by worker threads.
+//
+// An epoch is a fixed plan of samples: every window once as is and, with rotation augmentation,
+// once more rotated by an angle drawn from U(-deg, deg) (one angle for the whole window, as a
+// rolled camera would film it); shuffled when asked. The plan, every angle and every crop offset
+// are drawn from (seed, epoch, sample) alone, and batches come out in plan order, so the
+// batches are the same for any worker count and thread timing, and an epoch can be replayed
+// (resume) from its number.
+//
+// Per sample and frame: decode once with OpenCV (cached in memory within `cache_bytes`), rotate
+// the ORIGINAL image about its centre with cv::warpAffine (square pixels; the label becomes
+// geometry::RollCamera), then kestrel::Preprocess, the onboard function, writes the int8 input.
+#ifndef KESTREL_TRAINER_DATA_BATCH_LOADER_H_
+#define KESTREL_TRAINER_DATA_BATCH_LOADER_H_
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "trainer/data/dataset.h"
+#include "trainer/data/input_config.h"
+
+namespace kestrel::data {
+
+struct LoaderOptions {
+  int batch_size = 8;
+  bool shuffle = true;
+  uint64_t seed = 0;
+  int workers = 2;                  // 0: the consumer's thread makes each batch inside Next
+  int queue_capacity = 4;           // batches made ahead of the consumer, at most
+  double augment_rotation_deg = 0;  // 0: no rotated copies; paper: 20
+  bool random_crop = true;          // InputResize::kCrop: random (true) or centred (false) crops
+  InputConfig input;
+  bool drop_last = false;                // drop the last, smaller batch of an epoch
+  size_t cache_bytes = size_t{2} << 30;  // decoded images kept in memory, at most
+};
+
+// Where one frame of a batch came from.
+struct FrameRef {
+  size_t frame_index = 0;   // into Dataset::frames
+  size_t window_index = 0;  // into the windows given to the loader
+  double rotation_deg = 0;  // counter-clockwise on screen (getRotationMatrix2D's sign)
+  int crop_x = 0;           // crop window in the resized frame (kCrop), 0 for kWholeView
+  int crop_y = 0;
+};
+
+// Element [b][l] of a window-major batch is sample b, step l.
+struct Batch {
+  int batch = 0;
+  int length = 0;
+  int height = 0;
+  int width = 0;
+  int channels = 0;
+  std::vector<int8_t> images;       // batch * length * height * width * channels, NHWC per frame
+  std::vector<float> positions;     // batch * length * 3: camera centre (m)
+  std::vector<float> orientations;  // batch * length * 4: q_wc as (w, x, y, z), w >= 0
+  std::vector<FrameRef> frames;     // batch * length
+  double wait_seconds = 0;          // how long Next waited for this batch
+};
+
+class BatchLoader {
+ public:
+  // All windows must have the same length. The loader keeps references to `dataset`; it must
+  // outlive the loader. Throws std::invalid_argument for bad options or windows.
+  BatchLoader(const Dataset& dataset, std::vector<Window> windows, LoaderOptions options);
+  ~BatchLoader();
+  BatchLoader(const BatchLoader&) = delete;
+  BatchLoader& operator=(const BatchLoader&) = delete;
+
+  // Starts epoch `epoch` (any order; an unfinished epoch is abandoned). Next starts epoch 0
+  // when no epoch was started.
+  void StartEpoch(int64_t epoch);
+
+  // The next batch of the current epoch; false at its end. Throws std::runtime_error when a
+  // frame cannot be read or preprocessed (naming the image).
+  bool Next(Batch* batch);
+
+  int64_t SamplesPerEpoch() const;  // windows, times 2 with rotation augmentation
+  int64_t BatchesPerEpoch() const;
+  // Seconds Next spent waiting for data in the current epoch (sum of Batch::wait_seconds).
+  double EpochWaitSeconds() const;
+  const LoaderOptions& options() const;
+
+ private:
+  class Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace kestrel::data
+
+#endif  // KESTREL_TRAINER_DATA_BATCH_LOADER_H_

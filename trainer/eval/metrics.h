@@ -1,0 +1,72 @@
+// Pose errors and their summary (DESIGN.md, "Errors"), the two learning-free baselines, and the
+// per-frame CSV of an evaluation.
+#ifndef KESTREL_TRAINER_EVAL_METRICS_H_
+#define KESTREL_TRAINER_EVAL_METRICS_H_
+
+#include <cstdint>
+#include <filesystem>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "trainer/data/dataset.h"
+#include "trainer/geometry/pose.h"
+
+namespace kestrel::eval {
+
+struct FrameError {
+  double position_m = 0;
+  double orientation_deg = 0;
+};
+
+// Median (mean of the two middle values for an even count), mean, and the share of frames
+// (0..1) within both thresholds of each pair.
+struct ErrorSummary {
+  int64_t frames = 0;
+  double median_position_m = 0;
+  double median_orientation_deg = 0;
+  double mean_position_m = 0;
+  double mean_orientation_deg = 0;
+  double within_025m_2deg = 0;
+  double within_05m_5deg = 0;
+  double within_5m_10deg = 0;
+};
+
+FrameError ComputeFrameError(const geometry::CameraPose& truth, const geometry::CameraPose& predicted);
+// Throws std::invalid_argument when the sizes differ.
+std::vector<FrameError> ComputeFrameErrors(const std::vector<geometry::CameraPose>& truth,
+                                           const std::vector<geometry::CameraPose>& predicted);
+// Throws std::invalid_argument for no frames.
+ErrorSummary Summarize(const std::vector<FrameError>& errors);
+// Keys: frames, median_position_m, median_orientation_deg, mean_position_m,
+// mean_orientation_deg, within_025m_2deg, within_05m_5deg, within_5m_10deg.
+nlohmann::json ToJson(const ErrorSummary& summary);
+
+std::vector<geometry::CameraPose> Poses(const data::Dataset& dataset);
+
+// The mean of the poses: mean centre, and the quaternion average of Markley et al. (the
+// eigenvector of sum q q^T with the largest eigenvalue), which ignores the sign of each q.
+geometry::CameraPose MeanPose(const std::vector<geometry::CameraPose>& poses);
+
+// Baseline 1: every test frame gets the mean training pose.
+std::vector<geometry::CameraPose> MeanPoseBaseline(const data::Dataset& train, const data::Dataset& test);
+
+// Baseline 2: every test frame gets the pose of the training frame whose thumbnail (gray,
+// resized to width x height with area averaging, each thumbnail shifted to zero mean) is
+// nearest in L2. Reads every image once.
+struct ThumbnailOptions {
+  int width = 16;
+  int height = 12;
+};
+std::vector<geometry::CameraPose> NearestThumbnailBaseline(const data::Dataset& train, const data::Dataset& test,
+                                                           const ThumbnailOptions& options = {});
+
+// One row per frame: recording, frame_number, image, true and predicted centre and q_wc
+// (w, x, y, z), position_error_m, orientation_error_deg. Throws when sizes differ or the file
+// cannot be written.
+void WriteFrameCsv(const std::filesystem::path& path, const data::Dataset& dataset,
+                   const std::vector<geometry::CameraPose>& predicted);
+
+}  // namespace kestrel::eval
+
+#endif  // KESTREL_TRAINER_EVAL_METRICS_H_
