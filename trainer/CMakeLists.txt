@@ -16,3 +16,10 @@ target_link_libraries(kestrel_progress PRIVATE kestrel_warnings)
 add_library(kestrel_model_spec STATIC model/googlenet_spec.cc)
 target_include_directories(kestrel_model_spec PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_model_spec PRIVATE kestrel_warnings)
+
+# kestrel_data - dataset loaders, input configuration, batch loader (OpenCV + runtime, no libtorch)
+add_library(kestrel_data STATIC data/dataset.cc data/input_config.cc data/batch_loader.cc)
+target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_data
+  PUBLIC kestrel_geometry kestrel_runtime
+  PRIVATE opencv_core opencv_imgproc opencv_imgcodecs Threads::Threads kestrel_warnings)

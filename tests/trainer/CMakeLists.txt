@@ -1,1 +1,5 @@
 # (filled in by the issues that build this layer)
+
+# Data side of the trainer (no libtorch): pose conventions, dataset loaders, batch loader, evaluation.
+kestrel_add_gtest(trainer_pose_test SOURCES pose_test.cc LIBS kestrel_geometry opencv_imgproc LABELS trainer)
+kestrel_add_gtest(trainer_dataset_test SOURCES dataset_test.cc LIBS kestrel_data LABELS trainer)

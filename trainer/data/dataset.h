@@ -1,7 +1,8 @@
 // Camera pose datasets on disk: 7-Scenes, Cambridge Landmarks and Kestrel's plain pose list
 // (docs/datasets.md). Every loader returns the same thing: frames with their image path and
-// their label in the conventions of trainer/geometry/pose.h, ordered by recording, then frame
-// number. Bad input throws std::runtime_error naming the file (and line) at fault.
+// their label in the conventions of trainer/geometry/pose.h, ordered by recording (natural
+// order: seq2 before seq10), then frame number. Bad input throws std::runtime_error naming the
+// file (and line) at fault.
 #ifndef KESTREL_TRAINER_DATA_DATASET_H_
 #define KESTREL_TRAINER_DATA_DATASET_H_
 

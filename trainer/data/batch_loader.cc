@@ -1,0 +1,351 @@
+#include "trainer/data/batch_loader.h"
+
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <exception>
+#include <map>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace kestrel::data {
+namespace {
+
+// SplitMix64: a portable generator, so plans are the same with every standard library (the
+// distributions of <random> are implementation defined).
+class Random {
+ public:
+  explicit Random(uint64_t seed) : state_(seed) {}
+  uint64_t Next() {
+    uint64_t z = (state_ += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  }
+  double Uniform01() { return double(Next() >> 11) * 0x1.0p-53; }  // [0, 1)
+  uint64_t Below(uint64_t n) { return uint64_t((static_cast<unsigned __int128>(Next()) * n) >> 64); }
+
+ private:
+  uint64_t state_;
+};
+
+// Independent streams: the seed of (seed, epoch, item, purpose).
+uint64_t StreamSeed(uint64_t seed, int64_t epoch, uint64_t item, uint64_t purpose) {
+  Random mix(seed);
+  uint64_t s = mix.Next() ^ uint64_t(epoch);
+  s = Random(s).Next() ^ item;
+  s = Random(s).Next() ^ purpose;
+  return Random(s).Next();
+}
+
+enum Purpose : uint64_t { kShuffle = 1, kAngle = 2, kCrop = 3 };
+
+struct Sample {
+  size_t window = 0;
+  double rotation_deg = 0;
+  double crop_u = 0.5;  // where the crop window sits, as a fraction of the free range (x, y)
+  double crop_v = 0.5;
+};
+
+struct Plan {
+  int64_t epoch = 0;
+  std::vector<Sample> samples;
+};
+
+struct Slot {
+  Batch batch;
+  std::exception_ptr error;
+};
+
+}  // namespace
+
+class BatchLoader::Impl {
+ public:
+  Impl(const Dataset& dataset, std::vector<Window> windows, LoaderOptions options)
+      : dataset_(dataset), windows_(std::move(windows)), options_(std::move(options)) {
+    if (options_.batch_size < 1) throw std::invalid_argument("loader: batch_size must be at least 1");
+    if (options_.workers < 0) throw std::invalid_argument("loader: workers must be >= 0");
+    if (options_.queue_capacity < 1) throw std::invalid_argument("loader: queue_capacity must be at least 1");
+    if (!(options_.augment_rotation_deg >= 0 && options_.augment_rotation_deg <= 180)) {
+      throw std::invalid_argument("loader: augment_rotation_deg must lie in [0, 180]");
+    }
+    if (windows_.empty()) throw std::invalid_argument("loader: no windows");
+    length_ = windows_[0].length;
+    for (size_t i = 0; i < windows_.size(); ++i) {
+      const Window& w = windows_[i];
+      if (w.length != length_ || w.length < 1 || w.first + size_t(w.length) > dataset_.frames.size()) {
+        throw std::invalid_argument("loader: window " + std::to_string(i) + " (first " + std::to_string(w.first) +
+                                    ", length " + std::to_string(w.length) + ") does not fit the " +
+                                    std::to_string(dataset_.frames.size()) + " frames or differs in length from " +
+                                    std::to_string(length_));
+      }
+    }
+    transform_ = MakeInputTransform(options_.input);
+    frame_values_ = size_t(transform_.width) * size_t(transform_.height) * size_t(OutputChannels(transform_));
+    cache_.resize(dataset_.frames.size());
+    for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this] { WorkerLoop(); });
+  }
+
+  ~Impl() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    work_ready_.notify_all();
+    for (std::thread& worker : workers_) worker.join();
+  }
+
+  int64_t SamplesPerEpoch() const { return int64_t(windows_.size()) * (options_.augment_rotation_deg > 0 ? 2 : 1); }
+
+  int64_t BatchesPerEpoch() const {
+    const int64_t samples = SamplesPerEpoch();
+    return options_.drop_last ? samples / options_.batch_size
+                              : (samples + options_.batch_size - 1) / options_.batch_size;
+  }
+
+  void StartEpoch(int64_t epoch) {
+    auto plan = std::make_shared<Plan>(MakePlan(epoch));
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      plan_ = std::move(plan);
+      ++generation_;
+      next_claim_ = 0;
+      next_deliver_ = 0;
+      ready_.clear();
+      wait_seconds_ = 0;
+      started_ = true;
+    }
+    work_ready_.notify_all();
+  }
+
+  bool Next(Batch* batch) {
+    if (!started_) StartEpoch(0);
+    const auto start = std::chrono::steady_clock::now();
+    Slot slot;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      if (next_deliver_ >= BatchesPerEpoch()) return false;
+      const int64_t index = next_deliver_;
+      if (workers_.empty()) {
+        const std::shared_ptr<const Plan> plan = plan_;
+        lock.unlock();
+        slot = MakeSlot(*plan, index);
+        lock.lock();
+      } else {
+        batch_done_.wait(lock, [&] { return ready_.count(index) != 0; });
+        slot = std::move(ready_[index]);
+        ready_.erase(index);
+      }
+      ++next_deliver_;
+    }
+    work_ready_.notify_all();  // a queue place became free
+    if (slot.error) std::rethrow_exception(slot.error);
+    *batch = std::move(slot.batch);
+    batch->wait_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::lock_guard<std::mutex> lock(mutex_);
+    wait_seconds_ += batch->wait_seconds;
+    return true;
+  }
+
+  double EpochWaitSeconds() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return wait_seconds_;
+  }
+
+  const LoaderOptions& options() const { return options_; }
+
+ private:
+  Plan MakePlan(int64_t epoch) const {
+    Plan plan;
+    plan.epoch = epoch;
+    const bool rotate = options_.augment_rotation_deg > 0;
+    const bool random_crop = options_.input.resize == InputResize::kCrop && options_.random_crop;
+    for (int copy = 0; copy < (rotate ? 2 : 1); ++copy) {
+      for (size_t w = 0; w < windows_.size(); ++w) {
+        Sample sample;
+        sample.window = w;
+        const uint64_t item = uint64_t(w) * 2 + uint64_t(copy);
+        if (copy == 1) {
+          Random random(StreamSeed(options_.seed, epoch, item, kAngle));
+          sample.rotation_deg = (2 * random.Uniform01() - 1) * options_.augment_rotation_deg;
+        }
+        if (random_crop) {
+          Random random(StreamSeed(options_.seed, epoch, item, kCrop));
+          sample.crop_u = random.Uniform01();
+          sample.crop_v = random.Uniform01();
+        }
+        plan.samples.push_back(sample);
+      }
+    }
+    if (options_.shuffle) {  // Fisher-Yates
+      Random random(StreamSeed(options_.seed, epoch, 0, kShuffle));
+      for (size_t i = plan.samples.size(); i > 1; --i) std::swap(plan.samples[i - 1], plan.samples[random.Below(i)]);
+    }
+    return plan;
+  }
+
+  void WorkerLoop() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (true) {
+      work_ready_.wait(lock, [&] {
+        return stop_ ||
+               (started_ && next_claim_ < BatchesPerEpoch() && next_claim_ < next_deliver_ + options_.queue_capacity);
+      });
+      if (stop_) return;
+      const int64_t index = next_claim_++;
+      const uint64_t generation = generation_;
+      const std::shared_ptr<const Plan> plan = plan_;
+      lock.unlock();
+      Slot slot = MakeSlot(*plan, index);
+      lock.lock();
+      if (generation == generation_) {
+        ready_[index] = std::move(slot);
+        batch_done_.notify_all();
+      }
+    }
+  }
+
+  Slot MakeSlot(const Plan& plan, int64_t index) {
+    Slot slot;
+    try {
+      MakeBatch(plan, index, &slot.batch);
+    } catch (...) {
+      slot.error = std::current_exception();
+    }
+    return slot;
+  }
+
+  void MakeBatch(const Plan& plan, int64_t index, Batch* batch) {
+    const size_t begin = size_t(index) * size_t(options_.batch_size);
+    const size_t end = std::min(plan.samples.size(), begin + size_t(options_.batch_size));
+    batch->batch = int(end - begin);
+    batch->length = length_;
+    batch->height = transform_.height;
+    batch->width = transform_.width;
+    batch->channels = OutputChannels(transform_);
+    const size_t frames = size_t(batch->batch) * size_t(length_);
+    batch->images.resize(frames * frame_values_);
+    batch->positions.resize(frames * 3);
+    batch->orientations.resize(frames * 4);
+    batch->frames.resize(frames);
+    size_t k = 0;
+    for (size_t s = begin; s < end; ++s) {
+      const Sample& sample = plan.samples[s];
+      const Window& window = windows_[sample.window];
+      for (int step = 0; step < length_; ++step, ++k) {
+        const size_t frame_index = window.first + size_t(step);
+        FrameRef& ref = batch->frames[k];
+        ref.frame_index = frame_index;
+        ref.window_index = sample.window;
+        ref.rotation_deg = sample.rotation_deg;
+        WriteFrame(frame_index, sample, batch->images.data() + k * frame_values_, &ref);
+        const geometry::CameraPose pose =
+            sample.rotation_deg == 0
+                ? dataset_.frames[frame_index].pose
+                : geometry::RollCamera(dataset_.frames[frame_index].pose, sample.rotation_deg * M_PI / 180.0);
+        for (int i = 0; i < 3; ++i) batch->positions[k * 3 + i] = float(pose.position[i]);
+        const Eigen::Quaterniond& q = pose.orientation;
+        batch->orientations[k * 4 + 0] = float(q.w());
+        batch->orientations[k * 4 + 1] = float(q.x());
+        batch->orientations[k * 4 + 2] = float(q.y());
+        batch->orientations[k * 4 + 3] = float(q.z());
+      }
+    }
+  }
+
+  // The decoded image (BGR), from the cache when it is there.
+  std::shared_ptr<const cv::Mat> Decoded(size_t frame_index) {
+    {
+      std::lock_guard<std::mutex> lock(cache_mutex_);
+      if (cache_[frame_index]) return cache_[frame_index];
+    }
+    const std::string path = dataset_.frames[frame_index].image.string();
+    auto image = std::make_shared<cv::Mat>(cv::imread(path, cv::IMREAD_COLOR));
+    if (image->empty()) throw std::runtime_error(path + ": cannot read or decode the image");
+    const size_t bytes = image->total() * image->elemSize();
+    std::lock_guard<std::mutex> lock(cache_mutex_);
+    if (cache_[frame_index]) return cache_[frame_index];  // another worker was quicker
+    if (cached_bytes_ + bytes <= options_.cache_bytes) {
+      cache_[frame_index] = image;
+      cached_bytes_ += bytes;
+    }
+    return image;
+  }
+
+  void WriteFrame(size_t frame_index, const Sample& sample, int8_t* out, FrameRef* ref) {
+    const std::shared_ptr<const cv::Mat> decoded = Decoded(frame_index);
+    const cv::Mat* source = decoded.get();
+    cv::Mat rotated;
+    if (sample.rotation_deg != 0) {
+      // About the image centre, taken as the principal point (7-Scenes: (320, 240)); corners
+      // that leave the frame become black.
+      const cv::Point2f centre(decoded->cols / 2.0f, decoded->rows / 2.0f);
+      cv::warpAffine(*decoded, rotated, cv::getRotationMatrix2D(centre, sample.rotation_deg, 1.0), decoded->size(),
+                     cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+      source = &rotated;
+    }
+    Frame frame;
+    frame.pixels = source->data;
+    frame.width = source->cols;
+    frame.height = source->rows;
+    frame.stride_bytes = int32_t(source->step[0]);
+    frame.size_bytes = source->step[0] * size_t(source->rows);
+    frame.format = PixelFormat::kBgr888;
+    CropOffset crop;
+    if (transform_.mode == ResizeMode::kCenterCrop) {
+      int32_t resized_width = 0;
+      int32_t resized_height = 0;
+      const Status status = ResizedSize(frame, transform_, &resized_width, &resized_height);
+      if (!status.ok()) throw std::runtime_error(dataset_.frames[frame_index].image.string() + ": " + status.message());
+      const int32_t free_x = resized_width - transform_.width;
+      const int32_t free_y = resized_height - transform_.height;
+      crop.x = options_.random_crop ? int32_t(sample.crop_u * (free_x + 1)) : free_x / 2;
+      crop.y = options_.random_crop ? int32_t(sample.crop_v * (free_y + 1)) : free_y / 2;
+      ref->crop_x = crop.x;
+      ref->crop_y = crop.y;
+    }
+    const Status status = Preprocess(frame, transform_, crop, out, frame_values_);
+    if (!status.ok()) throw std::runtime_error(dataset_.frames[frame_index].image.string() + ": " + status.message());
+  }
+
+  const Dataset& dataset_;
+  const std::vector<Window> windows_;
+  const LoaderOptions options_;
+  InputTransform transform_;
+  int length_ = 1;
+  size_t frame_values_ = 0;
+
+  std::mutex cache_mutex_;
+  std::vector<std::shared_ptr<const cv::Mat>> cache_;
+  size_t cached_bytes_ = 0;
+
+  mutable std::mutex mutex_;
+  std::condition_variable work_ready_;
+  std::condition_variable batch_done_;
+  std::vector<std::thread> workers_;
+  std::shared_ptr<const Plan> plan_;
+  uint64_t generation_ = 0;
+  int64_t next_claim_ = 0;
+  int64_t next_deliver_ = 0;
+  std::map<int64_t, Slot> ready_;
+  double wait_seconds_ = 0;
+  bool started_ = false;
+  bool stop_ = false;
+};
+
+BatchLoader::BatchLoader(const Dataset& dataset, std::vector<Window> windows, LoaderOptions options)
+    : impl_(std::make_unique<Impl>(dataset, std::move(windows), std::move(options))) {}
+BatchLoader::~BatchLoader() = default;
+void BatchLoader::StartEpoch(int64_t epoch) { impl_->StartEpoch(epoch); }
+bool BatchLoader::Next(Batch* batch) { return impl_->Next(batch); }
+int64_t BatchLoader::SamplesPerEpoch() const { return impl_->SamplesPerEpoch(); }
+int64_t BatchLoader::BatchesPerEpoch() const { return impl_->BatchesPerEpoch(); }
+double BatchLoader::EpochWaitSeconds() const { return impl_->EpochWaitSeconds(); }
+const LoaderOptions& BatchLoader::options() const { return impl_->options(); }
+
+}  // namespace kestrel::data

@@ -1,0 +1,76 @@
+#include "trainer/data/input_config.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace kestrel::data {
+namespace {
+
+int32_t RoundToInt32(double value, const char* what, int channel) {
+  const double rounded = std::round(value);
+  if (!(std::abs(rounded) <= double(std::numeric_limits<int32_t>::max()))) {
+    throw std::invalid_argument(std::string("input config: ") + what + " of channel " + std::to_string(channel) +
+                                " does not fit int32 (" + std::to_string(value) + ")");
+  }
+  return static_cast<int32_t>(rounded);
+}
+
+}  // namespace
+
+InputQuantization FitInputQuantization(const std::array<float, 3>& mean, const std::array<float, 3>& std_dev,
+                                       int channels) {
+  double low = std::numeric_limits<double>::infinity();
+  double high = -low;
+  for (int c = 0; c < channels; ++c) {
+    if (!(std_dev[c] > 0)) throw std::invalid_argument("input config: std of channel " + std::to_string(c) + " <= 0");
+    low = std::min(low, (0.0 - mean[c]) / std_dev[c]);
+    high = std::max(high, (1.0 - mean[c]) / std_dev[c]);
+  }
+  InputQuantization quantization;
+  const double scale = (high - low) / 255.0;
+  quantization.scale = static_cast<float>(scale);
+  quantization.zero_point = static_cast<int32_t>(std::lround(-128.0 - low / scale));
+  return quantization;
+}
+
+int CropResizeShorterSide(const InputConfig& config) {
+  return static_cast<int>(std::lround(256.0 / 224.0 * std::min(config.width, config.height)));
+}
+
+InputTransform MakeInputTransform(const InputConfig& config) {
+  if (config.width < 1 || config.height < 1 || config.width > kMaxImageSide || config.height > kMaxImageSide) {
+    throw std::invalid_argument("input config: size " + std::to_string(config.width) + "x" +
+                                std::to_string(config.height) + " outside 1.." + std::to_string(kMaxImageSide));
+  }
+  if (!(config.quantization.scale > 0)) throw std::invalid_argument("input config: quantization scale <= 0");
+  InputTransform transform;
+  transform.width = config.width;
+  transform.height = config.height;
+  transform.order = config.order;
+  transform.mode = config.resize == InputResize::kWholeView ? ResizeMode::kWholeView : ResizeMode::kCenterCrop;
+  transform.resize_shorter_side = config.resize == InputResize::kCrop ? CropResizeShorterSide(config) : 0;
+  const double scale = config.quantization.scale;
+  for (int c = 0; c < config.Channels(); ++c) {
+    if (!(config.std_dev[c] > 0)) {
+      throw std::invalid_argument("input config: std of channel " + std::to_string(c) + " <= 0");
+    }
+    // q = n / scale + zp with n = (p / 255 - mean) / std (input_config.h).
+    const double per_unit = 1.0 / (double(config.std_dev[c]) * scale);
+    transform.pixel_multiplier_q16[c] = RoundToInt32(65536.0 * per_unit / 255.0, "pixel multiplier", c);
+    transform.pixel_offset_q16[c] =
+        RoundToInt32(65536.0 * (config.quantization.zero_point - config.mean[c] * per_unit), "pixel offset", c);
+  }
+  return transform;
+}
+
+std::string ToString(InputResize resize) { return resize == InputResize::kWholeView ? "whole-view" : "crop"; }
+
+InputResize ParseInputResize(const std::string& name) {
+  if (name == "whole-view") return InputResize::kWholeView;
+  if (name == "crop") return InputResize::kCrop;
+  throw std::invalid_argument("unknown input mode '" + name + "' (whole-view, crop)");
+}
+
+}  // namespace kestrel::data
