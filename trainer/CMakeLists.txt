@@ -23,3 +23,10 @@ target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_data
   PUBLIC kestrel_geometry kestrel_runtime
   PRIVATE opencv_core opencv_imgproc opencv_imgcodecs Threads::Threads kestrel_warnings)
+
+# kestrel_eval - metrics, baselines, per-frame CSV, plots (OpenCV, no libtorch)
+add_library(kestrel_eval STATIC eval/metrics.cc eval/plots.cc)
+target_include_directories(kestrel_eval PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_eval
+  PUBLIC kestrel_data nlohmann_json::nlohmann_json
+  PRIVATE kestrel_progress opencv_core opencv_imgproc opencv_imgcodecs kestrel_warnings)
