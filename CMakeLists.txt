@@ -31,6 +31,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   add_subdirectory(tools)
 endif()
 add_subdirectory(firmware-sim)
+add_subdirectory(bench)
 
 if(KESTREL_BUILD_TESTS)
   enable_testing()
