@@ -13,7 +13,7 @@ target_include_directories(kestrel_progress PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_progress PRIVATE kestrel_warnings)
 
 # kestrel_model_spec - the GoogLeNet architecture as data (no libtorch)
-add_library(kestrel_model_spec STATIC model/googlenet_spec.cc)
+add_library(kestrel_model_spec STATIC model/googlenet_spec.cc model/head_kind.cc)
 target_include_directories(kestrel_model_spec PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_model_spec PRIVATE kestrel_warnings)
 
@@ -30,3 +30,13 @@ target_include_directories(kestrel_eval PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_eval
   PUBLIC kestrel_data nlohmann_json::nlohmann_json
   PRIVATE kestrel_progress opencv_core opencv_imgproc opencv_imgcodecs kestrel_warnings)
+
+# kestrel_model - the libtorch network (backbone, heads) and its pretrained initialisation.
+# It owns the precompiled libtorch header that every other libtorch target reuses
+# (REUSE_FROM kestrel_model): libtorch's headers are most of each such TU's compile time.
+add_library(kestrel_model STATIC model/posenet.cc model/pretrained.cc)
+target_include_directories(kestrel_model PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_model
+  PUBLIC kestrel_model_spec kestrel_runtime torch
+  PRIVATE opencv_core opencv_dnn kestrel_warnings)
+target_precompile_headers(kestrel_model PRIVATE <torch/torch.h>)

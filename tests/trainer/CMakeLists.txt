@@ -7,3 +7,8 @@ kestrel_add_gtest(trainer_input_config_test SOURCES input_config_test.cc LIBS ke
 kestrel_add_gtest(trainer_batch_loader_test SOURCES batch_loader_test.cc
   LIBS kestrel_data opencv_imgcodecs opencv_imgproc LABELS trainer)
 kestrel_add_gtest(trainer_eval_test SOURCES eval_test.cc LIBS kestrel_eval opencv_imgcodecs opencv_imgproc LABELS trainer)
+
+# Model and training side (libtorch): each reuses kestrel_model's precompiled libtorch header.
+kestrel_add_gtest(trainer_model_test SOURCES model_test.cc pretrained_test.cc
+  LIBS kestrel_model nlohmann_json::nlohmann_json LABELS trainer)
+target_precompile_headers(trainer_model_test REUSE_FROM kestrel_model)
