@@ -189,6 +189,11 @@ TEST(DatasetTest, SevenScenesErrorsNameFileAndLine) {
     dir.Write("seq-01/frame-000001.pose.txt", "1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1 5\n");
     EXPECT_NE(ErrorOf([&] { LoadDataset(dir.path(), Split::kTrain); }).find("frame-000001.pose.txt:4"),
               std::string::npos);
+    dir.Write("seq-01/frame-000001.pose.txt", "\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 1 1\n");
+    EXPECT_NE(ErrorOf([&] {
+                LoadDataset(dir.path(), Split::kTrain);
+              }).find("frame-000001.pose.txt:5: last row of the pose matrix is not 0 0 0 1"),
+              std::string::npos);
   }
   {
     ScratchDir dir;
@@ -258,13 +263,16 @@ TEST(DatasetTest, PoseListFormat) {
             "\n"
             "flight2/img_0010.png 1 2 3 1 0 0 0\r\n"
             "flight2/img_0002.png 4 5 6 0 0 0 -1\n"
-            "flight10/img_0001.png 7 8 9 -0.5 0.5 0.5 0.5\n");
-  for (const char* image : {"flight2/img_0010.png", "flight2/img_0002.png", "flight10/img_0001.png"}) {
+            "flight10/img_0001.png 7 8 9 -0.5 0.5 0.5 0.5\n"
+            "flight10/img.0003.png 7 8 9 1 0 0 0\n");
+  for (const char* image :
+       {"flight2/img_0010.png", "flight2/img_0002.png", "flight10/img_0001.png", "flight10/img.0003.png"}) {
     dir.Write(image, "x");
   }
   EXPECT_EQ(DetectFormat(dir.path()), DatasetFormat::kPoseList);
   const Dataset train = LoadDataset(dir.path(), Split::kTrain);
-  ASSERT_EQ(train.frames.size(), 3u);
+  ASSERT_EQ(train.frames.size(), 4u);
+  EXPECT_EQ(train.frames[3].frame_number, 3);
   EXPECT_EQ(train.frames[0].recording, "flight2");
   EXPECT_EQ(train.frames[0].frame_number, 2);
   EXPECT_EQ(train.frames[0].image, dir.path() / "flight2" / "img_0002.png");
@@ -285,7 +293,7 @@ TEST(DatasetTest, PoseListFormat) {
   const Dataset test = LoadDataset(dir.path(), Split::kTest);
   EXPECT_EQ(test.frames[0].frame_number, 0) << "no digits in the name: the line's place";
   EXPECT_EQ(test.frames[1].frame_number, 1);
-  EXPECT_EQ(LoadDataset(dir.path(), Split::kAll).frames.size(), 5u) << "no poses.txt: train and test";
+  EXPECT_EQ(LoadDataset(dir.path(), Split::kAll).frames.size(), 6u) << "no poses.txt: train and test";
 
   dir.Write("poses_test.txt", "flight3/a.png 1 2 3 1 0 0 0 9\n");
   EXPECT_NE(ErrorOf([&] { LoadDataset(dir.path(), Split::kTest); }).find("poses_test.txt:1: expected 'image x y z"),

@@ -59,6 +59,7 @@ struct Batch {
   double wait_seconds = 0;          // how long Next waited for this batch
 };
 
+// One consumer thread calls StartEpoch and Next; the workers are the loader's own.
 class BatchLoader {
  public:
   // All windows must have the same length. The loader keeps references to `dataset`; it must

@@ -61,12 +61,10 @@ double ParseNumber(const std::string& token, const fs::path& file, int line, con
   return value;
 }
 
-// The number in a frame's file name: the last run of digits of the stem ("frame00042" -> 42,
-// "frame-000042.color" -> 42). -1 when there is none.
+// The number in a frame's file name: the last run of digits of the name without its extension
+// ("frame00042.png" -> 42, "frame-000042.color.png" -> 42). -1 when there is none.
 int64_t FrameNumberFromName(const fs::path& image) {
-  std::string stem = image.filename().string();
-  const size_t dot = stem.find('.');
-  if (dot != std::string::npos) stem.resize(dot);
+  const std::string stem = image.stem().string();
   size_t end = stem.size();
   while (end > 0 && std::isdigit(static_cast<unsigned char>(stem[end - 1])) == 0) --end;
   size_t begin = end;
@@ -178,6 +176,7 @@ geometry::CameraPose ReadSevenScenesPose(const fs::path& file) {
   const std::vector<std::string> lines = ReadLines(file);
   Eigen::Matrix4d t;
   int row = 0;
+  int last_row_line = 0;
   for (size_t i = 0; i < lines.size(); ++i) {
     const std::vector<std::string> tokens = Tokens(lines[i]);
     if (tokens.empty()) continue;
@@ -191,10 +190,11 @@ geometry::CameraPose ReadSevenScenesPose(const fs::path& file) {
                               "element (" + std::to_string(row + 1) + ", " + std::to_string(c + 1) + ")");
     }
     ++row;
+    last_row_line = int(i + 1);
   }
   if (row != 4) Fail(file, 0, "expected 4 rows of a 4x4 pose matrix, found " + std::to_string(row));
   if ((t.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-6) {
-    Fail(file, 4, "last row of the pose matrix is not 0 0 0 1");
+    Fail(file, last_row_line, "last row of the pose matrix is not 0 0 0 1");
   }
   const Eigen::Vector3d singular = t.topLeftCorner<3, 3>().jacobiSvd().singularValues();
   if ((singular.array() - 1.0).abs().maxCoeff() > kRotationTolerance || t.topLeftCorner<3, 3>().determinant() < 0) {
@@ -218,7 +218,7 @@ std::vector<FrameRecord> LoadSevenScenesSequence(const fs::path& root, const std
     const std::string stem = name.substr(0, name.size() - pose_suffix.size());  // frame-000042
     FrameRecord frame;
     frame.recording = folder;
-    frame.frame_number = FrameNumberFromName(stem);
+    frame.frame_number = FrameNumberFromName(entry.path());
     if (frame.frame_number < 0) Fail(entry.path(), 0, "no frame number in the file name");
     frame.pose = ReadSevenScenesPose(entry.path());
     frame.image = dir / (stem + ".color.png");
