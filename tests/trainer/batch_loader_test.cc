@@ -264,11 +264,9 @@ TEST(BatchLoaderTest, AbandonedEpochAndDropLast) {
 TEST(BatchLoaderTest, WaitTimeAccounting) {
   const Dataset dataset = RedKitchen(40);
   LoaderOptions options;
-  options.batch_size = 4;
+  options.batch_size = 8;
   options.shuffle = false;
-  options.cache_bytes = 0;  // decode every time: each batch costs real work
-  options.input.width = 64;
-  options.input.height = 48;
+  options.cache_bytes = 0;  // decode every time: each batch costs real work (~40 ms)
   options.workers = 0;
   BatchLoader inline_loader(dataset, MakeSequences(dataset, 1, 1), options);
   inline_loader.StartEpoch(0);
@@ -294,10 +292,12 @@ TEST(BatchLoaderTest, WaitTimeAccounting) {
   for (int i = 0; loader.Next(&batch); ++i) {
     total_wait += batch.wait_seconds;
     if (i > 0) later_wait += batch.wait_seconds;
-    std::this_thread::sleep_for(std::chrono::milliseconds(60));  // the training step
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));  // the training step
   }
   EXPECT_NEAR(loader.EpochWaitSeconds(), total_wait, 1e-12);
   EXPECT_LT(later_wait, 0.25 * inline_wait) << "workers " << later_wait << " s, inline " << inline_wait << " s";
+  RecordProperty("inline_wait_s", std::to_string(inline_wait));
+  RecordProperty("workers_later_wait_s", std::to_string(later_wait));
   loader.StartEpoch(1);
   EXPECT_EQ(loader.EpochWaitSeconds(), 0) << "per epoch";
 }
