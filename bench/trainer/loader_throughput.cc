@@ -6,6 +6,7 @@
 //                     [--rotation 20] [--cache] [--json]
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -22,6 +23,7 @@ struct Measurement {
   int64_t frames = 0;
   double seconds = 0;
   double wait_seconds = 0;
+  double cpu_seconds = 0;  // process CPU time: steadier than wall time on a shared machine
 };
 
 Measurement Measure(const kestrel::data::Dataset& dataset, kestrel::data::LoaderOptions options, bool cache) {
@@ -36,10 +38,12 @@ Measurement Measure(const kestrel::data::Dataset& dataset, kestrel::data::Loader
   Measurement m;
   m.workers = options.workers;
   const auto start = std::chrono::steady_clock::now();
+  const std::clock_t cpu_start = std::clock();
   loader.StartEpoch(1);
   kestrel::data::Batch batch;
   while (loader.Next(&batch)) m.frames += int64_t(batch.batch) * batch.length;
   m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  m.cpu_seconds = double(std::clock() - cpu_start) / CLOCKS_PER_SEC;
   m.wait_seconds = loader.EpochWaitSeconds();
   return m;
 }
@@ -82,11 +86,13 @@ int main(int argc, char** argv) {
                          {"frames", m.frames},
                          {"seconds", m.seconds},
                          {"frames_per_second", rate},
+                         {"cpu_ms_per_frame", 1000 * m.cpu_seconds / double(m.frames)},
                          {"consumer_wait_seconds", m.wait_seconds}});
       if (!json) {
-        std::printf("workers %d: %lld frames in %.2f s = %.1f frames/s (%dx%d, rotation %g deg, %s)\n", m.workers,
-                    static_cast<long long>(m.frames), m.seconds, rate, size, size, rotation,
-                    cache ? "cached decode" : "decoding every frame");
+        std::printf(
+            "workers %d: %lld frames in %.2f s = %.1f frames/s, %.2f CPU ms/frame (%dx%d, rotation %g deg, %s)\n",
+            m.workers, static_cast<long long>(m.frames), m.seconds, rate, 1000 * m.cpu_seconds / double(m.frames), size,
+            size, rotation, cache ? "cached decode" : "decoding every frame");
       }
     }
     if (json) {
