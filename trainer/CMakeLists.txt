@@ -40,3 +40,20 @@ target_link_libraries(kestrel_model
   PUBLIC kestrel_model_spec kestrel_runtime torch
   PRIVATE opencv_core opencv_dnn kestrel_warnings)
 target_precompile_headers(kestrel_model PRIVATE <torch/torch.h>)
+
+# kestrel_train_config - the training configuration and its JSON (no libtorch: the exporter and
+# the tools read it too)
+add_library(kestrel_train_config STATIC train/train_config.cc)
+target_include_directories(kestrel_train_config PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_train_config
+  PUBLIC kestrel_data kestrel_model_spec nlohmann_json::nlohmann_json PRIVATE kestrel_warnings)
+
+# kestrel_train - losses, checkpoints, prediction and the training loop (libtorch); its public
+# entry points (train/trainer.h) are libtorch-free.
+add_library(kestrel_train STATIC
+  train/checkpoint.cc train/engine.cc train/loss.cc train/predictor.cc train/trainer.cc)
+target_include_directories(kestrel_train PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_train
+  PUBLIC kestrel_train_config kestrel_eval kestrel_model
+  PRIVATE kestrel_data kestrel_progress ${CMAKE_DL_LIBS} kestrel_warnings)
+target_precompile_headers(kestrel_train REUSE_FROM kestrel_model)

@@ -36,6 +36,7 @@ int64_t ParameterCount(torch::nn::Module& module) {
 TEST(PoseNetTest, FullSizeIsGoogLeNetAt150GigaMultiplyAdds) {
   PoseNet net(PoseNetOptions{});  // 224 x 224, width 1, PoseNet head
   const double macs = static_cast<double>(net->MultiplyAdds());
+  RecordProperty("multiply_adds", std::to_string(net->MultiplyAdds()));
   EXPECT_NEAR(macs, 1.50e9, 0.01 * 1.50e9);
   // torchvision's googlenet without its classifier and aux heads: 5,599,904 parameters.
   EXPECT_EQ(ParameterCount(*net->backbone), 5599904);

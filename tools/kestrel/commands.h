@@ -11,6 +11,9 @@ namespace kestrel::tools {
 // this slot; main returns it.
 int& ExitCode();
 
+void AddTrainCommand(CLI::App& app);  // cmd_train.cc
+void AddEvalCommand(CLI::App& app);   // cmd_eval.cc
+
 }  // namespace kestrel::tools
 
 #endif  // KESTREL_TOOLS_KESTREL_COMMANDS_H_

@@ -1,0 +1,268 @@
+// Training end to end on 16 real frames (7scenes-redkitchen, seq-01 frames 0, 8, ..., 120, as
+// a pose list whose train and test splits are the same frames): a small network overfits them
+// with each head and loss; a resumed run continues bit for bit; a diverging run stops on its
+// non-finite loss and keeps its last good checkpoint; evaluation writes its files.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include <unistd.h>
+
+#include <torch/torch.h>
+
+#include "trainer/data/dataset.h"
+#include "trainer/train/checkpoint.h"
+#include "trainer/train/engine.h"
+#include "trainer/train/trainer.h"
+
+namespace kestrel::train {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path TempDir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("kestrel_train_test_" + std::to_string(getpid())) / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+// 16 frames of redkitchen seq-01 as a pose list (absolute image paths), both splits.
+const fs::path& SixteenFrames() {
+  static const fs::path dir = [] {
+    const char* shared = std::getenv("KESTREL_SHARED_DATA");
+    if (shared == nullptr) throw std::runtime_error("KESTREL_SHARED_DATA is not set");
+    const data::Dataset kitchen = data::LoadDataset(fs::path(shared) / "7scenes-redkitchen", data::Split::kTrain);
+    const fs::path out = TempDir("sixteen");
+    std::ofstream train(out / "poses_train.txt");
+    train.precision(9);
+    for (size_t i = 0; i < 128; i += 8) {
+      const data::FrameRecord& f = kitchen.frames.at(i);
+      const Eigen::Quaterniond& q = f.pose.orientation;
+      train << fs::absolute(f.image).string() << " " << f.pose.position.x() << " " << f.pose.position.y() << " "
+            << f.pose.position.z() << " " << q.w() << " " << q.x() << " " << q.y() << " " << q.z() << "\n";
+    }
+    train.close();
+    fs::copy_file(out / "poses_train.txt", out / "poses_test.txt");
+    return out;
+  }();
+  return dir;
+}
+
+TrainConfig SmallConfig() {
+  TrainConfig c;
+  c.data = SixteenFrames().string();
+  c.format = data::DatasetFormat::kPoseList;
+  c.input.width = 64;
+  c.input.height = 64;
+  c.width_multiplier = 0.25;
+  c.fc_features = 256;
+  c.dropout = 0;
+  c.batch_size = 8;
+  c.learning_rate = 1e-3;
+  c.threads = 1;  // one thread: fast on a loaded machine, and one reduction order
+  c.workers = 1;
+  return c;
+}
+
+// log.csv as rows of column -> value (NaN for an empty cell).
+std::vector<std::map<std::string, double>> ReadLog(const fs::path& run_dir) {
+  std::ifstream in(run_dir / "log.csv");
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> header;
+  std::stringstream header_stream(line);
+  for (std::string cell; std::getline(header_stream, cell, ',');) header.push_back(cell);
+  std::vector<std::map<std::string, double>> rows;
+  while (std::getline(in, line)) {
+    std::map<std::string, double> row;
+    std::stringstream stream(line);
+    std::string cell;
+    for (const std::string& column : header) {
+      if (!std::getline(stream, cell, ',')) cell.clear();
+      row[column] = cell.empty() ? NAN : std::stod(cell);
+    }
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+struct OverfitCase {
+  const char* name;
+  model::HeadKind head;
+  LossKind loss;
+};
+
+class OverfitTest : public ::testing::TestWithParam<OverfitCase> {};
+
+TEST_P(OverfitTest, SmallNetworkOverfitsSixteenFrames) {
+  TrainConfig config = SmallConfig();
+  config.head = GetParam().head;
+  config.loss = GetParam().loss;
+  config.beta = 3;  // 16 frames spread over ~0.5 m and ~30 deg
+  if (config.head == model::HeadKind::kLstm) config.sequence_length = 4;
+  config.epochs = 40;
+  config.eval_every_epochs = 40;  // the untrained network (row 0) and the trained one
+  const fs::path run = TempDir(std::string("overfit_") + GetParam().name);
+  const TrainResult result = Train(config, run);
+  ASSERT_EQ(result.outcome, TrainResult::Outcome::kFinished) << result.message;
+
+  const auto rows = ReadLog(run);
+  ASSERT_EQ(rows.size(), 41u);
+  const double initial_position = rows.front().at("test_median_position_m");
+  const double initial_orientation = rows.front().at("test_median_orientation_deg");
+  const double final_position = rows.back().at("test_median_position_m");
+  const double final_orientation = rows.back().at("test_median_orientation_deg");
+  EXPECT_LT(final_position, 0.5 * initial_position) << initial_position << " m before";
+  EXPECT_LT(final_orientation, 0.1 * initial_orientation) << initial_orientation << " deg before";
+  EXPECT_LT(final_orientation, 5.0);
+  ASSERT_TRUE(result.test.has_value());
+  EXPECT_EQ(result.test->frames, 16);
+  EXPECT_NEAR(result.test->median_position_m, final_position, 1e-5 * final_position);  // log.csv: 6 digits
+  EXPECT_TRUE(fs::exists(run / "error_curves.png"));
+  EXPECT_TRUE(fs::exists(run / "trajectory.png"));
+  // The learnable loss trains sx and sq; the beta loss has none.
+  EXPECT_EQ(std::isnan(rows.back().at("sx")), config.loss == LossKind::kBeta);
+}
+
+INSTANTIATE_TEST_SUITE_P(HeadsAndLosses, OverfitTest,
+                         ::testing::Values(OverfitCase{"fc_learnable", model::HeadKind::kFc, LossKind::kLearnable},
+                                           OverfitCase{"fc_beta", model::HeadKind::kFc, LossKind::kBeta},
+                                           OverfitCase{"lstm_learnable", model::HeadKind::kLstm, LossKind::kLearnable},
+                                           OverfitCase{"lstm_beta", model::HeadKind::kLstm, LossKind::kBeta}),
+                         [](const auto& info) { return std::string(info.param.name); });
+
+// Everything the checkpoint restores, as named tensors on the CPU.
+std::map<std::string, torch::Tensor> CheckpointTensors(const fs::path& run) {
+  const TrainConfig config = ReadCheckpointConfig(CheckpointPath(run));
+  model::PoseNet model(ModelOptions(config));
+  PoseLoss loss(LossOptions(config));
+  LoadCheckpoint(CheckpointPath(run), model, &loss, nullptr, torch::kCPU);
+  std::map<std::string, torch::Tensor> tensors;
+  for (const auto& p : model->named_parameters()) tensors[p.key()] = p.value().clone();
+  for (const auto& b : model->named_buffers()) tensors[b.key()] = b.value().clone();
+  for (const auto& p : loss->named_parameters()) tensors["loss." + p.key()] = p.value().clone();
+  return tensors;
+}
+
+TEST(ResumeTest, ResumedRunEqualsUninterruptedRun) {
+  TrainConfig config = SmallConfig();
+  config.head = model::HeadKind::kLstm;  // every random draw: dropout, rotations, shuffling
+  config.sequence_length = 3;
+  config.aux_heads = true;
+  config.dropout = 0.5;
+  config.augment_rotation_deg = 20;
+  config.epochs = 3;  // 14 windows x 2 (rotated copies) = 4 steps per epoch
+  config.eval_every_epochs = 0;
+  config.max_steps = 7;
+
+  const fs::path straight = TempDir("straight");
+  ASSERT_EQ(Train(config, straight).outcome, TrainResult::Outcome::kReachedMaxSteps);
+
+  const fs::path interrupted = TempDir("interrupted");
+  config.max_steps = 3;  // stops inside epoch 1
+  const TrainResult first = Train(config, interrupted);
+  ASSERT_EQ(first.outcome, TrainResult::Outcome::kReachedMaxSteps);
+  EXPECT_EQ(first.global_step, 3);
+  const TrainResult second = Resume(interrupted, {{"max_steps", 7}});
+  ASSERT_EQ(second.outcome, TrainResult::Outcome::kReachedMaxSteps) << second.message;
+  EXPECT_EQ(second.global_step, 7);
+
+  const auto want = CheckpointTensors(straight);
+  const auto got = CheckpointTensors(interrupted);
+  ASSERT_EQ(want.size(), got.size());
+  int compared = 0;
+  for (const auto& [name, tensor] : want) {
+    ASSERT_TRUE(got.count(name)) << name;
+    EXPECT_TRUE(torch::equal(tensor, got.at(name))) << name << " differs after resuming";
+    ++compared;
+  }
+  EXPECT_GT(compared, 300);
+  // ... and training did change them: the same seed gives the initial weights.
+  torch::manual_seed(config.seed);
+  model::PoseNet untrained(ModelOptions(config));
+  EXPECT_FALSE(
+      torch::equal(want.at("backbone.conv1.conv.weight"), untrained->named_parameters()["backbone.conv1.conv.weight"]));
+
+  EXPECT_THROW(Resume(interrupted, {{"learning_rate", 0.1}}), std::invalid_argument);
+}
+
+TEST(ResumeTest, NewRunRefusesADirectoryWithARun) {
+  TrainConfig config = SmallConfig();
+  config.max_steps = 1;
+  config.eval_every_epochs = 0;
+  const fs::path run = TempDir("twice");
+  Train(config, run);
+  EXPECT_THROW(Train(config, run), std::invalid_argument);
+}
+
+TEST(NonFiniteLossTest, DivergingRunStopsAndKeepsItsLastGoodCheckpoint) {
+  TrainConfig config = SmallConfig();
+  config.learning_rate = 1e30;  // the first step throws the weights to ~1e30, the next loss is not finite
+  config.epochs = 5;
+  config.eval_every_epochs = 0;
+  config.checkpoint_every_steps = 1;
+  const fs::path run = TempDir("diverging");
+  const TrainResult result = Train(config, run);
+  ASSERT_EQ(result.outcome, TrainResult::Outcome::kNonFiniteLoss);
+  EXPECT_NE(result.message.find("last good checkpoint"), std::string::npos) << result.message;
+  EXPECT_LT(result.global_step, 10);
+  const auto tensors = CheckpointTensors(run);
+  for (const auto& [name, tensor] : tensors) {
+    EXPECT_TRUE(torch::isfinite(tensor).all().item<bool>()) << name;
+  }
+}
+
+TEST(EvaluateTest, WritesFramesSummaryAndPlots) {
+  TrainConfig config = SmallConfig();
+  config.epochs = 2;
+  config.eval_every_epochs = 1;
+  const fs::path run = TempDir("evaluate");
+  ASSERT_EQ(Train(config, run).outcome, TrainResult::Outcome::kFinished);
+  EvalOptions options;
+  options.run_dir = run;
+  options.threads = 1;
+  const EvalResult result = Evaluate(options);
+  EXPECT_EQ(result.summary.frames, 16);
+  EXPECT_EQ(result.epochs_trained, 2);
+  for (const char* file : {"eval_test_frames.csv", "eval_test.json", "trajectory_test.png", "error_curves.png"}) {
+    EXPECT_TRUE(fs::exists(run / file)) << file;
+  }
+  // The evaluation predicts what training's last evaluation predicted.
+  const auto rows = ReadLog(run);
+  EXPECT_NEAR(result.summary.median_position_m, rows.back().at("test_median_position_m"), 1e-5);
+  std::ifstream json_file(run / "eval_test.json");
+  const nlohmann::json summary = nlohmann::json::parse(json_file);
+  for (const char* key : {"frames", "median_position_m", "median_orientation_deg", "mean_position_m",
+                          "mean_orientation_deg", "within_025m_2deg", "within_05m_5deg", "within_5m_10deg"}) {
+    EXPECT_TRUE(summary.contains(key)) << key;
+  }
+}
+
+TEST(TrainConfigTest, RoundTripsThroughJsonAndNamesBadKeys) {
+  TrainConfig config = SmallConfig();
+  config.head = model::HeadKind::kLstm;
+  config.sequence_length = 5;
+  config.loss_norm = LossNorm::kL2;
+  config.pretrained_mean = {0.5f, 0.5f, 0.5f};
+  const nlohmann::json json = ToJson(config);
+  EXPECT_EQ(ToJson(ApplyJson(TrainConfig{}, json, "test")), json);
+  try {
+    ApplyJson(TrainConfig{}, {{"learning_rat", 0.1}}, "run.json");
+    FAIL() << "unknown key accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("run.json: unknown key 'learning_rat'"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(ApplyJson(TrainConfig{}, {{"batch_size", 2.5}}, "run.json"), std::invalid_argument);
+  EXPECT_THROW(ApplyJson(TrainConfig{}, {{"head", "transformer"}}, "run.json"), std::invalid_argument);
+  TrainConfig fc_window = config;
+  fc_window.head = model::HeadKind::kFc;
+  EXPECT_THROW(Validate(fc_window), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace kestrel::train

@@ -1,0 +1,167 @@
+// kestrel train: trains PoseNet / the LSTM variant on a dataset folder (trainer/train/trainer.h).
+//
+// The configuration is TrainConfig's defaults, then --config FILE.json, then the flags; each
+// flag sets one key of train_config.h, so a config file and the flags say the same things.
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "tools/kestrel/commands.h"
+#include "trainer/train/trainer.h"
+
+namespace kestrel::tools {
+namespace {
+
+using nlohmann::json;
+
+struct TrainArgs {
+  std::string config_file;
+  std::string out;
+  std::string resume;
+  bool json_output = false;
+  json flags = json::object();  // key of train_config.h -> value given on the command line
+};
+
+json ResultJson(const train::TrainResult& r) {
+  static const char* kOutcomes[] = {"finished", "reached_max_steps", "non_finite_loss"};
+  json j = {{"outcome", kOutcomes[static_cast<int>(r.outcome)]},
+            {"message", r.message},
+            {"epochs_done", r.epochs_done},
+            {"global_step", r.global_step},
+            {"images_per_second", r.images_per_second},
+            {"data_wait_share", r.data_wait_share}};
+  if (r.train) j["train"] = eval::ToJson(*r.train);
+  if (r.test) j["test"] = eval::ToJson(*r.test);
+  return j;
+}
+
+// --name VALUE sets `key`.
+template <typename T>
+CLI::Option* KeyOption(CLI::App* cmd, TrainArgs* args, const std::string& name, const char* key,
+                       const std::string& help) {
+  return cmd->add_option_function<T>(
+      name, [args, key](const T& value) { args->flags[key] = value; }, help);
+}
+
+// --name sets the boolean `key` to `value`.
+void KeyFlag(CLI::App* cmd, TrainArgs* args, const std::string& name, const char* key, bool value,
+             const std::string& help) {
+  cmd->add_flag_callback(
+      name, [args, key, value] { args->flags[key] = value; }, help);
+}
+
+void RunTrain(const TrainArgs& args) {
+  train::TrainResult result;
+  if (!args.resume.empty()) {
+    if (!args.out.empty() || !args.config_file.empty()) {
+      throw std::invalid_argument("--resume continues a run as configured: no --out or --config with it");
+    }
+    result = train::Resume(args.resume, args.flags);
+  } else {
+    if (args.out.empty()) throw std::invalid_argument("give the run directory: --out RUN_DIR");
+    train::TrainConfig config;
+    if (!args.config_file.empty()) {
+      std::ifstream in(args.config_file);
+      if (!in) throw std::runtime_error("cannot read " + args.config_file);
+      json file;
+      try {
+        file = json::parse(in);
+      } catch (const json::parse_error& e) {
+        throw std::invalid_argument(args.config_file + ": " + e.what());
+      }
+      config = train::ApplyJson(config, file, args.config_file);
+    }
+    config = train::ApplyJson(config, args.flags, "command line");
+    result = train::Train(config, args.out);
+  }
+  if (args.json_output) {
+    std::printf("%s\n", ResultJson(result).dump(2).c_str());
+  } else {
+    std::printf("%s\n%.1f images/s, data wait %.1f%% of step time\n", result.message.c_str(), result.images_per_second,
+                100.0 * result.data_wait_share);
+  }
+  ExitCode() = result.outcome == train::TrainResult::Outcome::kNonFiniteLoss ? 3 : 0;
+}
+
+}  // namespace
+
+void AddTrainCommand(CLI::App& app) {
+  auto args = std::make_shared<TrainArgs>();
+  CLI::App* cmd = app.add_subcommand("train", "Train a pose network on a dataset folder");
+  TrainArgs* a = args.get();
+  cmd->add_option("--out", a->out, "Run directory for config, checkpoints, log and plots");
+  cmd->add_option("--config", a->config_file, "JSON file of training settings (keys as in config.json)");
+  cmd->add_option("--resume", a->resume, "Continue the run in this directory exactly where it stopped");
+  cmd->add_flag("--json", a->json_output, "Print the result as JSON");
+
+  KeyOption<std::string>(cmd, a, "--data", "data", "Dataset folder (7-Scenes, Cambridge or pose list)");
+  KeyOption<std::string>(cmd, a, "--format", "format", "Dataset format: auto, 7scenes, cambridge, list");
+  // Input.
+  KeyOption<std::string>(cmd, a, "--input-mode", "input_mode", "whole-view (resize all, default) or crop");
+  cmd->add_option_function<int>(
+      "--input-size",
+      [a](const int& size) {
+        a->flags["input_width"] = size;
+        a->flags["input_height"] = size;
+      },
+      "Network input width and height (224)");
+  KeyOption<int>(cmd, a, "--input-width", "input_width", "Network input width");
+  KeyOption<int>(cmd, a, "--input-height", "input_height", "Network input height");
+  KeyOption<std::string>(cmd, a, "--channel-order", "input_channel_order", "rgb, bgr or gray");
+  KeyOption<double>(cmd, a, "--augment-rotation", "augment_rotation_deg",
+                    "Add every training image rotated by U(-DEG, DEG) each epoch (paper: 20; 0 off)");
+  KeyOption<int>(cmd, a, "--workers", "workers", "Loader threads");
+  // Model.
+  KeyOption<double>(cmd, a, "--width", "width_multiplier", "GoogLeNet width multiplier (1 = the real network)");
+  KeyOption<std::string>(cmd, a, "--head", "head", "fc (PoseNet) or lstm (two LSTM cells)");
+  KeyOption<int>(cmd, a, "--sequence-length", "sequence_length", "Frames per window (LSTM head): 1, 5, 10, 20");
+  KeyOption<int>(cmd, a, "--sequence-stride", "sequence_stride", "Training windows start every N frames");
+  KeyOption<int>(cmd, a, "--fc-features", "fc_features", "Width of the PoseNet FC layer (2048)");
+  KeyOption<int>(cmd, a, "--lstm-hidden", "lstm_hidden", "Units of each LSTM cell (64)");
+  KeyOption<double>(cmd, a, "--dropout", "dropout", "Dropout before the regressors (0.5)");
+  KeyFlag(cmd, a, "--aux-heads", "aux_heads", true, "Train with PoseNet's auxiliary heads at inception4a/4d");
+  KeyOption<double>(cmd, a, "--aux-loss-weight", "aux_loss_weight", "Weight of each auxiliary loss (0.3)");
+  KeyFlag(cmd, a, "--loss-last-step", "loss_all_steps", false, "LSTM: loss on the last step of a window only");
+  // Loss.
+  KeyOption<std::string>(cmd, a, "--loss", "loss", "learnable (sx, sq trained) or beta");
+  KeyOption<std::string>(cmd, a, "--loss-norm", "loss_norm", "l1 or l2");
+  KeyOption<double>(cmd, a, "--beta", "beta", "Orientation weight of the beta loss");
+  KeyOption<double>(cmd, a, "--sx-init", "sx_init", "Initial sx of the learnable loss (0)");
+  KeyOption<double>(cmd, a, "--sq-init", "sq_init", "Initial sq of the learnable loss (-3)");
+  // Optimiser.
+  KeyOption<int>(cmd, a, "--batch", "batch_size", "Windows per batch (8)");
+  KeyOption<int>(cmd, a, "--epochs", "epochs", "Epochs");
+  KeyOption<double>(cmd, a, "--lr", "learning_rate", "Adam learning rate (1e-4)");
+  KeyOption<double>(cmd, a, "--adam-beta1", "adam_beta1", "Adam beta1 (0.9)");
+  KeyOption<double>(cmd, a, "--adam-beta2", "adam_beta2", "Adam beta2 (0.999)");
+  KeyOption<double>(cmd, a, "--adam-eps", "adam_eps", "Adam epsilon (1e-8)");
+  KeyOption<double>(cmd, a, "--weight-decay", "weight_decay", "Adam weight decay (0)");
+  KeyOption<uint64_t>(cmd, a, "--seed", "seed", "Seed of weights, batch order and augmentation");
+  KeyFlag(cmd, a, "--deterministic", "deterministic", true, "Deterministic kernels only");
+  KeyOption<int64_t>(cmd, a, "--max-steps", "max_steps", "Stop after this many optimiser steps in all");
+  KeyOption<int>(cmd, a, "--checkpoint-every", "checkpoint_every_steps",
+                 "Also checkpoint every N steps (default: at the end of each epoch)");
+  KeyOption<int>(cmd, a, "--eval-every", "eval_every_epochs", "Test errors every N epochs (0: never)");
+  // Engine and initialisation.
+  KeyOption<int>(cmd, a, "--threads", "threads", "libtorch threads (default: every core)");
+  KeyOption<std::string>(cmd, a, "--device", "device", "cpu, cuda or cuda:N");
+  KeyOption<std::string>(cmd, a, "--pretrained", "pretrained",
+                         "ImageNet GoogLeNet: .onnx (torchvision layout) or BVLC .caffemodel");
+  KeyOption<std::string>(cmd, a, "--pretrained-prototxt", "pretrained_prototxt",
+                         "deploy.prototxt of a .caffemodel (default: beside it)");
+  KeyOption<std::vector<float>>(cmd, a, "--pretrained-mean", "pretrained_mean",
+                                "Mean its weights expect: 3 values, file's channel order, pixels in [0, 1]")
+      ->delimiter(',');
+  KeyOption<std::vector<float>>(cmd, a, "--pretrained-std", "pretrained_std", "Std its weights expect: 3 values")
+      ->delimiter(',');
+  KeyOption<std::string>(cmd, a, "--pretrained-channel-order", "pretrained_channel_order",
+                         "Channel order its weights expect: rgb or bgr");
+  KeyFlag(cmd, a, "--pretrained-crop-5x5", "pretrained_crop_5x5", true,
+          "Caffe: initialise the 3x3 '5x5' branches from the centre of BVLC's 5x5 kernels");
+  cmd->callback([args] { RunTrain(*args); });
+}
+
+}  // namespace kestrel::tools

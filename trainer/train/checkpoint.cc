@@ -1,0 +1,114 @@
+#include "trainer/train/checkpoint.h"
+
+#include <stdexcept>
+
+#include "trainer/train/engine.h"
+
+namespace kestrel::train {
+namespace {
+
+namespace fs = std::filesystem;
+
+int64_t ReadInt(torch::serialize::InputArchive& archive, const char* key) {
+  torch::Tensor value;
+  archive.read(key, value);
+  return value.item<int64_t>();
+}
+
+}  // namespace
+
+model::PoseNetOptions ModelOptions(const TrainConfig& c) {
+  return model::PoseNetOptions()
+      .width_multiplier(c.width_multiplier)
+      .input_height(c.input.height)
+      .input_width(c.input.width)
+      .input_channels(c.input.Channels())
+      .input_scale(c.input.quantization.scale)
+      .input_zero_point(c.input.quantization.zero_point)
+      .head(c.head)
+      .fc_features(c.fc_features)
+      .lstm_hidden(c.lstm_hidden)
+      .dropout(c.dropout)
+      .aux_heads(c.aux_heads);
+}
+
+PoseLossOptions LossOptions(const TrainConfig& c) {
+  return PoseLossOptions().kind(c.loss).norm(c.loss_norm).beta(c.beta).sx_init(c.sx_init).sq_init(c.sq_init);
+}
+
+void SaveCheckpoint(const fs::path& file, const TrainConfig& config, model::PoseNet& model, PoseLoss& loss,
+                    torch::optim::Optimizer& optimizer, const TrainingState& state, const torch::Device& device) {
+  torch::serialize::OutputArchive archive;
+  torch::serialize::OutputArchive model_archive, loss_archive, optimizer_archive;
+  model->save(model_archive);
+  loss->save(loss_archive);
+  optimizer.save(optimizer_archive);
+  archive.write("model", model_archive);
+  archive.write("loss", loss_archive);
+  archive.write("optimizer", optimizer_archive);
+  archive.write("epoch", torch::tensor(state.epoch));
+  archive.write("step_in_epoch", torch::tensor(state.step_in_epoch));
+  archive.write("global_step", torch::tensor(state.global_step));
+  const GeneratorStates generators = SaveGeneratorStates(device);
+  archive.write("rng_cpu", generators.cpu);
+  if (generators.device.defined()) archive.write("rng_device", generators.device);
+  archive.write("config", c10::IValue(ToJson(config).dump()));
+
+  fs::path temporary = file;
+  temporary += ".tmp";
+  archive.save_to(temporary.string());
+  fs::rename(temporary, file);
+}
+
+TrainConfig ReadCheckpointConfig(const fs::path& file) {
+  if (!fs::exists(file)) throw std::runtime_error("no checkpoint " + file.string());
+  try {
+    torch::serialize::InputArchive archive;
+    archive.load_from(file.string(), torch::kCPU);
+    c10::IValue config;
+    archive.read("config", config);
+    return ApplyJson(TrainConfig{}, nlohmann::json::parse(config.toStringRef()), file.string());
+  } catch (const c10::Error& e) {
+    throw std::runtime_error(file.string() + ": not a Kestrel checkpoint: " + e.what_without_backtrace());
+  }
+}
+
+TrainingState LoadCheckpoint(const fs::path& file, model::PoseNet& model, PoseLoss* loss,
+                             torch::optim::Optimizer* optimizer, const torch::Device& device) {
+  if (!fs::exists(file)) throw std::runtime_error("no checkpoint " + file.string());
+  TrainingState state;
+  try {
+    torch::serialize::InputArchive archive;
+    archive.load_from(file.string(), device);
+    torch::serialize::InputArchive model_archive;
+    archive.read("model", model_archive);
+    model->load(model_archive);
+    if (loss != nullptr) {
+      torch::serialize::InputArchive loss_archive;
+      archive.read("loss", loss_archive);
+      (*loss)->load(loss_archive);
+    }
+    if (optimizer != nullptr) {
+      torch::serialize::InputArchive optimizer_archive;
+      archive.read("optimizer", optimizer_archive);
+      optimizer->load(optimizer_archive);
+      // The archive maps every tensor onto `device`; generator states are CPU byte tensors.
+      GeneratorStates generators;
+      archive.read("rng_cpu", generators.cpu);
+      generators.cpu = generators.cpu.cpu();
+      if (device.is_cuda()) {
+        archive.read("rng_device", generators.device);
+        generators.device = generators.device.cpu();
+      }
+      RestoreGeneratorStates(generators, device);
+    }
+    state.epoch = ReadInt(archive, "epoch");
+    state.step_in_epoch = ReadInt(archive, "step_in_epoch");
+    state.global_step = ReadInt(archive, "global_step");
+  } catch (const c10::Error& e) {
+    throw std::runtime_error(file.string() + ": does not fit this network: " + e.what_without_backtrace());
+  }
+  return state;
+}
+
+}  // namespace kestrel::train

@@ -1,0 +1,194 @@
+#include "trainer/train/train_config.h"
+
+#include <set>
+#include <stdexcept>
+#include <type_traits>
+
+namespace kestrel::train {
+namespace {
+
+using nlohmann::json;
+
+std::string ToString(ChannelOrder order) {
+  return order == ChannelOrder::kRgb ? "rgb" : order == ChannelOrder::kBgr ? "bgr" : "gray";
+}
+
+ChannelOrder ParseChannelOrder(const std::string& name) {
+  if (name == "rgb") return ChannelOrder::kRgb;
+  if (name == "bgr") return ChannelOrder::kBgr;
+  if (name == "gray") return ChannelOrder::kGray;
+  throw std::invalid_argument("unknown channel order '" + name + "' (rgb, bgr, gray)");
+}
+
+// Enumerations travel as their names.
+json Encode(data::DatasetFormat v) { return data::ToString(v); }
+json Encode(data::InputResize v) { return data::ToString(v); }
+json Encode(ChannelOrder v) { return ToString(v); }
+json Encode(model::HeadKind v) { return model::ToString(v); }
+json Encode(LossKind v) { return ToString(v); }
+json Encode(LossNorm v) { return ToString(v); }
+template <typename T>
+json Encode(const T& v) {
+  return json(v);
+}
+
+void Decode(const json& j, data::DatasetFormat* v) { *v = data::ParseDatasetFormat(j.get<std::string>()); }
+void Decode(const json& j, data::InputResize* v) { *v = data::ParseInputResize(j.get<std::string>()); }
+void Decode(const json& j, ChannelOrder* v) { *v = ParseChannelOrder(j.get<std::string>()); }
+void Decode(const json& j, model::HeadKind* v) { *v = model::ParseHeadKind(j.get<std::string>()); }
+void Decode(const json& j, LossKind* v) { *v = ParseLossKind(j.get<std::string>()); }
+void Decode(const json& j, LossNorm* v) { *v = ParseLossNorm(j.get<std::string>()); }
+template <typename T>
+void Decode(const json& j, T* v) {
+  // nlohmann converts between number types silently; a fraction for an integer key is an error.
+  if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+    if (!j.is_number_integer()) throw std::invalid_argument("expected an integer, got " + j.dump());
+  }
+  *v = j.get<T>();
+}
+
+// The one list of (key, member): both directions walk it.
+template <typename Config, typename Visitor>
+void VisitFields(Config& c, Visitor&& visit) {
+  visit("data", c.data);
+  visit("format", c.format);
+  visit("input_width", c.input.width);
+  visit("input_height", c.input.height);
+  visit("input_mode", c.input.resize);
+  visit("input_mean", c.input.mean);
+  visit("input_std", c.input.std_dev);
+  visit("input_channel_order", c.input.order);
+  visit("input_scale", c.input.quantization.scale);
+  visit("input_zero_point", c.input.quantization.zero_point);
+  visit("augment_rotation_deg", c.augment_rotation_deg);
+  visit("workers", c.workers);
+  visit("sequence_stride", c.sequence_stride);
+  visit("width_multiplier", c.width_multiplier);
+  visit("head", c.head);
+  visit("sequence_length", c.sequence_length);
+  visit("fc_features", c.fc_features);
+  visit("lstm_hidden", c.lstm_hidden);
+  visit("dropout", c.dropout);
+  visit("aux_heads", c.aux_heads);
+  visit("aux_loss_weight", c.aux_loss_weight);
+  visit("loss_all_steps", c.loss_all_steps);
+  visit("loss", c.loss);
+  visit("loss_norm", c.loss_norm);
+  visit("beta", c.beta);
+  visit("sx_init", c.sx_init);
+  visit("sq_init", c.sq_init);
+  visit("batch_size", c.batch_size);
+  visit("epochs", c.epochs);
+  visit("learning_rate", c.learning_rate);
+  visit("adam_beta1", c.adam_beta1);
+  visit("adam_beta2", c.adam_beta2);
+  visit("adam_eps", c.adam_eps);
+  visit("weight_decay", c.weight_decay);
+  visit("seed", c.seed);
+  visit("deterministic", c.deterministic);
+  visit("max_steps", c.max_steps);
+  visit("checkpoint_every_steps", c.checkpoint_every_steps);
+  visit("eval_every_epochs", c.eval_every_epochs);
+  visit("threads", c.threads);
+  visit("device", c.device);
+  visit("pretrained", c.pretrained);
+  visit("pretrained_prototxt", c.pretrained_prototxt);
+  visit("pretrained_crop_5x5", c.pretrained_crop_5x5);
+  visit("pretrained_mean", c.pretrained_mean);
+  visit("pretrained_std", c.pretrained_std);
+  visit("pretrained_channel_order", c.pretrained_channel_order);
+}
+
+void Require(bool ok, const std::string& message) {
+  if (!ok) throw std::invalid_argument("training config: " + message);
+}
+
+}  // namespace
+
+std::string ToString(LossKind kind) { return kind == LossKind::kLearnable ? "learnable" : "beta"; }
+std::string ToString(LossNorm norm) { return norm == LossNorm::kL1 ? "l1" : "l2"; }
+
+LossKind ParseLossKind(const std::string& name) {
+  if (name == "learnable") return LossKind::kLearnable;
+  if (name == "beta") return LossKind::kBeta;
+  throw std::invalid_argument("unknown loss '" + name + "' (learnable, beta)");
+}
+
+LossNorm ParseLossNorm(const std::string& name) {
+  if (name == "l1") return LossNorm::kL1;
+  if (name == "l2") return LossNorm::kL2;
+  throw std::invalid_argument("unknown loss norm '" + name + "' (l1, l2)");
+}
+
+json ToJson(const TrainConfig& config) {
+  json j = json::object();
+  VisitFields(config, [&](const char* key, const auto& value) { j[key] = Encode(value); });
+  return j;
+}
+
+TrainConfig ApplyJson(const TrainConfig& base, const json& j, const std::string& source) {
+  if (!j.is_object()) throw std::invalid_argument(source + ": a training config is a JSON object");
+  TrainConfig config = base;
+  std::set<std::string> known;
+  VisitFields(config, [&](const char* key, auto& value) {
+    known.insert(key);
+    const auto it = j.find(key);
+    if (it == j.end()) return;
+    try {
+      Decode(*it, &value);
+    } catch (const std::exception& e) {
+      throw std::invalid_argument(source + ": key '" + key + "': " + e.what());
+    }
+  });
+  for (const auto& [key, value] : j.items()) {
+    if (known.count(key) == 0) throw std::invalid_argument(source + ": unknown key '" + key + "'");
+  }
+  // The quantization follows a changed normalisation unless it is given too.
+  const bool normalisation_changed =
+      j.contains("input_mean") || j.contains("input_std") || j.contains("input_channel_order");
+  if (normalisation_changed && !j.contains("input_scale") && !j.contains("input_zero_point")) {
+    config.input.quantization =
+        data::FitInputQuantization(config.input.mean, config.input.std_dev, config.input.Channels());
+  }
+  return config;
+}
+
+void Validate(const TrainConfig& c) {
+  Require(!c.data.empty(), "data: no dataset folder");
+  Require(c.input.width >= 32 && c.input.height >= 32,
+          "input_width / input_height: at least 32 (five stride-2 stages)");
+  Require(c.input.quantization.scale > 0, "input_scale must be > 0");
+  Require(c.input.quantization.zero_point >= -128 && c.input.quantization.zero_point <= 127,
+          "input_zero_point must lie in [-128, 127]");
+  Require(c.augment_rotation_deg >= 0 && c.augment_rotation_deg <= 180, "augment_rotation_deg must lie in [0, 180]");
+  Require(c.workers >= 0, "workers must be >= 0");
+  Require(c.sequence_stride >= 1, "sequence_stride must be >= 1");
+  Require(c.width_multiplier > 0, "width_multiplier must be > 0");
+  Require(c.sequence_length >= 1, "sequence_length must be >= 1");
+  Require(c.sequence_length == 1 || c.head == model::HeadKind::kLstm,
+          "sequence_length > 1 needs head 'lstm' (the fc head sees one frame)");
+  Require(c.fc_features >= 1 && c.lstm_hidden >= 1, "fc_features and lstm_hidden must be >= 1");
+  Require(c.dropout >= 0 && c.dropout < 1, "dropout must lie in [0, 1)");
+  Require(c.aux_loss_weight >= 0, "aux_loss_weight must be >= 0");
+  Require(c.beta > 0, "beta must be > 0");
+  Require(c.batch_size >= 1, "batch_size must be >= 1");
+  Require(c.epochs >= 1, "epochs must be >= 1");
+  Require(c.learning_rate > 0, "learning_rate must be > 0");
+  Require(c.adam_beta1 >= 0 && c.adam_beta1 < 1 && c.adam_beta2 >= 0 && c.adam_beta2 < 1,
+          "adam_beta1 and adam_beta2 must lie in [0, 1)");
+  Require(c.adam_eps > 0, "adam_eps must be > 0");
+  Require(c.weight_decay >= 0, "weight_decay must be >= 0");
+  Require(c.max_steps >= 0 && c.checkpoint_every_steps >= 0 && c.eval_every_epochs >= 0,
+          "max_steps, checkpoint_every_steps and eval_every_epochs must be >= 0");
+  Require(c.threads >= 0, "threads must be >= 0");
+  Require(c.pretrained_mean.size() == c.pretrained_std.size() &&
+              (c.pretrained_mean.empty() || c.pretrained_mean.size() == 3),
+          "pretrained_mean and pretrained_std: three values each, or neither");
+  for (float s : c.pretrained_std) Require(s > 0, "pretrained_std must be > 0");
+  Require(
+      c.pretrained_channel_order.empty() || c.pretrained_channel_order == "rgb" || c.pretrained_channel_order == "bgr",
+      "pretrained_channel_order must be rgb or bgr");
+  Require(c.device == "cpu" || c.device.rfind("cuda", 0) == 0, "device must be cpu, cuda or cuda:N");
+}
+
+}  // namespace kestrel::train

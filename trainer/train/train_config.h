@@ -1,0 +1,101 @@
+// Everything a training run is made of, as one value that round-trips through JSON: the run
+// directory's config.json and every checkpoint hold it, `kestrel train --config` reads it and
+// the exporter builds the network from it. No libtorch here.
+#ifndef KESTREL_TRAINER_TRAIN_TRAIN_CONFIG_H_
+#define KESTREL_TRAINER_TRAIN_TRAIN_CONFIG_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "trainer/data/dataset.h"
+#include "trainer/data/input_config.h"
+#include "trainer/model/head_kind.h"
+
+namespace kestrel::train {
+
+// kLearnable (Kendall & Cipolla 2017): L = Lx exp(-sx) + sx + Lq exp(-sq) + sq, sx and sq
+// trained. kBeta (PoseNet 2015): L = Lx + beta Lq.
+enum class LossKind { kLearnable, kBeta };
+// Lx = |x - x'|, Lq = |q / |q| - q'| with the L1 norm (sum of absolute values) or the
+// Euclidean norm (not squared).
+enum class LossNorm { kL1, kL2 };
+
+std::string ToString(LossKind kind);  // "learnable", "beta"
+std::string ToString(LossNorm norm);  // "l1", "l2"
+LossKind ParseLossKind(const std::string& name);
+LossNorm ParseLossNorm(const std::string& name);
+
+struct TrainConfig {
+  // Data.
+  std::string data;  // dataset folder (trainer/data/dataset.h)
+  data::DatasetFormat format = data::DatasetFormat::kAuto;
+  data::InputConfig input;          // size, whole-view or crop, normalisation, quantization
+  double augment_rotation_deg = 0;  // paper: 20; 0 turns the rotated copies off
+  int workers = 2;                  // loader threads
+  int sequence_stride = 1;          // training windows start every `sequence_stride` frames
+
+  // Model.
+  double width_multiplier = 1.0;
+  model::HeadKind head = model::HeadKind::kFc;
+  int sequence_length = 1;  // frames per window; > 1 needs the LSTM head
+  int fc_features = 2048;
+  int lstm_hidden = 64;
+  double dropout = 0.5;
+  bool aux_heads = false;
+  double aux_loss_weight = 0.3;
+  bool loss_all_steps = true;  // LSTM: loss on every step of the window, or on the last only
+
+  // Loss.
+  LossKind loss = LossKind::kLearnable;
+  LossNorm loss_norm = LossNorm::kL1;
+  double beta = 500;  // kBeta; PoseNet used 120..750 indoors, 250..2000 outdoors
+  double sx_init = 0;
+  double sq_init = -3;
+
+  // Optimiser: Adam with the paper's defaults.
+  int batch_size = 8;
+  int epochs = 30;
+  double learning_rate = 1e-4;
+  double adam_beta1 = 0.9;
+  double adam_beta2 = 0.999;
+  double adam_eps = 1e-8;
+  double weight_decay = 0;
+  uint64_t seed = 1;
+  bool deterministic = false;      // deterministic kernels only (slower on some devices)
+  int64_t max_steps = 0;           // > 0: stop after this many optimiser steps in all (tests, smoke runs)
+  int checkpoint_every_steps = 0;  // 0: a checkpoint at the end of every epoch only
+  int eval_every_epochs = 1;       // test-split errors every N epochs (0: never)
+
+  // Engine.
+  int threads = 0;             // 0: every core
+  std::string device = "cpu";  // "cpu", "cuda", "cuda:1", ...
+
+  // Pretrained backbone (trainer/model/pretrained.h): an .onnx file in torchvision's layout, or
+  // a BVLC .caffemodel with its deploy.prototxt.
+  std::string pretrained;
+  std::string pretrained_prototxt;  // default: deploy.prototxt beside the .caffemodel
+  bool pretrained_crop_5x5 = false;
+  // The input normalisation the file's weights expect (pretrained.h); empty: ONNX files expect
+  // this run's, Caffe files BVLC's. torchvision's ImageNet GoogLeNet (transform_input=False)
+  // expects mean 0.5, std 0.5.
+  std::vector<float> pretrained_mean;  // 3 values or none
+  std::vector<float> pretrained_std;
+  std::string pretrained_channel_order;  // "rgb", "bgr"; empty: rgb for ONNX, bgr for Caffe
+};
+
+// Every key, with its value in `config`.
+nlohmann::json ToJson(const TrainConfig& config);
+// Starts from `base` and applies the keys of `json`; an unknown key, a value of the wrong type
+// or an invalid choice throws std::invalid_argument naming the key and `source` (a file name
+// or "--flags").
+TrainConfig ApplyJson(const TrainConfig& base, const nlohmann::json& json, const std::string& source);
+// Checks the combination (sizes > 0, L > 1 only with the LSTM head, ...); throws
+// std::invalid_argument saying which key is wrong.
+void Validate(const TrainConfig& config);
+
+}  // namespace kestrel::train
+
+#endif  // KESTREL_TRAINER_TRAIN_TRAIN_CONFIG_H_

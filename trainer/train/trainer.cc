@@ -1,0 +1,569 @@
+#include "trainer/train/trainer.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+#include <torch/torch.h>
+
+#include "trainer/data/batch_loader.h"
+#include "trainer/eval/plots.h"
+#include "trainer/model/posenet.h"
+#include "trainer/model/pretrained.h"
+#include "trainer/train/checkpoint.h"
+#include "trainer/train/engine.h"
+#include "trainer/train/loss.h"
+#include "trainer/train/predictor.h"
+#include "trainer/util/progress.h"
+
+namespace kestrel::train {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+constexpr double kNotMeasured = std::numeric_limits<double>::quiet_NaN();
+
+double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
+
+// One row of log.csv; NaN where nothing was measured (an empty cell).
+struct LogRow {
+  int64_t epoch = 0;  // epochs completed
+  int64_t global_step = 0;
+  double seconds = kNotMeasured;  // training time of the epoch
+  double train_loss = kNotMeasured;
+  double train_position_m = kNotMeasured;
+  double train_orientation_deg = kNotMeasured;
+  double test_position_m = kNotMeasured;
+  double test_orientation_deg = kNotMeasured;
+  double test_mean_position_m = kNotMeasured;
+  double test_mean_orientation_deg = kNotMeasured;
+  double images_per_second = kNotMeasured;
+  double data_wait_share = kNotMeasured;
+  double sx = kNotMeasured;
+  double sq = kNotMeasured;
+};
+
+// The one list of (column, member) for writing and reading log.csv.
+template <typename Row, typename Visitor>
+void VisitColumns(Row& r, Visitor&& visit) {
+  visit("train_loss", r.train_loss);
+  visit("train_median_position_m", r.train_position_m);
+  visit("train_median_orientation_deg", r.train_orientation_deg);
+  visit("test_median_position_m", r.test_position_m);
+  visit("test_median_orientation_deg", r.test_orientation_deg);
+  visit("test_mean_position_m", r.test_mean_position_m);
+  visit("test_mean_orientation_deg", r.test_mean_orientation_deg);
+  visit("seconds", r.seconds);
+  visit("images_per_second", r.images_per_second);
+  visit("data_wait_share", r.data_wait_share);
+  visit("sx", r.sx);
+  visit("sq", r.sq);
+}
+
+class RunLog {
+ public:
+  explicit RunLog(fs::path path) : path_(std::move(path)) {}
+
+  // A new log with its header.
+  void Create() {
+    rows_.clear();
+    Rewrite();
+  }
+
+  // Reads the log, keeping the rows of the first `epochs` epochs (a resumed run redoes the rows
+  // written after its checkpoint).
+  void Load(int64_t epochs) {
+    rows_.clear();
+    std::ifstream in(path_);
+    std::string line;
+    if (!std::getline(in, line) || line != Header()) {
+      throw std::runtime_error(path_.string() + ": not this trainer's log (header differs)");
+    }
+    for (int line_number = 2; std::getline(in, line); ++line_number) {
+      std::vector<std::string> cells;
+      std::stringstream stream(line);
+      for (std::string cell; std::getline(stream, cell, ',');) cells.push_back(cell);
+      if (!line.empty() && line.back() == ',') cells.emplace_back();
+      LogRow row;
+      size_t i = 0;
+      try {
+        row.epoch = std::stoll(cells.at(i++));
+        row.global_step = std::stoll(cells.at(i++));
+        VisitColumns(row, [&](const char*, double& value) {
+          const std::string& cell = cells.at(i++);
+          value = cell.empty() ? kNotMeasured : std::stod(cell);
+        });
+      } catch (const std::exception&) {
+        throw std::runtime_error(path_.string() + ":" + std::to_string(line_number) + ": bad cell " +
+                                 std::to_string(i));
+      }
+      if (row.epoch <= epochs) rows_.push_back(row);
+    }
+  }
+
+  void Append(const LogRow& row) {
+    rows_.push_back(row);
+    std::ofstream out(path_, std::ios::app);
+    out << Line(row) << "\n";
+    if (!out) throw std::runtime_error("cannot write " + path_.string());
+  }
+
+  const std::vector<LogRow>& rows() const { return rows_; }
+
+  void Rewrite() {
+    std::ofstream out(path_, std::ios::trunc);
+    out << Header() << "\n";
+    for (const LogRow& row : rows_) out << Line(row) << "\n";
+    if (!out) throw std::runtime_error("cannot write " + path_.string());
+  }
+
+ private:
+  static std::string Header() {
+    std::string header = "epoch,global_step";
+    LogRow row;
+    VisitColumns(row, [&](const char* name, double&) { header += std::string(",") + name; });
+    return header;
+  }
+
+  static std::string Line(LogRow row) {
+    std::string line = std::to_string(row.epoch) + "," + std::to_string(row.global_step);
+    VisitColumns(row, [&](const char*, double& value) {
+      char cell[32] = "";
+      if (std::isfinite(value)) std::snprintf(cell, sizeof(cell), "%.6g", value);
+      line += std::string(",") + cell;
+    });
+    return line;
+  }
+
+  fs::path path_;
+  std::vector<LogRow> rows_;
+};
+
+std::string RunTitle(const TrainConfig& c) {
+  char title[256];
+  std::snprintf(title, sizeof(title), "%s | %s head, L=%d | width %g, %dx%d %s | rotation %g deg",
+                fs::path(c.data).filename().string().c_str(), model::ToString(c.head).c_str(), c.sequence_length,
+                c.width_multiplier, c.input.width, c.input.height, data::ToString(c.input.resize).c_str(),
+                c.augment_rotation_deg);
+  return title;
+}
+
+void PlotCurves(const RunLog& log, const fs::path& run_dir, const std::string& title) {
+  std::vector<eval::EpochErrors> epochs;
+  for (const LogRow& row : log.rows()) {
+    epochs.push_back({static_cast<int>(row.epoch), row.train_position_m, row.train_orientation_deg, row.test_position_m,
+                      row.test_orientation_deg});
+  }
+  if (!epochs.empty()) eval::PlotErrorCurves(epochs, run_dir / "error_curves.png", title);
+}
+
+std::string Percent(double share) {
+  char text[32];
+  std::snprintf(text, sizeof(text), "%.1f%%", 100.0 * share);
+  return text;
+}
+
+std::string ErrorsText(const eval::ErrorSummary& s) {
+  char text[96];
+  std::snprintf(text, sizeof(text), "median %.3f m, %.2f deg", s.median_position_m, s.median_orientation_deg);
+  return text;
+}
+
+bool AllFinite(const std::vector<torch::Tensor>& tensors) {
+  for (const torch::Tensor& t : tensors) {
+    if (!torch::isfinite(t).all().item<bool>()) return false;
+  }
+  return true;
+}
+
+model::InputNormalisation FedNormalisation(const data::InputConfig& input) {
+  model::InputNormalisation n;
+  n.mean = input.mean;
+  n.std_dev = input.std_dev;
+  n.order = input.order;
+  return n;
+}
+
+// What the pretrained file's weights expect, when the config says.
+std::optional<model::InputNormalisation> FileNormalisation(const TrainConfig& c) {
+  if (c.pretrained_mean.empty() && c.pretrained_channel_order.empty()) return std::nullopt;
+  const bool caffe = fs::path(c.pretrained).extension() == ".caffemodel";
+  model::InputNormalisation n = caffe ? model::BvlcNormalisation() : FedNormalisation(c.input);
+  if (!c.pretrained_mean.empty()) {
+    std::copy(c.pretrained_mean.begin(), c.pretrained_mean.end(), n.mean.begin());
+    std::copy(c.pretrained_std.begin(), c.pretrained_std.end(), n.std_dev.begin());
+  }
+  if (!c.pretrained_channel_order.empty()) {
+    n.order = c.pretrained_channel_order == "bgr" ? ChannelOrder::kBgr : ChannelOrder::kRgb;
+  }
+  return n;
+}
+
+class Session {
+ public:
+  Session(TrainConfig config, fs::path run_dir, bool resume)
+      : config_(std::move(config)),
+        run_dir_(std::move(run_dir)),
+        resume_(resume),
+        engine_(ConfigureEngine({config_.threads, config_.deterministic, config_.device})),
+        log_(run_dir_ / "log.csv") {}
+
+  TrainResult Run();
+
+ private:
+  void Prepare();
+  // One optimiser step; false when the loss is not finite (nothing is changed then).
+  bool Step(const data::Batch& batch, double* loss_value, std::vector<eval::FrameError>* errors);
+  bool SaveIfFinite();
+  std::vector<geometry::CameraPose> EvaluateTest(eval::ErrorSummary* summary);
+
+  TrainConfig config_;
+  fs::path run_dir_;
+  bool resume_;
+  Engine engine_;
+  RunLog log_;
+  std::string title_;
+
+  std::optional<data::Dataset> train_set_;
+  std::optional<data::Dataset> test_set_;
+  model::PoseNet model_{nullptr};
+  PoseLoss loss_{nullptr};
+  std::unique_ptr<torch::optim::Adam> optimizer_;
+  TrainingState state_;
+  int64_t last_saved_step_ = 0;
+};
+
+void Session::Prepare() {
+  Validate(config_);
+  title_ = RunTitle(config_);
+  torch::manual_seed(config_.seed);
+  train_set_ = data::LoadDataset(config_.data, data::Split::kTrain, config_.format);
+  if (config_.eval_every_epochs > 0) test_set_ = data::LoadDataset(config_.data, data::Split::kTest, config_.format);
+
+  model_ = model::PoseNet(ModelOptions(config_));
+  loss_ = PoseLoss(LossOptions(config_));
+  if (!resume_ && !config_.pretrained.empty()) {
+    model::PretrainedOptions options;
+    options.path = config_.pretrained;
+    options.prototxt = config_.pretrained_prototxt;
+    options.crop_5x5 = config_.pretrained_crop_5x5;
+    options.file_normalisation = FileNormalisation(config_);
+    const model::PretrainedReport report =
+        model::LoadPretrainedBackbone(model_->backbone, options, FedNormalisation(config_.input));
+    if (util::Progress::Enabled()) {
+      std::fprintf(stderr, "pretrained: %d convolutions from %s", report.convolutions, config_.pretrained.c_str());
+      for (const std::string& note : report.notes) std::fprintf(stderr, "; %s", note.c_str());
+      std::fprintf(stderr, "\n");
+    }
+  }
+  model_->to(engine_.device);
+  loss_->to(engine_.device);
+  std::vector<torch::Tensor> parameters = model_->parameters();
+  for (const torch::Tensor& p : loss_->parameters()) parameters.push_back(p);
+  optimizer_ = std::make_unique<torch::optim::Adam>(parameters, torch::optim::AdamOptions(config_.learning_rate)
+                                                                    .betas({config_.adam_beta1, config_.adam_beta2})
+                                                                    .eps(config_.adam_eps)
+                                                                    .weight_decay(config_.weight_decay));
+  if (resume_) {
+    state_ = LoadCheckpoint(CheckpointPath(run_dir_), model_, &loss_, optimizer_.get(), engine_.device);
+    last_saved_step_ = state_.global_step;
+    log_.Load(state_.epoch);
+    log_.Rewrite();
+  } else {
+    fs::create_directories(run_dir_);
+    if (fs::exists(CheckpointPath(run_dir_))) {
+      throw std::invalid_argument(run_dir_.string() + " already holds a run (continue it with --resume)");
+    }
+    std::ofstream(run_dir_ / "config.json") << ToJson(config_).dump(2) << "\n";
+    log_.Create();
+  }
+}
+
+bool Session::Step(const data::Batch& batch, double* loss_value, std::vector<eval::FrameError>* errors) {
+  const int64_t b = batch.batch;
+  const int64_t l = batch.length;
+  // The batch outlives the step: the tensors may alias its buffers.
+  auto from = [&](const void* data, std::vector<int64_t> shape, torch::ScalarType type) {
+    return torch::from_blob(const_cast<void*>(data), shape, type).to(engine_.device);
+  };
+  const torch::Tensor images =
+      from(batch.images.data(), {b, l, batch.height, batch.width, batch.channels}, torch::kChar);
+  const torch::Tensor positions = from(batch.positions.data(), {b, l, 3}, torch::kFloat);
+  const torch::Tensor orientations = from(batch.orientations.data(), {b, l, 4}, torch::kFloat);
+
+  model_->train();
+  const model::PoseNetOutput output = model_->forward(images);
+  const PoseLossTerms terms =
+      NetworkLoss(loss_, output, positions, orientations, config_.loss_all_steps, config_.aux_loss_weight);
+  *loss_value = terms.total.item<double>();
+  if (!std::isfinite(*loss_value)) return false;
+  optimizer_->zero_grad();
+  terms.total.backward();
+  optimizer_->step();
+
+  // Errors of the predictions the loss saw.
+  const torch::Tensor p = output.pose.position.detach().to(torch::kCPU).contiguous();
+  const torch::Tensor q = output.pose.orientation.detach().to(torch::kCPU).contiguous();
+  const int64_t first_step = config_.loss_all_steps ? 0 : l - 1;
+  for (int64_t i = 0; i < b; ++i) {
+    for (int64_t t = first_step; t < l; ++t) {
+      const int64_t k = i * l + t;
+      const geometry::CameraPose predicted = ToCameraPose(p.data_ptr<float>() + 3 * k, q.data_ptr<float>() + 4 * k);
+      const geometry::CameraPose truth = ToCameraPose(&batch.positions[3 * k], &batch.orientations[4 * k]);
+      errors->push_back(eval::ComputeFrameError(truth, predicted));
+    }
+  }
+  return true;
+}
+
+bool Session::SaveIfFinite() {
+  if (!AllFinite(model_->parameters()) || !AllFinite(model_->buffers())) return false;
+  SaveCheckpoint(CheckpointPath(run_dir_), config_, model_, loss_, *optimizer_, state_, engine_.device);
+  return true;
+}
+
+std::vector<geometry::CameraPose> Session::EvaluateTest(eval::ErrorSummary* summary) {
+  std::vector<geometry::CameraPose> predicted = PredictPoses(model_, *test_set_, config_, engine_.device);
+  *summary = eval::Summarize(eval::ComputeFrameErrors(eval::Poses(*test_set_), predicted));
+  return predicted;
+}
+
+TrainResult Session::Run() {
+  Prepare();
+  data::LoaderOptions loader_options;
+  loader_options.batch_size = config_.batch_size;
+  loader_options.shuffle = true;
+  loader_options.seed = config_.seed;
+  loader_options.workers = config_.workers;
+  loader_options.augment_rotation_deg = config_.augment_rotation_deg;
+  loader_options.random_crop = true;
+  loader_options.input = config_.input;
+  std::vector<data::Window> windows =
+      data::MakeSequences(*train_set_, config_.sequence_length, config_.sequence_stride);
+  if (windows.empty()) {
+    throw std::invalid_argument(config_.data + ": no window of " + std::to_string(config_.sequence_length) +
+                                " consecutive frames in the training split");
+  }
+  const size_t window_count = windows.size();
+  data::BatchLoader loader(*train_set_, std::move(windows), loader_options);
+  const int64_t steps_per_epoch = loader.BatchesPerEpoch();
+  int64_t total_steps = config_.epochs * steps_per_epoch;
+  if (config_.max_steps > 0) total_steps = std::min(total_steps, config_.max_steps);
+
+  if (util::Progress::Enabled()) {
+    std::fprintf(stderr,
+                 "train: %zu frames, %zu windows of %d, %lld samples / epoch, %lld steps / epoch | %.3g G "
+                 "multiply-adds / frame | %s, %d threads | %s\n",
+                 train_set_->frames.size(), window_count, config_.sequence_length,
+                 static_cast<long long>(loader.SamplesPerEpoch()), static_cast<long long>(steps_per_epoch),
+                 model_->MultiplyAdds() / 1e9, engine_.device.str().c_str(), engine_.threads, run_dir_.c_str());
+  }
+
+  TrainResult result;
+  std::vector<geometry::CameraPose> test_predictions;
+  if (!resume_ && test_set_) {
+    eval::ErrorSummary initial;
+    test_predictions = EvaluateTest(&initial);
+    LogRow row;
+    row.test_position_m = initial.median_position_m;
+    row.test_orientation_deg = initial.median_orientation_deg;
+    row.test_mean_position_m = initial.mean_position_m;
+    row.test_mean_orientation_deg = initial.mean_orientation_deg;
+    log_.Append(row);
+    result.test = initial;
+  }
+
+  double session_seconds = 0;
+  double session_wait = 0;
+  int64_t session_frames = 0;
+  int64_t session_steps = 0;
+  auto finish = [&](TrainResult::Outcome outcome, std::string message) {
+    result.outcome = outcome;
+    result.message = std::move(message);
+    result.epochs_done = state_.epoch;
+    result.global_step = state_.global_step;
+    result.images_per_second = session_seconds > 0 ? session_frames / session_seconds : 0;
+    result.data_wait_share = session_seconds > 0 ? session_wait / session_seconds : 0;
+    return result;
+  };
+  auto stop_non_finite = [&](double loss_value) {
+    char text[256];
+    std::snprintf(text, sizeof(text),
+                  "loss became %g at epoch %lld, step %lld: stopped; %s keeps the last good checkpoint (step %lld)",
+                  loss_value, static_cast<long long>(state_.epoch + 1),
+                  static_cast<long long>(state_.step_in_epoch + 1), CheckpointPath(run_dir_).c_str(),
+                  static_cast<long long>(last_saved_step_));
+    return finish(TrainResult::Outcome::kNonFiniteLoss, text);
+  };
+
+  data::Batch batch;
+  while (state_.epoch < config_.epochs) {
+    loader.StartEpoch(state_.epoch);
+    // A checkpoint taken inside the epoch: replay the batches it had done (same plan, same
+    // draws), without training on them.
+    for (int64_t s = 0; s < state_.step_in_epoch; ++s) loader.Next(&batch);
+    util::Progress progress("epoch " + std::to_string(state_.epoch + 1) + "/" + std::to_string(config_.epochs),
+                            steps_per_epoch, "step");
+    std::vector<eval::FrameError> epoch_errors;
+    double epoch_loss = 0, epoch_seconds = 0, epoch_wait = 0;
+    int64_t epoch_steps = 0, epoch_frames = 0;
+    Clock::time_point step_start = Clock::now();
+    while (loader.Next(&batch)) {
+      double loss_value = 0;
+      if (!Step(batch, &loss_value, &epoch_errors)) return stop_non_finite(loss_value);
+      const double seconds = Seconds(Clock::now() - step_start);
+      step_start = Clock::now();
+      ++state_.step_in_epoch;
+      ++state_.global_step;
+      ++epoch_steps;
+      ++session_steps;
+      epoch_loss += loss_value;
+      epoch_seconds += seconds;
+      epoch_wait += batch.wait_seconds;
+      epoch_frames += static_cast<int64_t>(batch.batch) * batch.length;
+      session_seconds += seconds;
+      session_wait += batch.wait_seconds;
+      session_frames += static_cast<int64_t>(batch.batch) * batch.length;
+
+      char extra[160];
+      const double left = (total_steps - state_.global_step) * session_seconds / session_steps;
+      std::snprintf(extra, sizeof(extra), "loss %.4f  %.1f img/s  data wait %s  run left %.1f min", loss_value,
+                    epoch_frames / epoch_seconds, Percent(epoch_wait / epoch_seconds).c_str(), left / 60.0);
+      progress.Update(state_.step_in_epoch, extra);
+
+      const bool at_max_steps = config_.max_steps > 0 && state_.global_step >= config_.max_steps;
+      const bool checkpoint_due =
+          config_.checkpoint_every_steps > 0 && state_.global_step % config_.checkpoint_every_steps == 0;
+      if (at_max_steps || checkpoint_due) {
+        if (!SaveIfFinite()) return stop_non_finite(std::numeric_limits<double>::quiet_NaN());
+        last_saved_step_ = state_.global_step;
+      }
+      if (at_max_steps) {
+        progress.Finish(extra);
+        return finish(TrainResult::Outcome::kReachedMaxSteps,
+                      "stopped after " + std::to_string(state_.global_step) + " steps (max_steps)");
+      }
+    }
+    progress.Finish();
+
+    ++state_.epoch;
+    state_.step_in_epoch = 0;
+    LogRow row;
+    row.epoch = state_.epoch;
+    row.global_step = state_.global_step;
+    if (epoch_steps > 0) {
+      const eval::ErrorSummary train = eval::Summarize(epoch_errors);
+      result.train = train;
+      row.seconds = epoch_seconds;
+      row.train_loss = epoch_loss / epoch_steps;
+      row.train_position_m = train.median_position_m;
+      row.train_orientation_deg = train.median_orientation_deg;
+      row.images_per_second = epoch_frames / epoch_seconds;
+      row.data_wait_share = epoch_wait / epoch_seconds;
+    }
+    if (loss_->sx.defined()) {
+      row.sx = loss_->sx.item<double>();
+      row.sq = loss_->sq.item<double>();
+    }
+    const bool last_epoch = state_.epoch == config_.epochs;
+    std::string summary = "epoch " + std::to_string(state_.epoch);
+    if (result.train) summary += ": train " + ErrorsText(*result.train);
+    if (test_set_ && (state_.epoch % config_.eval_every_epochs == 0 || last_epoch)) {
+      eval::ErrorSummary test;
+      test_predictions = EvaluateTest(&test);
+      result.test = test;
+      row.test_position_m = test.median_position_m;
+      row.test_orientation_deg = test.median_orientation_deg;
+      row.test_mean_position_m = test.mean_position_m;
+      row.test_mean_orientation_deg = test.mean_orientation_deg;
+      summary += ", test " + ErrorsText(test);
+    }
+    if (util::Progress::Enabled()) std::fprintf(stderr, "%s\n", summary.c_str());
+    log_.Append(row);
+    PlotCurves(log_, run_dir_, title_);
+    if (!SaveIfFinite()) return stop_non_finite(std::numeric_limits<double>::quiet_NaN());
+    last_saved_step_ = state_.global_step;
+  }
+
+  if (test_set_ && !test_predictions.empty()) {
+    eval::PlotTrajectory(eval::Poses(*train_set_), eval::Poses(*test_set_), test_predictions,
+                         run_dir_ / "trajectory.png", title_);
+  }
+  std::string message =
+      "finished " + std::to_string(state_.epoch) + " epochs (" + std::to_string(state_.global_step) + " steps)";
+  if (result.test) message += ": test " + ErrorsText(*result.test);
+  return finish(TrainResult::Outcome::kFinished, message);
+}
+
+}  // namespace
+
+TrainResult Train(const TrainConfig& config, const fs::path& run_dir) {
+  return Session(config, run_dir, /*resume=*/false).Run();
+}
+
+TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides) {
+  static const std::set<std::string> kMayChange = {
+      "epochs", "max_steps", "threads", "device", "workers", "data", "checkpoint_every_steps", "eval_every_epochs"};
+  for (const auto& [key, value] : overrides.items()) {
+    if (kMayChange.count(key) == 0) {
+      throw std::invalid_argument("--resume: '" + key +
+                                  "' cannot change in a resumed run (it would not continue "
+                                  "the same training); start a new run instead");
+    }
+  }
+  const TrainConfig stored = ReadCheckpointConfig(CheckpointPath(run_dir));
+  return Session(ApplyJson(stored, overrides, "--resume overrides"), run_dir, /*resume=*/true).Run();
+}
+
+EvalResult Evaluate(const EvalOptions& options) {
+  const fs::path checkpoint = CheckpointPath(options.run_dir);
+  TrainConfig config = ReadCheckpointConfig(checkpoint);
+  if (!options.data.empty()) config.data = options.data;
+  if (!options.device.empty()) config.device = options.device;
+  const Engine engine = ConfigureEngine({options.threads, false, config.device});
+
+  model::PoseNet model(ModelOptions(config));
+  model->to(engine.device);
+  const TrainingState state = LoadCheckpoint(checkpoint, model, nullptr, nullptr, engine.device);
+  const data::Dataset dataset = data::LoadDataset(config.data, options.split, config.format);
+  const std::string split = data::ToString(options.split);
+  const std::vector<geometry::CameraPose> predicted =
+      PredictPoses(model, dataset, config, engine.device, "eval " + split);
+
+  EvalResult result;
+  result.epochs_trained = state.epoch;
+  result.summary = eval::Summarize(eval::ComputeFrameErrors(eval::Poses(dataset), predicted));
+  const fs::path frames_csv = options.run_dir / ("eval_" + split + "_frames.csv");
+  eval::WriteFrameCsv(frames_csv, dataset, predicted);
+  const fs::path summary_json = options.run_dir / ("eval_" + split + ".json");
+  nlohmann::json summary = eval::ToJson(result.summary);
+  summary["split"] = split;
+  summary["data"] = config.data;
+  summary["epochs_trained"] = state.epoch;
+  summary["global_step"] = state.global_step;
+  std::ofstream(summary_json) << summary.dump(2) << "\n";
+  result.files = {frames_csv, summary_json};
+
+  data::LoadOptions labels_only;
+  labels_only.require_images = false;
+  const data::Dataset train_set = data::LoadDataset(config.data, data::Split::kTrain, config.format, labels_only);
+  const fs::path trajectory = options.run_dir / ("trajectory_" + split + ".png");
+  eval::PlotTrajectory(eval::Poses(train_set), eval::Poses(dataset), predicted, trajectory,
+                       RunTitle(config) + " | " + split);
+  result.files.push_back(trajectory);
+  const fs::path log_csv = options.run_dir / "log.csv";
+  if (fs::exists(log_csv)) {
+    RunLog log(log_csv);
+    log.Load(std::numeric_limits<int64_t>::max());
+    PlotCurves(log, options.run_dir, RunTitle(config));
+    result.files.push_back(options.run_dir / "error_curves.png");
+  }
+  return result;
+}
+
+}  // namespace kestrel::train

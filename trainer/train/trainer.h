@@ -1,0 +1,71 @@
+// Training runs: `kestrel train` and `kestrel eval` call these; no libtorch in this header.
+//
+// A run directory holds
+//   config.json         the full TrainConfig
+//   checkpoint.pt       the latest checkpoint (checkpoint.h), replaced atomically
+//   log.csv             one row per epoch (row 0: the untrained network's test errors)
+//   error_curves.png    train / test median errors per epoch
+//   trajectory.png      camera centres from above: train and test truth, test predictions
+// Train errors in log.csv are the medians over the epoch's own training predictions (train
+// mode, augmented, every frame the loss saw); test errors come from an evaluation pass
+// (predictor.h) every eval_every_epochs epochs.
+#ifndef KESTREL_TRAINER_TRAIN_TRAINER_H_
+#define KESTREL_TRAINER_TRAIN_TRAINER_H_
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "trainer/eval/metrics.h"
+#include "trainer/train/train_config.h"
+
+namespace kestrel::train {
+
+struct TrainResult {
+  enum class Outcome { kFinished, kReachedMaxSteps, kNonFiniteLoss };
+  Outcome outcome = Outcome::kFinished;
+  std::string message;      // one line for the user
+  int64_t epochs_done = 0;  // completed epochs, as the checkpoint has them
+  int64_t global_step = 0;
+  double images_per_second = 0;             // frames through the optimiser per second of this session's steps
+  double data_wait_share = 0;               // share of this session's step time spent waiting for batches
+  std::optional<eval::ErrorSummary> train;  // the last completed epoch's training predictions
+  std::optional<eval::ErrorSummary> test;   // the last evaluation
+};
+
+// Starts a new run in `run_dir` (created; it must not hold a checkpoint yet). Throws
+// std::invalid_argument for a bad config and std::runtime_error for unreadable data.
+TrainResult Train(const TrainConfig& config, const std::filesystem::path& run_dir);
+
+// Continues `run_dir` from its checkpoint, exactly where it stopped: the same batches, random
+// draws and optimiser state as an uninterrupted run. `overrides` (JSON keys of train_config.h)
+// may change only what does not change the result: epochs, max_steps, threads, device, workers,
+// data, checkpoint_every_steps, eval_every_epochs; anything else throws std::invalid_argument.
+TrainResult Resume(const std::filesystem::path& run_dir, const nlohmann::json& overrides);
+
+struct EvalOptions {
+  std::filesystem::path run_dir;
+  std::string data;  // empty: the run's dataset
+  data::Split split = data::Split::kTest;
+  std::string device;  // empty: the run's
+  int threads = 0;     // 0: every core
+};
+
+struct EvalResult {
+  eval::ErrorSummary summary;
+  int64_t epochs_trained = 0;
+  std::vector<std::filesystem::path> files;  // what was written into the run directory
+};
+
+// Predicts every frame of the split with the run's checkpoint; writes eval_<split>_frames.csv,
+// eval_<split>.json (the summary), trajectory_<split>.png and error_curves.png (from log.csv)
+// into the run directory.
+EvalResult Evaluate(const EvalOptions& options);
+
+}  // namespace kestrel::train
+
+#endif  // KESTREL_TRAINER_TRAIN_TRAINER_H_
