@@ -13,6 +13,13 @@ function(kestrel_add_gtest name)
     DISCOVERY_TIMEOUT 60
     PROPERTIES
       TIMEOUT ${ARG_TIMEOUT}
-      LABELS "${ARG_LABELS}"
-      ENVIRONMENT "KESTREL_SHARED_DATA=${KESTREL_SHARED_DATA};KESTREL_SOURCE_DIR=${CMAKE_SOURCE_DIR};KESTREL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+      LABELS "${ARG_LABELS}")
+  # gtest_discover_tests passes each entry of a list-valued property on as a property of its own
+  # (only the first variable would arrive), so a script that ctest runs after the discovered
+  # tests are added sets the environment; discovery leaves their names in ${name}_TESTS.
+  set(environment "KESTREL_SHARED_DATA=${KESTREL_SHARED_DATA}" "KESTREL_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
+                  "KESTREL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+  set(environment_script "${CMAKE_CURRENT_BINARY_DIR}/${name}_environment.cmake")
+  file(WRITE "${environment_script}" "set_tests_properties(\${${name}_TESTS} PROPERTIES ENVIRONMENT \"${environment}\")\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${environment_script}")
 endfunction()
