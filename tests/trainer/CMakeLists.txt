@@ -1,4 +1,4 @@
-# (filled in by the issues that build this layer)
+# Model writers (no libtorch).
 kestrel_add_gtest(trainer_model_builder_test
   SOURCES model_builder_test.cc
   LIBS kestrel_model_builder kestrel_test_model
@@ -7,3 +7,18 @@ kestrel_add_gtest(trainer_test_model_test
   SOURCES test_model_test.cc
   LIBS kestrel_test_model opencv_core opencv_imgcodecs
   LABELS trainer)
+
+# Data side of the trainer (no libtorch): pose conventions, dataset loaders, batch loader, evaluation.
+kestrel_add_gtest(trainer_pose_test SOURCES pose_test.cc LIBS kestrel_geometry opencv_imgproc LABELS trainer)
+kestrel_add_gtest(trainer_dataset_test SOURCES dataset_test.cc LIBS kestrel_data LABELS trainer)
+kestrel_add_gtest(trainer_input_config_test SOURCES input_config_test.cc LIBS kestrel_data LABELS trainer)
+kestrel_add_gtest(trainer_batch_loader_test SOURCES batch_loader_test.cc
+  LIBS kestrel_data opencv_imgcodecs opencv_imgproc LABELS trainer)
+kestrel_add_gtest(trainer_eval_test SOURCES eval_test.cc LIBS kestrel_eval opencv_imgcodecs opencv_imgproc LABELS trainer)
+
+# Model and training side (libtorch): each reuses kestrel_model's precompiled libtorch header.
+kestrel_add_gtest(trainer_model_test SOURCES model_test.cc pretrained_test.cc
+  LIBS kestrel_model nlohmann_json::nlohmann_json LABELS trainer)
+target_precompile_headers(trainer_model_test REUSE_FROM kestrel_model)
+kestrel_add_gtest(trainer_train_test SOURCES train_test.cc LIBS kestrel_train LABELS trainer TIMEOUT 600)
+target_precompile_headers(trainer_train_test REUSE_FROM kestrel_model)

@@ -11,6 +11,8 @@ namespace kestrel::tools {
 // this slot; main returns it.
 int& ExitCode();
 
+void AddTrainCommand(CLI::App& app);  // cmd_train.cc
+void AddEvalCommand(CLI::App& app);   // cmd_eval.cc
 void AddInspectCommand(CLI::App& app);    // cmd_inspect.cc
 void AddRunCommand(CLI::App& app);        // cmd_run.cc
 void AddTestModelCommand(CLI::App& app);  // cmd_testmodel.cc

@@ -334,7 +334,9 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
   if (options.golden_frames < 0) throw std::invalid_argument("export: --golden must not be negative");
   const std::filesystem::path checkpoint = train::CheckpointPath(run_dir);
   const train::TrainConfig config = train::ReadCheckpointConfig(checkpoint);
-  train::ConfigureThreads(options.threads);
+  train::EngineSettings engine;
+  engine.threads = options.threads;
+  train::ConfigureEngine(engine);
   model::PoseNet net(train::ModelOptions(config));
   train::LoadCheckpoint(checkpoint, net, nullptr, nullptr, torch::kCPU);
   net->eval();

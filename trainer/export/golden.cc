@@ -6,8 +6,7 @@
 
 #include "kestrel/model.h"
 #include "kestrel/schema/kestrel_golden_generated.h"
-#include "kestrel/session.h"
-#include "trainer/export/model_file.h"
+#include "trainer/export/recording_session.h"
 
 namespace kestrel::exporter {
 namespace {
@@ -20,12 +19,8 @@ int64_t ElementCountOf(const fb::TensorT& t) {
   return n;
 }
 
-size_t ElementBytesOf(fb::ElementType type) {
-  return type == fb::ElementType::INT8 ? 1 : type == fb::ElementType::INT16 ? 2 : 4;
-}
-
 std::vector<uint8_t> Encode(const std::vector<int64_t>& values, fb::ElementType type) {
-  const size_t bytes = ElementBytesOf(type);
+  const size_t bytes = ElementBytes(type);
   std::vector<uint8_t> out(values.size() * bytes);
   for (size_t i = 0; i < values.size(); ++i) {
     const int32_t v = static_cast<int32_t>(values[i]);
@@ -39,63 +34,6 @@ std::vector<uint8_t> Encode(const std::vector<int64_t>& values, fb::ElementType 
     }
   }
   return out;
-}
-
-int64_t LoadElement(const uint8_t* p, fb::ElementType type) {
-  switch (type) {
-    case fb::ElementType::INT8:
-      return static_cast<int8_t>(*p);
-    case fb::ElementType::INT16: {
-      int16_t v;
-      std::memcpy(&v, p, 2);
-      return v;
-    }
-    case fb::ElementType::INT32: {
-      int32_t v;
-      std::memcpy(&v, p, 4);
-      return v;
-    }
-  }
-  return 0;
-}
-
-std::vector<int64_t> Decode(const uint8_t* bytes, size_t size, fb::ElementType type) {
-  const size_t element = ElementBytesOf(type);
-  std::vector<int64_t> out(size / element);
-  for (size_t i = 0; i < out.size(); ++i) out[i] = LoadElement(bytes + i * element, type);
-  return out;
-}
-
-// Reads a runtime tensor (an NHWC view with a pixel stride, or dense) into values.
-std::vector<int64_t> ReadTensor(const fb::Tensor& t, const uint8_t* data, int32_t pixel_stride) {
-  const fb::ElementType type = t.type();
-  const size_t element = ElementBytesOf(type);
-  const auto* shape = t.shape();
-  std::vector<int64_t> out;
-  if (shape->size() == 4 && pixel_stride > 0) {
-    const int64_t pixels = int64_t{shape->Get(1)} * shape->Get(2);
-    const int64_t channels = shape->Get(3);
-    out.reserve(pixels * channels);
-    for (int64_t p = 0; p < pixels; ++p) {
-      for (int64_t c = 0; c < channels; ++c) out.push_back(LoadElement(data + (p * pixel_stride + c) * element, type));
-    }
-  } else {
-    int64_t n = 1;
-    for (int32_t d : *shape) n *= d;
-    for (int64_t i = 0; i < n; ++i) out.push_back(LoadElement(data + i * element, type));
-  }
-  return out;
-}
-
-struct Capture {
-  const Model* model = nullptr;
-  std::map<int, std::vector<int64_t>> tensors;
-};
-
-void AfterOperator(void* context, Stage, int32_t, int32_t output_tensor, const void* data, int32_t pixel_stride) {
-  auto* capture = static_cast<Capture*>(context);
-  capture->tensors[output_tensor] =
-      ReadTensor(capture->model->tensor(output_tensor), static_cast<const uint8_t*>(data), pixel_stride);
 }
 
 }  // namespace
@@ -186,8 +124,13 @@ GoldenSet ParseGolden(const std::vector<uint8_t>& bytes, const std::vector<uint8
         if (t->tensor() < 0 || static_cast<uint32_t>(t->tensor()) >= tensor_count || !t->data()) {
           throw std::runtime_error("golden: tensor index " + std::to_string(t->tensor()) + " is not in the model");
         }
-        frame.tensors[t->tensor()] =
-            Decode(t->data()->data(), t->data()->size(), model->tensors()->Get(t->tensor())->type());
+        const fb::Tensor& def = *model->tensors()->Get(t->tensor());
+        if (t->data()->size() != TensorBytes(def)) {
+          throw std::runtime_error("golden: tensor " + std::to_string(t->tensor()) + " holds " +
+                                   std::to_string(t->data()->size()) + " bytes, its shape needs " +
+                                   std::to_string(TensorBytes(def)));
+        }
+        frame.tensors[t->tensor()] = ReadTensorValues(def, t->data()->data(), 0);
       }
     }
     golden.frames.push_back(std::move(frame));
@@ -197,41 +140,14 @@ GoldenSet ParseGolden(const std::vector<uint8_t>& bytes, const std::vector<uint8
 
 GoldenReplay ReplayGolden(const std::vector<uint8_t>& model_bytes, const GoldenSet& golden,
                           const kernels::KernelTable* kernels) {
-  const AlignedBytes aligned(model_bytes);
-  Model model;
-  Status status = model.Load(aligned.data(), aligned.size());
-  if (!status.ok()) throw std::runtime_error(std::string("golden replay: the model does not load: ") + status.message());
-  if (model.fb().weights_crc32() != golden.model_weights_crc32) {
+  RecordingSession session(model_bytes, golden.mode, golden.window, kernels);
+  if (session.model().fb().weights_crc32() != golden.model_weights_crc32) {
     throw std::runtime_error("golden replay: the golden vectors belong to another model (weights CRC differs)");
   }
-  SessionOptions options;
-  options.head_mode =
-      golden.mode == HeadMode::kCarriedState ? kestrel::HeadMode::kCarriedState : kestrel::HeadMode::kSlidingWindow;
-  options.window_length = golden.window;
-  options.kernels = kernels;
-  std::vector<uint8_t> scratch(MemoryPlan::BookkeepingBytes(model));
-  MemoryReport need;
-  status = Session::Measure(model, options, scratch.data(), scratch.size(), &need);
-  if (!status.ok()) throw std::runtime_error(std::string("golden replay: ") + status.message());
-  AlignedBytes arena(need.arena_bytes);
-  Session session;
-  status = session.Init(model, options, arena.data(), arena.size());
-  if (!status.ok()) throw std::runtime_error(std::string("golden replay: ") + status.message());
-  Capture capture;
-  capture.model = &model;
-  session.set_observer(OperatorObserver{&AfterOperator, &capture});
-
   GoldenReplay replay;
   for (size_t f = 0; f < golden.frames.size(); ++f) {
     const GoldenFrame& frame = golden.frames[f];
-    capture.tensors.clear();
-    Pose pose;
-    status = session.PushInput(frame.input.data(), frame.input.size(), &pose);
-    if (!status.ok()) throw std::runtime_error("golden replay: frame " + std::to_string(f) + ": " + status.message());
-    // State tensors change in place (the observer sees the operators' outputs): read them after the frame.
-    for (int32_t i = 0; i < model.tensor_count(); ++i) {
-      if (model.tensor(i).is_state()) capture.tensors[i] = ReadTensor(model.tensor(i), session.interpreter().tensor_data(i), 0);
-    }
+    const std::array<int32_t, 7> pose = session.Push(frame.input);
     auto compare = [&](const std::string& what, int64_t expected, int64_t actual) {
       ++replay.compared_values;
       if (expected == actual) return;
@@ -243,16 +159,21 @@ GoldenReplay ReplayGolden(const std::vector<uint8_t>& model_bytes, const GoldenS
       }
     };
     for (const auto& [index, expected] : frame.tensors) {
-      const auto found = capture.tensors.find(index);
-      const std::string name = "tensor '" + std::string(model.tensor(index).name() ? model.tensor(index).name()->c_str() : "") + "'";
-      if (found == capture.tensors.end() || found->second.size() != expected.size()) {
-        ++replay.mismatched_values;
-        if (replay.first_mismatch.empty()) replay.first_mismatch = "frame " + std::to_string(f) + ", " + name + " was not written";
+      const fb::Tensor& t = session.model().tensor(index);
+      const std::string name = "tensor '" + std::string(t.name() ? t.name()->c_str() : "?") + "'";
+      const auto found = session.tensors().find(index);
+      if (found == session.tensors().end() || found->second.size() != expected.size()) {
+        replay.mismatched_values += static_cast<int64_t>(expected.size());
+        if (replay.first_mismatch.empty()) {
+          replay.first_mismatch = "frame " + std::to_string(f) + ", " + name + " was not written";
+        }
         continue;
       }
-      for (size_t e = 0; e < expected.size(); ++e) compare(name + " element " + std::to_string(e), expected[e], found->second[e]);
+      for (size_t e = 0; e < expected.size(); ++e) {
+        compare(name + " element " + std::to_string(e), expected[e], found->second[e]);
+      }
     }
-    for (int i = 0; i < 7; ++i) compare("pose value " + std::to_string(i), frame.pose[i], pose.raw[i]);
+    for (int i = 0; i < 7; ++i) compare("pose value " + std::to_string(i), frame.pose[i], pose[i]);
     ++replay.frames;
   }
   return replay;

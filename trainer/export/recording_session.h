@@ -1,0 +1,55 @@
+// A runtime Session that records every tensor a frame writes, for bit-exact comparisons with
+// the integer reference (golden replay, `kestrel compare`). Host code: it owns its aligned model
+// copy and arena, and throws std::runtime_error with the runtime's message on any failure.
+#ifndef KESTREL_TRAINER_EXPORT_RECORDING_SESSION_H_
+#define KESTREL_TRAINER_EXPORT_RECORDING_SESSION_H_
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <vector>
+
+#include "kestrel/kernels/kernel_types.h"
+#include "kestrel/model.h"
+#include "kestrel/session.h"
+#include "trainer/export/integer_reference.h"
+#include "trainer/export/model_file.h"
+
+namespace kestrel::exporter {
+
+class RecordingSession {
+ public:
+  // `window` 0: the model's sequence length. `kernels` nullptr: the reference kernels.
+  RecordingSession(const std::vector<uint8_t>& model_bytes, HeadMode mode, int window,
+                   const kernels::KernelTable* kernels = nullptr);
+  RecordingSession(const RecordingSession&) = delete;
+  RecordingSession& operator=(const RecordingSession&) = delete;
+
+  // One frame's int8 input tensor; returns the raw pose (Q15.16 metres, Q1.30 quaternion).
+  std::array<int32_t, 7> Push(const std::vector<int8_t>& input, Pose* pose = nullptr);
+  void Reset();
+
+  // Every activation the last frame wrote (its last write, for the LSTM cells of a window) and
+  // every state tensor after it, by tensor index, decoded densely (NHWC without slice strides).
+  const std::map<int, std::vector<int64_t>>& tensors() const { return tensors_; }
+  const Model& model() const { return model_; }
+
+ private:
+  static void AfterOperator(void* context, Stage stage, int32_t op_index, int32_t output_tensor, const void* data,
+                            int32_t pixel_stride);
+
+  AlignedBytes bytes_;
+  Model model_;
+  AlignedBytes arena_;
+  Session session_;
+  std::map<int, std::vector<int64_t>> tensors_;
+};
+
+// Values of `tensor` at `data` (an NHWC view whose pixels are `pixel_stride` elements apart, or
+// dense when pixel_stride is 0).
+std::vector<int64_t> ReadTensorValues(const fb::Tensor& tensor, const void* data, int32_t pixel_stride);
+
+}  // namespace kestrel::exporter
+
+#endif  // KESTREL_TRAINER_EXPORT_RECORDING_SESSION_H_
