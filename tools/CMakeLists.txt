@@ -1,7 +1,9 @@
 # The `kestrel` command line. One file per subcommand under kestrel/; they are listed here and
 # registered in kestrel/main.cc.
 add_executable(kestrel
+  kestrel/cmd_compare.cc
   kestrel/cmd_eval.cc
+  kestrel/cmd_export.cc
   kestrel/cmd_inspect.cc
   kestrel/cmd_run.cc
   kestrel/cmd_testmodel.cc
@@ -11,4 +13,4 @@ add_executable(kestrel
 target_include_directories(kestrel PRIVATE "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(kestrel PRIVATE KESTREL_VERSION="${PROJECT_VERSION}")
 target_link_libraries(kestrel PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json kestrel_progress kestrel_warnings
-  kestrel_runtime kestrel_model_builder kestrel_test_model kestrel_train opencv_core opencv_imgcodecs)
+  kestrel_runtime kestrel_model_builder kestrel_test_model kestrel_train kestrel_export opencv_core opencv_imgcodecs)

@@ -15,7 +15,7 @@ add_library(kestrel_progress STATIC util/progress.cc)
 target_include_directories(kestrel_progress PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_progress PRIVATE kestrel_warnings)
 
-add_library(kestrel_model_spec STATIC model/googlenet_spec.cc)
+add_library(kestrel_model_spec STATIC model/googlenet_spec.cc model/head_kind.cc)
 target_include_directories(kestrel_model_spec PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_model_spec PRIVATE kestrel_warnings)
 
@@ -83,7 +83,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_precompile_headers(kestrel_train REUSE_FROM kestrel_model)
 
   # Calibration, quantization, model export and golden vectors.
-  add_library(kestrel_export STATIC export/calibration.cc export/exporter.cc)
+  add_library(kestrel_export STATIC export/calibration.cc export/compare.cc export/exporter.cc)
   target_include_directories(kestrel_export PUBLIC "${PROJECT_SOURCE_DIR}")
   target_compile_definitions(kestrel_export PRIVATE KESTREL_PROJECT_VERSION="${PROJECT_VERSION}")
   target_link_libraries(kestrel_export

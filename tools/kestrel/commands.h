@@ -11,8 +11,10 @@ namespace kestrel::tools {
 // this slot; main returns it.
 int& ExitCode();
 
-void AddTrainCommand(CLI::App& app);  // cmd_train.cc
-void AddEvalCommand(CLI::App& app);   // cmd_eval.cc
+void AddTrainCommand(CLI::App& app);      // cmd_train.cc
+void AddEvalCommand(CLI::App& app);       // cmd_eval.cc
+void AddExportCommand(CLI::App& app);     // cmd_export.cc
+void AddCompareCommand(CLI::App& app);    // cmd_compare.cc
 void AddInspectCommand(CLI::App& app);    // cmd_inspect.cc
 void AddRunCommand(CLI::App& app);        // cmd_run.cc
 void AddTestModelCommand(CLI::App& app);  // cmd_testmodel.cc

@@ -19,6 +19,8 @@ int main(int argc, char** argv) {
   // Subcommands register here, one line each.
   kestrel::tools::AddTrainCommand(app);
   kestrel::tools::AddEvalCommand(app);
+  kestrel::tools::AddExportCommand(app);
+  kestrel::tools::AddCompareCommand(app);
   kestrel::tools::AddInspectCommand(app);
   kestrel::tools::AddRunCommand(app);
   kestrel::tools::AddTestModelCommand(app);

@@ -27,7 +27,7 @@ using model::InceptionImpl;
 using model::StageKind;
 
 // Fixed formats of the head (exporter.h).
-constexpr float kHiddenScale = 1.0f / 127.0f;       // LSTM h = o * tanh(c) lies in (-1, 1)
+constexpr float kHiddenScale = 1.0f / 127.0f;        // LSTM h = o * tanh(c) lies in (-1, 1)
 const float kPositionScale = std::ldexp(1.0f, -16);  // regressor outputs, int32
 const float kOrientationScale = std::ldexp(1.0f, -20);
 constexpr int kMaxCellIntegerBits = 6;
@@ -54,11 +54,11 @@ class Calibrator {
     for (const auto& stage : net_->backbone->stages()) {
       switch (stage.spec.kind) {
         case StageKind::kConv:
-          x = stage.module.forward(x);
+          x = stage.module.ptr()->as<ConvBnReluImpl>()->forward(x);
           Observe(stage.spec.conv.name, x);
           break;
         case StageKind::kMaxPool:
-          x = stage.module.forward(x);
+          x = stage.module.ptr()->as<torch::nn::MaxPool2dImpl>()->forward(x);
           break;
         case StageKind::kInception: {
           auto* block = stage.module.ptr()->as<InceptionImpl>();
@@ -130,8 +130,7 @@ RealLayer FoldConvBn(ConvBnReluImpl& m) {
   torch::NoGradGuard no_grad;
   const torch::Tensor w = m.conv->weight.detach().to(torch::kCPU, torch::kFloat);
   const auto& bn = *m.bn;
-  const torch::Tensor inv_std =
-      torch::rsqrt(bn.running_var.detach().to(torch::kCPU, torch::kFloat) + bn.options.eps());
+  const torch::Tensor inv_std = torch::rsqrt(bn.running_var.detach().to(torch::kCPU, torch::kFloat) + bn.options.eps());
   const torch::Tensor gamma = bn.weight.detach().to(torch::kCPU, torch::kFloat);
   const torch::Tensor factor = gamma * inv_std;
   const torch::Tensor folded = (w * factor.view({-1, 1, 1, 1})).permute({0, 2, 3, 1});  // OIHW -> OHWI
@@ -168,7 +167,7 @@ class GraphWriter {
     const int rows = layer.shape.front();
     const size_t row_size = layer.weights.size() / size_t(rows);
     std::vector<int8_t> q(layer.weights.size());
-    std::vector<float> scales(size_t(rows));
+    std::vector<float> scales(static_cast<size_t>(rows));
     for (int r = 0; r < rows; ++r) {
       float largest = 0;
       for (size_t i = 0; i < row_size; ++i) largest = std::max(largest, std::abs(layer.weights[r * row_size + i]));
@@ -207,8 +206,8 @@ class GraphWriter {
     const auto [weights, bias] = AddLayerWeights(name, layer, input);
     const auto& in_shape = builder_.tensor(input).shape;
     const int kernel = layer.shape[1];
-    const int stride = static_cast<int>(module.conv->options.stride()->at(0));
-    const int pad = static_cast<int>(std::get<torch::ExpandingArray<2>>(module.conv->options.padding())->at(0));
+    const int stride = module.spec.stride;
+    const int pad = module.spec.padding;
     const int out_h = static_cast<int>(ConvOutputSize(in_shape[1], kernel, stride, pad, pad));
     const int out_w = static_cast<int>(ConvOutputSize(in_shape[2], kernel, stride, pad, pad));
     const int output =
@@ -231,9 +230,11 @@ class GraphWriter {
   int Inception(const std::string& n, InceptionImpl& block, int input) {
     const ActivationQuantization out_q = Quantization(n);
     const int b1 = Conv(n + ".branch1", *block.branch1, input, out_q);
-    const int b2r = Conv(n + ".branch2.0", *block.branch2->ptr<ConvBnReluImpl>(0), input, Quantization(n + ".branch2.0"));
+    const int b2r =
+        Conv(n + ".branch2.0", *block.branch2->ptr<ConvBnReluImpl>(0), input, Quantization(n + ".branch2.0"));
     const int b2 = Conv(n + ".branch2.1", *block.branch2->ptr<ConvBnReluImpl>(1), b2r, out_q);
-    const int b3r = Conv(n + ".branch3.0", *block.branch3->ptr<ConvBnReluImpl>(0), input, Quantization(n + ".branch3.0"));
+    const int b3r =
+        Conv(n + ".branch3.0", *block.branch3->ptr<ConvBnReluImpl>(0), input, Quantization(n + ".branch3.0"));
     const int b3 = Conv(n + ".branch3.1", *block.branch3->ptr<ConvBnReluImpl>(1), b3r, out_q);
     const int b4p = MaxPool(n + ".branch4.0", input, 3, 1, 1, true);
     const int b4 = Conv(n + ".branch4.1", *block.branch4->ptr<ConvBnReluImpl>(1), b4p, out_q);
@@ -248,8 +249,8 @@ class GraphWriter {
 
   int GlobalAveragePool(int input) {
     const auto& s = builder_.tensor(input).shape;
-    const int output = builder_.AddActivation("avgpool", fb::ElementType::INT8, {1, 1, 1, s[3]},
-                                              builder_.scale(input), builder_.zero_point(input));
+    const int output = builder_.AddActivation("avgpool", fb::ElementType::INT8, {1, 1, 1, s[3]}, builder_.scale(input),
+                                              builder_.zero_point(input));
     builder_.AddPool2D(Stage::kBackbone, "avgpool", fb::PoolKind::AVERAGE, input, output, s[1], s[2], WindowGeometry(),
                        false);
     return output;
@@ -364,9 +365,8 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
     data::Batch batch;
     int64_t done = 0;
     while (loader.Next(&batch)) {
-      const torch::Tensor frames = torch::from_blob(batch.images.data(), {batch.batch, batch.length, batch.height,
-                                                                          batch.width, batch.channels},
-                                                    torch::kChar);
+      const torch::Tensor frames = torch::from_blob(
+          batch.images.data(), {batch.batch, batch.length, batch.height, batch.width, batch.channels}, torch::kChar);
       calibrator.Run(frames);
       done += int64_t(batch.batch) * batch.length;
       if (progress) progress->Update(done);
@@ -416,9 +416,9 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
     fc_position = net->lstm_head->fc_position;
     fc_orientation = net->lstm_head->fc_orientation;
   }
-  const int position = writer.FullyConnected(Stage::kReadout, "fc_position",
-                                             LinearLayer(fc_position->weight, fc_position->bias), position_input,
-                                             fb::ElementType::INT32, kPositionScale, 0, false);
+  const int position =
+      writer.FullyConnected(Stage::kReadout, "fc_position", LinearLayer(fc_position->weight, fc_position->bias),
+                            position_input, fb::ElementType::INT32, kPositionScale, 0, false);
   const int orientation = writer.FullyConnected(Stage::kReadout, "fc_orientation",
                                                 LinearLayer(fc_orientation->weight, fc_orientation->bias),
                                                 orientation_input, fb::ElementType::INT32, kOrientationScale, 0, false);

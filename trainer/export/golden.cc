@@ -69,8 +69,8 @@ std::vector<uint8_t> SerializeGolden(const GoldenSet& golden, const std::vector<
   fb::GoldenT g;
   g.format_version = kGoldenFormatVersion;
   g.model_weights_crc32 = golden.model_weights_crc32;
-  g.head_mode = golden.mode == HeadMode::kCarriedState ? fb::GoldenHeadMode::CARRIED_STATE
-                                                        : fb::GoldenHeadMode::SLIDING_WINDOW;
+  g.head_mode =
+      golden.mode == HeadMode::kCarriedState ? fb::GoldenHeadMode::CARRIED_STATE : fb::GoldenHeadMode::SLIDING_WINDOW;
   g.window = golden.window;
   for (const GoldenFrame& frame : golden.frames) {
     auto f = std::make_unique<fb::GoldenFrameT>();
@@ -94,7 +94,8 @@ GoldenSet ParseGolden(const std::vector<uint8_t>& bytes, const std::vector<uint8
   flatbuffers::Verifier verifier(bytes.data(), bytes.size());
   if (!fb::VerifyGoldenBuffer(verifier)) throw std::runtime_error("golden: the bytes are not a Kestrel golden file");
   flatbuffers::Verifier model_verifier(model_bytes.data(), model_bytes.size());
-  if (!fb::VerifyModelBuffer(model_verifier)) throw std::runtime_error("golden: the model bytes are not a Kestrel model");
+  if (!fb::VerifyModelBuffer(model_verifier))
+    throw std::runtime_error("golden: the model bytes are not a Kestrel model");
   const fb::Golden* g = fb::GetGolden(bytes.data());
   const fb::Model* model = fb::GetModel(model_bytes.data());
   if (g->format_version() != kGoldenFormatVersion) {
@@ -108,8 +109,8 @@ GoldenSet ParseGolden(const std::vector<uint8_t>& bytes, const std::vector<uint8
   }
   GoldenSet golden;
   golden.model_weights_crc32 = g->model_weights_crc32();
-  golden.mode = g->head_mode() == fb::GoldenHeadMode::CARRIED_STATE ? HeadMode::kCarriedState
-                                                                     : HeadMode::kSlidingWindow;
+  golden.mode =
+      g->head_mode() == fb::GoldenHeadMode::CARRIED_STATE ? HeadMode::kCarriedState : HeadMode::kSlidingWindow;
   golden.window = g->window();
   if (g->frames() == nullptr) return golden;
   const uint32_t tensor_count = model->tensors() ? model->tensors()->size() : 0;

@@ -1,0 +1,89 @@
+// kestrel export: a trained run becomes an int8 Kestrel model file with golden vectors.
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "tools/kestrel/commands.h"
+#include "trainer/export/exporter.h"
+
+namespace kestrel::tools {
+namespace {
+
+struct ExportArgs {
+  std::string run_dir;
+  std::string calibration_data;
+  std::string out;
+  std::string calibration = "percentile";
+  exporter::ExportOptions options;
+  bool json_output = false;
+};
+
+void RunExport(ExportArgs& args) {
+  args.options.calibration = exporter::ParseCalibrationMethod(args.calibration);
+  args.options.progress = !args.json_output;
+  const exporter::ExportReport report =
+      exporter::ExportRun(args.run_dir, args.calibration_data, args.options, args.out);
+  if (args.json_output) {
+    nlohmann::json j;
+    j["model"] = report.model_file.string();
+    j["model_bytes"] = report.model_bytes;
+    j["golden"] = report.golden_file.string();
+    j["golden_frames"] = report.golden_frames;
+    j["calibration_method"] = args.calibration;
+    j["calibration_frames"] = report.calibration_frames;
+    j["clamped_biases"] = report.clamped_biases;
+    for (const auto& p : report.points) {
+      j["quantization"].push_back({{"name", p.name},
+                                   {"observed_min", p.observed_min},
+                                   {"observed_max", p.observed_max},
+                                   {"lo", p.lo},
+                                   {"hi", p.hi},
+                                   {"scale", p.scale},
+                                   {"zero_point", p.zero_point}});
+    }
+    std::printf("%s\n", j.dump(2).c_str());
+    return;
+  }
+  std::printf("%-40s %10s %10s %10s %10s %10s %5s\n", "quantization point", "seen min", "seen max", "lo", "hi", "scale",
+              "zp");
+  for (const auto& p : report.points) {
+    std::printf("%-40s %10.4f %10.4f %10.4f %10.4f %10.6f %5d\n", p.name.c_str(), p.observed_min, p.observed_max, p.lo,
+                p.hi, p.scale, p.zero_point);
+  }
+  std::printf("wrote %s (%zu bytes), calibrated on %d frames (%s)\n", report.model_file.c_str(), report.model_bytes,
+              report.calibration_frames, args.calibration.c_str());
+  if (!report.golden_file.empty()) {
+    std::printf("wrote %s: %d golden frames, the runtime matches them bit for bit\n", report.golden_file.c_str(),
+                report.golden_frames);
+  }
+  if (report.clamped_biases > 0)
+    std::printf("warning: %d biases clamped to the accumulator bound\n", report.clamped_biases);
+}
+
+}  // namespace
+
+void AddExportCommand(CLI::App& app) {
+  auto args = std::make_shared<ExportArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "export",
+      "Quantize a trained run into an int8 Kestrel model: BatchNorm folded, per-channel int8 weights, activation "
+      "ranges calibrated on real frames, golden vectors beside the model (MODEL.golden)");
+  cmd->add_option("--checkpoint", args->run_dir, "Run directory (holds checkpoint.pt)")->required();
+  cmd->add_option("--calib-data", args->calibration_data, "Dataset whose train split calibrates the ranges")
+      ->required();
+  cmd->add_option("--out", args->out, "Model file to write (atomically)")->required();
+  cmd->add_option("--calib-frames", args->options.calibration_frames, "Calibration frames")->capture_default_str();
+  cmd->add_option("--calibration", args->calibration, "Range method: minmax, percentile or mse (docs/export.md)")
+      ->capture_default_str();
+  cmd->add_option("--percentile", args->options.percentile, "Percentile for --calibration percentile")
+      ->capture_default_str();
+  cmd->add_option("--golden", args->options.golden_frames, "Golden frames to store beside the model (0: none)")
+      ->capture_default_str();
+  cmd->add_option("--threads", args->options.threads, "libtorch threads (default: every core)");
+  cmd->add_flag("--json", args->json_output, "Print the report as JSON");
+  cmd->callback([args] { RunExport(*args); });
+}
+
+}  // namespace kestrel::tools
