@@ -3,13 +3,18 @@
 add_subdirectory(synth)
 
 add_executable(kestrel
+  kestrel/cmd_compare.cc
+  kestrel/cmd_eval.cc
+  kestrel/cmd_export.cc
   kestrel/cmd_inspect.cc
   kestrel/cmd_run.cc
   kestrel/cmd_synth.cc
   kestrel/cmd_testmodel.cc
+  kestrel/cmd_train.cc
   kestrel/main.cc
 )
 target_include_directories(kestrel PRIVATE "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(kestrel PRIVATE KESTREL_VERSION="${PROJECT_VERSION}")
 target_link_libraries(kestrel PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json kestrel_progress kestrel_warnings
-  kestrel_runtime kestrel_model_builder kestrel_test_model kestrel_synth opencv_core opencv_imgcodecs)
+  kestrel_runtime kestrel_model_builder kestrel_test_model kestrel_synth kestrel_train kestrel_export opencv_core
+  opencv_imgcodecs)

@@ -1,36 +1,93 @@
 # The desktop trainer. Targets are split so that few translation units include libtorch:
-#   kestrel_geometry  - pose conventions (Eigen only)
-#   kestrel_progress  - progress lines for long work
-#   kestrel_model_spec - the GoogLeNet architecture as data
-#   kestrel_model_builder - writes model files (FlatBuffers object API, no libtorch)
-#   kestrel_test_model - random-weight models with realistic activations (no libtorch)
-# (the trainer issue adds the libtorch model, data and training targets here)
-# KESTREL_RUNTIME_ONLY builds (sanitizers, cross) use the model writers for the runtime tests:
-# whatever needs Eigen, OpenCV or libtorch goes inside if(NOT KESTREL_RUNTIME_ONLY).
-if(NOT KESTREL_RUNTIME_ONLY)
-add_library(kestrel_geometry STATIC geometry/pose.cc)
-target_include_directories(kestrel_geometry PUBLIC "${PROJECT_SOURCE_DIR}")
-target_link_libraries(kestrel_geometry PUBLIC Eigen3::Eigen PRIVATE kestrel_warnings)
-endif()
+#   kestrel_progress          - progress lines for long work
+#   kestrel_model_spec        - the GoogLeNet architecture as data
+#   kestrel_model_builder     - writes model files (FlatBuffers object API)
+#   kestrel_test_model        - random-weight models with realistic activations
+#   kestrel_integer_reference - the integer reference and golden vectors
+#   kestrel_geometry          - pose conventions (Eigen)
+#   kestrel_data, kestrel_eval, kestrel_train_config - datasets, metrics, plots, configuration (OpenCV)
+#   kestrel_model, kestrel_train, kestrel_export      - the libtorch network, training, export
+# KESTREL_RUNTIME_ONLY builds (sanitizers, cross) use the libtorch-free writers and the integer
+# reference for the runtime tests; whatever needs Eigen, OpenCV or libtorch sits in the
+# if(NOT KESTREL_RUNTIME_ONLY) block below.
 
-# kestrel_progress - progress lines for long work (no libtorch)
 add_library(kestrel_progress STATIC util/progress.cc)
 target_include_directories(kestrel_progress PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_progress PRIVATE kestrel_warnings)
 
-# kestrel_model_spec - the GoogLeNet architecture as data (no libtorch)
-add_library(kestrel_model_spec STATIC model/googlenet_spec.cc)
+add_library(kestrel_model_spec STATIC model/googlenet_spec.cc model/head_kind.cc)
 target_include_directories(kestrel_model_spec PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_model_spec PRIVATE kestrel_warnings)
 
-# kestrel_model_builder - writes model files; verifies them with the runtime before handing them out
+# Verifies every file with the runtime before handing it out.
 add_library(kestrel_model_builder STATIC export/model_builder.cc export/model_file.cc)
 target_include_directories(kestrel_model_builder PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_model_builder PUBLIC kestrel_runtime kestrel_schema PRIVATE kestrel_warnings)
 
-# kestrel_test_model - test models from the GoogLeNet spec (or a tiny net), random weights
 add_library(kestrel_test_model STATIC export/test_model.cc)
 target_include_directories(kestrel_test_model PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_test_model
   PUBLIC kestrel_model_builder kestrel_model_spec
   PRIVATE kestrel_progress kestrel_warnings)
+
+# Shares no kernel code with the runtime (integer_reference.h); golden.cc replays on the runtime.
+add_library(kestrel_integer_reference STATIC export/integer_reference.cc export/golden.cc export/recording_session.cc)
+target_include_directories(kestrel_integer_reference PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_integer_reference
+  PUBLIC kestrel_schema kestrel_runtime
+  PUBLIC kestrel_model_builder PRIVATE kestrel_warnings)
+
+if(NOT KESTREL_RUNTIME_ONLY)
+  add_library(kestrel_geometry STATIC geometry/pose.cc)
+  target_include_directories(kestrel_geometry PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_geometry PUBLIC Eigen3::Eigen PRIVATE kestrel_warnings)
+
+  # Dataset loaders, input configuration, batch loader (OpenCV + runtime preprocessing).
+  add_library(kestrel_data STATIC data/dataset.cc data/input_config.cc data/batch_loader.cc)
+  target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_data
+    PUBLIC kestrel_geometry kestrel_runtime
+    PRIVATE opencv_core opencv_imgproc opencv_imgcodecs Threads::Threads kestrel_warnings)
+
+  # Metrics, baselines, per-frame CSV, plots.
+  add_library(kestrel_eval STATIC eval/metrics.cc eval/plots.cc)
+  target_include_directories(kestrel_eval PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_eval
+    PUBLIC kestrel_data nlohmann_json::nlohmann_json
+    PRIVATE kestrel_progress opencv_core opencv_imgproc opencv_imgcodecs kestrel_warnings)
+
+  # The libtorch network (backbone, heads) and its pretrained initialisation. It owns the
+  # precompiled libtorch header every other libtorch target reuses (REUSE_FROM kestrel_model):
+  # libtorch's headers are most of each such TU's compile time.
+  add_library(kestrel_model STATIC model/posenet.cc model/pretrained.cc)
+  target_include_directories(kestrel_model PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_model
+    PUBLIC kestrel_model_spec kestrel_runtime torch
+    PRIVATE opencv_core opencv_dnn kestrel_warnings)
+  target_precompile_headers(kestrel_model PRIVATE <torch/torch.h>)
+
+  # The training configuration and its JSON (no libtorch: the exporter and the tools read it too).
+  add_library(kestrel_train_config STATIC train/train_config.cc)
+  target_include_directories(kestrel_train_config PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_train_config
+    PUBLIC kestrel_data kestrel_model_spec nlohmann_json::nlohmann_json PRIVATE kestrel_warnings)
+
+  # Losses, checkpoints, prediction and the training loop; its public entry points
+  # (train/trainer.h) are libtorch-free.
+  add_library(kestrel_train STATIC
+    train/checkpoint.cc train/engine.cc train/loss.cc train/predictor.cc train/trainer.cc)
+  target_include_directories(kestrel_train PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_train
+    PUBLIC kestrel_train_config kestrel_eval kestrel_model
+    PRIVATE kestrel_data kestrel_progress ${CMAKE_DL_LIBS} kestrel_warnings)
+  target_precompile_headers(kestrel_train REUSE_FROM kestrel_model)
+
+  # Calibration, quantization, model export and golden vectors.
+  add_library(kestrel_export STATIC export/calibration.cc export/compare.cc export/exporter.cc)
+  target_include_directories(kestrel_export PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_compile_definitions(kestrel_export PRIVATE KESTREL_PROJECT_VERSION="${PROJECT_VERSION}")
+  target_link_libraries(kestrel_export
+    PUBLIC kestrel_train kestrel_integer_reference kestrel_model_builder
+    PRIVATE kestrel_data kestrel_progress kestrel_warnings)
+  target_precompile_headers(kestrel_export REUSE_FROM kestrel_model)
+endif()
