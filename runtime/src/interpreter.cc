@@ -69,6 +69,7 @@ kernels::Int8View Interpreter::OutputView(int32_t index) const {
 void Interpreter::RunStage(Stage stage) const {
   for (int32_t i = 0; i < model_->operator_count(stage); ++i) {
     const fb::Operator& op = model_->op(stage, i);
+    if (observer_.before_operator != nullptr) observer_.before_operator(observer_.context, stage, i);
     switch (op.options_type()) {
       case fb::OperatorOptions::Conv2DOptions:
         RunConv2D(op);

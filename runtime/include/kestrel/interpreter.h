@@ -15,10 +15,13 @@ namespace kestrel {
 // Called after every operator with the tensor it wrote (bit-exact comparisons of every layer
 // against the trainer's integer reference use it). `data` holds the tensor's elements; for an NHWC
 // tensor pixel (y, x) starts at element (y * width + x) * pixel_stride.
+// `before_operator`, when set, is called just before each operator runs (per-operator timing:
+// `kestrel bench`). An unset hook costs one predictable branch per operator.
 struct OperatorObserver {
   void (*after_operator)(void* context, Stage stage, int32_t op_index, int32_t output_tensor, const void* data,
                          int32_t pixel_stride) = nullptr;
   void* context = nullptr;
+  void (*before_operator)(void* context, Stage stage, int32_t op_index) = nullptr;
 };
 
 class Interpreter {
