@@ -31,6 +31,7 @@ add_subdirectory(runtime)
 add_subdirectory(trainer)
 if(NOT KESTREL_RUNTIME_ONLY)
   add_subdirectory(tools)
+  add_subdirectory(bench)
 endif()
 add_subdirectory(firmware-sim)
 

@@ -1,7 +1,19 @@
+# kestrel_bench_support - timing summaries, kernel-table choice, frames and sessions for the
+# benchmarks (kestrel bench, bench/peers)
+add_library(kestrel_bench_support STATIC bench/bench_frames.cc bench/bench_session.cc bench/kernel_choice.cc
+  bench/timing.cc)
+target_include_directories(kestrel_bench_support PUBLIC "${PROJECT_SOURCE_DIR}")
+target_compile_definitions(kestrel_bench_support PRIVATE KESTREL_SHARED_DATA_DIR="${KESTREL_SHARED_DATA}")
+target_link_libraries(kestrel_bench_support
+  PUBLIC kestrel_runtime kestrel_model_builder opencv_core
+  PRIVATE opencv_imgcodecs opencv_imgproc kestrel_warnings)
+
 # The `kestrel` command line. One file per subcommand under kestrel/; they are listed here and
 # registered in kestrel/main.cc.
 add_executable(kestrel
+  kestrel/cmd_bench.cc
   kestrel/cmd_inspect.cc
+  kestrel/cmd_onnx.cc
   kestrel/cmd_run.cc
   kestrel/cmd_testmodel.cc
   kestrel/main.cc
@@ -9,4 +21,5 @@ add_executable(kestrel
 target_include_directories(kestrel PRIVATE "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(kestrel PRIVATE KESTREL_VERSION="${PROJECT_VERSION}")
 target_link_libraries(kestrel PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json kestrel_progress kestrel_warnings
-  kestrel_runtime kestrel_model_builder kestrel_test_model opencv_core opencv_imgcodecs)
+  kestrel_runtime kestrel_model_builder kestrel_test_model kestrel_onnx_export kestrel_bench_support opencv_core
+  opencv_imgcodecs)

@@ -34,3 +34,13 @@ target_include_directories(kestrel_test_model PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_test_model
   PUBLIC kestrel_model_builder kestrel_model_spec
   PRIVATE kestrel_progress kestrel_warnings)
+
+# kestrel_onnx_export - the model as ONNX (float, or QDQ int8 with Kestrel's quantization): interop
+# and the benchmark's peers (no libtorch)
+if(NOT KESTREL_RUNTIME_ONLY)
+add_library(kestrel_onnx_export STATIC export/onnx_export.cc)
+target_include_directories(kestrel_onnx_export PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_onnx_export
+  PUBLIC kestrel_runtime
+  PRIVATE kestrel_model_builder onnx_proto kestrel_warnings)
+endif()

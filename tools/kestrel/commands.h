@@ -11,7 +11,9 @@ namespace kestrel::tools {
 // this slot; main returns it.
 int& ExitCode();
 
+void AddBenchCommand(CLI::App& app);      // cmd_bench.cc
 void AddInspectCommand(CLI::App& app);    // cmd_inspect.cc
+void AddOnnxCommand(CLI::App& app);       // cmd_onnx.cc
 void AddRunCommand(CLI::App& app);        // cmd_run.cc
 void AddTestModelCommand(CLI::App& app);  // cmd_testmodel.cc
 

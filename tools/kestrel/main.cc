@@ -17,7 +17,9 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "kestrel " KESTREL_VERSION);
   app.require_subcommand(1);
   // Subcommands register here, one line each.
+  kestrel::tools::AddBenchCommand(app);
   kestrel::tools::AddInspectCommand(app);
+  kestrel::tools::AddOnnxCommand(app);
   kestrel::tools::AddRunCommand(app);
   kestrel::tools::AddTestModelCommand(app);
 
