@@ -1,0 +1,47 @@
+// The Kestrel peer: the int8 runtime on the model file itself (carried-state mode, reset before
+// each frame, so the LSTM head runs one step from zero state as the ONNX graphs do).
+#ifndef KESTREL_BENCH_PEERS_KESTREL_PEER_H_
+#define KESTREL_BENCH_PEERS_KESTREL_PEER_H_
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "bench/peers/peer.h"
+#include "kestrel/kernels/kernel_types.h"
+#include "tools/bench/bench_session.h"
+
+namespace kestrel::peers {
+
+class KestrelPeer : public Peer {
+ public:
+  // `input` is the int8 input tensor (NHWC) every frame gets.
+  KestrelPeer(const std::string& model_path, const kernels::KernelTable& kernels, std::vector<int8_t> input);
+
+  std::string name() const override { return "Kestrel int8"; }
+  std::string details() const override { return details_; }
+  std::vector<double> Time(int frames) override;
+  // "pose" and "feature", dequantized.
+  Tensors Outputs() override;
+
+  // Every int8 tensor an operator writes, by tensor index, converted to NCHW (or [1, N]).
+  std::map<int32_t, std::vector<int8_t>> Int8Tensors();
+
+  const Model& model() const { return session_.model(); }
+  void SetInput(std::vector<int8_t> input) { input_ = std::move(input); }
+
+ private:
+  bench::BenchSession session_;
+  std::vector<int8_t> input_;
+  std::string details_;
+  Pose last_pose_{};
+};
+
+// Runs one frame of a fresh session on `frame` and returns the int8 input tensor it made (the
+// runtime's own preprocessing).
+std::vector<int8_t> KestrelInputTensor(const std::string& model_path, const Frame& frame);
+
+}  // namespace kestrel::peers
+
+#endif  // KESTREL_BENCH_PEERS_KESTREL_PEER_H_

@@ -1,0 +1,429 @@
+// kestrel_peers: the same network on the same input in Kestrel (int8 runtime), ONNX Runtime (int8
+// QDQ and float), OpenCV dnn (float, and int8 where it reads the QDQ file) and libtorch (float),
+// at the same thread counts, in interleaved blocks of frames; one table out (markdown and JSON),
+// plus the float parity of the float peers and the int8 cross-check of ONNX Runtime against
+// Kestrel. bench/run_peers.sh prepares and calls it; docs/benchmark.md explains the table.
+#include <onnx/onnx_pb.h>
+
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <opencv2/core/utility.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "bench/peers/kestrel_peer.h"
+#include "bench/peers/opencv_peer.h"
+#include "bench/peers/ort_peer.h"
+#include "bench/peers/torch_peer.h"
+#include "kestrel/model_stats.h"
+#include "tools/bench/bench_frames.h"
+#include "tools/bench/kernel_choice.h"
+#include "tools/bench/timing.h"
+#include "trainer/export/model_file.h"
+#include "trainer/export/onnx_export.h"
+#include "trainer/util/progress.h"
+
+namespace kestrel::peers {
+namespace {
+
+struct Flags {
+  std::string model;
+  std::vector<int> threads = {1, 2};
+  int frames = 50;
+  int block = 10;
+  int warmup = 5;
+  int crosscheck_frames = 3;
+  std::string kernels = "auto";
+  std::string out = "bench-out";
+  std::string images;
+  std::string node = "node";
+  std::string ort_server = KESTREL_SOURCE_DIR "/bench/peers/ort_server.js";
+};
+
+std::string ReadFirstLine(const std::string& path, const std::string& prefix = "") {
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind(prefix, 0) == 0) return prefix.empty() ? line : line.substr(line.find(':') + 2);
+  }
+  return "unknown";
+}
+
+std::string Fixed(double v, int digits) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*f", digits, v);
+  return text;
+}
+
+std::string Scientific(double v) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%.2e", v);
+  return text;
+}
+
+// The input every peer gets, from the int8 tensor Kestrel's preprocessing made of `frame`.
+PeerInput MakePeerInput(const Model& model, const std::vector<int8_t>& q) {
+  const fb::Tensor& t = model.tensor(model.input_tensor());
+  const int64_t h = t.shape()->Get(1), w = t.shape()->Get(2), c = t.shape()->Get(3);
+  const float scale = t.quantization()->scale()->Get(0);
+  const int32_t zero_point = t.quantization()->zero_point()->Get(0);
+  PeerInput input;
+  input.image.dims = {1, c, h, w};
+  input.image.values.resize(size_t(c * h * w));
+  for (int64_t y = 0; y < h; ++y)
+    for (int64_t x = 0; x < w; ++x)
+      for (int64_t ch = 0; ch < c; ++ch) {
+        input.image.values[size_t((ch * h + y) * w + x)] =
+            scale * static_cast<float>(q[size_t((y * w + x) * c + ch)] - zero_point);
+      }
+  const std::vector<std::string> names = exporter::OnnxTensorNames(model);
+  for (int32_t i = 0; i < model.tensor_count(); ++i) {
+    const fb::Tensor& s = model.tensor(i);
+    if (!s.is_state()) continue;
+    input.state[names[size_t(i)]] = {{1, ElementCount(s)}, std::vector<float>(size_t(ElementCount(s)), 0.0f)};
+  }
+  return input;
+}
+
+// How far `a` is from `reference`: max |a - ref| / max |ref| over the common elements.
+double RelativeDifference(const Tensor& a, const Tensor& reference) {
+  if (a.values.size() != reference.values.size()) return INFINITY;
+  double diff = 0, scale = 0;
+  for (size_t i = 0; i < a.values.size(); ++i) {
+    diff = std::max(diff, std::abs(double(a.values[i]) - reference.values[i]));
+    scale = std::max(scale, std::abs(double(reference.values[i])));
+  }
+  return scale > 0 ? diff / scale : diff;
+}
+
+// Position error (m) and orientation error (deg) between two [1, 7] poses (DESIGN.md's metrics).
+std::pair<double, double> PoseError(const Tensor& a, const Tensor& b) {
+  double position = 0, dot = 0;
+  for (int i = 0; i < 3; ++i) position += std::pow(double(a.values[size_t(i)]) - b.values[size_t(i)], 2);
+  for (int i = 3; i < 7; ++i) dot += double(a.values[size_t(i)]) * b.values[size_t(i)];
+  return {std::sqrt(position), 2.0 * std::acos(std::clamp(std::abs(dot), 0.0, 1.0)) * 180.0 / M_PI};
+}
+
+struct Row {
+  std::string peer;
+  std::string details;
+  int threads;
+  std::vector<double> ms;
+  std::string error;  // a peer that could not run at all
+};
+
+struct CrossCheck {
+  std::string tensor;
+  int64_t values = 0;
+  int64_t beyond_one_lsb = 0;
+  int64_t exact = 0;
+  int max_difference = 0;
+};
+
+// Op types in the graph ONNX Runtime actually ran (it saved it), e.g. {"QLinearConv": 57}.
+std::map<std::string, int> OperatorCounts(const std::string& onnx_path) {
+  onnx::ModelProto model;
+  std::ifstream in(onnx_path, std::ios::binary);
+  std::map<std::string, int> counts;
+  if (!in || !model.ParseFromIstream(&in)) return counts;
+  for (const auto& node : model.graph().node()) ++counts[node.op_type()];
+  return counts;
+}
+
+int Run(const Flags& flags) {
+  namespace fs = std::filesystem;
+  fs::create_directories(flags.out);
+  const std::string out = fs::absolute(flags.out).string();
+  const std::string load_before = ReadFirstLine("/proc/loadavg");
+  const exporter::AlignedBytes bytes = exporter::ReadFileAligned(flags.model);
+  const std::vector<uint8_t> model_bytes(bytes.data(), bytes.data() + bytes.size());
+
+  // The network as ONNX, from the model file itself.
+  exporter::OnnxOptions qdq_uint8;
+  qdq_uint8.qdq_activations = exporter::QdqActivations::kUint8;
+  exporter::OnnxOptions probes = qdq_uint8;
+  probes.probe_activations = true;
+  const std::string float_onnx = out + "/model_float.onnx", qdq_onnx = out + "/model_qdq_int8.onnx",
+                    qdq_u8_onnx = out + "/model_qdq_uint8.onnx", probe_onnx = out + "/model_qdq_uint8_probes.onnx";
+  exporter::WriteOnnx(model_bytes, exporter::OnnxFlavour::kFloat, float_onnx);
+  exporter::WriteOnnx(model_bytes, exporter::OnnxFlavour::kQdq, qdq_onnx);
+  exporter::WriteOnnx(model_bytes, exporter::OnnxFlavour::kQdq, qdq_u8_onnx, qdq_uint8);
+  exporter::WriteOnnx(model_bytes, exporter::OnnxFlavour::kQdq, probe_onnx, probes);
+  std::fprintf(stderr, "peers: ONNX files in %s\n", out.c_str());
+
+  const bench::BenchFrames frames = bench::LoadBenchFrames(flags.images, std::max(flags.crosscheck_frames, 1));
+  const kernels::KernelTable& kernels = bench::ChooseKernels(flags.kernels);
+  std::vector<std::vector<int8_t>> inputs;
+  for (const cv::Mat& image : frames.images) inputs.push_back(KestrelInputTensor(flags.model, bench::ToFrame(image)));
+
+  KestrelPeer kestrel(flags.model, kernels, inputs[0]);
+  const Model& model = kestrel.model();
+  const PeerInput input = MakePeerInput(model, inputs[0]);
+  const ModelStats stats = ComputeModelStats(model);
+  NodeProcess node(flags.node, flags.ort_server);
+
+  std::vector<Row> rows;
+  nlohmann::json parity = nlohmann::json::array();
+  std::map<std::string, int> ort_ops;
+  for (const int threads : flags.threads) {
+    cv::setNumThreads(threads);
+    SetTorchThreads(threads);
+    std::vector<std::unique_ptr<Peer>> peers;
+    std::vector<Row> failed;
+    auto add = [&](const std::string& label, auto make) {
+      try {
+        peers.push_back(make());
+      } catch (const std::exception& e) {
+        std::string message = e.what();
+        message = message.substr(0, message.find('\n'));
+        std::fprintf(stderr, "peers: %s cannot run: %s\n", label.c_str(), message.c_str());
+        failed.push_back({label, "", threads, {}, message});
+      }
+    };
+    const std::string t = std::to_string(threads);
+    peers.push_back(std::make_unique<KestrelPeer>(flags.model, kernels, inputs[0]));
+    const std::string optimized = out + "/ort_int8_optimized_" + t + ".onnx";
+    add("ONNX Runtime int8 (QDQ)", [&] {
+      return std::make_unique<OrtPeer>(node, "int8_" + t, "ONNX Runtime int8 (QDQ)", qdq_u8_onnx, threads, input, out,
+                                       optimized);
+    });
+    add("ONNX Runtime float", [&] {
+      return std::make_unique<OrtPeer>(node, "float_" + t, "ONNX Runtime float", float_onnx, threads, input, out);
+    });
+    add("OpenCV dnn float",
+        [&] { return std::make_unique<OpenCvPeer>("OpenCV dnn float", float_onnx, threads, input); });
+    add("OpenCV dnn int8 (QDQ)",
+        [&] { return std::make_unique<OpenCvPeer>("OpenCV dnn int8 (QDQ)", qdq_onnx, threads, input); });
+    add("libtorch float", [&] { return std::make_unique<TorchPeer>(model, threads, input); });
+    if (ort_ops.empty()) ort_ops = OperatorCounts(optimized);
+
+    // Warm-up, then rounds: each peer runs one untimed frame and a block of timed ones, the
+    // starting peer rotating, until every peer has `frames` timed frames.
+    std::vector<std::vector<double>> ms(peers.size());
+    const int rounds = (flags.frames + flags.block - 1) / flags.block;
+    util::Progress progress("peers " + t + " thread(s)", rounds, "rounds");
+    for (auto& peer : peers) peer->Time(flags.warmup);
+    for (int r = 0; r < rounds; ++r) {
+      const int block = std::min(flags.block, flags.frames - r * flags.block);
+      for (size_t k = 0; k < peers.size(); ++k) {
+        const size_t p = (k + size_t(r)) % peers.size();
+        peers[p]->Time(1);
+        const std::vector<double> timed = peers[p]->Time(block);
+        ms[p].insert(ms[p].end(), timed.begin(), timed.end());
+      }
+      if (util::Progress::Enabled()) progress.Update(r + 1);
+    }
+    if (util::Progress::Enabled()) progress.Finish();
+    for (size_t p = 0; p < peers.size(); ++p)
+      rows.push_back({peers[p]->name(), peers[p]->details(), threads, ms[p], ""});
+    for (Row& row : failed) rows.push_back(row);
+
+    if (threads == flags.threads.front()) {
+      // Float parity: every float peer against ONNX Runtime float; Kestrel's int8 pose too.
+      std::map<std::string, Tensors> outputs;
+      for (auto& peer : peers) outputs[peer->name()] = peer->Outputs();
+      const auto reference = outputs.find("ONNX Runtime float");
+      if (reference != outputs.end()) {
+        for (const auto& [peer, tensors] : outputs) {
+          if (peer == reference->first) continue;
+          for (const auto& [name, tensor] : tensors) {
+            const auto ref = reference->second.find(name);
+            if (ref == reference->second.end()) continue;
+            nlohmann::json entry = {
+                {"peer", peer}, {"output", name}, {"max_relative_difference", RelativeDifference(tensor, ref->second)}};
+            if (name == "pose") {
+              const auto [metres, degrees] = PoseError(tensor, ref->second);
+              entry["position_difference_m"] = metres;
+              entry["orientation_difference_deg"] = degrees;
+            }
+            parity.push_back(entry);
+          }
+        }
+      }
+    }
+  }
+
+  // Cross-check: ONNX Runtime's int8 tensors (probes) against Kestrel's, on several frames.
+  std::vector<CrossCheck> crosscheck;
+  {
+    const std::vector<std::string> names = exporter::OnnxTensorNames(model);
+    OrtPeer ort(node, "probes", "ONNX Runtime int8 probes", probe_onnx, flags.threads.front(), input, out);
+    std::map<int32_t, CrossCheck> by_tensor;
+    std::vector<int32_t> order;
+    for (size_t f = 0; f < inputs.size(); ++f) {
+      kestrel.SetInput(inputs[f]);
+      ort.SetInput(MakePeerInput(model, inputs[f]));
+      const std::map<int32_t, std::vector<int8_t>> ours = kestrel.Int8Tensors();
+      const Tensors theirs = ort.Outputs();
+      for (const auto& [index, values] : ours) {
+        const auto probe = theirs.find(exporter::OnnxProbeName(names[size_t(index)]));
+        if (probe == theirs.end() || probe->second.values.size() != values.size()) continue;
+        const fb::Tensor& t = model.tensor(index);
+        const double scale = t.quantization()->scale()->Get(0);
+        const int32_t zero_point = t.quantization()->zero_point()->Get(0);
+        if (by_tensor.count(index) == 0) order.push_back(index);
+        CrossCheck& c = by_tensor[index];
+        c.tensor = names[size_t(index)];
+        for (size_t i = 0; i < values.size(); ++i) {
+          const int q = static_cast<int>(std::lround(probe->second.values[i] / scale)) + zero_point;
+          const int difference = std::abs(q - values[i]);
+          c.values += 1;
+          c.exact += difference == 0;
+          c.beyond_one_lsb += difference > 1;
+          c.max_difference = std::max(c.max_difference, difference);
+        }
+      }
+    }
+    for (const int32_t index : order) crosscheck.push_back(by_tensor[index]);
+  }
+  const std::string load_after = ReadFirstLine("/proc/loadavg");
+
+  // --- the report -----------------------------------------------------------------------------
+  nlohmann::json results = nlohmann::json::array();
+  for (const Row& row : rows) {
+    if (!row.error.empty()) {
+      results.push_back({{"peer", row.peer}, {"threads", row.threads}, {"error", row.error}});
+      continue;
+    }
+    const bench::TimingSummary s = bench::Summarize(row.ms);
+    results.push_back({{"peer", row.peer},
+                       {"details", row.details},
+                       {"threads", row.threads},
+                       {"frames", s.count},
+                       {"median_ms", s.median_ms},
+                       {"p99_ms", s.p99_ms},
+                       {"mean_ms", s.mean_ms},
+                       {"min_ms", s.min_ms},
+                       {"max_ms", s.max_ms},
+                       {"gmacs_per_s", double(stats.macs) / (s.median_ms * 1e6)}});
+  }
+  std::map<int, double> ort_int8;
+  for (const auto& r : results) {
+    if (r["peer"] == "ONNX Runtime int8 (QDQ)" && r.contains("median_ms")) ort_int8[r["threads"]] = r["median_ms"];
+  }
+
+  std::ostringstream md;
+  md << "## Kestrel peer benchmark\n\n";
+  md << "Model `" << flags.model << "`: " << Fixed(double(stats.macs) * 1e-9, 3) << " G multiply-adds per frame, "
+     << stats.params << " parameters. Input: the first of " << frames.description
+     << ", preprocessed by Kestrel; every peer gets that same tensor (float peers its real values). Batch 1, "
+     << flags.warmup << " warm-up frames, then " << flags.frames << " timed frames per peer in interleaved blocks of "
+     << flags.block << " (each block after one untimed frame).\n\n";
+  md << "CPU: " << ReadFirstLine("/proc/cpuinfo", "model name") << ", " << std::thread::hardware_concurrency()
+     << " logical CPUs; load average before " << load_before.substr(0, 14) << ", after " << load_after.substr(0, 14)
+     << ".\n\n";
+  md << "| runtime | threads | median ms | p99 ms | mean ms | G MAC/s | x ORT int8 | what runs |\n";
+  md << "|---|---:|---:|---:|---:|---:|---:|---|\n";
+  for (const auto& r : results) {
+    if (r.contains("error")) {
+      md << "| " << r["peer"].get<std::string>() << " | " << r["threads"].get<int>() << " | - | - | - | - | - | "
+         << "cannot run: " << r["error"].get<std::string>() << " |\n";
+      continue;
+    }
+    const double median = r["median_ms"];
+    const auto ort = ort_int8.find(r["threads"].get<int>());
+    md << "| " << r["peer"].get<std::string>() << " | " << r["threads"].get<int>() << " | " << Fixed(median, 2) << " | "
+       << Fixed(r["p99_ms"], 2) << " | " << Fixed(r["mean_ms"], 2) << " | " << Fixed(r["gmacs_per_s"], 1) << " | "
+       << (ort != ort_int8.end() ? Fixed(median / ort->second, 2) : "-") << " | " << r["details"].get<std::string>()
+       << " |\n";
+  }
+  if (!ort_ops.empty()) {
+    md << "\nONNX Runtime int8 ran (its optimized graph):";
+    for (const auto& [type, count] : ort_ops) md << " " << type << " " << count << ",";
+    md.seekp(-1, std::ios_base::cur);
+    md << ".\n";
+  }
+  md << "\n### Float parity (against ONNX Runtime float, " << flags.threads.front() << " thread(s))\n\n";
+  md << "| peer | output | max abs diff / max abs | pose: position diff m | pose: orientation diff deg |\n";
+  md << "|---|---|---:|---:|---:|\n";
+  for (const auto& p : parity) {
+    md << "| " << p["peer"].get<std::string>() << " | " << p["output"].get<std::string>() << " | "
+       << Scientific(p["max_relative_difference"]) << " | "
+       << (p.contains("position_difference_m") ? Scientific(p["position_difference_m"]) : "") << " | "
+       << (p.contains("orientation_difference_deg") ? Scientific(p["orientation_difference_deg"]) : "") << " |\n";
+  }
+  md << "\n(Kestrel int8 rows are its quantization error against the float network, not a parity check.)\n";
+  int64_t all = 0, beyond = 0;
+  for (const CrossCheck& c : crosscheck) {
+    all += c.values;
+    beyond += c.beyond_one_lsb;
+  }
+  nlohmann::json crosscheck_json = nlohmann::json::array();
+  md << "\n### int8 cross-check: ONNX Runtime QDQ vs Kestrel, " << inputs.size() << " frame(s)\n\n";
+  md << "Over all " << crosscheck.size()
+     << " int8 tensors: " << Fixed(all ? 100.0 * double(beyond) / double(all) : 0, 3) << "% of " << all
+     << " values differ by more than 1 LSB. ONNX Runtime requantizes in float and then runs "
+     << "every later layer on its own results, so differences grow with depth.\n\n";
+  md << "| tensor | values | exact | > 1 LSB | max LSB |\n|---|---:|---:|---:|---:|\n";
+  for (const CrossCheck& c : crosscheck) {
+    md << "| " << c.tensor << " | " << c.values << " | " << Fixed(100.0 * double(c.exact) / double(c.values), 2)
+       << "% | " << Fixed(100.0 * double(c.beyond_one_lsb) / double(c.values), 3) << "% | " << c.max_difference
+       << " |\n";
+    crosscheck_json.push_back({{"tensor", c.tensor},
+                               {"values", c.values},
+                               {"exact_share", double(c.exact) / double(c.values)},
+                               {"beyond_one_lsb_share", double(c.beyond_one_lsb) / double(c.values)},
+                               {"max_lsb", c.max_difference}});
+  }
+  const nlohmann::json report = {{"model", flags.model},
+                                 {"macs", stats.macs},
+                                 {"params", stats.params},
+                                 {"input", frames.description},
+                                 {"frames", flags.frames},
+                                 {"warmup", flags.warmup},
+                                 {"block", flags.block},
+                                 {"cpu", ReadFirstLine("/proc/cpuinfo", "model name")},
+                                 {"load_average_before", load_before},
+                                 {"load_average_after", load_after},
+                                 {"results", results},
+                                 {"ort_int8_operators", ort_ops},
+                                 {"parity", parity},
+                                 {"crosscheck_frames", inputs.size()},
+                                 {"crosscheck_beyond_one_lsb_share", all ? double(beyond) / double(all) : 0.0},
+                                 {"crosscheck", crosscheck_json}};
+  std::ofstream(out + "/peers.md") << md.str();
+  std::ofstream(out + "/peers.json") << report.dump(2) << "\n";
+  std::printf("%s\n(written to %s/peers.md and %s/peers.json)\n", md.str().c_str(), out.c_str(), out.c_str());
+  return 0;
+}
+
+}  // namespace
+}  // namespace kestrel::peers
+
+int main(int argc, char** argv) {
+  kestrel::peers::Flags flags;
+  CLI::App app{"Kestrel against ONNX Runtime, OpenCV dnn and libtorch on the same network", "kestrel_peers"};
+  app.add_option("--model", flags.model, "model file (.kestrel)")->required();
+  app.add_option("--threads", flags.threads, "thread counts, each run for every peer")->capture_default_str();
+  app.add_option("--frames", flags.frames, "timed frames per peer and thread count")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  app.add_option("--block", flags.block, "frames per interleaved block")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  app.add_option("--warmup", flags.warmup, "untimed frames per peer first")->capture_default_str();
+  app.add_option("--crosscheck-frames", flags.crosscheck_frames, "frames for the int8 cross-check")
+      ->check(CLI::Range(1, 150))
+      ->capture_default_str();
+  app.add_option("--kernels", flags.kernels, "Kestrel's kernel table (auto: the fastest here)")->capture_default_str();
+  app.add_option("--images", flags.images, "folder of frames (default: the shared 7-Scenes frames)");
+  app.add_option("--out", flags.out, "folder for the ONNX files and the report")->capture_default_str();
+  app.add_option("--node", flags.node, "node executable")->capture_default_str();
+  app.add_option("--ort-server", flags.ort_server, "bench/peers/ort_server.js")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    return kestrel::peers::Run(flags);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "kestrel_peers: error: %s\n", e.what());
+    return 1;
+  }
+}
