@@ -42,6 +42,10 @@ class KestrelPeer : public Peer {
 // runtime's own preprocessing).
 std::vector<int8_t> KestrelInputTensor(const std::string& model_path, const Frame& frame);
 
+// The input every peer gets: the real values s * (q - zp) of Kestrel's int8 input tensor `q`
+// (NHWC) as NCHW, and zero LSTM states under their ONNX names.
+PeerInput MakePeerInput(const Model& model, const std::vector<int8_t>& q);
+
 }  // namespace kestrel::peers
 
 #endif  // KESTREL_BENCH_PEERS_KESTREL_PEER_H_

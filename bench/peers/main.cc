@@ -70,30 +70,6 @@ std::string Scientific(double v) {
   return text;
 }
 
-// The input every peer gets, from the int8 tensor Kestrel's preprocessing made of `frame`.
-PeerInput MakePeerInput(const Model& model, const std::vector<int8_t>& q) {
-  const fb::Tensor& t = model.tensor(model.input_tensor());
-  const int64_t h = t.shape()->Get(1), w = t.shape()->Get(2), c = t.shape()->Get(3);
-  const float scale = t.quantization()->scale()->Get(0);
-  const int32_t zero_point = t.quantization()->zero_point()->Get(0);
-  PeerInput input;
-  input.image.dims = {1, c, h, w};
-  input.image.values.resize(size_t(c * h * w));
-  for (int64_t y = 0; y < h; ++y)
-    for (int64_t x = 0; x < w; ++x)
-      for (int64_t ch = 0; ch < c; ++ch) {
-        input.image.values[size_t((ch * h + y) * w + x)] =
-            scale * static_cast<float>(q[size_t((y * w + x) * c + ch)] - zero_point);
-      }
-  const std::vector<std::string> names = exporter::OnnxTensorNames(model);
-  for (int32_t i = 0; i < model.tensor_count(); ++i) {
-    const fb::Tensor& s = model.tensor(i);
-    if (!s.is_state()) continue;
-    input.state[names[size_t(i)]] = {{1, ElementCount(s)}, std::vector<float>(size_t(ElementCount(s)), 0.0f)};
-  }
-  return input;
-}
-
 // How far `a` is from `reference`: max |a - ref| / max |ref| over the common elements.
 double RelativeDifference(const Tensor& a, const Tensor& reference) {
   if (a.values.size() != reference.values.size()) return INFINITY;

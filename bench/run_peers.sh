@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# The peer benchmark (docs/benchmark.md): Kestrel against ONNX Runtime, OpenCV dnn and libtorch on
+# the same network and input, interleaved, at 1 and 2 threads; writes OUT/peers.md and
+# OUT/peers.json and prints the markdown.
+#
+#   bench/run_peers.sh [--model FILE] [--out DIR] [any other kestrel_peers flag ...]
+#
+# Without --model it generates the full GoogLeNet 224 + LSTM head test model (random weights,
+# realistic activations) into OUT. Installs onnxruntime-node into bench/peers/node_modules from
+# package-lock.json when it is missing (CPU binaries only), and builds what it needs in
+# $KESTREL_BUILD_DIR (default build/, configured with `cmake --preset release`).
+set -euo pipefail
+
+root=$(cd "$(dirname "$0")/.." && pwd)
+build=${KESTREL_BUILD_DIR:-$root/build}
+out=$root/bench-out
+model=""
+args=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --model) model=$2; shift 2 ;;
+    --out) out=$2; shift 2 ;;
+    *) args+=("$1"); shift ;;
+  esac
+done
+mkdir -p "$out"
+
+if [ ! -d "$root/bench/peers/node_modules/onnxruntime-node" ]; then
+  echo "run_peers: installing onnxruntime-node (CPU binaries) into bench/peers/node_modules" >&2
+  (cd "$root/bench/peers" &&
+    ONNXRUNTIME_NODE_INSTALL_CUDA=skip ONNXRUNTIME_NODE_INSTALL=skip npm ci --no-audit --no-fund)
+fi
+
+[ -f "$build/build.ninja" ] || cmake --preset release -S "$root" >&2
+cmake --build "$build" --target kestrel kestrel_peers -j2 >&2
+
+if [ -z "$model" ]; then
+  model=$out/googlenet_lstm_224.kestrel
+  [ -f "$model" ] || "$build/bin/kestrel" testmodel --arch googlenet --head lstm --input 224 --out "$model" >&2
+fi
+
+echo "run_peers: uptime before: $(uptime)" >&2
+"$build/bin/kestrel_peers" --model "$model" --out "$out" --ort-server "$root/bench/peers/ort_server.js" "${args[@]}"
+echo "run_peers: uptime after: $(uptime)" >&2
