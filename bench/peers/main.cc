@@ -172,6 +172,10 @@ int Run(const Flags& flags) {
       return std::make_unique<OrtPeer>(node, "int8_" + t, "ONNX Runtime int8 (QDQ)", qdq_u8_onnx, threads, input, out,
                                        optimized);
     });
+    add("ONNX Runtime int8 (QDQ, int8 activations)", [&] {
+      return std::make_unique<OrtPeer>(node, "int8_s8_" + t, "ONNX Runtime int8 (QDQ, int8 activations)", qdq_onnx,
+                                       threads, input, out);
+    });
     add("ONNX Runtime float", [&] {
       return std::make_unique<OrtPeer>(node, "float_" + t, "ONNX Runtime float", float_onnx, threads, input, out);
     });

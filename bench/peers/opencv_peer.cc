@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <opencv2/core/utility.hpp>
+#include <stdexcept>
 
 #include "tools/bench/timing.h"
 
@@ -15,10 +16,32 @@ cv::Mat ToMat(const Tensor& t) {
   return m;
 }
 
+// readNetFromONNX, failing with the importer's own account of the node it rejected (cv::Exception's
+// err; its what() is a generic "handleNode" line).
+cv::dnn::Net ReadNet(const std::string& path) {
+  try {
+    return cv::dnn::readNetFromONNX(path);
+  } catch (const cv::Exception& e) {
+    std::string reason;  // e.err without its "> " quoting and line breaks
+    for (size_t i = 0; i < e.err.size(); ++i) {
+      if (e.err.compare(i, 2, "> ") == 0) {
+        ++i;
+      } else if (e.err[i] != '\n') {
+        reason += e.err[i];
+      } else if (!reason.empty() && reason.back() != ' ') {
+        reason += ' ';
+      }
+    }
+    while (!reason.empty() && reason.back() == ' ') reason.pop_back();
+    throw std::runtime_error("OpenCV " CV_VERSION " cannot import " + std::filesystem::path(path).filename().string() +
+                             ": " + reason);
+  }
+}
+
 }  // namespace
 
 OpenCvPeer::OpenCvPeer(const std::string& label, const std::string& onnx_path, int threads, const PeerInput& input)
-    : label_(label), net_(cv::dnn::readNetFromONNX(onnx_path)), image_(ToMat(input.image)) {
+    : label_(label), net_(ReadNet(onnx_path)), image_(ToMat(input.image)) {
   net_.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
   net_.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
   for (const auto& [name, tensor] : input.state) state_.emplace_back(name, ToMat(tensor));

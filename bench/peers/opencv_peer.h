@@ -12,7 +12,8 @@ namespace kestrel::peers {
 
 class OpenCvPeer : public Peer {
  public:
-  // Throws cv::Exception when OpenCV cannot read or run the file (its int8 support is partial).
+  // Throws std::runtime_error (with the importer's reason) when OpenCV cannot read the file, and
+  // cv::Exception when it cannot run it.
   // The thread count is process-wide (cv::setNumThreads): the driver sets it.
   OpenCvPeer(const std::string& label, const std::string& onnx_path, int threads, const PeerInput& input);
 
