@@ -11,7 +11,9 @@ packages=(
   # host side: trainer, tools, tests
   libtorch-dev libopenblas0-pthread libopencv-dev libeigen3-dev
   libcli11-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
-  libgloo-dev libonnx-dev
+  libgloo-dev libonnx-dev libprotobuf-dev
+  # the benchmark's ONNX Runtime peer runs in node (bench/run_peers.sh installs onnxruntime-node with npm)
+  nodejs
   # fixtures and the PyTorch comparison run in Debian's python
   python3 python3-torch python3-torchvision python3-onnx python3-numpy
   # other targets: aarch64 under qemu-user, Cortex-M7 bare metal
