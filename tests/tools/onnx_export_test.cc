@@ -25,6 +25,7 @@
 #include "kestrel/kernels/reference.h"
 #include "kestrel/model.h"
 #include "tools/bench/bench_frames.h"
+#include "trainer/export/model_builder.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/onnx_export.h"
 #include "trainer/export/test_model.h"
@@ -210,6 +211,70 @@ TEST_P(OnnxExportTest, QdqOnnxIsValidAndCarriesKestrelsQuantization) {
     }
     EXPECT_GT(quantized, 10);
   }
+}
+
+// A ceil-mode pool whose last window would start in the end padding: PyTorch and Kestrel drop it
+// (5 -> 3 for 2x2/2 pad 1), ONNX's plain ceil rule keeps it (5 -> 4). The export must keep
+// Kestrel's shape (floor mode with a longer end padding) so every peer computes Kestrel's windows.
+TEST(OnnxExport, CeilPoolWhoseLastWindowStartsInThePaddingKeepsKestrelsShape) {
+  exporter::ModelBuilder builder;
+  const exporter::FoldedNormalization folded = exporter::FoldNormalization({0.5f, 0.5f, 0.5f}, {0.25f, 0.25f, 0.25f});
+  fb::InputSpecT spec;
+  spec.width = spec.height = 5;
+  spec.pixel_multiplier_q16 = folded.pixel_multiplier_q16;
+  spec.pixel_offset_q16 = folded.pixel_offset_q16;
+  const int input =
+      builder.AddActivation("input", fb::ElementType::INT8, {1, 5, 5, 3}, folded.scale, folded.zero_point);
+  builder.SetInput(spec, input);
+  const int pool = builder.AddActivation("pool", fb::ElementType::INT8, {1, 3, 3, 3}, folded.scale, folded.zero_point);
+  builder.AddPool2D(Stage::kBackbone, "pool", fb::PoolKind::MAXIMUM, input, pool, 2, 2,
+                    exporter::WindowGeometry::Square(2, 1), true);
+  const int feature =
+      builder.AddActivation("avgpool", fb::ElementType::INT8, {1, 1, 1, 3}, folded.scale, folded.zero_point);
+  builder.AddPool2D(Stage::kBackbone, "avgpool", fb::PoolKind::AVERAGE, pool, feature, 3, 3, exporter::WindowGeometry(),
+                    false);
+  builder.SetFeatureTensor(feature);
+  int regressors[2];
+  for (int r = 0; r < 2; ++r) {
+    const int rows = r == 0 ? 3 : 4;
+    const std::string name = r == 0 ? "fc_position" : "fc_orientation";
+    std::vector<int8_t> weights;
+    for (int i = 0; i < rows * 3; ++i) weights.push_back(static_cast<int8_t>((i * 37) % 255 - 127));
+    const int w = builder.AddWeights(name + "/weights", {rows, 3}, weights, {0.01f});
+    const int b = builder.AddBias(name + "/bias", std::vector<int32_t>(size_t(rows), 100), feature, w);
+    regressors[r] = builder.AddActivation(name, fb::ElementType::INT32, {1, rows}, 1.0f / (1 << 20), 0);
+    builder.AddFullyConnected(Stage::kReadout, name, feature, w, b, regressors[r], false);
+  }
+  const int pose = builder.AddPoseTensor("pose");
+  builder.AddPoseOutput(Stage::kReadout, "pose", regressors[0], regressors[1], pose);
+  builder.SetOutputTensor(pose);
+  TinyModel edge;
+  edge.bytes = builder.Finish();
+  edge.path = testing::TempDir() + "ceil_edge.kestrel";
+  exporter::WriteFileAtomically(edge.path, edge.bytes);
+
+  for (const OnnxFlavour flavour : {OnnxFlavour::kFloat, OnnxFlavour::kQdq}) {
+    onnx::ModelProto onnx_model = ReadOnnx(WriteOnnx(edge, flavour, "ceil_edge.onnx"));
+    onnx::shape_inference::InferShapes(onnx_model);
+    bool found = false;
+    for (const auto& info : onnx_model.graph().value_info()) {
+      if (info.name() != "pool") continue;
+      found = true;
+      std::vector<int64_t> dims;
+      for (const auto& d : info.type().tensor_type().shape().dim()) dims.push_back(d.dim_value());
+      EXPECT_EQ(dims, (std::vector<int64_t>{1, 3, 3, 3}));
+    }
+    EXPECT_TRUE(found) << exporter::OnnxFlavourName(flavour);
+  }
+
+  // The float file in OpenCV: max pool exact, the average pool within one LSB of Kestrel's.
+  std::vector<int8_t> q(75);
+  for (size_t i = 0; i < q.size(); ++i) q[i] = static_cast<int8_t>(int(i * 53 % 256) - 128);
+  peers::KestrelPeer kestrel(edge.path, kernels::ReferenceKernels(), q);
+  peers::OpenCvPeer opencv("opencv", WriteOnnx(edge, OnnxFlavour::kFloat, "ceil_edge_float.onnx"), 1,
+                           peers::MakePeerInput(kestrel.model(), q));
+  const peers::Tensors ours = kestrel.Outputs(), theirs = opencv.Outputs();
+  EXPECT_LE(MaxAbsDifference(ours.at("feature"), theirs.at("feature")), 1.0001 * folded.scale);
 }
 
 std::string SourceDir() {
