@@ -112,12 +112,6 @@ class GraphWriter {
     a->set_type(onnx::AttributeProto::INT);
     a->set_i(value);
   }
-  static void Float(onnx::NodeProto* node, const std::string& name, float value) {
-    onnx::AttributeProto* a = node->add_attribute();
-    a->set_name(name);
-    a->set_type(onnx::AttributeProto::FLOAT);
-    a->set_f(value);
-  }
 
   static void AddValueInfo(onnx::ValueInfoProto* info, const std::string& name, int32_t type, const Dims& dims) {
     info->set_name(name);
