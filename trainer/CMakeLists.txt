@@ -90,4 +90,12 @@ if(NOT KESTREL_RUNTIME_ONLY)
     PUBLIC kestrel_train kestrel_integer_reference kestrel_model_builder
     PRIVATE kestrel_data kestrel_progress kestrel_warnings)
   target_precompile_headers(kestrel_export REUSE_FROM kestrel_model)
+
+  # The model as ONNX (float, or QDQ int8 with Kestrel's quantization): interop
+  # and the benchmark's peers (no libtorch)
+  add_library(kestrel_onnx_export STATIC export/onnx_export.cc)
+  target_include_directories(kestrel_onnx_export PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_onnx_export
+    PUBLIC kestrel_runtime
+    PRIVATE kestrel_model_builder onnx_proto kestrel_warnings)
 endif()

@@ -21,7 +21,9 @@ int main(int argc, char** argv) {
   kestrel::tools::AddEvalCommand(app);
   kestrel::tools::AddExportCommand(app);
   kestrel::tools::AddCompareCommand(app);
+  kestrel::tools::AddBenchCommand(app);
   kestrel::tools::AddInspectCommand(app);
+  kestrel::tools::AddOnnxCommand(app);
   kestrel::tools::AddRunCommand(app);
   kestrel::tools::AddTestModelCommand(app);
   kestrel::tools::AddSynthCommand(app);
