@@ -10,7 +10,7 @@ kestrel_add_gtest(trainer_eval_test SOURCES eval_test.cc LIBS kestrel_eval openc
 
 # Model and training side (libtorch): each reuses kestrel_model's precompiled libtorch header.
 kestrel_add_gtest(trainer_model_test SOURCES model_test.cc pretrained_test.cc
-  LIBS kestrel_model nlohmann_json::nlohmann_json LABELS trainer)
+  LIBS kestrel_model nlohmann_json::nlohmann_json opencv_dnn LABELS trainer)
 target_precompile_headers(trainer_model_test REUSE_FROM kestrel_model)
 kestrel_add_gtest(trainer_train_test SOURCES train_test.cc LIBS kestrel_train LABELS trainer TIMEOUT 600)
 target_precompile_headers(trainer_train_test REUSE_FROM kestrel_model)

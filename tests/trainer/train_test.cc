@@ -104,7 +104,7 @@ TEST_P(OverfitTest, SmallNetworkOverfitsSixteenFrames) {
   config.head = GetParam().head;
   config.loss = GetParam().loss;
   config.beta = 3;  // 16 frames spread over ~0.5 m and ~30 deg
-  if (config.head == model::HeadKind::kLstm) config.sequence_length = 4;
+  if (config.head == model::HeadKind::kLstm) config.sequence_length = 3;
   config.epochs = 40;
   config.eval_every_epochs = 40;  // the untrained network (row 0) and the trained one
   const fs::path run = TempDir(std::string("overfit_") + GetParam().name);
