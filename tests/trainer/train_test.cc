@@ -10,6 +10,7 @@
 #include <map>
 #include <sstream>
 
+#include <dlfcn.h>
 #include <unistd.h>
 
 #include <torch/torch.h>
@@ -241,6 +242,27 @@ TEST(EvaluateTest, WritesFramesSummaryAndPlots) {
                           "mean_orientation_deg", "within_025m_2deg", "within_05m_5deg", "within_5m_10deg"}) {
     EXPECT_TRUE(summary.contains(key)) << key;
   }
+}
+
+TEST(EngineTest, SetsLibtorchThreadsAndOneOpenBlasThread) {
+  const Engine engine = ConfigureEngine({2, false, "cpu"});
+  EXPECT_EQ(engine.threads, 2);
+  EXPECT_EQ(torch::get_num_threads(), 2);
+  using GetThreads = int (*)();
+  if (auto get = reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"))) {
+    EXPECT_EQ(get(), 1);
+  }
+  if (!torch::cuda::is_available()) {
+    try {
+      ConfigureEngine({1, false, "cuda"});
+      FAIL() << "cuda accepted without CUDA";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("no usable CUDA"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_THROW(ConfigureEngine({1, false, "gpu0"}), std::invalid_argument);
+  ConfigureEngine({1, false, "cpu"});
+  EXPECT_EQ(torch::get_num_threads(), 1);
 }
 
 TEST(TrainConfigTest, RoundTripsThroughJsonAndNamesBadKeys) {

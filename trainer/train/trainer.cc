@@ -145,10 +145,11 @@ class RunLog {
 };
 
 std::string RunTitle(const TrainConfig& c) {
+  fs::path data = fs::path(c.data).lexically_normal();
+  if (data.filename().empty()) data = data.parent_path();  // "dir/"
   char title[256];
-  std::snprintf(title, sizeof(title), "%s | %s head, L=%d | width %g, %dx%d %s | rotation %g deg",
-                fs::path(c.data).filename().string().c_str(), model::ToString(c.head).c_str(), c.sequence_length,
-                c.width_multiplier, c.input.width, c.input.height, data::ToString(c.input.resize).c_str(),
+  std::snprintf(title, sizeof(title), "%s: %s L=%d, width %g, %dx%d, rotation %g", data.filename().string().c_str(),
+                model::ToString(c.head).c_str(), c.sequence_length, c.width_multiplier, c.input.width, c.input.height,
                 c.augment_rotation_deg);
   return title;
 }
@@ -407,8 +408,10 @@ TrainResult Session::Run() {
     // A checkpoint taken inside the epoch: replay the batches it had done (same plan, same
     // draws), without training on them.
     for (int64_t s = 0; s < state_.step_in_epoch; ++s) loader.Next(&batch);
+    // The steps this epoch will run: all of them, or up to max_steps.
+    const int64_t epoch_end_step = std::min(steps_per_epoch, state_.step_in_epoch + total_steps - state_.global_step);
     util::Progress progress("epoch " + std::to_string(state_.epoch + 1) + "/" + std::to_string(config_.epochs),
-                            steps_per_epoch, "step");
+                            epoch_end_step, "step");
     std::vector<eval::FrameError> epoch_errors;
     double epoch_loss = 0, epoch_seconds = 0, epoch_wait = 0;
     int64_t epoch_steps = 0, epoch_frames = 0;
@@ -554,7 +557,7 @@ EvalResult Evaluate(const EvalOptions& options) {
   const data::Dataset train_set = data::LoadDataset(config.data, data::Split::kTrain, config.format, labels_only);
   const fs::path trajectory = options.run_dir / ("trajectory_" + split + ".png");
   eval::PlotTrajectory(eval::Poses(train_set), eval::Poses(dataset), predicted, trajectory,
-                       RunTitle(config) + " | " + split);
+                       RunTitle(config) + ", " + split + " split");
   result.files.push_back(trajectory);
   const fs::path log_csv = options.run_dir / "log.csv";
   if (fs::exists(log_csv)) {
