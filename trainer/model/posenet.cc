@@ -89,7 +89,7 @@ BackboneOutput GoogLeNetBackboneImpl::forward(const torch::Tensor& x, bool with_
     y = stages_[i].module.forward(y);
     if (with_aux_sources && (i == aux_source_stages_[0] || i == aux_source_stages_[1])) out.aux_sources.push_back(y);
   }
-  out.features = torch::adaptive_avg_pool2d(y, {1, 1}).flatten(1);
+  out.features = y.mean({2, 3});  // global average pool
   return out;
 }
 

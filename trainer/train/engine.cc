@@ -68,7 +68,9 @@ Engine ConfigureEngine(const EngineSettings& settings) {
   if (settings.deterministic) {
     setenv("CUBLAS_WORKSPACE_CONFIG", ":4096:8", /*overwrite=*/0);
   }
-  at::globalContext().setDeterministicAlgorithms(settings.deterministic, /*warn_only=*/false);
+  // warn_only: an op without a deterministic kernel on the device (the auxiliary heads' adaptive
+  // pool on CUDA) warns instead of stopping the run.
+  at::globalContext().setDeterministicAlgorithms(settings.deterministic, /*warn_only=*/true);
   at::globalContext().setDeterministicCuDNN(settings.deterministic);
   at::globalContext().setBenchmarkCuDNN(!settings.deterministic);
   return engine;

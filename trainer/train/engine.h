@@ -23,7 +23,8 @@ struct Engine {
 
 // Sets libtorch's intra-op threads (OpenMP), one inter-op thread, OpenBLAS to one thread (it
 // runs inside libtorch's parallel regions; two pools on the same cores only fight), and
-// deterministic algorithms when asked (also cuDNN's, and CUBLAS_WORKSPACE_CONFIG for cuBLAS).
+// deterministic algorithms when asked (also cuDNN's, and CUBLAS_WORKSPACE_CONFIG for cuBLAS; an
+// op that has no deterministic kernel on the device warns).
 // Throws std::invalid_argument for a device libtorch cannot use, naming it.
 Engine ConfigureEngine(const EngineSettings& settings);
 
