@@ -25,12 +25,21 @@ namespace {
 
 namespace fs = std::filesystem;
 
+fs::path TestRoot() { return fs::temp_directory_path() / ("kestrel_train_test_" + std::to_string(getpid())); }
+
 fs::path TempDir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("kestrel_train_test_" + std::to_string(getpid())) / name;
+  const fs::path dir = TestRoot() / name;
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;
 }
+
+// Removes this process's run directories when the tests are done.
+class RemoveTestRoot : public ::testing::Environment {
+ public:
+  void TearDown() override { fs::remove_all(TestRoot()); }
+};
+const ::testing::Environment* const kRemoveTestRoot = ::testing::AddGlobalTestEnvironment(new RemoveTestRoot);
 
 // 16 frames of redkitchen seq-01 as a pose list (absolute image paths), both splits.
 const fs::path& SixteenFrames() {
