@@ -10,6 +10,7 @@
 #include <map>
 #include <sstream>
 
+#include <dlfcn.h>
 #include <unistd.h>
 
 #include <torch/torch.h>
@@ -24,12 +25,21 @@ namespace {
 
 namespace fs = std::filesystem;
 
+fs::path TestRoot() { return fs::temp_directory_path() / ("kestrel_train_test_" + std::to_string(getpid())); }
+
 fs::path TempDir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("kestrel_train_test_" + std::to_string(getpid())) / name;
+  const fs::path dir = TestRoot() / name;
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;
 }
+
+// Removes this process's run directories when the tests are done.
+class RemoveTestRoot : public ::testing::Environment {
+ public:
+  void TearDown() override { fs::remove_all(TestRoot()); }
+};
+const ::testing::Environment* const kRemoveTestRoot = ::testing::AddGlobalTestEnvironment(new RemoveTestRoot);
 
 // 16 frames of redkitchen seq-01 as a pose list (absolute image paths), both splits.
 const fs::path& SixteenFrames() {
@@ -104,7 +114,7 @@ TEST_P(OverfitTest, SmallNetworkOverfitsSixteenFrames) {
   config.head = GetParam().head;
   config.loss = GetParam().loss;
   config.beta = 3;  // 16 frames spread over ~0.5 m and ~30 deg
-  if (config.head == model::HeadKind::kLstm) config.sequence_length = 4;
+  if (config.head == model::HeadKind::kLstm) config.sequence_length = 3;
   config.epochs = 40;
   config.eval_every_epochs = 40;  // the untrained network (row 0) and the trained one
   const fs::path run = TempDir(std::string("overfit_") + GetParam().name);
@@ -241,6 +251,27 @@ TEST(EvaluateTest, WritesFramesSummaryAndPlots) {
                           "mean_orientation_deg", "within_025m_2deg", "within_05m_5deg", "within_5m_10deg"}) {
     EXPECT_TRUE(summary.contains(key)) << key;
   }
+}
+
+TEST(EngineTest, SetsLibtorchThreadsAndOneOpenBlasThread) {
+  const Engine engine = ConfigureEngine({2, false, "cpu"});
+  EXPECT_EQ(engine.threads, 2);
+  EXPECT_EQ(torch::get_num_threads(), 2);
+  using GetThreads = int (*)();
+  if (auto get = reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"))) {
+    EXPECT_EQ(get(), 1);
+  }
+  if (!torch::cuda::is_available()) {
+    try {
+      ConfigureEngine({1, false, "cuda"});
+      FAIL() << "cuda accepted without CUDA";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("no usable CUDA"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_THROW(ConfigureEngine({1, false, "gpu0"}), std::invalid_argument);
+  ConfigureEngine({1, false, "cpu"});
+  EXPECT_EQ(torch::get_num_threads(), 1);
 }
 
 TEST(TrainConfigTest, RoundTripsThroughJsonAndNamesBadKeys) {
