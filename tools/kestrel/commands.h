@@ -14,6 +14,7 @@ int& ExitCode();
 void AddInspectCommand(CLI::App& app);    // cmd_inspect.cc
 void AddRunCommand(CLI::App& app);        // cmd_run.cc
 void AddTestModelCommand(CLI::App& app);  // cmd_testmodel.cc
+void AddSynthCommand(CLI::App& app);      // cmd_synth.cc
 
 }  // namespace kestrel::tools
 

@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   kestrel::tools::AddInspectCommand(app);
   kestrel::tools::AddRunCommand(app);
   kestrel::tools::AddTestModelCommand(app);
+  kestrel::tools::AddSynthCommand(app);
 
   try {
     app.parse(argc, argv);
