@@ -103,6 +103,16 @@ const fb::Operator& Model::op(Stage stage, int32_t index) const {
 
 uint32_t Model::ComputeWeightsCrc() const { return WeightsCrc(*model_); }
 
+Status Model::Reverify() const {
+  if (model_ == nullptr) return Status::Error(StatusCode::kInvalidArgument, "model: not loaded");
+  const fb::Model* root = nullptr;
+  KESTREL_RETURN_IF_ERROR(VerifyModel(data_, size_, LoadOptions(), &root));
+  if (root != model_) {
+    return Status::Error(StatusCode::kInvalidModel, "model: the root table moved since Load (its offset changed)");
+  }
+  return Status::Ok();
+}
+
 InputTransform ModelInputTransform(const Model& model) {
   const fb::InputSpec& spec = *model.fb().input();
   InputTransform t;

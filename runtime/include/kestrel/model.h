@@ -75,6 +75,13 @@ class Model {
   // The CRC-32 of every buffer's data in buffer order (what weights_crc32 must hold).
   uint32_t ComputeWeightsCrc() const;
 
+  // Runs Load's verification again over the bytes this model views, with the CRC check on:
+  // kCorruptWeights when a weight bit changed since Load, kInvalidModel when the structure or
+  // another checked field did (the structure is verified before the CRC walks it, so damage
+  // anywhere cannot send the check out of bounds). A periodic check between frames catches
+  // memory faults in weights that are read in place; it costs about as much as Load.
+  Status Reverify() const;
+
  private:
   const uint8_t* data_ = nullptr;
   size_t size_ = 0;
