@@ -1,1 +1,38 @@
-# (filled in by the issues that build this layer)
+# firmware-sim: its parts (stream reader, deadline accounting, pose checks, heap counter, stack
+# meter, fault injector), the executable end to end on generated models and streams, its fault
+# injection, and the link check. The executable runs under the cross-compiling emulator when
+# there is one.
+if(NOT TARGET nlohmann_json::nlohmann_json)
+  find_package(nlohmann_json 3 REQUIRED)
+endif()
+list(JOIN CMAKE_CROSSCOMPILING_EMULATOR " " fw_sim_emulator)
+
+function(kestrel_add_fw_sim_test name)
+  kestrel_add_gtest(${name} ${ARGN})
+  target_compile_definitions(${name} PRIVATE
+    KESTREL_FW_SIM_EXECUTABLE="$<TARGET_FILE:kestrel-fw-sim>"
+    KESTREL_FW_SIM_EMULATOR="${fw_sim_emulator}")
+  target_link_libraries(${name} PRIVATE nlohmann_json::nlohmann_json)
+  add_dependencies(${name} kestrel-fw-sim)
+endfunction()
+
+kestrel_add_fw_sim_test(firmware_sim_parts_test
+  SOURCES parts_test.cc stream_reader_test.cc
+  LIBS kestrel_fw_sim kestrel_test_model
+  LABELS firmware-sim)
+kestrel_add_fw_sim_test(firmware_sim_run_test
+  SOURCES fw_sim_run_test.cc fault_injection_test.cc
+  LIBS kestrel_runtime kestrel_test_model
+  LABELS firmware-sim)
+if(NOT KESTREL_RUNTIME_ONLY)
+  kestrel_add_fw_sim_test(firmware_sim_synth_test
+    SOURCES synth_stream_test.cc
+    LIBS kestrel_test_model
+    LABELS firmware-sim)
+  add_dependencies(firmware_sim_synth_test kestrel)
+endif()
+
+add_test(NAME firmware_sim_link_check
+  COMMAND "${CMAKE_COMMAND}" -DNM=${CMAKE_NM} -DREADELF=${CMAKE_READELF} -DEXECUTABLE=$<TARGET_FILE:kestrel-fw-sim>
+          -DSANITIZE=${KESTREL_SANITIZE} -P "${CMAKE_CURRENT_SOURCE_DIR}/link_check.cmake")
+set_tests_properties(firmware_sim_link_check PROPERTIES LABELS firmware-sim)
