@@ -110,6 +110,11 @@ BitflipReport RunBitflipTrials(const BitflipOptions& options) {
       const bool same =
           RunOnce(flipped, input_bytes, &pose) && std::memcmp(pose.raw, expected.raw, sizeof(pose.raw)) == 0;
       ++(same ? outcomes.loaded_same_output : outcomes.loaded_different_output);
+      if (!same) {
+        std::fprintf(stderr,
+                     "kestrel-fw-sim: silent corruption: bit %d of byte %" PRIu64 " loads and changes the pose\n",
+                     static_cast<int>(bit % 8), byte);
+      }
     }
     bytes[byte] ^= mask;
     ++report.trials;

@@ -334,8 +334,13 @@ void PrintSummary(const SimReport& r) {
               " overruns, %" PRId64 " late starts\n",
               r.latency_ms_p50, r.latency_ms_p99, r.rate_hz, r.realtime ? "real time" : "fast", r.deadline_misses,
               r.overruns, r.late_starts);
-  std::printf("arena %zu bytes (capacity %zu), heap allocations %" PRId64 ", stack %zu bytes\n", r.arena_bytes,
-              r.arena_capacity_bytes, r.heap_allocations, r.stack_bytes);
+  std::printf("arena %zu bytes (capacity %zu), heap allocations %" PRId64 ", ", r.arena_bytes, r.arena_capacity_bytes,
+              r.heap_allocations);
+  if (r.stack_measured) {
+    std::printf("stack %zu bytes (%zu per frame)\n", r.stack_bytes, r.stack_bytes_push);
+  } else {
+    std::printf("stack not measured (AddressSanitizer build)\n");
+  }
   if (r.ground_truth_frames > 0) {
     std::printf("median error %.3f m, %.2f deg over %" PRId64 " frames\n", r.position_error_m_median,
                 r.orientation_error_deg_median, r.ground_truth_frames);
@@ -380,7 +385,7 @@ int Main(int argc, char** argv) {
   }
   if (c.json) {
     PrintJson(c, r);
-  } else {
+  } else if (r.outcome == SimOutcome::kCompleted || r.frames > 0) {
     PrintSummary(r);
   }
   switch (r.outcome) {

@@ -6,10 +6,11 @@
 namespace kestrel::fwsim {
 namespace {
 
-// Lowest painted address and the painting frame's own address (the caller's stack pointer
-// less the return address and saved frame pointer).
+// The painted area. Its top lies just below the caller's stack pointer (above it there are only
+// the painting function's saved registers, or on x86 its return address), where the next call's
+// frame begins. (__builtin_frame_address is no substitute: on AArch64 the frame record sits at
+// the bottom of a frame, below its locals.)
 uintptr_t g_painted_low = 0;
-uintptr_t g_frame_top = 0;
 
 }  // namespace
 
@@ -27,7 +28,6 @@ __attribute__((noinline)) void StackMeter::Paint() {
   // The memset must happen although `area` is dead afterwards.
   asm volatile("" : : "r"(area) : "memory");
   g_painted_low = reinterpret_cast<uintptr_t>(area);
-  g_frame_top = reinterpret_cast<uintptr_t>(__builtin_frame_address(0));
 }
 
 __attribute__((noinline)) size_t StackMeter::Used() {
@@ -43,7 +43,7 @@ __attribute__((noinline)) size_t StackMeter::Used() {
     while (p + sizeof(uint64_t) <= end && *reinterpret_cast<const uint64_t*>(p) == pattern_word) p += sizeof(uint64_t);
     while (p < end && *reinterpret_cast<const unsigned char*>(p) == kPattern) ++p;
   }
-  return static_cast<size_t>(g_frame_top - p);
+  return static_cast<size_t>(end - p);
 }
 
 }  // namespace kestrel::fwsim

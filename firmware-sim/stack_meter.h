@@ -2,8 +2,8 @@
 // frame with a pattern; the call that follows in the same function uses the stack from that
 // frame down; Used() then finds the deepest byte that no longer holds the pattern. What it
 // measures is the stack of whatever ran between the two (runtime calls, in the simulator),
-// counted from the caller's stack pointer, within a few bytes (the return address and the
-// saved frame pointer of a call).
+// counted from the top of the painted area, which lies just below the caller's stack pointer:
+// exact to within the painting function's few saved bytes (16 to 32).
 //
 //   StackMeter::Paint();
 //   session.Push(frame, &pose);

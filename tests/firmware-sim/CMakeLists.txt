@@ -2,9 +2,15 @@
 # meter, fault injector), the executable end to end on generated models and streams, its fault
 # injection, and the link check. The executable runs under the cross-compiling emulator when
 # there is one.
-if(NOT TARGET nlohmann_json::nlohmann_json)
-  find_package(nlohmann_json 3 REQUIRED)
-endif()
+# nlohmann-json is header-only: staged in the build tree as the runtime's header-only
+# dependencies are (cmake/KestrelDependencies.cmake), so a cross build finds it without a target
+# package and sees nothing else of the host's /usr/include.
+find_path(NLOHMANN_JSON_INCLUDE_DIR nlohmann/json.hpp REQUIRED NO_CMAKE_FIND_ROOT_PATH PATHS /usr/include)
+set(fw_sim_test_include "${CMAKE_CURRENT_BINARY_DIR}/staged-include")
+file(MAKE_DIRECTORY "${fw_sim_test_include}")
+file(CREATE_LINK "${NLOHMANN_JSON_INCLUDE_DIR}/nlohmann" "${fw_sim_test_include}/nlohmann" SYMBOLIC)
+add_library(kestrel_fw_sim_test_json INTERFACE)
+target_include_directories(kestrel_fw_sim_test_json SYSTEM INTERFACE "${fw_sim_test_include}")
 list(JOIN CMAKE_CROSSCOMPILING_EMULATOR " " fw_sim_emulator)
 
 function(kestrel_add_fw_sim_test name)
@@ -12,7 +18,7 @@ function(kestrel_add_fw_sim_test name)
   target_compile_definitions(${name} PRIVATE
     KESTREL_FW_SIM_EXECUTABLE="$<TARGET_FILE:kestrel-fw-sim>"
     KESTREL_FW_SIM_EMULATOR="${fw_sim_emulator}")
-  target_link_libraries(${name} PRIVATE nlohmann_json::nlohmann_json)
+  target_link_libraries(${name} PRIVATE kestrel_fw_sim_test_json)
   add_dependencies(${name} kestrel-fw-sim)
 endfunction()
 

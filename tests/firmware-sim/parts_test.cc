@@ -133,8 +133,9 @@ TEST(StackMeter, MeasuresWhatACallUses) {
   StackMeter::Paint();
   UseStack(16384);
   const size_t used = StackMeter::Used();
-  // The 16 KiB array plus UseStack's frame: a little above 16384 bytes.
-  EXPECT_GE(used, 16384u);
+  // The 16 KiB array plus UseStack's frame, counted from just below the caller's stack
+  // pointer: 16384 bytes within a few tens.
+  EXPECT_GE(used, 16384u - 64);
   EXPECT_LT(used, 16384u + 512);
   StackMeter::Paint();
   const size_t nothing = StackMeter::Used();
