@@ -61,8 +61,10 @@ uint64_t FaultInjector::Below(uint64_t n) {
 }
 
 BitLocation FaultInjector::FlipWeightBit(const Model& model, uint8_t* model_bytes) {
-  uint64_t pick = Below(WeightBytes(model) * 8);
   BitLocation location;
+  const uint64_t weight_bytes = WeightBytes(model);
+  if (weight_bytes == 0) return location;
+  uint64_t pick = Below(weight_bytes * 8);
   for (const fb::Buffer* buffer : *model.fb().buffers()) {
     if (buffer->data() == nullptr) continue;
     const uint64_t bits = uint64_t{buffer->data()->size()} * 8;

@@ -44,7 +44,8 @@ class FaultInjector {
   uint64_t Below(uint64_t n);
 
   // Picks a bit uniformly among the bytes of the model's weight buffers and flips it in
-  // `model_bytes`, the memory `model` views.
+  // `model_bytes`, the memory `model` views (a model without weights: nothing, bit 0 of byte 0
+  // is returned unflipped).
   BitLocation FlipWeightBit(const Model& model, uint8_t* model_bytes);
   // Damages the frame's description: fewer bytes than its size and stride need (a truncated
   // transfer) or a stride shorter than a row. Returns which: "truncated-frame" or "short-stride".

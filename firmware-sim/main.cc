@@ -75,9 +75,10 @@ struct CommandLine {
   FlipRegion region = FlipRegion::kWeights;
 };
 
-int UsageError(const char* format, const char* a, const char* b = "") {
+// `format` has at most one %s, filled with `value`.
+int UsageError(const char* format, const char* value = "") {
   std::fprintf(stderr, "kestrel-fw-sim: ");
-  std::fprintf(stderr, format, a, b);
+  std::fprintf(stderr, format, value);
   std::fprintf(stderr, "\n(--help for usage)\n");
   return kExitUsage;
 }
@@ -185,9 +186,9 @@ int Parse(int argc, char** argv, CommandLine* c) {
       return UsageError("unknown option %s", flag);
     }
   }
-  if (c->sim.model_path == nullptr) return UsageError("--model is required%s", "");
+  if (c->sim.model_path == nullptr) return UsageError("--model is required");
   if (c->bitflip_trials == 0 && c->sim.stream_path == nullptr) {
-    return UsageError("--stream is required (or --bitflip-trials)%s", "");
+    return UsageError("--stream is required (or --bitflip-trials)");
   }
   return kExitOk;
 }
@@ -352,7 +353,8 @@ void PrintSummary(const SimReport& r) {
 }
 
 int Main(int argc, char** argv) {
-  std::setvbuf(stdout, g_stdout_buffer, _IOFBF, sizeof(g_stdout_buffer));
+  // Line-buffered: in real time each pose shows when it is made.
+  std::setvbuf(stdout, g_stdout_buffer, _IOLBF, sizeof(g_stdout_buffer));
   CommandLine c;
   const int parsed = Parse(argc, argv, &c);
   if (parsed < 0) {

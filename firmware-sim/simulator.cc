@@ -305,10 +305,13 @@ void Simulation::RunFrame(FrameRecord& record, int64_t delivered) {
                                  : account_->Schedule(arrival_us, compute_us);
   if (!status.ok()) {
     ++report_.frame_errors;
-    if (logged_errors_++ < kLoggedFrameErrors) {
+    if (logged_errors_ < kLoggedFrameErrors) {
       std::fprintf(stderr, "kestrel-fw-sim: frame %" PRId64 " (record %u): %s: %s\n", delivered, record.index,
                    StatusCodeName(status.code()), status.message());
+    } else if (logged_errors_ == kLoggedFrameErrors) {
+      std::fprintf(stderr, "kestrel-fw-sim: further frame errors are only counted\n");
     }
+    ++logged_errors_;
     if (options_.text != nullptr) {
       std::fprintf(options_.text, "frame %6" PRId64 "  t %10.6f s  error: %s\n", delivered,
                    static_cast<double>(record.timestamp_us) / 1e6, status.message());
