@@ -26,6 +26,7 @@ include(KestrelTesting)
 
 add_subdirectory(schema)
 add_subdirectory(runtime)
+add_subdirectory(tools/thread_pool)
 if(NOT KESTREL_RUNTIME_ONLY)
   add_subdirectory(trainer)
   add_subdirectory(tools)

@@ -6,6 +6,10 @@
 
 #include <cstdint>
 
+namespace kestrel {
+class WorkerPool;  // kestrel/worker_pool.h
+}  // namespace kestrel
+
 namespace kestrel::kernels {
 
 // A batch-1 NHWC activation. The channels of one pixel are contiguous; consecutive pixels are
@@ -46,6 +50,9 @@ struct Conv2DParams {
   int32_t pad_left = 0;
   int32_t input_zero_point = 0;
   Requantization requant;
+  // Optional threads for the optimised kernels (nullptr: the calling thread only). The
+  // reference kernels ignore it; results never depend on it.
+  WorkerPool* workers = nullptr;
 };
 struct ConvFilter {
   const int8_t* data = nullptr;
@@ -54,6 +61,9 @@ struct ConvFilter {
   int32_t kernel_h = 0;
   int32_t kernel_w = 0;
   int32_t in_channels = 0;
+  // Optional copy of `data` in the BLOCKED_16X4 layout (kestrel/kernels/packed_layout.h), as the
+  // model file stores it. Optimised tables need it and run the reference kernel without it.
+  const uint8_t* packed = nullptr;
 };
 
 // Output (oy, ox) covers input rows oy * stride_h - pad_top .. + filter_h - 1, clipped to the
@@ -67,6 +77,7 @@ struct Pool2DParams {
   int32_t stride_w = 1;
   int32_t pad_top = 0;
   int32_t pad_left = 0;
+  WorkerPool* workers = nullptr;  // as in Conv2DParams
 };
 
 // out[o] = requant(bias[o] + sum_k (in[k] - input_zero_point) * weights[o * input_size + k]).
@@ -76,6 +87,10 @@ struct FullyConnectedParams {
   int32_t output_size = 0;
   int32_t input_zero_point = 0;
   Requantization requant;
+  // Optional BLOCKED_16X4 copy of the [O, K] weights, packed as an O x 1 x 1 x K filter
+  // (kestrel/kernels/packed_layout.h); as ConvFilter::packed.
+  const uint8_t* packed_weights = nullptr;
+  WorkerPool* workers = nullptr;  // as in Conv2DParams
 };
 
 // One LSTM step in TFLite's 8x8_16 scheme (docs/integer-arithmetic.md, "LSTM cell").

@@ -1,0 +1,370 @@
+// The optimised convolution and fully connected layer, written once for every ISA (gemmlowp's
+// pattern): this file holds the algorithm (work split, im2col panels, depth chunks, the output
+// pipeline) and each isa_*.h supplies the primitives (panel conversion, the multiply-accumulate
+// micro-kernel, requantization lanes, stores). Included only by the per-ISA kernels_*.cc files,
+// which are compiled with that ISA's flags.
+//
+// The computation, for output pixel p and channel o (docs/integer-arithmetic.md, "Conv 2D"):
+//   acc = bias[o] + sum over the taps inside the input of (x - z) * w
+// Padding taps are given the value z instead of being skipped, so every pixel sums over the same
+// Kp depth values and the zero point folds into one per-channel constant:
+//   acc = bias[o] - (z + d) * sum[o] + sum over all k of (x'[k] + d) * w[o][k]
+// where x' is the input with z in the padding, d = Isa::kZeroPointOffset (128 where the dot
+// product instruction wants unsigned bytes: x + 128 = x ^ 0x80 fits uint8, else 0) and sum[o]
+// is the packed layout's channel sum. Weights that pad the layout are zero, so what the panel
+// holds at those depths never matters. Every term is an integer and int32 addition is exact
+// under the verifier's accumulator bound (|bias| + Kp * 255 * 128 < 2^31, which also bounds
+// (z + d) * sum[o]), in any order: every ISA, every tile size and every thread split gives the
+// reference's accumulator, and the requantization lanes reproduce MultiplyByQuantizedMultiplier
+// bit for bit.
+//
+// Work: output pixels in tiles of Isa::kTilePixels (row-major over the whole output, so a tile
+// may span rows), output channels in blocks of 16, Isa::kTileBlocks blocks per micro-kernel call.
+// For each pixel tile the receptive fields are copied into a panel on the stack (im2col: one row
+// of Isa::kPanelStride elements per pixel, converted to the ISA's panel type); depths beyond
+// kPanelDepth are processed in chunks, refilling the panel. Tasks are contiguous ranges of pixel
+// tiles crossed with ranges of channel tiles, so they write disjoint outputs.
+//
+// Everything here and in the isa_*.h headers sits in an anonymous namespace: the same inline
+// function compiled with -mavx512f in one file and without it in another must not be merged by
+// the linker, or AVX-512 code could run on a CPU without it.
+#ifndef KESTREL_KERNELS_OPTIMIZED_CONV_DRIVER_H_
+#define KESTREL_KERNELS_OPTIMIZED_CONV_DRIVER_H_
+
+#include <cstddef>
+#include <cstdint>
+
+#include "kernels/optimized/parallel.h"
+#include "kestrel/kernels/kernel_types.h"
+#include "kestrel/kernels/packed_layout.h"
+#include "kestrel/kernels/reference.h"
+
+namespace kestrel::kernels::optimized {
+namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
+
+// Depth values per panel row and chunk: a multiple of 16, so chunks start on whole groups of 4
+// groups (what NEON's by-element dot product steps through).
+constexpr int64_t kPanelDepth = 2048;
+
+// One conv (or FC) call, as the tasks see it.
+struct ConvProblem {
+  // Input: NHWC view, and the window geometry.
+  const int8_t* input = nullptr;
+  int32_t in_h = 0, in_w = 0, in_c = 0;
+  ptrdiff_t in_pixel_stride = 0;
+  bool dense_input = false;  // pixel_stride == channels: the taps of a kernel row are contiguous
+  int32_t kernel_h = 0, kernel_w = 0;
+  int32_t stride_h = 0, stride_w = 0, pad_top = 0, pad_left = 0;
+  int32_t input_zero_point = 0;
+  // Weights in the BLOCKED_16X4 layout.
+  PackedLayout layout;
+  int64_t row_values = 0;  // KW * I
+  const int8_t* weights = nullptr;
+  const int32_t* sums = nullptr;
+  const int32_t* bias = nullptr;
+  int32_t out_c = 0;
+  // Output: int8 or int32 elements, pixel (y, x) at (y * out_w + x) * out_pixel_stride.
+  void* output = nullptr;
+  int32_t out_h = 0, out_w = 0;
+  ptrdiff_t out_pixel_stride = 0;
+  const Requantization* requant = nullptr;
+  // clamp(v + zp, min, max) = clamp(v, min - zp, max - zp) + zp; the bounds saturated to int32
+  // keep the int32 sum exact (see ClampBounds).
+  int32_t clamp_low = 0, clamp_high = 0;
+  // Work split.
+  int64_t pixels = 0;
+  int64_t pixel_tiles = 0;
+  int64_t channel_tiles = 0;
+  int64_t chunks = 0;
+  int32_t pixel_parts = 1, channel_parts = 1;
+};
+
+// Per block of 16 output channels: the folded bias and the lanes' requantization pairs.
+// Channels past O get harmless in-range values; their results are never stored.
+struct BlockConstants {
+  alignas(64) int32_t bias[kPackedBlockChannels];
+  alignas(64) int32_t multiplier[kPackedBlockChannels];
+  alignas(64) int32_t shift[kPackedBlockChannels];
+  int32_t count = 0;  // real channels
+};
+
+inline void ComputeBlockConstants(const ConvProblem& p, int64_t block, int32_t zero_point_offset, BlockConstants* c) {
+  const int64_t first = block * kPackedBlockChannels;
+  const int64_t left = p.out_c - first;
+  c->count = static_cast<int32_t>(left < kPackedBlockChannels ? left : kPackedBlockChannels);
+  // |z| <= 255 and |sum| <= 127 Kp: the product and the difference stay inside the bound above.
+  const int32_t z = p.input_zero_point + zero_point_offset;
+  const Requantization& r = *p.requant;
+  for (int32_t lane = 0; lane < kPackedBlockChannels; ++lane) {
+    const int64_t o = lane < c->count ? first + lane : first;
+    const int64_t q = r.count == 1 ? 0 : o;
+    c->bias[lane] = lane < c->count ? p.bias[o] - z * p.sums[o] : 0;
+    c->multiplier[lane] = r.multiplier[q];
+    c->shift[lane] = r.shift[q];
+  }
+}
+
+// Output stage of one block for the n pixels of a tile: acc[n][16] + bias, requantized, stored
+// to out[n] (each pointing at the block's first channel of its pixel).
+template <class Isa, typename Out>
+void StoreBlock(const ConvProblem& p, const int32_t* acc, int32_t n, Out* const* out, const BlockConstants& c) {
+  for (int32_t v = 0; v < c.count; v += Isa::kLanes) {
+    const int32_t lanes = c.count - v < Isa::kLanes ? c.count - v : Isa::kLanes;
+    const typename Isa::RequantLanes q =
+        Isa::PrepareRequant(c.multiplier + v, c.shift + v, p.requant->output_zero_point, p.clamp_low, p.clamp_high);
+    const typename Isa::Int32Vec bias = Isa::Load(c.bias + v);
+    for (int32_t i = 0; i < n; ++i) {
+      const typename Isa::Int32Vec x = Isa::Add(Isa::Load(acc + i * kPackedBlockChannels + v), bias);
+      Isa::Store(out[i] + v, Isa::Requantize(x, q), lanes);
+    }
+  }
+}
+
+// Fills panel elements [r_begin, r_end) of kernel row ky (row-local depth r: the (kx, i) run,
+// then zeros up to R) for the receptive field starting at input (y0, x0).
+template <class Isa>
+void FillKernelRow(const ConvProblem& p, int64_t y0, int64_t x0, int64_t ky, int64_t r_begin, int64_t r_end,
+                   typename Isa::PanelElement* out) {
+  using Element = typename Isa::PanelElement;
+  const Element pad = Isa::ToPanel(static_cast<int8_t>(p.input_zero_point));
+  const int64_t iy = y0 + ky;
+  const int64_t in_c = p.in_c;
+  // Row-local depths [inside_begin, inside_end) are taps inside the input columns.
+  int64_t inside_begin = 0, inside_end = 0;
+  if (iy >= 0 && iy < p.in_h) {
+    const int64_t kx_begin = x0 < 0 ? -x0 : 0;
+    int64_t kx_end = p.in_w - x0;
+    if (kx_end > p.kernel_w) kx_end = p.kernel_w;
+    if (kx_end > kx_begin) {
+      inside_begin = kx_begin * in_c;
+      inside_end = kx_end * in_c;
+    }
+  }
+  int64_t r = r_begin;
+  auto fill_until = [&](int64_t end, Element value) {
+    if (end > r_end) end = r_end;
+    if (end > r) {
+      Isa::FillPanel(out + (r - r_begin), value, end - r);
+      r = end;
+    }
+  };
+  if (inside_end > inside_begin) {
+    fill_until(inside_begin, pad);
+    int64_t end = inside_end < r_end ? inside_end : r_end;
+    if (end > r) {
+      const int8_t* row = p.input + iy * p.in_w * p.in_pixel_stride;
+      if (p.dense_input) {
+        // (x0 + kx) * I + i = x0 * I + r: one contiguous run.
+        Isa::CopyToPanel(out + (r - r_begin), row + (x0 * in_c + r), end - r);
+        r = end;
+      } else {
+        int64_t kx = r / in_c;
+        int64_t i = r - kx * in_c;
+        while (r < end) {
+          const int64_t n = in_c - i < end - r ? in_c - i : end - r;
+          Isa::CopyToPanel(out + (r - r_begin), row + ((x0 + kx) * p.in_pixel_stride + i), n);
+          r += n;
+          ++kx;
+          i = 0;
+        }
+      }
+    }
+  }
+  fill_until(p.row_values, pad);
+  fill_until(p.layout.row_depth, Element{0});
+}
+
+// Fills one panel row with depths [k_begin, k_end) of output pixel (oy, ox), then zeros up to
+// the next multiple of 16 (read by micro-kernels that step 4 groups at a time; the weights
+// there are zero).
+template <class Isa>
+void FillPanelRow(const ConvProblem& p, int64_t oy, int64_t ox, int64_t k_begin, int64_t k_end,
+                  typename Isa::PanelElement* out) {
+  const int64_t y0 = oy * p.stride_h - p.pad_top;
+  const int64_t x0 = ox * p.stride_w - p.pad_left;
+  const int64_t row_depth = p.layout.row_depth;
+  int64_t ky = k_begin / row_depth;
+  int64_t r = k_begin - ky * row_depth;
+  for (int64_t k = k_begin; k < k_end; ++ky, r = 0) {
+    const int64_t r_end = k_end - k < row_depth - r ? r + (k_end - k) : row_depth;
+    FillKernelRow<Isa>(p, y0, x0, ky, r, r_end, out + (k - k_begin));
+    k += r_end - r;
+  }
+  const int64_t filled = k_end - k_begin;
+  const int64_t padded = (filled + 15) / 16 * 16;
+  Isa::FillPanel(out + filled, typename Isa::PanelElement{0}, padded - filled);
+}
+
+// Micro-kernel selection: Isa::MultiplyAccumulate<M, N> for 1 <= M <= kTileBlocks blocks and
+// 1 <= N <= kTilePixels pixels.
+template <class Isa>
+using MacFunction = void (*)(const typename Isa::PanelElement* panel, int32_t groups, const int8_t* weights,
+                             ptrdiff_t block_bytes, int32_t* acc, bool accumulate);
+
+template <class Isa, int M, int N = Isa::kTilePixels>
+struct MacForPixels {
+  static MacFunction<Isa> Get(int32_t n) {
+    return n == N ? &Isa::template MultiplyAccumulate<M, N> : MacForPixels<Isa, M, N - 1>::Get(n);
+  }
+};
+template <class Isa, int M>
+struct MacForPixels<Isa, M, 0> {
+  static MacFunction<Isa> Get(int32_t) { return nullptr; }
+};
+template <class Isa, int M = Isa::kTileBlocks>
+struct MacForTile {
+  static MacFunction<Isa> Get(int32_t m, int32_t n) {
+    return m == M ? MacForPixels<Isa, M>::Get(n) : MacForTile<Isa, M - 1>::Get(m, n);
+  }
+};
+template <class Isa>
+struct MacForTile<Isa, 0> {
+  static MacFunction<Isa> Get(int32_t, int32_t) { return nullptr; }
+};
+
+template <class Isa, typename Out>
+void ConvTask(void* context, int32_t task) {
+  const ConvProblem& p = *static_cast<const ConvProblem*>(context);
+  constexpr int32_t kN = Isa::kTilePixels;
+  constexpr int32_t kM = Isa::kTileBlocks;
+  constexpr int64_t kStride = Isa::kPanelStride;
+  alignas(64) typename Isa::PanelElement panel[kN * kStride];
+  alignas(64) int32_t acc[kM * kN * kPackedBlockChannels];
+  BlockConstants constants;
+
+  const Range tiles = PartOf(p.pixel_tiles, p.pixel_parts, task / p.channel_parts);
+  const Range channel_tiles = PartOf(p.channel_tiles, p.channel_parts, task % p.channel_parts);
+  const int64_t depth = p.layout.depth;
+  for (int64_t tile = tiles.begin; tile < tiles.end; ++tile) {
+    const int64_t first = tile * kN;
+    const int32_t n = static_cast<int32_t>(p.pixels - first < kN ? p.pixels - first : kN);
+    int64_t oy[kN], ox[kN];
+    Out* pixel_out[kN];
+    for (int32_t i = 0; i < n; ++i) {
+      oy[i] = (first + i) / p.out_w;
+      ox[i] = (first + i) - oy[i] * p.out_w;
+      pixel_out[i] = static_cast<Out*>(p.output) + (oy[i] * p.out_w + ox[i]) * p.out_pixel_stride;
+    }
+    auto fill = [&](int64_t chunk) {
+      const int64_t k_begin = chunk * kPanelDepth;
+      const int64_t k_end = depth - k_begin < kPanelDepth ? depth : k_begin + kPanelDepth;
+      for (int32_t i = 0; i < n; ++i) FillPanelRow<Isa>(p, oy[i], ox[i], k_begin, k_end, panel + i * kStride);
+      return static_cast<int32_t>((k_end - k_begin) / kPackedGroupDepth);
+    };
+    int32_t groups = p.chunks == 1 ? fill(0) : 0;
+    for (int64_t ct = channel_tiles.begin; ct < channel_tiles.end; ++ct) {
+      const int64_t block = ct * kM;
+      const int32_t m = static_cast<int32_t>(p.layout.blocks - block < kM ? p.layout.blocks - block : kM);
+      const MacFunction<Isa> mac = MacForTile<Isa>::Get(m, n);
+      const int8_t* weights = p.weights + block * p.layout.block_bytes;
+      for (int64_t chunk = 0; chunk < p.chunks; ++chunk) {
+        if (p.chunks > 1) groups = fill(chunk);
+        mac(panel, groups, weights + chunk * (kPanelDepth / kPackedGroupDepth) * kPackedGroupBytes,
+            p.layout.block_bytes, acc, chunk > 0);
+      }
+      for (int32_t b = 0; b < m; ++b) {
+        ComputeBlockConstants(p, block + b, Isa::kZeroPointOffset, &constants);
+        Out* block_out[kN];
+        for (int32_t i = 0; i < n; ++i) block_out[i] = pixel_out[i] + (block + b) * kPackedBlockChannels;
+        StoreBlock<Isa>(p, acc + b * n * kPackedBlockChannels, n, block_out, constants);
+      }
+    }
+  }
+}
+
+// The clamp bounds relative to the zero point (see ConvProblem).
+inline void ClampBounds(const Requantization& r, int32_t* low, int32_t* high) {
+  const int64_t lo = int64_t{r.output_min} - r.output_zero_point;
+  const int64_t hi = int64_t{r.output_max} - r.output_zero_point;
+  *low = static_cast<int32_t>(lo < INT32_MIN ? INT32_MIN : (lo > INT32_MAX ? INT32_MAX : lo));
+  *high = static_cast<int32_t>(hi < INT32_MIN ? INT32_MIN : (hi > INT32_MAX ? INT32_MAX : hi));
+}
+
+// Splits the work over the caller's threads and runs it.
+template <class Isa, typename Out>
+void RunConv(ConvProblem& p, WorkerPool* workers) {
+  p.pixels = int64_t{p.out_h} * p.out_w;
+  p.pixel_tiles = (p.pixels + Isa::kTilePixels - 1) / Isa::kTilePixels;
+  p.channel_tiles = (p.layout.blocks + Isa::kTileBlocks - 1) / Isa::kTileBlocks;
+  p.chunks = (p.layout.depth + kPanelDepth - 1) / kPanelDepth;
+  ClampBounds(*p.requant, &p.clamp_low, &p.clamp_high);
+  const int32_t threads = ThreadCount(workers, p.pixels * p.out_c * p.layout.depth);
+  const int64_t wanted = int64_t{threads} * kTasksPerThread;
+  // Pixel tiles first (each task fills its panels once); channel tiles when there are few pixels.
+  p.pixel_parts = static_cast<int32_t>(p.pixel_tiles < wanted ? p.pixel_tiles : wanted);
+  const int64_t channel_parts = (wanted + p.pixel_parts - 1) / p.pixel_parts;
+  p.channel_parts = static_cast<int32_t>(channel_parts < p.channel_tiles ? channel_parts : p.channel_tiles);
+  if (threads == 1) p.pixel_parts = p.channel_parts = 1;
+  RunTasks(workers, p.pixel_parts * p.channel_parts, &ConvTask<Isa, Out>, &p);
+}
+
+template <class Isa>
+void Conv2D(const Conv2DParams& params, const ConstInt8View& input, const ConvFilter& filter, const Int8View& output) {
+  ConvProblem p;
+  const WeightShape shape{filter.out_channels, filter.kernel_h, filter.kernel_w, filter.in_channels};
+  if (filter.packed == nullptr || !PackedLayoutOf(shape, &p.layout)) {
+    reference::Conv2D(params, input, filter, output);
+    return;
+  }
+  p.input = input.data;
+  p.in_h = input.height;
+  p.in_w = input.width;
+  p.in_c = input.channels;
+  p.in_pixel_stride = input.pixel_stride;
+  p.dense_input = input.pixel_stride == input.channels;
+  p.kernel_h = filter.kernel_h;
+  p.kernel_w = filter.kernel_w;
+  p.stride_h = params.stride_h;
+  p.stride_w = params.stride_w;
+  p.pad_top = params.pad_top;
+  p.pad_left = params.pad_left;
+  p.input_zero_point = params.input_zero_point;
+  p.row_values = int64_t{filter.kernel_w} * filter.in_channels;
+  p.weights = reinterpret_cast<const int8_t*>(filter.packed);
+  p.sums = reinterpret_cast<const int32_t*>(filter.packed + p.layout.sums_offset);
+  p.bias = filter.bias;
+  p.out_c = filter.out_channels;
+  p.output = output.data;
+  p.out_h = output.height;
+  p.out_w = output.width;
+  p.out_pixel_stride = output.pixel_stride;
+  p.requant = &params.requant;
+  RunConv<Isa, int8_t>(p, params.workers);
+}
+
+// A fully connected layer is the 1 x 1 convolution of a 1 x 1 x K input.
+template <class Isa, typename Out>
+void FullyConnected(const FullyConnectedParams& params, const int8_t* input, const int8_t* weights, const int32_t* bias,
+                    Out* output,
+                    void (*reference)(const FullyConnectedParams&, const int8_t*, const int8_t*, const int32_t*,
+                                      Out*)) {
+  ConvProblem p;
+  const WeightShape shape{params.output_size, 1, 1, params.input_size};
+  if (params.packed_weights == nullptr || !PackedLayoutOf(shape, &p.layout)) {
+    reference(params, input, weights, bias, output);
+    return;
+  }
+  p.input = input;
+  p.in_h = p.in_w = 1;
+  p.in_c = params.input_size;
+  p.in_pixel_stride = params.input_size;
+  p.dense_input = true;
+  p.kernel_h = p.kernel_w = 1;
+  p.stride_h = p.stride_w = 1;
+  p.input_zero_point = params.input_zero_point;
+  p.row_values = params.input_size;
+  p.weights = reinterpret_cast<const int8_t*>(params.packed_weights);
+  p.sums = reinterpret_cast<const int32_t*>(params.packed_weights + p.layout.sums_offset);
+  p.bias = bias;
+  p.out_c = params.output_size;
+  p.output = output;
+  p.out_h = p.out_w = 1;
+  p.out_pixel_stride = params.output_size;
+  p.requant = &params.requant;
+  RunConv<Isa, Out>(p, params.workers);
+}
+
+}  // namespace
+}  // namespace kestrel::kernels::optimized
+
+#endif  // KESTREL_KERNELS_OPTIMIZED_CONV_DRIVER_H_

@@ -1,0 +1,165 @@
+// AVX-512 VNNI primitives for the optimised kernels (conv_driver.h, pool_driver.h). Compiled
+// only into kernels_avx512_vnni.cc (-mavx512f -mavx512bw -mavx512vl -mavx512vnni).
+//
+// vpdpbusd multiplies unsigned bytes by signed bytes and adds groups of 4 into int32 lanes,
+// without any intermediate saturation. The panel holds x + 128 = x ^ 0x80 (uint8), the weights
+// are the signed BLOCKED_16X4 bytes, and kZeroPointOffset = 128 folds the shift back out.
+#ifndef KESTREL_KERNELS_OPTIMIZED_ISA_AVX512_VNNI_H_
+#define KESTREL_KERNELS_OPTIMIZED_ISA_AVX512_VNNI_H_
+
+// GCC 12 warns inside its own AVX-512 headers (the `__Y = __Y` idiom of _mm512_undefined_*,
+// GCC bug 105593); the pragma covers the header text, where the warning is located.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include <immintrin.h>
+#pragma GCC diagnostic pop
+
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+
+namespace kestrel::kernels::optimized {
+namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
+
+struct Avx512Vnni {
+  // --- conv micro-kernel: tiles of up to 4 blocks (64 channels) x 6 pixels = 24 accumulators,
+  // plus 4 weight registers and a broadcast; 4 + 6 loads per 24 vpdpbusd.
+  using PanelElement = uint8_t;
+  static constexpr int32_t kZeroPointOffset = 128;
+  static constexpr int32_t kTileBlocks = 4;
+  static constexpr int32_t kTilePixels = 6;
+  // 2048 depth values plus one cache line, so that the 6 rows do not all map to the same L1 sets.
+  static constexpr int64_t kPanelStride = 2048 + 64;
+
+  static PanelElement ToPanel(int8_t x) { return static_cast<uint8_t>(static_cast<uint8_t>(x) ^ 0x80u); }
+
+  static __mmask64 FirstBytes(int64_t n) { return n >= 64 ? ~__mmask64{0} : (__mmask64{1} << n) - 1; }
+
+  static void CopyToPanel(PanelElement* dst, const int8_t* src, int64_t n) {
+    const __m512i flip = _mm512_set1_epi8(static_cast<char>(0x80));
+    int64_t i = 0;
+    for (; i + 64 <= n; i += 64) {
+      _mm512_storeu_si512(dst + i, _mm512_xor_si512(_mm512_loadu_si512(src + i), flip));
+    }
+    if (i < n) {
+      const __mmask64 mask = FirstBytes(n - i);
+      _mm512_mask_storeu_epi8(dst + i, mask, _mm512_xor_si512(_mm512_maskz_loadu_epi8(mask, src + i), flip));
+    }
+  }
+  static void FillPanel(PanelElement* dst, PanelElement value, int64_t n) {
+    std::memset(dst, value, static_cast<size_t>(n));
+  }
+
+  // acc[(m * N + n) * 16 + lane] = (accumulate ? acc : 0) + sum over g < groups, j < 4 of
+  //   panel[n * kPanelStride + 4 g + j] * weights[m * block_bytes + (g * 16 + lane) * 4 + j]
+  template <int M, int N>
+  static void MultiplyAccumulate(const PanelElement* panel, int32_t groups, const int8_t* weights,
+                                 ptrdiff_t block_bytes, int32_t* acc, bool accumulate) {
+    __m512i sum[M][N];
+#pragma GCC unroll 4
+    for (int m = 0; m < M; ++m) {
+#pragma GCC unroll 8
+      for (int n = 0; n < N; ++n) sum[m][n] = _mm512_setzero_si512();
+    }
+    for (int32_t g = 0; g < groups; ++g) {
+      __m512i w[M];
+#pragma GCC unroll 4
+      for (int m = 0; m < M; ++m) w[m] = _mm512_loadu_si512(weights + m * block_bytes);
+#pragma GCC unroll 8
+      for (int n = 0; n < N; ++n) {
+        int32_t four;
+        std::memcpy(&four, panel + n * kPanelStride, sizeof(four));
+        const __m512i x = _mm512_set1_epi32(four);
+#pragma GCC unroll 4
+        for (int m = 0; m < M; ++m) sum[m][n] = _mm512_dpbusd_epi32(sum[m][n], x, w[m]);
+      }
+      weights += 64;
+      panel += 4;
+    }
+#pragma GCC unroll 4
+    for (int m = 0; m < M; ++m) {
+#pragma GCC unroll 8
+      for (int n = 0; n < N; ++n) {
+        int32_t* out = acc + (m * N + n) * 16;
+        const __m512i total = accumulate ? _mm512_add_epi32(sum[m][n], _mm512_loadu_si512(out)) : sum[m][n];
+        _mm512_storeu_si512(out, total);
+      }
+    }
+  }
+
+  // --- requantization lanes (docs/integer-arithmetic.md, "Requantization")
+  using Int32Vec = __m512i;
+  static constexpr int32_t kLanes = 16;
+
+  struct RequantLanes {
+    __m512i multiplier, left, right, remainder_mask, remainder_half, zero_point, low, high;
+    bool any_left;            // some lane shifts left (else the saturating shift is skipped)
+    bool any_min_multiplier;  // some multiplier is INT32_MIN (the one SRDHM overflow)
+  };
+
+  static __m512i Load(const int32_t* p) { return _mm512_loadu_si512(p); }
+  static __m512i Add(__m512i a, __m512i b) { return _mm512_add_epi32(a, b); }
+
+  static RequantLanes PrepareRequant(const int32_t* multiplier, const int32_t* shift, int32_t zero_point, int32_t low,
+                                     int32_t high) {
+    RequantLanes q;
+    const __m512i zero = _mm512_setzero_si512();
+    const __m512i one = _mm512_set1_epi32(1);
+    const __m512i s = _mm512_loadu_si512(shift);
+    q.multiplier = _mm512_loadu_si512(multiplier);
+    q.left = _mm512_max_epi32(s, zero);
+    q.right = _mm512_max_epi32(_mm512_sub_epi32(zero, s), zero);
+    q.remainder_mask = _mm512_sub_epi32(_mm512_sllv_epi32(one, q.right), one);  // 2^right - 1
+    q.remainder_half = _mm512_srli_epi32(q.remainder_mask, 1);
+    q.zero_point = _mm512_set1_epi32(zero_point);
+    q.low = _mm512_set1_epi32(low);
+    q.high = _mm512_set1_epi32(high);
+    q.any_left = _mm512_cmpgt_epi32_mask(q.left, zero) != 0;
+    q.any_min_multiplier = _mm512_cmpeq_epi32_mask(q.multiplier, _mm512_set1_epi32(INT32_MIN)) != 0;
+    return q;
+  }
+
+  // clamp(RDBPOT(SRDHM(saturate(x * 2^left), multiplier), right), low, high) + zero_point
+  static __m512i Requantize(__m512i x, const RequantLanes& q) {
+    if (q.any_left) {
+      // x * 2^left overflows exactly when shifting back does not restore x; it then saturates
+      // towards x's sign: (x >> 31) ^ INT32_MAX is INT32_MAX for x >= 0 and INT32_MIN below.
+      const __m512i shifted = _mm512_sllv_epi32(x, q.left);
+      const __mmask16 overflow = _mm512_cmpneq_epi32_mask(_mm512_srav_epi32(shifted, q.left), x);
+      const __m512i saturated = _mm512_xor_si512(_mm512_srai_epi32(x, 31), _mm512_set1_epi32(INT32_MAX));
+      x = _mm512_mask_blend_epi32(overflow, shifted, saturated);
+    }
+    // SRDHM: floor((x * M + 2^30) / 2^31), from the 64-bit products of the even and the odd
+    // lanes: bits 31..62 of each sum, moved into the lane's 32 bits.
+    const __m512i nudge = _mm512_set1_epi64(int64_t{1} << 30);
+    const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(x, q.multiplier), nudge);
+    const __m512i odd =
+        _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(x, 32), _mm512_srli_epi64(q.multiplier, 32)), nudge);
+    __m512i high = _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 31), _mm512_slli_epi64(odd, 1));
+    if (q.any_min_multiplier) {
+      const __m512i min = _mm512_set1_epi32(INT32_MIN);
+      const __mmask16 overflow = _mm512_cmpeq_epi32_mask(x, min) & _mm512_cmpeq_epi32_mask(q.multiplier, min);
+      high = _mm512_mask_mov_epi32(high, overflow, _mm512_set1_epi32(INT32_MAX));
+    }
+    // RDBPOT, gemmlowp's formulation: (x >> e) + (remainder > (2^e - 1) / 2 + (x < 0)), with
+    // remainder = x & (2^e - 1): ties round up for x >= 0 and down below, i.e. away from zero.
+    const __m512i remainder = _mm512_and_si512(high, q.remainder_mask);
+    const __m512i threshold = _mm512_add_epi32(q.remainder_half, _mm512_srli_epi32(high, 31));
+    __m512i result = _mm512_srav_epi32(high, q.right);
+    result = _mm512_mask_add_epi32(result, _mm512_cmpgt_epi32_mask(remainder, threshold), result, _mm512_set1_epi32(1));
+    result = _mm512_min_epi32(_mm512_max_epi32(result, q.low), q.high);
+    return _mm512_add_epi32(result, q.zero_point);
+  }
+
+  static void Store(int8_t* dst, __m512i v, int32_t lanes) {
+    _mm_mask_storeu_epi8(dst, static_cast<__mmask16>((uint32_t{1} << lanes) - 1), _mm512_cvtepi32_epi8(v));
+  }
+  static void Store(int32_t* dst, __m512i v, int32_t lanes) {
+    _mm512_mask_storeu_epi32(dst, static_cast<__mmask16>((uint32_t{1} << lanes) - 1), v);
+  }
+};
+
+}  // namespace
+}  // namespace kestrel::kernels::optimized
+
+#endif  // KESTREL_KERNELS_OPTIMIZED_ISA_AVX512_VNNI_H_

@@ -1,0 +1,132 @@
+// Optimised max and average pooling (docs/integer-arithmetic.md, "Pools"), written once as loops
+// over contiguous channels that the compiler vectorises with each ISA file's flags (vpmaxsb,
+// smax, widening adds), and split over output rows across the caller's threads. Included only
+// by the kernels_*.cc files; internal linkage for the reason given in conv_driver.h.
+#ifndef KESTREL_KERNELS_OPTIMIZED_POOL_DRIVER_H_
+#define KESTREL_KERNELS_OPTIMIZED_POOL_DRIVER_H_
+
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+
+#include "kernels/optimized/parallel.h"
+#include "kestrel/kernels/kernel_types.h"
+
+namespace kestrel::kernels::optimized {
+namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
+
+struct PoolProblem {
+  const Pool2DParams* params = nullptr;
+  ConstInt8View input;
+  Int8View output;
+  int32_t row_parts = 1;
+};
+
+// The input rows (or columns) [begin, end) under output index o, clipped to the input.
+struct Window {
+  int64_t begin;
+  int64_t end;
+};
+inline Window ClippedWindow(int64_t o, int32_t stride, int32_t pad, int32_t filter, int32_t size) {
+  const int64_t start = o * stride - pad;
+  const int64_t stop = start + filter;
+  return Window{start < 0 ? 0 : start, stop > size ? size : stop};
+}
+
+inline const int8_t* InputPixel(const ConstInt8View& v, int64_t y, int64_t x) {
+  return v.data + (y * v.width + x) * v.pixel_stride;
+}
+
+inline void MaxInto(int8_t* __restrict out, const int8_t* __restrict in, int32_t n) {
+  for (int32_t i = 0; i < n; ++i) out[i] = in[i] > out[i] ? in[i] : out[i];
+}
+
+inline void MaxPoolTask(void* context, int32_t task) {
+  const PoolProblem& p = *static_cast<const PoolProblem*>(context);
+  const Pool2DParams& params = *p.params;
+  const int32_t channels = p.output.channels;
+  const Range rows = PartOf(p.output.height, p.row_parts, task);
+  for (int64_t oy = rows.begin; oy < rows.end; ++oy) {
+    const Window wy = ClippedWindow(oy, params.stride_h, params.pad_top, params.filter_h, p.input.height);
+    for (int64_t ox = 0; ox < p.output.width; ++ox) {
+      const Window wx = ClippedWindow(ox, params.stride_w, params.pad_left, params.filter_w, p.input.width);
+      int8_t* out = p.output.data + (oy * p.output.width + ox) * p.output.pixel_stride;
+      // Every window holds at least one input (reference.h): start from its first pixel.
+      std::memcpy(out, InputPixel(p.input, wy.begin, wx.begin), static_cast<size_t>(channels));
+      for (int64_t iy = wy.begin; iy < wy.end; ++iy) {
+        for (int64_t ix = iy == wy.begin ? wx.begin + 1 : wx.begin; ix < wx.end; ++ix) {
+          MaxInto(out, InputPixel(p.input, iy, ix), channels);
+        }
+      }
+    }
+  }
+}
+
+constexpr int32_t kAverageChannelChunk = 512;
+
+inline void AddInto(int32_t* __restrict sums, const int8_t* __restrict in, int32_t n) {
+  for (int32_t i = 0; i < n; ++i) sums[i] += in[i];
+}
+
+// round(sum / count), ties away from zero: (sum +- floor(count / 2)) / count with C++'s truncating
+// division, done in double so that it vectorises. It is exact: |sum| <= 128 count, so the
+// quotient q has |q| <= 129 and its double rounding error is below 2^-45, while a quotient that
+// is not an integer lies at least 1 / count >= 2^-23 away from one (count <= 2^23).
+inline void DivideRounded(int8_t* __restrict out, const int32_t* __restrict sums, int32_t n, int32_t count) {
+  const int32_t half = count / 2;
+  const double divisor = count;
+  for (int32_t i = 0; i < n; ++i) {
+    const int32_t s = sums[i] >= 0 ? sums[i] + half : sums[i] - half;
+    out[i] = static_cast<int8_t>(static_cast<int32_t>(static_cast<double>(s) / divisor));
+  }
+}
+
+inline void AveragePoolTask(void* context, int32_t task) {
+  const PoolProblem& p = *static_cast<const PoolProblem*>(context);
+  const Pool2DParams& params = *p.params;
+  const int32_t channels = p.output.channels;
+  alignas(64) int32_t sums[kAverageChannelChunk];
+  const Range rows = PartOf(p.output.height, p.row_parts, task);
+  for (int64_t oy = rows.begin; oy < rows.end; ++oy) {
+    const Window wy = ClippedWindow(oy, params.stride_h, params.pad_top, params.filter_h, p.input.height);
+    for (int64_t ox = 0; ox < p.output.width; ++ox) {
+      const Window wx = ClippedWindow(ox, params.stride_w, params.pad_left, params.filter_w, p.input.width);
+      const int32_t count = static_cast<int32_t>((wy.end - wy.begin) * (wx.end - wx.begin));
+      int8_t* out = p.output.data + (oy * p.output.width + ox) * p.output.pixel_stride;
+      for (int32_t c0 = 0; c0 < channels; c0 += kAverageChannelChunk) {
+        const int32_t n = channels - c0 < kAverageChannelChunk ? channels - c0 : kAverageChannelChunk;
+        std::memset(sums, 0, sizeof(int32_t) * static_cast<size_t>(n));
+        for (int64_t iy = wy.begin; iy < wy.end; ++iy) {
+          for (int64_t ix = wx.begin; ix < wx.end; ++ix) AddInto(sums, InputPixel(p.input, iy, ix) + c0, n);
+        }
+        DivideRounded(out + c0, sums, n, count);
+      }
+    }
+  }
+}
+
+inline void RunPool(const Pool2DParams& params, const ConstInt8View& input, const Int8View& output,
+                    WorkerPool::Task task) {
+  PoolProblem p;
+  p.params = &params;
+  p.input = input;
+  p.output = output;
+  const int64_t work = int64_t{output.height} * output.width * output.channels * params.filter_h * params.filter_w;
+  const int32_t threads = ThreadCount(params.workers, work);
+  const int64_t wanted = int64_t{threads} * kTasksPerThread;
+  p.row_parts = threads == 1 ? 1 : static_cast<int32_t>(output.height < wanted ? output.height : wanted);
+  RunTasks(params.workers, p.row_parts, task, &p);
+}
+
+inline void MaxPool2D(const Pool2DParams& params, const ConstInt8View& input, const Int8View& output) {
+  RunPool(params, input, output, &MaxPoolTask);
+}
+
+inline void AveragePool2D(const Pool2DParams& params, const ConstInt8View& input, const Int8View& output) {
+  RunPool(params, input, output, &AveragePoolTask);
+}
+
+}  // namespace
+}  // namespace kestrel::kernels::optimized
+
+#endif  // KESTREL_KERNELS_OPTIMIZED_POOL_DRIVER_H_

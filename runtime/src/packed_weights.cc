@@ -1,0 +1,74 @@
+#include "kestrel/packed_weights.h"
+
+#include <cstdint>
+
+namespace kestrel {
+namespace {
+
+const char* TensorName(const fb::Tensor& tensor) { return tensor.name() != nullptr ? tensor.name()->c_str() : ""; }
+
+const flatbuffers::Vector<uint8_t>* BufferData(const fb::Model& model, uint32_t index) {
+  if (model.buffers() == nullptr || index >= model.buffers()->size()) return nullptr;
+  return model.buffers()->Get(index)->data();
+}
+
+}  // namespace
+
+bool PackedWeightShape(const fb::Tensor& tensor, kernels::WeightShape* shape) {
+  const auto* dims = tensor.shape();
+  if (dims == nullptr || (dims->size() != 4 && dims->size() != 2)) return false;
+  for (const int32_t d : *dims) {
+    if (d < 1) return false;
+  }
+  if (dims->size() == 4) {
+    *shape = kernels::WeightShape{dims->Get(0), dims->Get(1), dims->Get(2), dims->Get(3)};
+  } else {
+    *shape = kernels::WeightShape{dims->Get(0), 1, 1, dims->Get(1)};
+  }
+  return true;
+}
+
+Status VerifyPackedWeights(const fb::Model& model, int32_t tensor_index) {
+  const fb::Tensor& tensor = *model.tensors()->Get(static_cast<uint32_t>(tensor_index));
+  const fb::WeightPacking packing = tensor.packing();
+  if (packing == fb::WeightPacking::NONE) {
+    if (tensor.packed_buffer() == 0) return Status::Ok();
+    return Status::Error(StatusCode::kInvalidModel, "tensor %d '%s': packed_buffer %u is set but packing is NONE",
+                         tensor_index, TensorName(tensor), tensor.packed_buffer());
+  }
+  if (packing != fb::WeightPacking::BLOCKED_16X4) return Status::Ok();  // a newer layout: ignored
+
+  kernels::WeightShape shape;
+  if (tensor.type() != fb::ElementType::INT8 || tensor.buffer() == 0 || !PackedWeightShape(tensor, &shape)) {
+    return Status::Error(StatusCode::kInvalidModel,
+                         "tensor %d '%s': packing BLOCKED_16X4 needs constant int8 weights of rank 4 (OHWI) or 2",
+                         tensor_index, TensorName(tensor));
+  }
+  const flatbuffers::Vector<uint8_t>* canonical = BufferData(model, tensor.buffer());
+  const flatbuffers::Vector<uint8_t>* packed = BufferData(model, tensor.packed_buffer());
+  if (tensor.packed_buffer() == 0 || packed == nullptr) {
+    return Status::Error(StatusCode::kInvalidModel, "tensor %d '%s': packed_buffer %u is not a buffer with data",
+                         tensor_index, TensorName(tensor), tensor.packed_buffer());
+  }
+  const int64_t elements = int64_t{shape.out_channels} * shape.kernel_h * shape.kernel_w * shape.in_channels;
+  if (canonical == nullptr || static_cast<int64_t>(canonical->size()) != elements) {
+    return Status::Error(StatusCode::kInvalidModel, "tensor %d '%s': buffer %u does not hold its %lld weights",
+                         tensor_index, TensorName(tensor), tensor.buffer(), static_cast<long long>(elements));
+  }
+  const Status match = kernels::CheckPackedWeights(reinterpret_cast<const int8_t*>(canonical->data()), shape,
+                                                   packed->data(), packed->size());
+  if (!match.ok()) {
+    return Status::Error(StatusCode::kInvalidModel, "tensor %d '%s': packed_buffer %u: %s", tensor_index,
+                         TensorName(tensor), tensor.packed_buffer(), match.message());
+  }
+  return Status::Ok();
+}
+
+const uint8_t* PackedWeights(const fb::Model& model, int32_t tensor_index) {
+  const fb::Tensor& tensor = *model.tensors()->Get(static_cast<uint32_t>(tensor_index));
+  if (tensor.packing() != fb::WeightPacking::BLOCKED_16X4 || tensor.packed_buffer() == 0) return nullptr;
+  const flatbuffers::Vector<uint8_t>* packed = BufferData(model, tensor.packed_buffer());
+  return packed != nullptr ? packed->data() : nullptr;
+}
+
+}  // namespace kestrel
