@@ -26,10 +26,13 @@ include(KestrelTesting)
 
 add_subdirectory(schema)
 add_subdirectory(runtime)
-add_subdirectory(tools/thread_pool)
+if(KESTREL_BUILD_TESTS OR NOT KESTREL_RUNTIME_ONLY)
+  add_subdirectory(tools/thread_pool)  # the host's WorkerPool, for tools and the threaded-kernel tests
+endif()
 if(NOT KESTREL_RUNTIME_ONLY)
   add_subdirectory(trainer)
   add_subdirectory(tools)
+  add_subdirectory(bench)
 endif()
 add_subdirectory(firmware-sim)
 

@@ -28,5 +28,13 @@ if(NOT KESTREL_RUNTIME_ONLY)
 endif()
 
 if(KESTREL_BUILD_TESTS)
-  find_package(GTest REQUIRED)
+  if(CMAKE_CROSSCOMPILING)
+    # No GoogleTest package for the target architecture: build the sources Debian's libgtest-dev
+    # ships, with the cross compiler (it provides GTest::gtest and GTest::gtest_main).
+    set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+    set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
+    add_subdirectory(/usr/src/googletest "${CMAKE_BINARY_DIR}/googletest" EXCLUDE_FROM_ALL)
+  else()
+    find_package(GTest REQUIRED)
+  endif()
 endif()

@@ -15,7 +15,7 @@ packages=(
   # fixtures and the PyTorch comparison run in Debian's python
   python3 python3-torch python3-torchvision python3-onnx python3-numpy
   # other targets: aarch64 under qemu-user, Cortex-M7 bare metal
-  g++-aarch64-linux-gnu qemu-user gcc-arm-none-eabi libnewlib-arm-none-eabi
+  g++-aarch64-linux-gnu qemu-user gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib
 )
 
 missing=()

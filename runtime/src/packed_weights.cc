@@ -1,5 +1,6 @@
 #include "kestrel/packed_weights.h"
 
+#include <cinttypes>
 #include <cstdint>
 
 namespace kestrel {
@@ -33,33 +34,37 @@ Status VerifyPackedWeights(const fb::Model& model, int32_t tensor_index) {
   const fb::WeightPacking packing = tensor.packing();
   if (packing == fb::WeightPacking::NONE) {
     if (tensor.packed_buffer() == 0) return Status::Ok();
-    return Status::Error(StatusCode::kInvalidModel, "tensor %d '%s': packed_buffer %u is set but packing is NONE",
-                         tensor_index, TensorName(tensor), tensor.packed_buffer());
+    return Status::Error(StatusCode::kInvalidModel,
+                         "tensor %" PRId32 " '%s': packed_buffer %" PRIu32 " is set but packing is NONE", tensor_index,
+                         TensorName(tensor), tensor.packed_buffer());
   }
   if (packing != fb::WeightPacking::BLOCKED_16X4) return Status::Ok();  // a newer layout: ignored
 
   kernels::WeightShape shape;
   if (tensor.type() != fb::ElementType::INT8 || tensor.buffer() == 0 || !PackedWeightShape(tensor, &shape)) {
     return Status::Error(StatusCode::kInvalidModel,
-                         "tensor %d '%s': packing BLOCKED_16X4 needs constant int8 weights of rank 4 (OHWI) or 2",
+                         "tensor %" PRId32
+                         " '%s': packing BLOCKED_16X4 needs constant int8 weights of rank 4 (OHWI) or 2",
                          tensor_index, TensorName(tensor));
   }
   const flatbuffers::Vector<uint8_t>* canonical = BufferData(model, tensor.buffer());
   const flatbuffers::Vector<uint8_t>* packed = BufferData(model, tensor.packed_buffer());
   if (tensor.packed_buffer() == 0 || packed == nullptr) {
-    return Status::Error(StatusCode::kInvalidModel, "tensor %d '%s': packed_buffer %u is not a buffer with data",
-                         tensor_index, TensorName(tensor), tensor.packed_buffer());
+    return Status::Error(StatusCode::kInvalidModel,
+                         "tensor %" PRId32 " '%s': packed_buffer %" PRIu32 " is not a buffer with data", tensor_index,
+                         TensorName(tensor), tensor.packed_buffer());
   }
   const int64_t elements = int64_t{shape.out_channels} * shape.kernel_h * shape.kernel_w * shape.in_channels;
   if (canonical == nullptr || static_cast<int64_t>(canonical->size()) != elements) {
-    return Status::Error(StatusCode::kInvalidModel, "tensor %d '%s': buffer %u does not hold its %lld weights",
-                         tensor_index, TensorName(tensor), tensor.buffer(), static_cast<long long>(elements));
+    return Status::Error(StatusCode::kInvalidModel,
+                         "tensor %" PRId32 " '%s': buffer %" PRIu32 " does not hold its %lld weights", tensor_index,
+                         TensorName(tensor), tensor.buffer(), static_cast<long long>(elements));
   }
   const Status match = kernels::CheckPackedWeights(reinterpret_cast<const int8_t*>(canonical->data()), shape,
                                                    packed->data(), packed->size());
   if (!match.ok()) {
-    return Status::Error(StatusCode::kInvalidModel, "tensor %d '%s': packed_buffer %u: %s", tensor_index,
-                         TensorName(tensor), tensor.packed_buffer(), match.message());
+    return Status::Error(StatusCode::kInvalidModel, "tensor %" PRId32 " '%s': packed_buffer %" PRIu32 ": %s",
+                         tensor_index, TensorName(tensor), tensor.packed_buffer(), match.message());
   }
   return Status::Ok();
 }

@@ -1,6 +1,7 @@
 // BLOCKED_16X4 packing and its check (kestrel/kernels/packed_layout.h).
 #include "kestrel/kernels/packed_layout.h"
 
+#include <cinttypes>
 #include <cstdint>
 
 namespace kestrel::kernels {
@@ -99,13 +100,15 @@ Status CheckPackedWeights(const int8_t* canonical, const WeightShape& shape, con
                           size_t packed_size) {
   PackedLayout layout;
   if (!PackedLayoutOf(shape, &layout)) {
-    return Status::Error(StatusCode::kInvalidModel, "weights %dx%dx%dx%d cannot be packed (empty or over %lld bytes)",
-                         shape.out_channels, shape.kernel_h, shape.kernel_w, shape.in_channels,
-                         static_cast<long long>(kMaxPackedBytes));
+    return Status::Error(
+        StatusCode::kInvalidModel,
+        "weights %" PRId32 "x%" PRId32 "x%" PRId32 "x%" PRId32 " cannot be packed (empty or over %lld bytes)",
+        shape.out_channels, shape.kernel_h, shape.kernel_w, shape.in_channels, static_cast<long long>(kMaxPackedBytes));
   }
   if (static_cast<uint64_t>(layout.total_bytes) != packed_size) {
     return Status::Error(StatusCode::kInvalidModel,
-                         "packed weights hold %llu bytes; BLOCKED_16X4 of %dx%dx%dx%d needs %lld",
+                         "packed weights hold %llu bytes; BLOCKED_16X4 of %" PRId32 "x%" PRId32 "x%" PRId32 "x%" PRId32
+                         " needs %lld",
                          static_cast<unsigned long long>(packed_size), shape.out_channels, shape.kernel_h,
                          shape.kernel_w, shape.in_channels, static_cast<long long>(layout.total_bytes));
   }
@@ -132,7 +135,8 @@ Status CheckPackedWeights(const int8_t* canonical, const WeightShape& shape, con
     const int32_t stored = LoadLittleEndian(packed + layout.sums_offset + 4 * channel);
     const int32_t sum = ChannelSum(canonical, shape, channel);
     if (stored != sum) {
-      return Status::Error(StatusCode::kInvalidModel, "packed channel sum %lld is %d, the canonical weights give %d",
+      return Status::Error(StatusCode::kInvalidModel,
+                           "packed channel sum %lld is %" PRId32 ", the canonical weights give %" PRId32,
                            static_cast<long long>(channel), stored, sum);
     }
   }

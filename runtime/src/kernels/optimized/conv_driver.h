@@ -183,6 +183,20 @@ void FillPanelRow(const ConvProblem& p, int64_t oy, int64_t ox, int64_t k_begin,
   const int64_t y0 = oy * p.stride_h - p.pad_top;
   const int64_t x0 = ox * p.stride_w - p.pad_left;
   const int64_t row_depth = p.layout.row_depth;
+  const int64_t filled = k_end - k_begin;
+  const int64_t padded = (filled + 15) / 16 * 16;
+  if (k_begin == 0 && k_end == p.layout.depth && p.dense_input && y0 >= 0 && y0 + p.kernel_h <= p.in_h && x0 >= 0 &&
+      x0 + p.kernel_w <= p.in_w) {
+    // The whole window inside a dense input (most pixels): one contiguous run per kernel row.
+    const int8_t* row = p.input + (y0 * p.in_w + x0) * p.in_c;
+    const ptrdiff_t input_row = ptrdiff_t{p.in_w} * p.in_c;
+    for (int64_t ky = 0; ky < p.kernel_h; ++ky, row += input_row, out += row_depth) {
+      Isa::CopyToPanel(out, row, p.row_values);
+      Isa::FillPanel(out + p.row_values, typename Isa::PanelElement{0}, row_depth - p.row_values);
+    }
+    Isa::FillPanel(out, typename Isa::PanelElement{0}, padded - filled);
+    return;
+  }
   int64_t ky = k_begin / row_depth;
   int64_t r = k_begin - ky * row_depth;
   for (int64_t k = k_begin; k < k_end; ++ky, r = 0) {
@@ -190,8 +204,6 @@ void FillPanelRow(const ConvProblem& p, int64_t oy, int64_t ox, int64_t k_begin,
     FillKernelRow<Isa>(p, y0, x0, ky, r, r_end, out + (k - k_begin));
     k += r_end - r;
   }
-  const int64_t filled = k_end - k_begin;
-  const int64_t padded = (filled + 15) / 16 * 16;
   Isa::FillPanel(out + filled, typename Isa::PanelElement{0}, padded - filled);
 }
 
@@ -222,6 +234,10 @@ struct MacForTile<Isa, 0> {
   static MacFunction<Isa> Get(int32_t, int32_t) { return nullptr; }
 };
 
+// Channel tiles per task at most (RunConv splits the channels further when there are more), so
+// that the task's block constants fit a stack array.
+constexpr int64_t kMaxTaskChannelTiles = 16;
+
 template <class Isa, typename Out>
 void ConvTask(void* context, int32_t task) {
   const ConvProblem& p = *static_cast<const ConvProblem*>(context);
@@ -230,10 +246,15 @@ void ConvTask(void* context, int32_t task) {
   constexpr int64_t kStride = Isa::kPanelStride;
   alignas(64) typename Isa::PanelElement panel[kN * kStride];
   alignas(64) int32_t acc[kM * kN * kPackedBlockChannels];
-  BlockConstants constants;
+  BlockConstants constants[kMaxTaskChannelTiles * kM];
 
   const Range tiles = PartOf(p.pixel_tiles, p.pixel_parts, task / p.channel_parts);
   const Range channel_tiles = PartOf(p.channel_tiles, p.channel_parts, task % p.channel_parts);
+  const int64_t first_block = channel_tiles.begin * kM;
+  const int64_t end_block = channel_tiles.end * kM < p.layout.blocks ? channel_tiles.end * kM : p.layout.blocks;
+  for (int64_t b = first_block; b < end_block; ++b) {
+    ComputeBlockConstants(p, b, Isa::kZeroPointOffset, &constants[b - first_block]);
+  }
   const int64_t depth = p.layout.depth;
   for (int64_t tile = tiles.begin; tile < tiles.end; ++tile) {
     const int64_t first = tile * kN;
@@ -263,10 +284,9 @@ void ConvTask(void* context, int32_t task) {
             p.layout.block_bytes, acc, chunk > 0);
       }
       for (int32_t b = 0; b < m; ++b) {
-        ComputeBlockConstants(p, block + b, Isa::kZeroPointOffset, &constants);
         Out* block_out[kN];
         for (int32_t i = 0; i < n; ++i) block_out[i] = pixel_out[i] + (block + b) * kPackedBlockChannels;
-        StoreBlock<Isa>(p, acc + b * n * kPackedBlockChannels, n, block_out, constants);
+        StoreBlock<Isa>(p, acc + b * n * kPackedBlockChannels, n, block_out, constants[block + b - first_block]);
       }
     }
   }
@@ -292,9 +312,11 @@ void RunConv(ConvProblem& p, WorkerPool* workers) {
   const int64_t wanted = int64_t{threads} * kTasksPerThread;
   // Pixel tiles first (each task fills its panels once); channel tiles when there are few pixels.
   p.pixel_parts = static_cast<int32_t>(p.pixel_tiles < wanted ? p.pixel_tiles : wanted);
-  const int64_t channel_parts = (wanted + p.pixel_parts - 1) / p.pixel_parts;
-  p.channel_parts = static_cast<int32_t>(channel_parts < p.channel_tiles ? channel_parts : p.channel_tiles);
-  if (threads == 1) p.pixel_parts = p.channel_parts = 1;
+  int64_t channel_parts = (wanted + p.pixel_parts - 1) / p.pixel_parts;
+  if (channel_parts > p.channel_tiles) channel_parts = p.channel_tiles;
+  if (threads == 1) p.pixel_parts = 1, channel_parts = 1;
+  const int64_t fewest_channel_parts = (p.channel_tiles + kMaxTaskChannelTiles - 1) / kMaxTaskChannelTiles;
+  p.channel_parts = static_cast<int32_t>(channel_parts > fewest_channel_parts ? channel_parts : fewest_channel_parts);
   RunTasks(workers, p.pixel_parts * p.channel_parts, &ConvTask<Isa, Out>, &p);
 }
 

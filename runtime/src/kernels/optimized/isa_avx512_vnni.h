@@ -47,7 +47,10 @@ struct Avx512Vnni {
     }
   }
   static void FillPanel(PanelElement* dst, PanelElement value, int64_t n) {
-    std::memset(dst, value, static_cast<size_t>(n));
+    const __m512i v = _mm512_set1_epi8(static_cast<char>(value));
+    int64_t i = 0;
+    for (; i + 64 <= n; i += 64) _mm512_storeu_si512(dst + i, v);
+    if (i < n) _mm512_mask_storeu_epi8(dst + i, FirstBytes(n - i), v);
   }
 
   // acc[(m * N + n) * 16 + lane] = (accumulate ? acc : 0) + sum over g < groups, j < 4 of

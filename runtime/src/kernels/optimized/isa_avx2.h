@@ -1,0 +1,176 @@
+// AVX2 primitives for the optimised kernels (conv_driver.h, pool_driver.h), for x86-64 CPUs
+// without AVX-512 VNNI. Compiled only into kernels_avx2.cc (-mavx2).
+//
+// AVX2 has no int8 dot product that is exact for every input: vpmaddubsw adds two u8 x s8
+// products into a saturating int16 (255 * 127 * 2 > 32767). So the panel holds the input
+// sign-extended to int16 and vpmaddwd multiplies int16 pairs into exact int32 sums (its one
+// overflowing case, both pairs -32768 * -32768, cannot occur: |x| <= 128, |w| <= 127). A 16-byte
+// quarter of a BLOCKED_16X4 group (4 channels x 4 depths) widens to one ymm, so every
+// accumulator lane holds a channel's even or odd depth pair until the epilogue adds the two.
+#ifndef KESTREL_KERNELS_OPTIMIZED_ISA_AVX2_H_
+#define KESTREL_KERNELS_OPTIMIZED_ISA_AVX2_H_
+
+#include <immintrin.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+
+namespace kestrel::kernels::optimized {
+namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
+
+struct Avx2 {
+  // --- conv micro-kernel: one block (16 channels = 4 ymm of pair sums) x 2 pixels = 8
+  // accumulators, 2 broadcasts, a widened weight quarter and a product in the 16 ymm registers
+  // (3 pixels would need 17 and spill).
+  using PanelElement = int16_t;
+  static constexpr int32_t kZeroPointOffset = 0;
+  static constexpr int32_t kTileBlocks = 1;
+  static constexpr int32_t kTilePixels = 2;
+  static constexpr int64_t kPanelStride = 2048 + 32;  // elements; one cache line of slack
+
+  static PanelElement ToPanel(int8_t x) { return x; }
+
+  static void CopyToPanel(PanelElement* dst, const int8_t* src, int64_t n) {
+    int64_t i = 0;
+    for (; i + 16 <= n; i += 16) {
+      const __m128i bytes = _mm_loadu_si128(reinterpret_cast<const __m128i*>(src + i));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + i), _mm256_cvtepi8_epi16(bytes));
+    }
+    for (; i < n; ++i) dst[i] = src[i];
+  }
+  static void FillPanel(PanelElement* dst, PanelElement value, int64_t n) {
+    const __m256i v = _mm256_set1_epi16(value);
+    int64_t i = 0;
+    for (; i + 16 <= n; i += 16) _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + i), v);
+    for (; i < n; ++i) dst[i] = value;
+  }
+
+  // acc[(m * N + n) * 16 + lane] = (accumulate ? acc : 0) + sum over g < groups, j < 4 of
+  //   panel[n * kPanelStride + 4 g + j] * weights[m * block_bytes + (g * 16 + lane) * 4 + j]
+  template <int M, int N>
+  static void MultiplyAccumulate(const PanelElement* panel, int32_t groups, const int8_t* weights,
+                                 ptrdiff_t block_bytes, int32_t* acc, bool accumulate) {
+    static_assert(M == 1, "one block per tile");
+    (void)block_bytes;
+    // sum[q][n]: channels 4q..4q+3 of pixel n, lanes (channel, depth pair) = c0 j01, c0 j23, c1 j01, ...
+    __m256i sum[4][N];
+#pragma GCC unroll 4
+    for (int q = 0; q < 4; ++q) {
+#pragma GCC unroll 4
+      for (int n = 0; n < N; ++n) sum[q][n] = _mm256_setzero_si256();
+    }
+    for (int32_t g = 0; g < groups; ++g) {
+      __m256i x[N];
+#pragma GCC unroll 4
+      for (int n = 0; n < N; ++n) {
+        int64_t four;  // depths 4g..4g+3 of pixel n as int16, repeated over the register
+        std::memcpy(&four, panel + n * kPanelStride, sizeof(four));
+        x[n] = _mm256_set1_epi64x(four);
+      }
+#pragma GCC unroll 4
+      for (int q = 0; q < 4; ++q) {
+        const __m256i w = _mm256_cvtepi8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(weights + q * 16)));
+#pragma GCC unroll 4
+        for (int n = 0; n < N; ++n) sum[q][n] = _mm256_add_epi32(sum[q][n], _mm256_madd_epi16(w, x[n]));
+      }
+      weights += 64;
+      panel += 4;
+    }
+#pragma GCC unroll 4
+    for (int n = 0; n < N; ++n) {
+#pragma GCC unroll 2
+      for (int half = 0; half < 2; ++half) {
+        // hadd gives 64-bit lanes (c0 c1)(c4 c5)(c2 c3)(c6 c7) of the two quarters; reorder them.
+        const __m256i pairs = _mm256_hadd_epi32(sum[2 * half][n], sum[2 * half + 1][n]);
+        const __m256i channels = _mm256_permute4x64_epi64(pairs, 0xD8);
+        __m256i* out = reinterpret_cast<__m256i*>(acc + n * 16 + half * 8);
+        _mm256_storeu_si256(out, accumulate ? _mm256_add_epi32(channels, _mm256_loadu_si256(out)) : channels);
+      }
+    }
+  }
+
+  // --- requantization lanes (docs/integer-arithmetic.md, "Requantization"); the same steps as
+  // isa_avx512_vnni.h, with vector masks instead of mask registers.
+  using Int32Vec = __m256i;
+  static constexpr int32_t kLanes = 8;
+
+  struct RequantLanes {
+    __m256i multiplier, multiplier_odd, left, right, remainder_mask, remainder_half, zero_point, low, high;
+    bool any_left;
+    bool any_min_multiplier;
+  };
+
+  static __m256i Load(const int32_t* p) { return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)); }
+  static __m256i Add(__m256i a, __m256i b) { return _mm256_add_epi32(a, b); }
+
+  static RequantLanes PrepareRequant(const int32_t* multiplier, const int32_t* shift, int32_t zero_point, int32_t low,
+                                     int32_t high) {
+    RequantLanes q;
+    const __m256i zero = _mm256_setzero_si256();
+    const __m256i one = _mm256_set1_epi32(1);
+    const __m256i s = Load(shift);
+    q.multiplier = Load(multiplier);
+    q.multiplier_odd = _mm256_srli_epi64(q.multiplier, 32);
+    q.left = _mm256_max_epi32(s, zero);
+    q.right = _mm256_max_epi32(_mm256_sub_epi32(zero, s), zero);
+    q.remainder_mask = _mm256_sub_epi32(_mm256_sllv_epi32(one, q.right), one);
+    q.remainder_half = _mm256_srli_epi32(q.remainder_mask, 1);
+    q.zero_point = _mm256_set1_epi32(zero_point);
+    q.low = _mm256_set1_epi32(low);
+    q.high = _mm256_set1_epi32(high);
+    q.any_left = !_mm256_testz_si256(q.left, q.left);
+    q.any_min_multiplier = _mm256_movemask_epi8(_mm256_cmpeq_epi32(q.multiplier, _mm256_set1_epi32(INT32_MIN))) != 0;
+    return q;
+  }
+
+  static __m256i Requantize(__m256i x, const RequantLanes& q) {
+    if (q.any_left) {
+      const __m256i shifted = _mm256_sllv_epi32(x, q.left);
+      const __m256i kept = _mm256_cmpeq_epi32(_mm256_srav_epi32(shifted, q.left), x);
+      const __m256i saturated = _mm256_xor_si256(_mm256_srai_epi32(x, 31), _mm256_set1_epi32(INT32_MAX));
+      x = _mm256_blendv_epi8(saturated, shifted, kept);
+    }
+    const __m256i nudge = _mm256_set1_epi64x(int64_t{1} << 30);
+    const __m256i even = _mm256_add_epi64(_mm256_mul_epi32(x, q.multiplier), nudge);
+    const __m256i odd = _mm256_add_epi64(_mm256_mul_epi32(_mm256_srli_epi64(x, 32), q.multiplier_odd), nudge);
+    __m256i high = _mm256_blend_epi32(_mm256_srli_epi64(even, 31), _mm256_slli_epi64(odd, 1), 0xAA);
+    if (q.any_min_multiplier) {
+      const __m256i min = _mm256_set1_epi32(INT32_MIN);
+      const __m256i overflow = _mm256_and_si256(_mm256_cmpeq_epi32(x, min), _mm256_cmpeq_epi32(q.multiplier, min));
+      high = _mm256_blendv_epi8(high, _mm256_set1_epi32(INT32_MAX), overflow);
+    }
+    const __m256i remainder = _mm256_and_si256(high, q.remainder_mask);
+    const __m256i threshold = _mm256_add_epi32(q.remainder_half, _mm256_srli_epi32(high, 31));
+    // cmpgt is -1 where the result rounds up: subtracting it adds 1.
+    __m256i result = _mm256_sub_epi32(_mm256_srav_epi32(high, q.right), _mm256_cmpgt_epi32(remainder, threshold));
+    result = _mm256_min_epi32(_mm256_max_epi32(result, q.low), q.high);
+    return _mm256_add_epi32(result, q.zero_point);
+  }
+
+  static void Store(int8_t* dst, __m256i v, int32_t lanes) {
+    // The values are inside [-128, 127] already: the saturating packs only narrow them.
+    const __m128i words = _mm_packs_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+    const __m128i bytes = _mm_packs_epi16(words, words);
+    if (lanes == kLanes) {
+      _mm_storel_epi64(reinterpret_cast<__m128i*>(dst), bytes);
+    } else {
+      alignas(16) int8_t staged[16];
+      _mm_store_si128(reinterpret_cast<__m128i*>(staged), bytes);
+      std::memcpy(dst, staged, static_cast<size_t>(lanes));
+    }
+  }
+  static void Store(int32_t* dst, __m256i v, int32_t lanes) {
+    if (lanes == kLanes) {
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), v);
+    } else {
+      const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+      _mm256_maskstore_epi32(dst, _mm256_cmpgt_epi32(_mm256_set1_epi32(lanes), lane), v);
+    }
+  }
+};
+
+}  // namespace
+}  // namespace kestrel::kernels::optimized
+
+#endif  // KESTREL_KERNELS_OPTIMIZED_ISA_AVX2_H_

@@ -1,0 +1,87 @@
+// What the two NEON kernel tables share (isa_neon.h, isa_neon_dot.h): the int8 panel (the input
+// as it is: sdot and smull multiply signed bytes) and the requantization lanes, which NEON has as
+// instructions: sqshl is the saturating left shift, sqrdmulh is exactly gemmlowp's
+// SaturatingRoundingDoublingHighMul (ties up, INT32_MIN * INT32_MIN saturating), and
+// RoundingDivideByPOT is gemmlowp's NEON formulation (fixedpoint_neon.h): a rounding shift right
+// after subtracting 1 from negative values, which turns its ties-up into ties away from zero.
+// Written out here rather than taken from fixedpoint_neon.h so that, like everything in the ISA
+// files, it has internal linkage (conv_driver.h explains why).
+#ifndef KESTREL_KERNELS_OPTIMIZED_ISA_NEON_LANES_H_
+#define KESTREL_KERNELS_OPTIMIZED_ISA_NEON_LANES_H_
+
+#include <arm_neon.h>
+
+#include <cstdint>
+#include <cstring>
+
+namespace kestrel::kernels::optimized {
+namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
+
+struct NeonLanes {
+  using PanelElement = int8_t;
+  static constexpr int32_t kZeroPointOffset = 0;
+  static constexpr int64_t kPanelStride = 2048 + 64;
+
+  static PanelElement ToPanel(int8_t x) { return x; }
+  static void CopyToPanel(PanelElement* dst, const int8_t* src, int64_t n) {
+    std::memcpy(dst, src, static_cast<size_t>(n));
+  }
+  static void FillPanel(PanelElement* dst, PanelElement value, int64_t n) {
+    std::memset(dst, value, static_cast<size_t>(n));
+  }
+
+  using Int32Vec = int32x4_t;
+  static constexpr int32_t kLanes = 4;
+
+  struct RequantLanes {
+    int32x4_t multiplier, left, negated_right, zero_point, low, high;
+  };
+
+  static int32x4_t Load(const int32_t* p) { return vld1q_s32(p); }
+  static int32x4_t Add(int32x4_t a, int32x4_t b) { return vaddq_s32(a, b); }
+
+  static RequantLanes PrepareRequant(const int32_t* multiplier, const int32_t* shift, int32_t zero_point, int32_t low,
+                                     int32_t high) {
+    RequantLanes q;
+    const int32x4_t s = vld1q_s32(shift);
+    const int32x4_t zero = vdupq_n_s32(0);
+    q.multiplier = vld1q_s32(multiplier);
+    q.left = vmaxq_s32(s, zero);
+    q.negated_right = vminq_s32(s, zero);  // -right: vrshl shifts right by a negative amount
+    q.zero_point = vdupq_n_s32(zero_point);
+    q.low = vdupq_n_s32(low);
+    q.high = vdupq_n_s32(high);
+    return q;
+  }
+
+  static int32x4_t Requantize(int32x4_t x, const RequantLanes& q) {
+    const int32x4_t high = vqrdmulhq_s32(vqshlq_s32(x, q.left), q.multiplier);
+    // x & -right has the sign bit of x exactly when x < 0 and right > 0: then subtract 1.
+    const int32x4_t fixup = vshrq_n_s32(vandq_s32(high, q.negated_right), 31);
+    const int32x4_t rounded = vrshlq_s32(vqaddq_s32(high, fixup), q.negated_right);
+    return vaddq_s32(vminq_s32(vmaxq_s32(rounded, q.low), q.high), q.zero_point);
+  }
+
+  static void Store(int8_t* dst, int32x4_t v, int32_t lanes) {
+    // The values are inside [-128, 127] already: the narrowing moves only drop zero bits.
+    const int16x4_t words = vmovn_s32(v);
+    const int8x8_t bytes = vmovn_s16(vcombine_s16(words, words));
+    int8_t staged[8];
+    vst1_s8(staged, bytes);
+    std::memcpy(dst, staged, static_cast<size_t>(lanes));
+  }
+  static void Store(int32_t* dst, int32x4_t v, int32_t lanes) {
+    if (lanes == kLanes) {
+      vst1q_s32(dst, v);
+    } else {
+      int32_t staged[4];
+      vst1q_s32(staged, v);
+      std::memcpy(dst, staged, sizeof(int32_t) * static_cast<size_t>(lanes));
+    }
+  }
+};
+
+}  // namespace
+}  // namespace kestrel::kernels::optimized
+
+#endif  // KESTREL_KERNELS_OPTIMIZED_ISA_NEON_LANES_H_
