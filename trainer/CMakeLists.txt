@@ -16,3 +16,8 @@ target_link_libraries(kestrel_progress PRIVATE kestrel_warnings)
 add_library(kestrel_model_spec STATIC model/googlenet_spec.cc)
 target_include_directories(kestrel_model_spec PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_model_spec PRIVATE kestrel_warnings)
+
+# kestrel_packed_weights_writer - adds BLOCKED_16X4 weight copies to a model being written (no libtorch)
+add_library(kestrel_packed_weights_writer STATIC export/packed_weights_writer.cc)
+target_include_directories(kestrel_packed_weights_writer PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_packed_weights_writer PUBLIC kestrel_runtime kestrel_schema PRIVATE kestrel_warnings)

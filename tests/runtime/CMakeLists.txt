@@ -10,3 +10,7 @@ kestrel_add_gtest(runtime_optimized_kernels_test
   SOURCES optimized_kernels_test.cc
   LIBS kestrel_runtime kestrel_thread_pool
   LABELS runtime)
+kestrel_add_gtest(runtime_packed_weights_test
+  SOURCES packed_weights_test.cc
+  LIBS kestrel_runtime
+  LABELS runtime)
