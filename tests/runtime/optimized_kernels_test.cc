@@ -345,7 +345,8 @@ TEST(OptimizedKernelsTest, Pools) {
   tools::ThreadPool pool(2);
   for (int i = 0; i < 200; ++i) {
     PoolShape s = RandomPoolShape(random);
-    if (i < 4) s = PoolShape{1 + i, 7, 1024, 7, 7, 1, 1, 0, 0, 1, 1};  // the global average pool, clipped
+    if (i < 4) s = PoolShape{1 + i, 7, 1024, 7, 7, 1, 1, 0, 0, 1, 1};              // the global average pool, clipped
+    if (i >= 4 && i < 7) s = PoolShape{23, 21, 66 + i, 17, 19, 3, 2, 2, 3, 3, 3};  // windows of > 256 pixels
     if (s.out_h < 1 || s.out_w < 1) continue;
     SCOPED_TRACE("case " + std::to_string(i));
     StridedTensor input = testing::RandomLayoutTensor(s.in_h, s.in_w, s.channels, random);

@@ -23,6 +23,7 @@ struct Avx2 {
   // --- conv micro-kernel: one block (16 channels = 4 ymm of pair sums) x 2 pixels = 8
   // accumulators, 2 broadcasts, a widened weight quarter and a product in the 16 ymm registers
   // (3 pixels would need 17 and spill).
+  static constexpr int kVectorBytes = 32;  // register width, for the vectorised pools
   using PanelElement = int16_t;
   static constexpr int32_t kZeroPointOffset = 0;
   static constexpr int32_t kTileBlocks = 1;

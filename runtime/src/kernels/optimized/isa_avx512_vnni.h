@@ -24,6 +24,7 @@ namespace {  // internal linkage: every ISA translation unit keeps its own copy 
 struct Avx512Vnni {
   // --- conv micro-kernel: tiles of up to 4 blocks (64 channels) x 6 pixels = 24 accumulators,
   // plus 4 weight registers and a broadcast; 4 + 6 loads per 24 vpdpbusd.
+  static constexpr int kVectorBytes = 64;  // register width, for the vectorised pools
   using PanelElement = uint8_t;
   static constexpr int32_t kZeroPointOffset = 128;
   static constexpr int32_t kTileBlocks = 4;

@@ -18,6 +18,7 @@ namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
 
 struct NeonLanes {
+  static constexpr int kVectorBytes = 16;  // register width, for the vectorised pools
   using PanelElement = int8_t;
   static constexpr int32_t kZeroPointOffset = 0;
   static constexpr int64_t kPanelStride = 2048 + 64;

@@ -30,7 +30,7 @@ template <class Isa>
 constexpr KernelTable MakeKernelTable(const char* name) {
   return KernelTable{name,
                      &Conv2D<Isa>,
-                     &MaxPool2D,
+                     &MaxPool2D<Isa>,
                      &AveragePool2D,
                      &reference::CopyChannels,
                      &FullyConnectedToInt8<Isa>,

@@ -37,27 +37,90 @@ inline const int8_t* InputPixel(const ConstInt8View& v, int64_t y, int64_t x) {
   return v.data + (y * v.width + x) * v.pixel_stride;
 }
 
-inline void MaxInto(int8_t* __restrict out, const int8_t* __restrict in, int32_t n) {
-  for (int32_t i = 0; i < n; ++i) out[i] = in[i] > out[i] ? in[i] : out[i];
+// The max pool works on GCC vector types of the ISA's register width (kBytes = 64 for AVX-512,
+// 32 for AVX2, 16 for NEON): the running maximum of a channel step stays in a register across
+// the whole window.
+template <int kBytes>
+struct ByteVector;
+template <>
+struct ByteVector<64> {
+  typedef int8_t Type __attribute__((vector_size(64)));
+};
+template <>
+struct ByteVector<32> {
+  typedef int8_t Type __attribute__((vector_size(32)));
+};
+template <>
+struct ByteVector<16> {
+  typedef int8_t Type __attribute__((vector_size(16)));
+};
+
+// out[i] = max(start[i], base[offsets[t] + i] for t < taps) for the kBytes channels; `start`
+// may be `out`.
+template <int kBytes>
+inline void MaxOverWindow(const int8_t* start, const int8_t* base, const ptrdiff_t* offsets, int32_t taps,
+                          int8_t* out) {
+  using Bytes = typename ByteVector<kBytes>::Type;
+  Bytes largest;
+  std::memcpy(&largest, start, kBytes);
+  for (int32_t t = 0; t < taps; ++t) {
+    Bytes x;
+    std::memcpy(&x, base + offsets[t], kBytes);
+    largest = x > largest ? x : largest;
+  }
+  std::memcpy(out, &largest, kBytes);
 }
 
-inline void MaxPoolTask(void* context, int32_t task) {
+// The same for n channels: register-wide steps, then 16 bytes, then single bytes.
+template <int kBytes>
+inline void MaxOverWindowChannels(const int8_t* start, const int8_t* base, const ptrdiff_t* offsets, int32_t taps,
+                                  int32_t n, int8_t* out) {
+  int32_t c = 0;
+  for (; c + kBytes <= n; c += kBytes) MaxOverWindow<kBytes>(start + c, base + c, offsets, taps, out + c);
+  for (; c + 16 <= n; c += 16) MaxOverWindow<16>(start + c, base + c, offsets, taps, out + c);
+  for (; c < n; ++c) {
+    int8_t largest = start[c];
+    for (int32_t t = 0; t < taps; ++t) {
+      const int8_t v = base[offsets[t] + c];
+      largest = v > largest ? v : largest;
+    }
+    out[c] = largest;
+  }
+}
+
+// Window pixels visited per pass (their offsets live on the stack); larger windows take several
+// passes, each starting from the maximum so far.
+constexpr int32_t kMaxWindowTaps = 256;
+
+template <int kBytes>
+void MaxPoolTask(void* context, int32_t task) {
   const PoolProblem& p = *static_cast<const PoolProblem*>(context);
   const Pool2DParams& params = *p.params;
   const int32_t channels = p.output.channels;
+  ptrdiff_t offsets[kMaxWindowTaps];
   const Range rows = PartOf(p.output.height, p.row_parts, task);
   for (int64_t oy = rows.begin; oy < rows.end; ++oy) {
     const Window wy = ClippedWindow(oy, params.stride_h, params.pad_top, params.filter_h, p.input.height);
     for (int64_t ox = 0; ox < p.output.width; ++ox) {
       const Window wx = ClippedWindow(ox, params.stride_w, params.pad_left, params.filter_w, p.input.width);
       int8_t* out = p.output.data + (oy * p.output.width + ox) * p.output.pixel_stride;
-      // Every window holds at least one input (reference.h): start from its first pixel.
-      std::memcpy(out, InputPixel(p.input, wy.begin, wx.begin), static_cast<size_t>(channels));
+      // Every window holds at least one input (reference.h): its first pixel starts the maximum
+      // and the others are visited by their offsets from it.
+      const int8_t* first = InputPixel(p.input, wy.begin, wx.begin);
+      const int8_t* start = first;
+      int32_t taps = 0;
+      auto pass = [&] {
+        MaxOverWindowChannels<kBytes>(start, first, offsets, taps, channels, out);
+        start = out;
+        taps = 0;
+      };
       for (int64_t iy = wy.begin; iy < wy.end; ++iy) {
         for (int64_t ix = iy == wy.begin ? wx.begin + 1 : wx.begin; ix < wx.end; ++ix) {
-          MaxInto(out, InputPixel(p.input, iy, ix), channels);
+          offsets[taps++] = InputPixel(p.input, iy, ix) - first;
+          if (taps == kMaxWindowTaps) pass();
         }
       }
+      if (taps > 0 || start == first) pass();
     }
   }
 }
@@ -118,8 +181,9 @@ inline void RunPool(const Pool2DParams& params, const ConstInt8View& input, cons
   RunTasks(params.workers, p.row_parts, task, &p);
 }
 
-inline void MaxPool2D(const Pool2DParams& params, const ConstInt8View& input, const Int8View& output) {
-  RunPool(params, input, output, &MaxPoolTask);
+template <class Isa>
+void MaxPool2D(const Pool2DParams& params, const ConstInt8View& input, const Int8View& output) {
+  RunPool(params, input, output, &MaxPoolTask<Isa::kVectorBytes>);
 }
 
 inline void AveragePool2D(const Pool2DParams& params, const ConstInt8View& input, const Int8View& output) {
