@@ -32,7 +32,7 @@ namespace {
 
 using kernels::KernelTable;
 
-enum class Op { kConv, kMaxPool, kAveragePool, kFullyConnected };
+enum class Op { kConv, kMaxPool, kAveragePool, kFullyConnected, kLstm };
 
 struct Layer {
   std::string name;
@@ -132,6 +132,17 @@ std::vector<Layer> GoogLeNetLayers() {
   fc.out_c = fc.out_pixel_stride = 2048;
   fc.macs = int64_t{c} * 2048;
   layers.push_back(fc);
+  // One step of one of the paper's two LSTM cells (64 units on the 1024 features); the sliding
+  // window runs 2 L of them per frame.
+  Layer lstm;
+  lstm.name = "lstm 1024->64";
+  lstm.kind = "lstm cell";
+  lstm.op = Op::kLstm;
+  lstm.in_h = lstm.in_w = lstm.out_h = lstm.out_w = 1;
+  lstm.in_c = c;
+  lstm.out_c = lstm.out_pixel_stride = 64;
+  lstm.macs = int64_t{4 * 64} * (c + 64);
+  layers.push_back(lstm);
   return layers;
 }
 
@@ -140,6 +151,7 @@ std::vector<Layer> GoogLeNetLayers() {
 struct LayerData {
   std::vector<int8_t> input, weights, output;
   std::vector<uint8_t> packed;
+  std::vector<int8_t> state;  // LSTM h and c
   std::vector<int32_t> bias, multiplier, shift;
 };
 
@@ -149,6 +161,30 @@ LayerData MakeData(const Layer& l, std::mt19937& rng) {
   d.input.resize(size_t(l.in_h) * size_t(l.in_w) * size_t(l.in_c));
   for (int8_t& x : d.input) x = static_cast<int8_t>(byte(rng));
   d.output.assign(size_t(l.out_h) * size_t(l.out_w) * size_t(l.out_pixel_stride), 0);
+  if (l.op == Op::kLstm) {
+    // [4U, K] input weights then [4U, U] recurrent weights, both packed; gates of a few units.
+    const int32_t rows = 4 * l.out_c;
+    d.weights.resize(size_t(rows) * size_t(l.in_c + l.out_c));
+    for (int8_t& x : d.weights) x = static_cast<int8_t>(weight(rng));
+    for (const int32_t k : {l.in_c, l.out_c}) {
+      const kernels::WeightShape shape{rows, 1, 1, k};
+      kernels::PackedLayout layout;
+      kernels::PackedLayoutOf(shape, &layout);
+      const size_t at = d.packed.size();
+      d.packed.resize(at + size_t(layout.total_bytes));
+      kernels::PackWeights(d.weights.data() + (k == l.in_c ? 0 : size_t(rows) * size_t(l.in_c)), shape,
+                           d.packed.data() + at);
+    }
+    d.state.assign(size_t(l.out_c) * 3, 0);  // h (int8) and c (int16)
+    for (int32_t r = 0; r < rows; ++r) {
+      d.bias.push_back(0);
+      int exponent = 0;
+      const double fraction = std::frexp(4096.0 / (std::sqrt(double(l.in_c)) * 74 * 73), &exponent);
+      d.multiplier.push_back(static_cast<int32_t>(std::ldexp(fraction, 31)));
+      d.shift.push_back(exponent);
+    }
+    return d;
+  }
   if (l.op != Op::kConv && l.op != Op::kFullyConnected) return d;
   const int kernel = l.op == Op::kConv ? l.kernel : 1;
   const kernels::WeightShape shape{l.out_c, kernel, kernel, l.in_c};
@@ -200,6 +236,24 @@ void Run(const Layer& l, LayerData& d, const KernelTable& table, WorkerPool* wor
       p.pad_top = p.pad_left = l.pad;
       p.workers = workers;
       (l.op == Op::kMaxPool ? table.max_pool2d : table.average_pool2d)(p, in, out);
+      break;
+    }
+    case Op::kLstm: {
+      kernels::LstmCellParams p;
+      p.input_size = l.in_c;
+      p.units = l.out_c;
+      p.input_zero_point = -5;
+      p.input_multiplier = p.recurrent_multiplier = d.multiplier.data();
+      p.input_shift = p.recurrent_shift = d.shift.data();
+      p.hidden_multiplier = 1 << 30;
+      p.hidden_shift = -22;
+      p.workers = workers;
+      kernels::PackedLayout input_layout;
+      kernels::PackedLayoutOf(kernels::WeightShape{4 * l.out_c, 1, 1, l.in_c}, &input_layout);
+      const kernels::LstmWeights w{d.weights.data(), d.weights.data() + size_t(4 * l.out_c) * size_t(l.in_c),
+                                   d.bias.data(), d.packed.data(), d.packed.data() + input_layout.total_bytes};
+      table.lstm_cell(p, d.input.data(), w, d.state.data(), reinterpret_cast<int16_t*>(d.state.data() + l.out_c),
+                      d.output.data());
       break;
     }
     case Op::kFullyConnected: {
@@ -305,7 +359,7 @@ int Main(int argc, char** argv) {
       kind_order.push_back(l.kind);
     }
     kind_macs[l.kind] += l.macs;
-    if (l.op == Op::kConv || l.op == Op::kFullyConnected) conv_fc_macs += l.macs;
+    if (l.op == Op::kConv || l.op == Op::kFullyConnected || l.op == Op::kLstm) conv_fc_macs += l.macs;
     nlohmann::json row = {{"name", l.name},
                           {"kind", l.kind},
                           {"macs", l.macs},
@@ -361,7 +415,7 @@ int Main(int argc, char** argv) {
     std::printf("\n");
   };
   for (const std::string& kind : kind_order) kind_row(kind, kind_macs[kind], kind_ms[kind]);
-  kind_row("**all layers** (conv + FC MACs)", conv_fc_macs, total_ms);
+  kind_row("**all layers** (conv + FC + LSTM MACs)", conv_fc_macs, total_ms);
   return 0;
 }
 

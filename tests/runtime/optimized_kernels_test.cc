@@ -308,6 +308,63 @@ TEST(OptimizedKernelsTest, WithoutPackedWeightsFallsBackToReference) {
   }
 }
 
+// LSTM cells over several steps (the state carried): random sizes, every cell format, gate
+// pre-activations from small to saturated.
+TEST(OptimizedKernelsTest, LstmCell) {
+  Random random(608);
+  for (int i = 0; i < 40; ++i) {
+    const int32_t k = random.Chance(0.3) ? random.Int(1, 20) : random.Int(1, 1100);
+    const int32_t units = random.Chance(0.3) ? random.Int(1, 8) : random.Int(1, 80);
+    const int32_t rows = 4 * units;
+    SCOPED_TRACE("K " + std::to_string(k) + " U " + std::to_string(units));
+    const std::vector<int8_t> wx = random.Int8s(size_t(rows) * size_t(k), -127, 127);
+    const std::vector<int8_t> wh = random.Int8s(size_t(rows) * size_t(units), -127, 127);
+    const std::vector<int32_t> bias = random.Int32s(size_t(rows), -300000, 300000);
+    std::vector<int32_t> in_mult, in_shift, rec_mult, rec_shift;
+    const double spread = random.Real(0.2, 30.0);  // gate pre-activations of about +-spread / 8
+    for (int32_t r = 0; r < rows; ++r) {
+      const testing::QuantizedMultiplier a =
+          testing::QuantizeMultiplier(spread * 4096 / (std::sqrt(double(k)) * 74 * 73) * random.Real(0.5, 1.5));
+      const testing::QuantizedMultiplier b =
+          testing::QuantizeMultiplier(spread * 4096 / (std::sqrt(double(units)) * 74 * 73) * random.Real(0.5, 1.5));
+      in_mult.push_back(a.multiplier);
+      in_shift.push_back(a.shift);
+      rec_mult.push_back(b.multiplier);
+      rec_shift.push_back(b.shift);
+    }
+    const testing::QuantizedMultiplier hidden = testing::QuantizeMultiplier(127.0 / 1073741824.0);
+    LstmCellParams params;
+    params.input_size = k;
+    params.units = units;
+    params.input_zero_point = random.Int(-128, 127);
+    params.hidden_zero_point = random.Int(-20, 20);
+    params.input_multiplier = in_mult.data();
+    params.input_shift = in_shift.data();
+    params.recurrent_multiplier = rec_mult.data();
+    params.recurrent_shift = rec_shift.data();
+    params.hidden_multiplier = hidden.multiplier;
+    params.hidden_shift = hidden.shift;
+    params.cell_integer_bits = random.Int(kMinCellIntegerBits, kMaxCellIntegerBits);
+    const std::vector<uint8_t> packed_x = Pack(wx, WeightShape{rows, 1, 1, k});
+    const std::vector<uint8_t> packed_h = Pack(wh, WeightShape{rows, 1, 1, units});
+    const LstmWeights weights{wx.data(), wh.data(), bias.data(), packed_x.data(), packed_h.data()};
+    for (const KernelTable* table : OptimizedTables()) {
+      SCOPED_TRACE(table->name);
+      std::vector<int8_t> h_ref(size_t(units), 0), h_opt(size_t(units), 0);
+      std::vector<int16_t> c_ref(size_t(units), 0), c_opt(size_t(units), 0);
+      for (int step = 0; step < 5; ++step) {
+        const std::vector<int8_t> x = random.Int8s(size_t(k));
+        std::vector<int8_t> out_ref(size_t(units) + 8, 9), out_opt(size_t(units) + 8, 9);
+        ReferenceKernels().lstm_cell(params, x.data(), weights, h_ref.data(), c_ref.data(), out_ref.data());
+        table->lstm_cell(params, x.data(), weights, h_opt.data(), c_opt.data(), out_opt.data());
+        ASSERT_EQ(out_ref, out_opt) << "step " << step;
+        ASSERT_EQ(h_ref, h_opt) << "step " << step;
+        ASSERT_EQ(c_ref, c_opt) << "step " << step;
+      }
+    }
+  }
+}
+
 struct PoolShape {
   int32_t in_h, in_w, channels, filter_h, filter_w, stride_h, stride_w, pad_top, pad_left, out_h, out_w;
 };

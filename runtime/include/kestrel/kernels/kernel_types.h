@@ -115,11 +115,16 @@ struct LstmCellParams {
   int32_t hidden_multiplier = 0;
   int32_t hidden_shift = 0;
   int32_t cell_integer_bits = 4;
+  WorkerPool* workers = nullptr;  // as in Conv2DParams
 };
 struct LstmWeights {
   const int8_t* input_weights = nullptr;      // [4U, K]
   const int8_t* recurrent_weights = nullptr;  // [4U, U]
   const int32_t* bias = nullptr;              // [4U]
+  // Optional BLOCKED_16X4 copies of the two matrices (as FullyConnectedParams::packed_weights);
+  // optimised tables need both and run the reference kernel otherwise.
+  const uint8_t* packed_input_weights = nullptr;
+  const uint8_t* packed_recurrent_weights = nullptr;
 };
 
 // Position: MBQM(position[i], position_multiplier, position_shift) metres in Q15.16.

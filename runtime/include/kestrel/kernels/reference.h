@@ -60,6 +60,10 @@ void FullyConnectedInt32(const FullyConnectedParams& params, const int8_t* input
                          const int32_t* bias, int32_t* output);
 void LstmCell(const LstmCellParams& params, const int8_t* x, const LstmWeights& weights, int8_t* h_state,
               int16_t* c_state, int8_t* h_out);
+// The second half of LstmCell, for kernels that compute the gate pre-activations themselves:
+// from pre[4U] (Q3.12, gate rows as in LstmCellParams) the new cell state (into c_state) and
+// hidden values (into h_out) of every unit; h_state is not touched.
+void LstmUpdateUnits(const LstmCellParams& params, const int16_t* pre, int16_t* c_state, int8_t* h_out);
 // position: 3 int32, orientation: 4 int32 (w, x, y, z), pose: kPoseOutputSize int32.
 void PoseOutput(const PoseOutputParams& params, const int32_t* position, const int32_t* orientation, int32_t* pose);
 

@@ -6,9 +6,10 @@
 //            from the build flags or, on Linux, from the kernel's hardware capabilities).
 //   others (Cortex-M7, ...): the reference kernels only.
 //
-// Every optimised table gives the reference table's bits for every input; it runs the reference
-// kernel for operators without packed weights (kestrel/kernels/packed_layout.h) and for the LSTM
-// cell and pose output.
+// Every optimised table gives the reference table's bits for every input. It has its own conv,
+// fully connected, LSTM cell (matrix-vector part) and pool kernels, and runs the reference kernel
+// for an operator without packed weights (kestrel/kernels/packed_layout.h), for copy_channels and
+// for the pose output.
 #ifndef KESTREL_KERNELS_SELECT_H_
 #define KESTREL_KERNELS_SELECT_H_
 

@@ -33,6 +33,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 
 #include "kernels/optimized/parallel.h"
 #include "kestrel/kernels/kernel_types.h"
@@ -98,7 +99,8 @@ inline void ComputeBlockConstants(const ConvProblem& p, int64_t block, int32_t z
   for (int32_t lane = 0; lane < kPackedBlockChannels; ++lane) {
     const int64_t o = lane < c->count ? first + lane : first;
     const int64_t q = r.count == 1 ? 0 : o;
-    c->bias[lane] = lane < c->count ? p.bias[o] - z * p.sums[o] : 0;
+    const int32_t bias = p.bias != nullptr ? p.bias[o] : 0;
+    c->bias[lane] = lane < c->count ? bias - z * p.sums[o] : 0;
     c->multiplier[lane] = r.multiplier[q];
     c->shift[lane] = r.shift[q];
   }
@@ -361,36 +363,90 @@ void Conv2D(const Conv2DParams& params, const ConstInt8View& input, const ConvFi
   RunConv<Isa, int8_t>(p, params.workers);
 }
 
-// A fully connected layer is the 1 x 1 convolution of a 1 x 1 x K input.
+// out[o] = requant(bias[o] + sum_k (input[k] - input_zero_point) * w[o][k]) for the
+// output_size x input_size matrix w packed at `packed` (bias may be nullptr: zeros), as the
+// 1 x 1 convolution of a 1 x 1 x K input.
+template <class Isa, typename Out>
+void MatrixVector(const int8_t* input, int32_t input_size, int32_t input_zero_point, const uint8_t* packed,
+                  const PackedLayout& layout, const int32_t* bias, int32_t output_size, const Requantization& requant,
+                  Out* output, WorkerPool* workers) {
+  ConvProblem p;
+  p.layout = layout;
+  p.input = input;
+  p.in_h = p.in_w = 1;
+  p.in_c = input_size;
+  p.in_pixel_stride = input_size;
+  p.dense_input = true;
+  p.kernel_h = p.kernel_w = 1;
+  p.stride_h = p.stride_w = 1;
+  p.input_zero_point = input_zero_point;
+  p.row_values = input_size;
+  p.weights = reinterpret_cast<const int8_t*>(packed);
+  p.sums = reinterpret_cast<const int32_t*>(packed + layout.sums_offset);
+  p.bias = bias;
+  p.out_c = output_size;
+  p.output = output;
+  p.out_h = p.out_w = 1;
+  p.out_pixel_stride = output_size;
+  p.requant = &requant;
+  RunConv<Isa, Out>(p, workers);
+}
+
 template <class Isa, typename Out>
 void FullyConnected(const FullyConnectedParams& params, const int8_t* input, const int8_t* weights, const int32_t* bias,
                     Out* output,
                     void (*reference)(const FullyConnectedParams&, const int8_t*, const int8_t*, const int32_t*,
                                       Out*)) {
-  ConvProblem p;
-  const WeightShape shape{params.output_size, 1, 1, params.input_size};
-  if (params.packed_weights == nullptr || !PackedLayoutOf(shape, &p.layout)) {
+  PackedLayout layout;
+  if (params.packed_weights == nullptr ||
+      !PackedLayoutOf(WeightShape{params.output_size, 1, 1, params.input_size}, &layout)) {
     reference(params, input, weights, bias, output);
     return;
   }
-  p.input = input;
-  p.in_h = p.in_w = 1;
-  p.in_c = params.input_size;
-  p.in_pixel_stride = params.input_size;
-  p.dense_input = true;
-  p.kernel_h = p.kernel_w = 1;
-  p.stride_h = p.stride_w = 1;
-  p.input_zero_point = params.input_zero_point;
-  p.row_values = params.input_size;
-  p.weights = reinterpret_cast<const int8_t*>(params.packed_weights);
-  p.sums = reinterpret_cast<const int32_t*>(params.packed_weights + p.layout.sums_offset);
-  p.bias = bias;
-  p.out_c = params.output_size;
-  p.output = output;
-  p.out_h = p.out_w = 1;
-  p.out_pixel_stride = params.output_size;
-  p.requant = &params.requant;
-  RunConv<Isa, Out>(p, params.workers);
+  MatrixVector<Isa>(input, params.input_size, params.input_zero_point, params.packed_weights, layout, bias,
+                    params.output_size, params.requant, output, params.workers);
+}
+
+// Gate rows (4 U) up to which the LSTM cell keeps its gate pre-activations on the stack
+// (10 bytes a row); larger cells run the reference kernel.
+constexpr int32_t kMaxLstmGateRows = 1024;
+
+// One LSTM step (docs/integer-arithmetic.md, "LSTM cell"): the two gate matrix-vector products
+// through the packed-weight path, each requantized per row to Q3.12 (MBQM without a clamp: an
+// int32 output of the whole range), summed and saturated to int16; then the reference's
+// element-wise update of every unit (reference::LstmUpdateUnits), which is scalar fixed point.
+template <class Isa>
+void LstmCell(const LstmCellParams& params, const int8_t* x, const LstmWeights& weights, int8_t* h_state,
+              int16_t* c_state, int8_t* h_out) {
+  const int32_t rows = 4 * params.units;
+  PackedLayout input_layout, recurrent_layout;
+  if (weights.packed_input_weights == nullptr || weights.packed_recurrent_weights == nullptr ||
+      rows > kMaxLstmGateRows || !PackedLayoutOf(WeightShape{rows, 1, 1, params.input_size}, &input_layout) ||
+      !PackedLayoutOf(WeightShape{rows, 1, 1, params.units}, &recurrent_layout)) {
+    reference::LstmCell(params, x, weights, h_state, c_state, h_out);
+    return;
+  }
+  Requantization requant;
+  requant.count = rows;
+  requant.output_zero_point = 0;
+  requant.output_min = INT32_MIN;
+  requant.output_max = INT32_MAX;
+  int32_t from_input[kMaxLstmGateRows], from_recurrent[kMaxLstmGateRows];
+  requant.multiplier = params.input_multiplier;
+  requant.shift = params.input_shift;
+  MatrixVector<Isa>(x, params.input_size, params.input_zero_point, weights.packed_input_weights, input_layout,
+                    weights.bias, rows, requant, from_input, params.workers);
+  requant.multiplier = params.recurrent_multiplier;
+  requant.shift = params.recurrent_shift;
+  MatrixVector<Isa>(h_state, params.units, params.hidden_zero_point, weights.packed_recurrent_weights, recurrent_layout,
+                    static_cast<const int32_t*>(nullptr), rows, requant, from_recurrent, params.workers);
+  int16_t pre[kMaxLstmGateRows];
+  for (int32_t r = 0; r < rows; ++r) {
+    const int64_t sum = int64_t{from_input[r]} + from_recurrent[r];
+    pre[r] = static_cast<int16_t>(sum < INT16_MIN ? INT16_MIN : (sum > INT16_MAX ? INT16_MAX : sum));
+  }
+  reference::LstmUpdateUnits(params, pre, c_state, h_out);
+  std::memcpy(h_state, h_out, static_cast<size_t>(params.units));
 }
 
 }  // namespace

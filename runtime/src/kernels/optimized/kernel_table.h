@@ -1,6 +1,6 @@
 // The kernel table of one ISA: the conv and FC driver and the pools over that ISA's primitives;
-// copy_channels (a memcpy per pixel), the LSTM cell and the pose output are the reference
-// kernels. Included by the kernels_*.cc files only.
+// the LSTM cell's matrix-vector products through the same driver; copy_channels (a memcpy per
+// pixel) and the pose output are the reference kernels. Included by the kernels_*.cc files only.
 #ifndef KESTREL_KERNELS_OPTIMIZED_KERNEL_TABLE_H_
 #define KESTREL_KERNELS_OPTIMIZED_KERNEL_TABLE_H_
 
@@ -35,7 +35,7 @@ constexpr KernelTable MakeKernelTable(const char* name) {
                      &reference::CopyChannels,
                      &FullyConnectedToInt8<Isa>,
                      &FullyConnectedToInt32<Isa>,
-                     &reference::LstmCell,
+                     &LstmCell<Isa>,
                      &reference::PoseOutput};
 }
 

@@ -2,6 +2,7 @@
 // "LSTM cell"): int8 input, weights and hidden state, int16 gates and cell state.
 #include <cstddef>
 #include <cstdint>
+#include <type_traits>
 
 #include "gemmlowp/fixedpoint/fixedpoint.h"
 #include "kestrel/kernels/reference.h"
@@ -45,60 +46,90 @@ int16_t GatePreActivation(const LstmCellParams& params, const int8_t* x, const i
 int32_t Logistic(int16_t pre) { return gemmlowp::logistic(GateInput::FromRaw(pre)).raw(); }
 int32_t Tanh(int16_t pre) { return gemmlowp::tanh(GateInput::FromRaw(pre)).raw(); }
 
-// One step for cell state Q(kCellIntegerBits).(15 - kCellIntegerBits). For unit u, with gate
-// rows u (input), U + u (forget), 2U + u (cell candidate), 3U + u (output):
+// The new state of one unit from its four gate pre-activations (Q3.12), for cell state
+// Q(kCellIntegerBits).(15 - kCellIntegerBits):
 //   c' = saturate_int16(RDBPOT(f * c, 15) + RDBPOT(i * g, 15 + kCellIntegerBits))
 //     (f * c has scale 2^-15 * s_c, i * g has 2^-30; both end at s_c = 2^(kCellIntegerBits - 15))
 //   h' = clamp(MBQM(o * tanh(c'), hidden_multiplier, hidden_shift) + hidden_zero_point, -128, 127)
 //     (o * tanh(c') has scale 2^-30; hidden_requant maps it to s_h)
-// All gates read the old h_state; the new h goes to h_out first and to h_state at the end.
+template <int kCellIntegerBits>
+void UpdateUnit(const LstmCellParams& params, int16_t pre_input, int16_t pre_forget, int16_t pre_candidate,
+                int16_t pre_output, int16_t* c, int8_t* h) {
+  using CellState = gemmlowp::FixedPoint<int16_t, kCellIntegerBits>;
+  const int32_t input_gate = Logistic(pre_input);
+  const int32_t forget_gate = Logistic(pre_forget);
+  const int32_t candidate = Tanh(pre_candidate);
+  const int32_t output_gate = Logistic(pre_output);
+
+  const int32_t kept = gemmlowp::RoundingDivideByPOT(forget_gate * *c, kGateFractionBits);
+  const int32_t added = gemmlowp::RoundingDivideByPOT(input_gate * candidate, kGateFractionBits + kCellIntegerBits);
+  const int16_t cell = SaturateToInt16(int64_t{kept} + added);
+  *c = cell;
+
+  const int32_t cell_tanh = gemmlowp::tanh(CellState::FromRaw(cell)).raw();
+  *h = static_cast<int8_t>(AddZeroPointAndClamp(
+      MultiplyByQuantizedMultiplier(output_gate * cell_tanh, params.hidden_multiplier, params.hidden_shift),
+      params.hidden_zero_point, INT8_MIN, INT8_MAX));
+}
+
+// One step: unit u's gate rows are u (input), U + u (forget), 2U + u (cell candidate) and
+// 3U + u (output). All gates read the old h_state; the new h goes to h_out first and to h_state
+// at the end.
 template <int kCellIntegerBits>
 void LstmCellStep(const LstmCellParams& params, const int8_t* x, const LstmWeights& weights, int8_t* h_state,
                   int16_t* c_state, int8_t* h_out) {
-  using CellState = gemmlowp::FixedPoint<int16_t, kCellIntegerBits>;
   const int32_t units = params.units;
   for (int32_t u = 0; u < units; ++u) {
-    const int32_t input_gate = Logistic(GatePreActivation(params, x, h_state, weights, u));
-    const int32_t forget_gate = Logistic(GatePreActivation(params, x, h_state, weights, units + u));
-    const int32_t candidate = Tanh(GatePreActivation(params, x, h_state, weights, 2 * units + u));
-    const int32_t output_gate = Logistic(GatePreActivation(params, x, h_state, weights, 3 * units + u));
-
-    const int32_t kept = gemmlowp::RoundingDivideByPOT(forget_gate * c_state[u], kGateFractionBits);
-    const int32_t added = gemmlowp::RoundingDivideByPOT(input_gate * candidate, kGateFractionBits + kCellIntegerBits);
-    const int16_t cell = SaturateToInt16(int64_t{kept} + added);
-    c_state[u] = cell;
-
-    const int32_t cell_tanh = gemmlowp::tanh(CellState::FromRaw(cell)).raw();
-    h_out[u] = static_cast<int8_t>(AddZeroPointAndClamp(
-        MultiplyByQuantizedMultiplier(output_gate * cell_tanh, params.hidden_multiplier, params.hidden_shift),
-        params.hidden_zero_point, INT8_MIN, INT8_MAX));
+    UpdateUnit<kCellIntegerBits>(params, GatePreActivation(params, x, h_state, weights, u),
+                                 GatePreActivation(params, x, h_state, weights, units + u),
+                                 GatePreActivation(params, x, h_state, weights, 2 * units + u),
+                                 GatePreActivation(params, x, h_state, weights, 3 * units + u), &c_state[u], &h_out[u]);
   }
   for (int32_t u = 0; u < units; ++u) h_state[u] = h_out[u];
+}
+
+// Calls step(std::integral_constant<int, B>()) for B = cell_integer_bits: gemmlowp's tanh of the
+// cell state is a template over it.
+template <typename Step>
+void WithCellIntegerBits(int32_t cell_integer_bits, Step&& step) {
+  static_assert(kMinCellIntegerBits == 0 && kMaxCellIntegerBits == 6, "the cases below instantiate 0..6");
+  switch (cell_integer_bits) {
+    case 0:
+      return step(std::integral_constant<int, 0>());
+    case 1:
+      return step(std::integral_constant<int, 1>());
+    case 2:
+      return step(std::integral_constant<int, 2>());
+    case 3:
+      return step(std::integral_constant<int, 3>());
+    case 4:
+      return step(std::integral_constant<int, 4>());
+    case 5:
+      return step(std::integral_constant<int, 5>());
+    case 6:
+      return step(std::integral_constant<int, 6>());
+    default:
+      return;  // the verifier rejects every other value (reference.h)
+  }
 }
 
 }  // namespace
 
 void LstmCell(const LstmCellParams& params, const int8_t* x, const LstmWeights& weights, int8_t* h_state,
               int16_t* c_state, int8_t* h_out) {
-  static_assert(kMinCellIntegerBits == 0 && kMaxCellIntegerBits == 6, "the cases below instantiate 0..6");
-  switch (params.cell_integer_bits) {
-    case 0:
-      return LstmCellStep<0>(params, x, weights, h_state, c_state, h_out);
-    case 1:
-      return LstmCellStep<1>(params, x, weights, h_state, c_state, h_out);
-    case 2:
-      return LstmCellStep<2>(params, x, weights, h_state, c_state, h_out);
-    case 3:
-      return LstmCellStep<3>(params, x, weights, h_state, c_state, h_out);
-    case 4:
-      return LstmCellStep<4>(params, x, weights, h_state, c_state, h_out);
-    case 5:
-      return LstmCellStep<5>(params, x, weights, h_state, c_state, h_out);
-    case 6:
-      return LstmCellStep<6>(params, x, weights, h_state, c_state, h_out);
-    default:
-      return;  // the verifier rejects every other value (reference.h)
-  }
+  WithCellIntegerBits(params.cell_integer_bits, [&](auto bits) {
+    LstmCellStep<decltype(bits)::value>(params, x, weights, h_state, c_state, h_out);
+  });
+}
+
+void LstmUpdateUnits(const LstmCellParams& params, const int16_t* pre, int16_t* c_state, int8_t* h_out) {
+  const int32_t units = params.units;
+  WithCellIntegerBits(params.cell_integer_bits, [&](auto bits) {
+    for (int32_t u = 0; u < units; ++u) {
+      UpdateUnit<decltype(bits)::value>(params, pre[u], pre[units + u], pre[2 * units + u], pre[3 * units + u],
+                                        &c_state[u], &h_out[u]);
+    }
+  });
 }
 
 }  // namespace kestrel::kernels::reference
