@@ -289,6 +289,7 @@ int Main(int argc, char** argv) {
   std::vector<int> thread_counts = {1, 2};
   bool with_reference = false;
   bool json = false;
+  std::string only;
   app.add_option("--reps", reps, "timed runs per layer and configuration (medians are reported)")
       ->check(CLI::Range(1, 100000));
   app.add_option("--threads", thread_counts, "thread counts to measure the optimised tables with")
@@ -296,6 +297,7 @@ int Main(int argc, char** argv) {
       ->check(CLI::Range(1, 256));
   app.add_flag("--reference", with_reference, "also time the reference kernels (3 runs per layer; slow)");
   app.add_flag("--json", json, "print JSON instead of markdown");
+  app.add_option("--only", only, "time only the layers whose name contains this text");
   CLI11_PARSE(app, argc, argv);
 
   std::map<int, std::unique_ptr<tools::ThreadPool>> pools;
@@ -312,7 +314,10 @@ int Main(int argc, char** argv) {
     }
   }
 
-  const std::vector<Layer> layers = GoogLeNetLayers();
+  std::vector<Layer> layers;
+  for (const Layer& l : GoogLeNetLayers()) {
+    if (l.name.find(only) != std::string::npos) layers.push_back(l);
+  }
   std::mt19937 rng(2024);
   // ms[layer][config]
   std::vector<std::vector<double>> ms(layers.size(), std::vector<double>(configs.size(), 0));

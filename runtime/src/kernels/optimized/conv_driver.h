@@ -190,14 +190,17 @@ void FillPanelRow(const ConvProblem& p, int64_t oy, int64_t ox, int64_t k_begin,
   if (k_begin == 0 && k_end == p.layout.depth && p.dense_input && y0 >= 0 && y0 + p.kernel_h <= p.in_h && x0 >= 0 &&
       x0 + p.kernel_w <= p.in_w) {
     // The whole window inside a dense input (most pixels): one contiguous run per kernel row.
-    // Where the input goes on, the row's padding (weights 0) is filled by copying the next input
-    // values along instead of zeros: one copy per row (the 3-channel stem's 21 -> 24).
+    // Where the input and the panel row go on far enough, each run is copied in whole vectors
+    // (Isa::CopyToPanelRounded), running into the row's zero-weight padding and the start of the
+    // next run, which its own copy then overwrites: no masked or scalar tail per row.
     const int8_t* row = p.input + (y0 * p.in_w + x0) * p.in_c;
     const ptrdiff_t input_row = ptrdiff_t{p.in_w} * p.in_c;
-    const bool run_on = ((y0 + p.kernel_h - 1) * p.in_w + x0) * p.in_c + row_depth <= input_row * p.in_h;
+    const int64_t rounded = (p.row_values + Isa::kCopyGranule - 1) / Isa::kCopyGranule * Isa::kCopyGranule;
+    const bool rounded_fits = ((y0 + p.kernel_h - 1) * p.in_w + x0) * p.in_c + rounded <= input_row * p.in_h &&
+                              (p.kernel_h - 1) * row_depth + rounded <= Isa::kPanelStride;
     for (int64_t ky = 0; ky < p.kernel_h; ++ky, row += input_row, out += row_depth) {
-      if (run_on) {
-        Isa::CopyToPanel(out, row, row_depth);
+      if (rounded_fits) {
+        Isa::CopyToPanelRounded(out, row, p.row_values);
       } else {
         Isa::CopyToPanel(out, row, p.row_values);
         Isa::FillPanel(out + p.row_values, typename Isa::PanelElement{0}, row_depth - p.row_values);

@@ -40,6 +40,15 @@ struct Avx2 {
     }
     for (; i < n; ++i) dst[i] = src[i];
   }
+  // CopyToPanel of round_up(n, kCopyGranule) values, in whole vectors (the caller makes sure
+  // that many can be read and written).
+  static constexpr int64_t kCopyGranule = 16;
+  static void CopyToPanelRounded(PanelElement* dst, const int8_t* src, int64_t n) {
+    for (int64_t i = 0; i < n; i += 16) {
+      const __m128i bytes = _mm_loadu_si128(reinterpret_cast<const __m128i*>(src + i));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + i), _mm256_cvtepi8_epi16(bytes));
+    }
+  }
   static void FillPanel(PanelElement* dst, PanelElement value, int64_t n) {
     const __m256i v = _mm256_set1_epi16(value);
     int64_t i = 0;

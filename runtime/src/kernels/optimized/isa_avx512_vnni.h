@@ -30,7 +30,7 @@ struct Avx512Vnni {
   static constexpr int32_t kTileBlocks = 4;
   static constexpr int32_t kTilePixels = 6;
   // 2048 depth values plus one cache line, so that the 6 rows do not all map to the same L1 sets.
-  static constexpr int64_t kPanelStride = 2048 + 64;
+  static constexpr int64_t kPanelStride = 2048 + 192 + 16;
 
   static PanelElement ToPanel(int8_t x) { return static_cast<uint8_t>(static_cast<uint8_t>(x) ^ 0x80u); }
 
@@ -45,6 +45,16 @@ struct Avx512Vnni {
     if (i < n) {
       const __mmask64 mask = FirstBytes(n - i);
       _mm512_mask_storeu_epi8(dst + i, mask, _mm512_xor_si512(_mm512_maskz_loadu_epi8(mask, src + i), flip));
+    }
+  }
+  // CopyToPanel of round_up(n, kCopyGranule) values, in whole vectors (the caller makes sure
+  // that many can be read and written).
+  static constexpr int64_t kCopyGranule = 32;
+  static void CopyToPanelRounded(PanelElement* dst, const int8_t* src, int64_t n) {
+    const __m256i flip = _mm256_set1_epi8(static_cast<char>(0x80));
+    for (int64_t i = 0; i < n; i += 32) {
+      const __m256i x = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(src + i));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + i), _mm256_xor_si256(x, flip));
     }
   }
   static void FillPanel(PanelElement* dst, PanelElement value, int64_t n) {

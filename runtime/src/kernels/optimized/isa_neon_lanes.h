@@ -27,6 +27,12 @@ struct NeonLanes {
   static void CopyToPanel(PanelElement* dst, const int8_t* src, int64_t n) {
     std::memcpy(dst, src, static_cast<size_t>(n));
   }
+  // CopyToPanel of round_up(n, kCopyGranule) values, in whole vectors (the caller makes sure
+  // that many can be read and written).
+  static constexpr int64_t kCopyGranule = 16;
+  static void CopyToPanelRounded(PanelElement* dst, const int8_t* src, int64_t n) {
+    for (int64_t i = 0; i < n; i += 16) vst1q_s8(dst + i, vld1q_s8(src + i));
+  }
   static void FillPanel(PanelElement* dst, PanelElement value, int64_t n) {
     std::memset(dst, value, static_cast<size_t>(n));
   }
