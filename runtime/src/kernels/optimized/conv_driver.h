@@ -83,9 +83,9 @@ struct ConvProblem {
 // Per block of 16 output channels: the folded bias and the lanes' requantization pairs.
 // Channels past O get harmless in-range values; their results are never stored.
 struct BlockConstants {
-  alignas(64) int32_t bias[kPackedBlockChannels];
-  alignas(64) int32_t multiplier[kPackedBlockChannels];
-  alignas(64) int32_t shift[kPackedBlockChannels];
+  int32_t bias[kPackedBlockChannels];
+  int32_t multiplier[kPackedBlockChannels];
+  int32_t shift[kPackedBlockChannels];
   int32_t count = 0;  // real channels
 };
 
