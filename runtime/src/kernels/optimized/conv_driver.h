@@ -1,5 +1,5 @@
-// The optimised convolution and fully connected layer, written once for every ISA (gemmlowp's
-// pattern): this file holds the algorithm (work split, im2col panels, depth chunks, the output
+// The optimised convolution, fully connected layer and LSTM gate products, written once for
+// every ISA (gemmlowp's pattern): this file holds the algorithm (work split, im2col panels, depth chunks, the output
 // pipeline) and each isa_*.h supplies the primitives (panel conversion, the multiply-accumulate
 // micro-kernel, requantization lanes, stores). Included only by the per-ISA kernels_*.cc files,
 // which are compiled with that ISA's flags.
@@ -13,8 +13,8 @@
 // product instruction wants unsigned bytes: x + 128 = x ^ 0x80 fits uint8, else 0) and sum[o]
 // is the packed layout's channel sum. Weights that pad the layout are zero, so what the panel
 // holds at those depths never matters. Every term is an integer and int32 addition is exact
-// under the verifier's accumulator bound (|bias| + Kp * 255 * 128 < 2^31, which also bounds
-// (z + d) * sum[o]), in any order: every ISA, every tile size and every thread split gives the
+// under the verifier's accumulator bound (|bias| + K * 255 * 128 < 2^31 for the K = KH * KW * I
+// real depths, which also bounds (z + d) * sum[o] and the sum itself), in any order: every ISA, every tile size and every thread split gives the
 // reference's accumulator, and the requantization lanes reproduce MultiplyByQuantizedMultiplier
 // bit for bit.
 //
