@@ -340,7 +340,8 @@ int Main(int argc, char** argv) {
   progress.Finish();
 
   std::vector<PeakResult> peaks;
-  for (const int threads : thread_counts) peaks.push_back(MeasureVnniPeak(threads, 0.2, 7));
+  // Runs of about 2 ms, like the kernels' runs, so that both see a shared machine alike.
+  for (const int threads : thread_counts) peaks.push_back(MeasureVnniPeak(threads, 0.002, 101));
   const double peak1 = peaks.empty() ? 0 : peaks[0].gmacs_per_second;
 
   nlohmann::json out;
