@@ -26,6 +26,9 @@ include(KestrelTesting)
 
 add_subdirectory(schema)
 add_subdirectory(runtime)
+if(KESTREL_BUILD_TESTS OR NOT KESTREL_RUNTIME_ONLY)
+  add_subdirectory(tools/thread_pool)  # the host's WorkerPool, for tools and the threaded-kernel tests
+endif()
 # In KESTREL_RUNTIME_ONLY builds trainer/ contributes only its libtorch-free model writers (the
 # runtime tests build their models with them).
 add_subdirectory(trainer)

@@ -1,6 +1,7 @@
 # The desktop trainer. Targets are split so that few translation units include libtorch:
 #   kestrel_progress          - progress lines for long work
 #   kestrel_model_spec        - the GoogLeNet architecture as data
+#   kestrel_packed_weights_writer - packed weight copies for the optimised kernels
 #   kestrel_model_builder     - writes model files (FlatBuffers object API)
 #   kestrel_test_model        - random-weight models with realistic activations
 #   kestrel_integer_reference - the integer reference and golden vectors
@@ -19,10 +20,16 @@ add_library(kestrel_model_spec STATIC model/googlenet_spec.cc model/head_kind.cc
 target_include_directories(kestrel_model_spec PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_model_spec PRIVATE kestrel_warnings)
 
+# Adds BLOCKED_16X4 weight copies (the optimised kernels' layout) to a model being written.
+add_library(kestrel_packed_weights_writer STATIC export/packed_weights_writer.cc)
+target_include_directories(kestrel_packed_weights_writer PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_packed_weights_writer PUBLIC kestrel_runtime kestrel_schema PRIVATE kestrel_warnings)
+
 # Verifies every file with the runtime before handing it out.
 add_library(kestrel_model_builder STATIC export/model_builder.cc export/model_file.cc)
 target_include_directories(kestrel_model_builder PUBLIC "${PROJECT_SOURCE_DIR}")
-target_link_libraries(kestrel_model_builder PUBLIC kestrel_runtime kestrel_schema PRIVATE kestrel_warnings)
+target_link_libraries(kestrel_model_builder PUBLIC kestrel_runtime kestrel_schema
+  PRIVATE kestrel_packed_weights_writer kestrel_warnings)
 
 add_library(kestrel_test_model STATIC export/test_model.cc)
 target_include_directories(kestrel_test_model PUBLIC "${PROJECT_SOURCE_DIR}")

@@ -19,3 +19,15 @@ add_test(NAME runtime_nm_check
   COMMAND "${CMAKE_COMMAND}" -DNM=${CMAKE_NM} -DARCHIVE=$<TARGET_FILE:kestrel_runtime>
           -P "${CMAKE_CURRENT_SOURCE_DIR}/nm_check.cmake")
 set_tests_properties(runtime_nm_check PROPERTIES LABELS runtime)
+kestrel_add_gtest(runtime_optimized_kernels_test
+  SOURCES optimized_kernels_test.cc
+  LIBS kestrel_runtime kestrel_thread_pool
+  LABELS runtime)
+kestrel_add_gtest(runtime_packed_weights_test
+  SOURCES packed_weights_test.cc
+  LIBS kestrel_runtime
+  LABELS runtime)
+add_test(NAME runtime_isa_objects_define_only_their_table
+  COMMAND "${CMAKE_COMMAND}" -DNM=${CMAKE_NM} "-DOBJECTS=$<TARGET_OBJECTS:kestrel_runtime>"
+          -P "${CMAKE_CURRENT_SOURCE_DIR}/isa_objects_check.cmake")
+set_tests_properties(runtime_isa_objects_define_only_their_table PROPERTIES LABELS runtime)

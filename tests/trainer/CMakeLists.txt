@@ -1,4 +1,8 @@
 # Model writers (no libtorch).
+kestrel_add_gtest(trainer_packed_weights_writer_test
+  SOURCES packed_weights_writer_test.cc
+  LIBS kestrel_packed_weights_writer
+  LABELS trainer)
 kestrel_add_gtest(trainer_model_builder_test
   SOURCES model_builder_test.cc
   LIBS kestrel_model_builder kestrel_test_model
