@@ -1,6 +1,7 @@
 # The desktop trainer. Targets are split so that few translation units include libtorch:
 #   kestrel_progress          - progress lines for long work
 #   kestrel_model_spec        - the GoogLeNet architecture as data
+#   kestrel_input_config      - the network input and its folded normalisation
 #   kestrel_packed_weights_writer - packed weight copies for the optimised kernels
 #   kestrel_model_builder     - writes model files (FlatBuffers object API)
 #   kestrel_test_model        - random-weight models with realistic activations
@@ -25,10 +26,15 @@ add_library(kestrel_packed_weights_writer STATIC export/packed_weights_writer.cc
 target_include_directories(kestrel_packed_weights_writer PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_packed_weights_writer PUBLIC kestrel_runtime kestrel_schema PRIVATE kestrel_warnings)
 
+# The network input: size, normalisation and its fold into the runtime's preprocessing.
+add_library(kestrel_input_config STATIC data/input_config.cc)
+target_include_directories(kestrel_input_config PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_input_config PUBLIC kestrel_runtime PRIVATE kestrel_warnings)
+
 # Verifies every file with the runtime before handing it out.
-add_library(kestrel_model_builder STATIC export/model_builder.cc export/model_file.cc)
+add_library(kestrel_model_builder STATIC export/model_builder.cc export/model_file.cc export/input_spec.cc)
 target_include_directories(kestrel_model_builder PUBLIC "${PROJECT_SOURCE_DIR}")
-target_link_libraries(kestrel_model_builder PUBLIC kestrel_runtime kestrel_schema
+target_link_libraries(kestrel_model_builder PUBLIC kestrel_runtime kestrel_schema kestrel_input_config
   PRIVATE kestrel_packed_weights_writer kestrel_warnings)
 
 add_library(kestrel_test_model STATIC export/test_model.cc)
@@ -50,10 +56,10 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_link_libraries(kestrel_geometry PUBLIC Eigen3::Eigen PRIVATE kestrel_warnings)
 
   # Dataset loaders, input configuration, batch loader (OpenCV + runtime preprocessing).
-  add_library(kestrel_data STATIC data/dataset.cc data/input_config.cc data/batch_loader.cc)
+  add_library(kestrel_data STATIC data/dataset.cc data/batch_loader.cc)
   target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_data
-    PUBLIC kestrel_geometry kestrel_runtime
+    PUBLIC kestrel_geometry kestrel_input_config kestrel_runtime
     PRIVATE opencv_core opencv_imgproc opencv_imgcodecs Threads::Threads kestrel_warnings)
 
   # Metrics, baselines, per-frame CSV, plots.

@@ -25,6 +25,7 @@
 #include "kestrel/kernels/reference.h"
 #include "kestrel/model.h"
 #include "tools/bench/bench_frames.h"
+#include "trainer/export/input_spec.h"
 #include "trainer/export/model_builder.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/onnx_export.h"
@@ -218,19 +219,21 @@ TEST_P(OnnxExportTest, QdqOnnxIsValidAndCarriesKestrelsQuantization) {
 // Kestrel's shape (floor mode with a longer end padding) so every peer computes Kestrel's windows.
 TEST(OnnxExport, CeilPoolWhoseLastWindowStartsInThePaddingKeepsKestrelsShape) {
   exporter::ModelBuilder builder;
-  const exporter::FoldedNormalization folded = exporter::FoldNormalization({0.5f, 0.5f, 0.5f}, {0.25f, 0.25f, 0.25f});
-  fb::InputSpecT spec;
-  spec.width = spec.height = 5;
-  spec.pixel_multiplier_q16 = folded.pixel_multiplier_q16;
-  spec.pixel_offset_q16 = folded.pixel_offset_q16;
-  const int input =
-      builder.AddActivation("input", fb::ElementType::INT8, {1, 5, 5, 3}, folded.scale, folded.zero_point);
+  data::InputConfig config;
+  config.width = config.height = 5;
+  config.mean = {0.5f, 0.5f, 0.5f};
+  config.std_dev = {0.25f, 0.25f, 0.25f};
+  config.quantization = data::FitInputQuantization(config.mean, config.std_dev);
+  const fb::InputSpecT spec = exporter::MakeInputSpec(config);
+  const int input = builder.AddActivation("input", fb::ElementType::INT8, {1, 5, 5, 3}, config.quantization.scale,
+                                          config.quantization.zero_point);
   builder.SetInput(spec, input);
-  const int pool = builder.AddActivation("pool", fb::ElementType::INT8, {1, 3, 3, 3}, folded.scale, folded.zero_point);
+  const int pool = builder.AddActivation("pool", fb::ElementType::INT8, {1, 3, 3, 3}, config.quantization.scale,
+                                         config.quantization.zero_point);
   builder.AddPool2D(Stage::kBackbone, "pool", fb::PoolKind::MAXIMUM, input, pool, 2, 2,
                     exporter::WindowGeometry::Square(2, 1), true);
-  const int feature =
-      builder.AddActivation("avgpool", fb::ElementType::INT8, {1, 1, 1, 3}, folded.scale, folded.zero_point);
+  const int feature = builder.AddActivation("avgpool", fb::ElementType::INT8, {1, 1, 1, 3}, config.quantization.scale,
+                                            config.quantization.zero_point);
   builder.AddPool2D(Stage::kBackbone, "avgpool", fb::PoolKind::AVERAGE, pool, feature, 3, 3, exporter::WindowGeometry(),
                     false);
   builder.SetFeatureTensor(feature);
@@ -274,7 +277,7 @@ TEST(OnnxExport, CeilPoolWhoseLastWindowStartsInThePaddingKeepsKestrelsShape) {
   peers::OpenCvPeer opencv("opencv", WriteOnnx(edge, OnnxFlavour::kFloat, "ceil_edge_float.onnx"), 1,
                            peers::MakePeerInput(kestrel.model(), q));
   const peers::Tensors ours = kestrel.Outputs(), theirs = opencv.Outputs();
-  EXPECT_LE(MaxAbsDifference(ours.at("feature"), theirs.at("feature")), 1.0001 * folded.scale);
+  EXPECT_LE(MaxAbsDifference(ours.at("feature"), theirs.at("feature")), 1.0001 * config.quantization.scale);
 }
 
 std::string SourceDir() {

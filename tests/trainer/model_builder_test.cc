@@ -1,6 +1,7 @@
 // The model writer: requantization multipliers, the folded input normalisation (checked through
 // the runtime's own preprocessing), alignment, atomic files, and the verification on Finish.
 #include "trainer/export/model_builder.h"
+#include "trainer/export/input_spec.h"
 
 #include <gtest/gtest.h>
 
@@ -48,34 +49,28 @@ TEST(QuantizeMultiplier, RejectsWhatTheRuntimeCannotRepresent) {
   EXPECT_THROW(QuantizeMultiplier(std::ldexp(1.0, -40)), std::invalid_argument);
 }
 
-// A flat frame of value p, through the runtime's preprocessing with the folded arrays, gives
-// the normalised value quantized with the folded scale and zero point (within rounding).
-TEST(FoldNormalization, PreprocessingSeesTheNormalisedPixels) {
-  const std::vector<float> mean = {0.485f, 0.456f, 0.406f}, std = {0.229f, 0.224f, 0.225f};
-  const FoldedNormalization folded = FoldNormalization(mean, std);
-  InputTransform transform;
-  transform.width = transform.height = 4;
+// The model's input spec carries the one fold of the training input (data::MakeInputTransform).
+TEST(MakeInputSpec, CopiesTheFoldedTransform) {
+  data::InputConfig config;
+  config.width = 96;
+  config.height = 64;
+  config.resize = data::InputResize::kCrop;
+  const fb::InputSpecT spec = MakeInputSpec(config);
+  const InputTransform transform = data::MakeInputTransform(config);
+  EXPECT_EQ(spec.width, 96);
+  EXPECT_EQ(spec.height, 64);
+  EXPECT_EQ(spec.resize, fb::ResizeMode::CENTER_CROP);
+  EXPECT_EQ(spec.resize_shorter_side, transform.resize_shorter_side);
+  ASSERT_EQ(spec.pixel_multiplier_q16.size(), 3u);
   for (int c = 0; c < 3; ++c) {
-    transform.pixel_multiplier_q16[c] = folded.pixel_multiplier_q16[size_t(c)];
-    transform.pixel_offset_q16[c] = folded.pixel_offset_q16[size_t(c)];
+    EXPECT_EQ(spec.pixel_multiplier_q16[size_t(c)], transform.pixel_multiplier_q16[c]);
+    EXPECT_EQ(spec.pixel_offset_q16[size_t(c)], transform.pixel_offset_q16[c]);
+    EXPECT_EQ(spec.mean[size_t(c)], config.mean[size_t(c)]);
+    EXPECT_EQ(spec.std[size_t(c)], config.std_dev[size_t(c)]);
   }
-  for (int p = 0; p < 256; ++p) {
-    std::vector<uint8_t> pixels(4 * 4 * 3, static_cast<uint8_t>(p));
-    Frame frame;
-    frame.pixels = pixels.data();
-    frame.size_bytes = pixels.size();
-    frame.width = frame.height = 4;
-    frame.stride_bytes = 12;
-    std::vector<int8_t> out(48);
-    ASSERT_TRUE(Preprocess(frame, transform, CropOffset(), out.data(), out.size()).ok());
-    for (int c = 0; c < 3; ++c) {
-      const double real = (p / 255.0 - mean[size_t(c)]) / std[size_t(c)];
-      const double expected = real / folded.scale + folded.zero_point;
-      EXPECT_NEAR(out[size_t(c)], expected, 0.51) << "pixel " << p << " channel " << c;
-      EXPECT_GE(expected, -128.5);  // the folded range holds every pixel value
-      EXPECT_LE(expected, 127.5);
-    }
-  }
+  config.order = ChannelOrder::kGray;
+  EXPECT_EQ(MakeInputSpec(config).color_order, fb::ColorOrder::GRAY);
+  EXPECT_EQ(MakeInputSpec(config).pixel_multiplier_q16.size(), 1u);
 }
 
 TEST(ModelFile, AtomicWriteAndAlignedRead) {

@@ -63,28 +63,6 @@ QuantizedMultiplier QuantizeMultiplier(double real_multiplier) {
   return {static_cast<int32_t>(multiplier), exponent};
 }
 
-FoldedNormalization FoldNormalization(const std::vector<float>& mean, const std::vector<float>& std) {
-  if (mean.empty() || mean.size() != std.size() || mean.size() > 3) {
-    throw std::invalid_argument("FoldNormalization: need 1 or 3 means and as many stds");
-  }
-  double lo = 0.0, hi = 0.0;  // the range includes 0 so the zero point is representable
-  for (size_t c = 0; c < mean.size(); ++c) {
-    if (!(std[c] > 0.0f)) throw std::invalid_argument("FoldNormalization: std must be positive");
-    lo = std::min(lo, -double(mean[c]) / std[c]);
-    hi = std::max(hi, (1.0 - mean[c]) / std[c]);
-  }
-  FoldedNormalization folded;
-  folded.scale = static_cast<float>((hi - lo) / 255.0);
-  folded.zero_point = static_cast<int32_t>(std::clamp<long>(std::lround(-128.0 - lo / folded.scale), -128, 127));
-  for (size_t c = 0; c < mean.size(); ++c) {
-    const double per_step = double(std[c]) * folded.scale;
-    folded.pixel_multiplier_q16.push_back(static_cast<int32_t>(std::lround(65536.0 / (255.0 * per_step))));
-    folded.pixel_offset_q16.push_back(
-        static_cast<int32_t>(std::lround(65536.0 * (folded.zero_point - double(mean[c]) / per_step))));
-  }
-  return folded;
-}
-
 uint32_t WeightsCrc(const fb::ModelT& model) {
   uint32_t crc = 0;
   for (const auto& buffer : model.buffers) {

@@ -30,20 +30,6 @@ struct QuantizedMultiplier {
 };
 QuantizedMultiplier QuantizeMultiplier(double real_multiplier);
 
-// Mean/std normalisation folded into the input: the network sees x = (p / 255 - mean[c]) / std[c]
-// for an 8-bit pixel p, quantized with one scale and zero point chosen so that the whole range of
-// x over every channel and every p fits int8. Then per channel
-//   q = round(p * pixel_multiplier_q16[c] / 2^16 + pixel_offset_q16[c] / 2^16)
-// with pixel_multiplier = 2^16 / (255 * std[c] * scale) and
-// pixel_offset = 2^16 * (zero_point - mean[c] / (std[c] * scale)) (preprocess.h).
-struct FoldedNormalization {
-  float scale = 0;
-  int32_t zero_point = 0;
-  std::vector<int32_t> pixel_multiplier_q16;
-  std::vector<int32_t> pixel_offset_q16;
-};
-FoldedNormalization FoldNormalization(const std::vector<float>& mean, const std::vector<float>& std);
-
 // Geometry of a convolution or pool window.
 struct WindowGeometry {
   int32_t stride_h = 1;

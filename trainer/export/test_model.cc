@@ -11,6 +11,8 @@
 #include "kestrel/kernels/reference.h"
 #include "kestrel/output_shapes.h"
 #include "kestrel/preprocess.h"
+#include "trainer/data/input_config.h"
+#include "trainer/export/input_spec.h"
 #include "trainer/export/model_builder.h"
 #include "trainer/util/progress.h"
 
@@ -22,9 +24,6 @@ constexpr double kRegressorScale = 1.0 / (1 << 20);
 constexpr int32_t kCellIntegerBits = 4;
 constexpr float kHiddenScale = 1.0f / 128;  // h = o * tanh(c) lies in (-1, 1)
 constexpr int64_t kAccumulatorLimit = int64_t{1} << 31;
-
-const std::vector<float> kImageNetMean = {0.485f, 0.456f, 0.406f};
-const std::vector<float> kImageNetStd = {0.229f, 0.224f, 0.225f};
 
 // The range of real values seen at a layer's output.
 struct Range {
@@ -223,19 +222,12 @@ class Generator {
   Activation MakeInput() {
     const int side = options_.input_size;
     if (side < 1 || side > kMaxImageSide) throw std::invalid_argument("test model: bad input size");
-    const FoldedNormalization folded = FoldNormalization(kImageNetMean, kImageNetStd);
-    fb::InputSpecT spec;
-    spec.width = spec.height = side;
-    spec.channels = 3;
-    spec.color_order = fb::ColorOrder::RGB;
-    spec.resize = fb::ResizeMode::WHOLE_VIEW;
-    spec.pixel_multiplier_q16 = folded.pixel_multiplier_q16;
-    spec.pixel_offset_q16 = folded.pixel_offset_q16;
-    spec.mean = kImageNetMean;
-    spec.std = kImageNetStd;
+    data::InputConfig config;  // ImageNet normalisation, whole view, RGB
+    config.width = config.height = side;
+    const fb::InputSpecT spec = MakeInputSpec(config);
     Activation input;
-    input.tensor =
-        builder_.AddActivation("input", fb::ElementType::INT8, {1, side, side, 3}, folded.scale, folded.zero_point);
+    input.tensor = builder_.AddActivation("input", fb::ElementType::INT8, {1, side, side, 3}, config.quantization.scale,
+                                          config.quantization.zero_point);
     builder_.SetInput(spec, input.tensor);
 
     // One random RGB frame through the runtime's own preprocessing.
@@ -248,12 +240,7 @@ class Generator {
     frame.width = frame.height = side;
     frame.stride_bytes = side * 3;
     frame.format = PixelFormat::kRgb888;
-    InputTransform transform;
-    transform.width = transform.height = side;
-    for (int c = 0; c < 3; ++c) {
-      transform.pixel_multiplier_q16[c] = folded.pixel_multiplier_q16[size_t(c)];
-      transform.pixel_offset_q16[c] = folded.pixel_offset_q16[size_t(c)];
-    }
+    const InputTransform transform = data::MakeInputTransform(config);
     input.height = input.width = side;
     input.channels = 3;
     input.values.resize(pixels.size());
