@@ -25,3 +25,10 @@ kestrel_add_gtest(tools_thread_pool_test
   SOURCES thread_pool_test.cc
   LIBS kestrel_thread_pool
   LABELS tools)
+# train -> export -> compare on real frames: 0 mismatched values.
+kestrel_add_gtest(tools_export_compare_test
+  SOURCES export_compare_test.cc
+  LIBS nlohmann_json::nlohmann_json
+  LABELS tools
+  TIMEOUT 600)
+add_dependencies(tools_export_compare_test kestrel)

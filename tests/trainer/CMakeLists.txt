@@ -26,3 +26,8 @@ kestrel_add_gtest(trainer_model_test SOURCES model_test.cc pretrained_test.cc
 target_precompile_headers(trainer_model_test REUSE_FROM kestrel_model)
 kestrel_add_gtest(trainer_train_test SOURCES train_test.cc LIBS kestrel_train LABELS trainer TIMEOUT 600)
 target_precompile_headers(trainer_train_test REUSE_FROM kestrel_model)
+
+# Export side: the integer reference and golden vectors (no libtorch), calibration.
+kestrel_add_gtest(trainer_integer_reference_test SOURCES integer_reference_test.cc
+  LIBS kestrel_integer_reference kestrel_test_model LABELS trainer)
+kestrel_add_gtest(trainer_calibration_test SOURCES calibration_test.cc LIBS kestrel_export LABELS trainer)
