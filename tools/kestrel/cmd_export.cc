@@ -2,11 +2,15 @@
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "tools/kestrel/commands.h"
 #include "trainer/export/exporter.h"
+#include "trainer/export/model_file.h"
+#include "trainer/export/onnx_export.h"
 
 namespace kestrel::tools {
 namespace {
@@ -16,17 +20,34 @@ struct ExportArgs {
   std::string calibration_data;
   std::string out;
   std::string calibration = "percentile";
+  std::string onnx_float;
+  std::string onnx_qdq;
   exporter::ExportOptions options;
   bool json_output = false;
 };
+
+// The exported model as ONNX too (trainer/export/onnx_export.h), for other runtimes.
+void WriteOnnxCopies(const ExportArgs& args, nlohmann::json* j) {
+  if (args.onnx_float.empty() && args.onnx_qdq.empty()) return;
+  const exporter::AlignedBytes file = exporter::ReadFileAligned(args.out);
+  const std::vector<uint8_t> bytes(file.data(), file.data() + file.size());
+  for (const auto& [path, flavour] : {std::pair{args.onnx_float, exporter::OnnxFlavour::kFloat},
+                                      std::pair{args.onnx_qdq, exporter::OnnxFlavour::kQdq}}) {
+    if (path.empty()) continue;
+    exporter::WriteOnnx(bytes, flavour, path);
+    (*j)[std::string("onnx_") + exporter::OnnxFlavourName(flavour)] = path;
+  }
+}
 
 void RunExport(ExportArgs& args) {
   args.options.calibration = exporter::ParseCalibrationMethod(args.calibration);
   args.options.progress = !args.json_output;
   const exporter::ExportReport report =
       exporter::ExportRun(args.run_dir, args.calibration_data, args.options, args.out);
+  nlohmann::json onnx;
+  WriteOnnxCopies(args, &onnx);
   if (args.json_output) {
-    nlohmann::json j;
+    nlohmann::json j = onnx;
     j["model"] = report.model_file.string();
     j["model_bytes"] = report.model_bytes;
     j["golden"] = report.golden_file.string();
@@ -58,6 +79,8 @@ void RunExport(ExportArgs& args) {
     std::printf("wrote %s: %d golden frames, the runtime matches them bit for bit\n", report.golden_file.c_str(),
                 report.golden_frames);
   }
+  for (const auto& [key, path] : onnx.items())
+    std::printf("wrote %s (%s)\n", path.get<std::string>().c_str(), key.c_str());
   if (report.clamped_biases > 0)
     std::printf("warning: %d biases clamped to the accumulator bound\n", report.clamped_biases);
 }
@@ -81,6 +104,8 @@ void AddExportCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--golden", args->options.golden_frames, "Golden frames to store beside the model (0: none)")
       ->capture_default_str();
+  cmd->add_option("--onnx", args->onnx_float, "Also write the model as float ONNX (the dequantized network)");
+  cmd->add_option("--onnx-qdq", args->onnx_qdq, "Also write it as QDQ int8 ONNX with Kestrel's scales");
   cmd->add_option("--threads", args->options.threads, "libtorch threads (default: every core)");
   cmd->add_flag("--json", args->json_output, "Print the report as JSON");
   cmd->callback([args] { RunExport(*args); });

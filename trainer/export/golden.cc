@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <set>
 #include <stdexcept>
 
 #include "kestrel/model.h"
@@ -46,6 +47,14 @@ GoldenSet MakeGolden(const std::vector<uint8_t>& model_bytes, HeadMode mode, int
   golden.model_weights_crc32 = model.weights_crc32;
   golden.mode = mode;
   golden.window = reference.window();
+  // A concat's inputs are channel slices of its output: storing the output covers them.
+  std::set<int> concat_inputs;
+  for (const auto* ops : {&model.backbone, &model.head_recurrent, &model.head_readout}) {
+    for (const auto& op : *ops) {
+      if (op->options.type == fb::OperatorOptions::ConcatOptions)
+        concat_inputs.insert(op->inputs.begin(), op->inputs.end());
+    }
+  }
   for (size_t f = 0; f < inputs.size(); ++f) {
     GoldenFrame frame;
     frame.input = inputs[f];
@@ -53,7 +62,7 @@ GoldenSet MakeGolden(const std::vector<uint8_t>& model_bytes, HeadMode mode, int
     frame.source = f < sources.size() ? sources[f] : "";
     for (size_t i = 0; i < model.tensors.size(); ++i) {
       const int index = static_cast<int>(i);
-      if (model.tensors[i]->buffer != 0 || index == model.input_tensor) continue;
+      if (model.tensors[i]->buffer != 0 || index == model.input_tensor || concat_inputs.count(index)) continue;
       const std::vector<int64_t>& values = reference.tensor(index);
       if (static_cast<int64_t>(values.size()) == ElementCountOf(*model.tensors[i])) frame.tensors[index] = values;
     }

@@ -32,7 +32,8 @@ struct GoldenSet {
 };
 
 // Runs the integer reference over `inputs` (in order, from a reset) and records every
-// activation and state tensor of every frame.
+// activation and state tensor of every frame (a concat's inputs only through its output, of
+// which they are channel slices).
 GoldenSet MakeGolden(const std::vector<uint8_t>& model_bytes, HeadMode mode, int window,
                      const std::vector<std::vector<int8_t>>& inputs, const std::vector<std::string>& sources);
 
