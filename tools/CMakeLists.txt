@@ -12,9 +12,16 @@ target_link_libraries(kestrel_bench_support
 # registered in kestrel/main.cc.
 add_subdirectory(synth)
 
+# kestrel_demo - `kestrel demo`: synth, train, export, compare, firmware-sim in one run
+add_library(kestrel_demo STATIC demo/demo.cc)
+target_include_directories(kestrel_demo PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_demo PUBLIC nlohmann_json::nlohmann_json
+  PRIVATE kestrel_synth kestrel_export kestrel_train kestrel_eval kestrel_warnings)
+
 add_executable(kestrel
   kestrel/cmd_bench.cc
   kestrel/cmd_compare.cc
+  kestrel/cmd_demo.cc
   kestrel/cmd_eval.cc
   kestrel/cmd_export.cc
   kestrel/cmd_inspect.cc
@@ -28,6 +35,7 @@ add_executable(kestrel
 target_include_directories(kestrel PRIVATE "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(kestrel PRIVATE KESTREL_VERSION="${PROJECT_VERSION}")
 target_link_libraries(kestrel PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json kestrel_progress kestrel_warnings
-  kestrel_runtime kestrel_model_builder kestrel_test_model kestrel_synth kestrel_train kestrel_export
+  kestrel_runtime kestrel_model_builder kestrel_test_model kestrel_synth kestrel_demo kestrel_train kestrel_export
   kestrel_onnx_export kestrel_bench_support opencv_core
   opencv_imgcodecs)
+add_dependencies(kestrel kestrel-fw-sim)  # `kestrel demo` runs it

@@ -21,6 +21,7 @@ void AddOnnxCommand(CLI::App& app);       // cmd_onnx.cc
 void AddRunCommand(CLI::App& app);        // cmd_run.cc
 void AddTestModelCommand(CLI::App& app);  // cmd_testmodel.cc
 void AddSynthCommand(CLI::App& app);      // cmd_synth.cc
+void AddDemoCommand(CLI::App& app);       // cmd_demo.cc
 
 }  // namespace kestrel::tools
 

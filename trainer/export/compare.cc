@@ -144,9 +144,11 @@ CompareReport Compare(const CompareOptions& options) {
   report.float_vs_int_orientation_deg_median = Median(orientation_diffs);
   report.float_vs_int_position_m_max = *std::max_element(position_diffs.begin(), position_diffs.end());
   report.float_vs_int_orientation_deg_max = *std::max_element(orientation_diffs.begin(), orientation_diffs.end());
-  const std::vector<geometry::CameraPose> truth = eval::Poses(dataset);
-  report.float_errors = eval::Summarize(eval::ComputeFrameErrors(truth, float_poses));
-  report.int_errors = eval::Summarize(eval::ComputeFrameErrors(truth, int_poses));
+  report.truth = eval::Poses(dataset);
+  report.float_errors = eval::Summarize(eval::ComputeFrameErrors(report.truth, float_poses));
+  report.int_errors = eval::Summarize(eval::ComputeFrameErrors(report.truth, int_poses));
+  report.float_poses = float_poses;
+  report.int_poses = std::move(int_poses);
   return report;
 }
 

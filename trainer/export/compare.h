@@ -20,6 +20,7 @@
 #include "kestrel/kernels/kernel_types.h"
 #include "trainer/data/dataset.h"
 #include "trainer/eval/metrics.h"
+#include "trainer/geometry/pose.h"
 
 namespace kestrel::exporter {
 
@@ -56,6 +57,10 @@ struct CompareReport {
   // Both against the ground truth.
   eval::ErrorSummary float_errors;
   eval::ErrorSummary int_errors;
+  // Per frame, in the split's order: the truth and both predictions.
+  std::vector<geometry::CameraPose> truth;
+  std::vector<geometry::CameraPose> float_poses;
+  std::vector<geometry::CameraPose> int_poses;
 };
 
 // Throws std::runtime_error naming what could not be read or run.

@@ -397,9 +397,13 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
     fc_position = net->lstm_head->fc_position;
     fc_orientation = net->lstm_head->fc_orientation;
   }
-  const int position =
-      writer.FullyConnected(Stage::kReadout, "fc_position", LinearLayer(fc_position->weight, fc_position->bias),
-                            position_input, fb::ElementType::INT32, kPositionScale, 0, false);
+  // The network's position frame (posenet.h) folded into the regressor: offset + scale (W x + b).
+  const torch::Tensor frame_scale = net->position_scale.detach().to(torch::kCPU);
+  const torch::Tensor frame_offset = net->position_offset.detach().to(torch::kCPU);
+  const int position = writer.FullyConnected(
+      Stage::kReadout, "fc_position",
+      LinearLayer(fc_position->weight * frame_scale, fc_position->bias * frame_scale + frame_offset), position_input,
+      fb::ElementType::INT32, kPositionScale, 0, false);
   const int orientation = writer.FullyConnected(Stage::kReadout, "fc_orientation",
                                                 LinearLayer(fc_orientation->weight, fc_orientation->bias),
                                                 orientation_input, fb::ElementType::INT32, kOrientationScale, 0, false);

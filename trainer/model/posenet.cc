@@ -203,6 +203,8 @@ PoseNetImpl::PoseNetImpl(PoseNetOptions options_) : options(options_) {
     lstm_head = register_module(
         "lstm_head", LstmHead(LstmHeadOptions(features).hidden(options.lstm_hidden()).dropout(options.dropout())));
   }
+  position_offset = register_buffer("position_offset", torch::zeros({3}));
+  position_scale = register_buffer("position_scale", torch::ones({1}));
   if (options.aux_heads()) {
     // Scaled with the backbone so that small configurations stay small (width 1: 128, 1024).
     auto aux_options = [&](int64_t in_channels) {
@@ -238,19 +240,28 @@ PoseNetOutput PoseNetImpl::forward(const torch::Tensor& frames) {
   BackboneOutput features = backbone->forward(Dequantize(windows), with_aux);
 
   auto per_window = [&](const PosePrediction& p) -> PosePrediction {
-    return {p.position.view({batch, length, 3}), p.orientation.view({batch, length, 4})};
+    return {position_offset + position_scale * p.position.view({batch, length, 3}),
+            p.orientation.view({batch, length, 4})};
   };
   PoseNetOutput out;
   if (options.head() == HeadKind::kFc) {
     out.pose = per_window(fc_head->forward(features.features));
   } else {
     out.pose = lstm_head->forward(features.features.view({batch, length, -1}));
+    out.pose.position = position_offset + position_scale * out.pose.position;
   }
   if (with_aux) {
     out.aux.push_back(per_window(aux1->forward(features.aux_sources[0])));
     out.aux.push_back(per_window(aux2->forward(features.aux_sources[1])));
   }
   return out;
+}
+
+void PoseNetImpl::SetPositionFrame(const torch::Tensor& offset, double scale) {
+  TORCH_CHECK(offset.numel() == 3 && scale > 0, "SetPositionFrame: needs 3 offsets and a positive scale");
+  torch::NoGradGuard no_grad;
+  position_offset.copy_(offset.reshape({3}));
+  position_scale.fill_(scale);
 }
 
 int64_t PoseNetImpl::MultiplyAdds() {

@@ -208,6 +208,15 @@ class PoseNetImpl : public torch::nn::Module {
   // Multiply-adds of one frame at the configured input size (backbone and main head).
   int64_t MultiplyAdds();
 
+  // The regressors predict positions in a frame fitted to the training set: position =
+  // position_offset + position_scale * regressor output. With offset = mean training position
+  // and scale = their RMS distance to it, the regressors' targets are O(1) whatever the scene's
+  // size (metres indoors, hundreds outdoors), so Adam's steps fit every scene. An exact
+  // reparameterisation: the exporter folds it into the regressor's weights and bias.
+  void SetPositionFrame(const torch::Tensor& offset, double scale);
+  torch::Tensor position_offset;  // buffer [3], metres (default 0)
+  torch::Tensor position_scale;   // buffer [1] (default 1)
+
   PoseNetOptions options;
   GoogLeNetBackbone backbone{nullptr};
   FcHead fc_head{nullptr};      // kFc

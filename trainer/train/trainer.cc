@@ -262,6 +262,16 @@ void Session::Prepare() {
       std::fprintf(stderr, "\n");
     }
   }
+  if (!resume_) {
+    // The training set's position frame (posenet.h): mean and RMS distance to it.
+    const std::vector<geometry::CameraPose> poses = eval::Poses(*train_set_);
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (const auto& p : poses) mean += p.position / double(poses.size());
+    double square_sum = 0;
+    for (const auto& p : poses) square_sum += (p.position - mean).squaredNorm();
+    const double rms = std::sqrt(square_sum / double(std::max<size_t>(poses.size(), 1)));
+    model_->SetPositionFrame(torch::tensor({float(mean.x()), float(mean.y()), float(mean.z())}), std::max(rms, 1e-3));
+  }
   model_->to(engine_.device);
   loss_->to(engine_.device);
   std::vector<torch::Tensor> parameters = model_->parameters();

@@ -1,0 +1,204 @@
+#include "tools/demo/demo.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "tools/synth/synth.h"
+#include "trainer/data/dataset.h"
+#include "trainer/eval/metrics.h"
+#include "trainer/eval/plots.h"
+#include "trainer/export/compare.h"
+#include "trainer/export/exporter.h"
+#include "trainer/train/trainer.h"
+
+namespace kestrel::demo {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+void Banner(int step, const char* what) { std::fprintf(stderr, "\n== demo %d/5: %s\n", step, what); }
+
+std::filesystem::path DefaultFwSim() {
+  char self[4096];
+  const ssize_t n = readlink("/proc/self/exe", self, sizeof(self) - 1);
+  if (n <= 0) throw std::runtime_error("demo: cannot find this executable's directory; pass --fw-sim");
+  self[n] = '\0';
+  return std::filesystem::path(self).parent_path() / "kestrel-fw-sim";
+}
+
+// Runs kestrel-fw-sim over the stream and returns its JSON report.
+nlohmann::json RunFwSim(const std::filesystem::path& binary, const std::filesystem::path& model,
+                        const std::filesystem::path& stream, const std::filesystem::path& report) {
+  if (!std::filesystem::exists(binary)) {
+    throw std::runtime_error("demo: " + binary.string() + " does not exist (build the kestrel-fw-sim target)");
+  }
+  const std::string command = "'" + binary.string() + "' --model '" + model.string() + "' --stream '" +
+                              stream.string() + "' --json --quiet > '" + report.string() + "'";
+  const int status = std::system(command.c_str());
+  if (status != 0) throw std::runtime_error("demo: kestrel-fw-sim failed (exit status " + std::to_string(status) + ")");
+  std::ifstream in(report);
+  return nlohmann::json::parse(in);
+}
+
+void WriteText(const std::filesystem::path& path, const std::string& text) {
+  std::ofstream out(path);
+  out << text;
+  if (!out) throw std::runtime_error("demo: cannot write " + path.string());
+}
+
+}  // namespace
+
+nlohmann::json RunDemo(const DemoOptions& options) {
+  const Clock::time_point start = Clock::now();
+  std::filesystem::create_directories(options.out);
+  const std::filesystem::path scene = options.out / "scene";
+  const std::filesystem::path stream = scene / "test.kstream";
+  const std::filesystem::path run = options.out / "run";
+  const std::filesystem::path model = options.out / "model.kestrel";
+  nlohmann::json summary;
+  summary["seed"] = options.seed;
+
+  Banner(1, "synthetic town and flights (kestrel synth)");
+  Clock::time_point t = Clock::now();
+  synth::SynthOptions synth_options;
+  synth_options.out = scene;
+  synth_options.seed = options.seed;
+  synth_options.width = options.image_width;
+  synth_options.height = options.image_height;
+  synth_options.stream = stream;
+  synth_options.render.threads = options.threads;
+  const synth::SynthSummary scene_summary = synth::RunSynth(synth_options);
+  summary["synth"] = {{"train_frames", scene_summary.train_frames},
+                      {"test_frames", scene_summary.test_frames},
+                      {"image", std::to_string(options.image_width) + "x" + std::to_string(options.image_height)},
+                      {"seconds", SecondsSince(t)}};
+
+  Banner(2, "training: whole view + rotation augmentation + LSTM head (kestrel train)");
+  t = Clock::now();
+  train::TrainConfig config;
+  config.data = scene.string();
+  config.input.width = config.input.height = options.input_size;
+  config.augment_rotation_deg = options.augment_rotation_deg;
+  config.width_multiplier = options.width_multiplier;
+  config.head = model::HeadKind::kLstm;
+  config.sequence_length = options.sequence_length;
+  config.sequence_stride = options.sequence_length;  // every frame once per epoch (and once rotated)
+  config.epochs = options.epochs;
+  config.learning_rate = options.learning_rate;
+  config.seed = options.seed;
+  config.threads = options.threads;
+  config.eval_every_epochs = 1;
+  std::filesystem::remove_all(run);  // a fresh run each time: the demo shows training from scratch
+  const train::TrainResult trained = train::Train(config, run);
+  if (trained.outcome == train::TrainResult::Outcome::kNonFiniteLoss) {
+    throw std::runtime_error("demo: training stopped: " + trained.message);
+  }
+  summary["train"] = {{"epochs", trained.epochs_done},
+                      {"steps", trained.global_step},
+                      {"images_per_second", trained.images_per_second},
+                      {"data_wait_share", trained.data_wait_share},
+                      {"config", train::ToJson(config)},
+                      {"seconds", SecondsSince(t)}};
+
+  Banner(3, "int8 export with golden vectors (kestrel export)");
+  t = Clock::now();
+  exporter::ExportOptions export_options;
+  export_options.threads = options.threads;
+  const exporter::ExportReport exported = exporter::ExportRun(run, scene, export_options, model);
+  summary["export"] = {{"model", model.string()},
+                       {"model_bytes", exported.model_bytes},
+                       {"calibration_frames", exported.calibration_frames},
+                       {"golden_frames", exported.golden_frames},
+                       {"seconds", SecondsSince(t)}};
+
+  Banner(4, "bit accuracy and float parity on the test flight (kestrel compare)");
+  t = Clock::now();
+  exporter::CompareOptions compare_options;
+  compare_options.model_file = model;
+  compare_options.data = scene;
+  compare_options.checkpoint = run;
+  compare_options.threads = options.threads;
+  const exporter::CompareReport compared = exporter::Compare(compare_options);
+  nlohmann::json compare_json = exporter::ToJson(compared);
+  compare_json.erase("layers");
+  compare_json["layers"] = compared.layers.size();
+  compare_json["seconds"] = SecondsSince(t);
+  summary["compare"] = compare_json;
+  const data::Dataset train_set = data::LoadDataset(scene, data::Split::kTrain);
+  eval::PlotTrajectory(eval::Poses(train_set), compared.truth, compared.int_poses, options.out / "trajectory_int8.png",
+                       "test flight: int8 runtime vs ground truth (top view)");
+
+  Banner(5, "onboard computer over the test stream (kestrel-fw-sim)");
+  t = Clock::now();
+  const std::filesystem::path fw_sim = options.fw_sim_binary.empty() ? DefaultFwSim() : options.fw_sim_binary;
+  nlohmann::json onboard = RunFwSim(fw_sim, model, stream, options.out / "fw_sim.json");
+  onboard["seconds"] = SecondsSince(t);
+  summary["fw_sim"] = onboard;
+
+  summary["plots"] = {(run / "error_curves.png").string(), (run / "trajectory.png").string(),
+                      (options.out / "trajectory_int8.png").string()};
+  summary["total_seconds"] = SecondsSince(start);
+  WriteText(options.out / "summary.json", summary.dump(2) + "\n");
+  WriteText(options.out / "summary.md", "# Kestrel demo\n\n```\n" + SummaryTable(summary) + "```\n");
+  return summary;
+}
+
+std::string SummaryTable(const nlohmann::json& s) {
+  const nlohmann::json& c = s.at("compare");
+  const nlohmann::json& f = s.at("fw_sim");
+  auto number = [](const nlohmann::json& j, const char* key) {
+    return j.contains(key) ? j.at(key).get<double>() : 0.0;
+  };
+  std::ostringstream out;
+  char line[256];
+  std::snprintf(line, sizeof(line), "Kestrel demo, seed %llu: synthetic town, %d train / %d test frames at %s\n",
+                static_cast<unsigned long long>(s.at("seed").get<uint64_t>()),
+                s.at("synth").at("train_frames").get<int>(), s.at("synth").at("test_frames").get<int>(),
+                s.at("synth").at("image").get<std::string>().c_str());
+  out << line;
+  out << "                        median position   median orientation\n";
+  std::snprintf(line, sizeof(line), "  float (libtorch)      %10.3f m       %10.2f deg\n",
+                number(c, "float_median_position_m"), number(c, "float_median_orientation_deg"));
+  out << line;
+  std::snprintf(line, sizeof(line), "  int8 runtime          %10.3f m       %10.2f deg\n",
+                number(c, "int_median_position_m"), number(c, "int_median_orientation_deg"));
+  out << line;
+  std::snprintf(line, sizeof(line), "  int8 / float          %10.3f x       %10.3f x\n",
+                number(c, "int_over_float_position"), number(c, "int_over_float_orientation"));
+  out << line;
+  std::snprintf(line, sizeof(line),
+                "bit accuracy: %lld values in %lld layers over %d frames, %lld differ from the integer reference\n",
+                c.at("compared_values").get<long long>(), c.at("layers").get<long long>(), c.at("frames").get<int>(),
+                c.at("mismatched_values").get<long long>());
+  out << line;
+  std::snprintf(
+      line, sizeof(line), "onboard (kestrel-fw-sim, %d frames): latency p50 %.2f ms, p99 %.2f ms, %d deadline misses\n",
+      f.value("frames", 0), number(f, "latency_ms_p50"), number(f, "latency_ms_p99"), f.value("deadline_misses", 0));
+  out << line;
+  std::snprintf(line, sizeof(line), "  arena %lld bytes, stack %lld bytes, heap allocations %lld\n",
+                f.value("arena_bytes", 0LL), f.value("stack_bytes", 0LL), f.value("heap_allocations", 0LL));
+  out << line;
+  if (f.contains("position_error_m_median")) {
+    std::snprintf(line, sizeof(line), "  onboard errors: median %.3f m, %.2f deg\n",
+                  number(f, "position_error_m_median"), number(f, "orientation_error_deg_median"));
+    out << line;
+  }
+  out << "plots:";
+  for (const auto& plot : s.at("plots")) out << " " << plot.get<std::string>();
+  out << "\n";
+  std::snprintf(line, sizeof(line),
+                "wall time: synth %.0f s, train %.0f s, export %.0f s, compare %.0f s, fw-sim %.0f s; total %.0f s\n",
+                number(s.at("synth"), "seconds"), number(s.at("train"), "seconds"), number(s.at("export"), "seconds"),
+                number(c, "seconds"), number(f, "seconds"), number(s, "total_seconds"));
+  out << line;
+  return out.str();
+}
+
+}  // namespace kestrel::demo

@@ -1,0 +1,47 @@
+// `kestrel demo`: the whole product on data it makes itself, in one command.
+//
+//   1. synth     a synthetic town and flights (train and a different test flight), the test
+//                flight also as a raw frame stream;
+//   2. train     a small configuration with the paper's three changes: whole field of view,
+//                rotation augmentation, LSTM head;
+//   3. export    int8, calibrated on the training frames, with golden vectors;
+//   4. compare   runtime vs integer reference (bit accuracy) and vs the float network on every
+//                test frame;
+//   5. fw-sim    kestrel-fw-sim plays the onboard computer over the test stream (latency,
+//                deadlines, arena, heap, stack, errors against the true poses);
+// then a summary table on stdout and in OUT/summary.md, with the plots beside it.
+#ifndef KESTREL_TOOLS_DEMO_DEMO_H_
+#define KESTREL_TOOLS_DEMO_DEMO_H_
+
+#include <filesystem>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace kestrel::demo {
+
+struct DemoOptions {
+  std::filesystem::path out = "demo-out";
+  uint64_t seed = 1;
+  int image_width = 192;  // rendered frames; 7-Scenes' field of view
+  int image_height = 144;
+  int input_size = 96;  // network input (whole view)
+  double width_multiplier = 0.25;
+  int sequence_length = 5;
+  double augment_rotation_deg = 20;
+  int epochs = 12;
+  double learning_rate = 1e-3;
+  int threads = 0;                      // 0: every core
+  std::filesystem::path fw_sim_binary;  // kestrel-fw-sim; empty: beside this executable
+};
+
+// Runs every step (progress on stderr) and returns the summary (also written to
+// OUT/summary.json and OUT/summary.md). Throws std::runtime_error naming the failing step.
+nlohmann::json RunDemo(const DemoOptions& options);
+
+// The summary as the table the demo prints.
+std::string SummaryTable(const nlohmann::json& summary);
+
+}  // namespace kestrel::demo
+
+#endif  // KESTREL_TOOLS_DEMO_DEMO_H_

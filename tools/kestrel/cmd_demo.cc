@@ -1,0 +1,37 @@
+// kestrel demo: synth -> train -> export -> compare -> firmware-sim on data it makes itself.
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "tools/demo/demo.h"
+#include "tools/kestrel/commands.h"
+
+namespace kestrel::tools {
+
+void AddDemoCommand(CLI::App& app) {
+  auto options = std::make_shared<demo::DemoOptions>();
+  auto json_output = std::make_shared<bool>(false);
+  CLI::App* cmd = app.add_subcommand(
+      "demo",
+      "The whole product on data it makes itself: render a synthetic town and flights, train a small network with "
+      "whole view + rotation augmentation + LSTM head, export it to int8, check it bit for bit and against the float "
+      "network, and run it on the simulated onboard computer; prints a summary table");
+  cmd->add_option("--out", options->out, "Output folder (scene, run, model, plots, summary)")->capture_default_str();
+  cmd->add_option("--seed", options->seed, "Seed of the town, the flights and the training")->capture_default_str();
+  cmd->add_option("--image-width", options->image_width, "Rendered frame width")->capture_default_str();
+  cmd->add_option("--image-height", options->image_height, "Rendered frame height")->capture_default_str();
+  cmd->add_option("--input-size", options->input_size, "Network input side (whole view)")->capture_default_str();
+  cmd->add_option("--width", options->width_multiplier, "GoogLeNet width multiplier")->capture_default_str();
+  cmd->add_option("--sequence-length", options->sequence_length, "LSTM window (frames)")->capture_default_str();
+  cmd->add_option("--epochs", options->epochs, "Training epochs")->capture_default_str();
+  cmd->add_option("--lr", options->learning_rate, "Adam learning rate")->capture_default_str();
+  cmd->add_option("--threads", options->threads, "Threads (0: every core)")->capture_default_str();
+  cmd->add_option("--fw-sim", options->fw_sim_binary, "kestrel-fw-sim executable (default: beside kestrel)");
+  cmd->add_flag("--json", *json_output, "Print the summary as JSON");
+  cmd->callback([options, json_output] {
+    const nlohmann::json summary = demo::RunDemo(*options);
+    std::printf("%s", *json_output ? (summary.dump(2) + "\n").c_str() : ("\n" + demo::SummaryTable(summary)).c_str());
+  });
+}
+
+}  // namespace kestrel::tools
