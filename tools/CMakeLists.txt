@@ -16,6 +16,7 @@ add_executable(kestrel
   kestrel/cmd_bench.cc
   kestrel/cmd_compare.cc
   kestrel/cmd_eval.cc
+  kestrel/cmd_experiments.cc
   kestrel/cmd_export.cc
   kestrel/cmd_inspect.cc
   kestrel/cmd_onnx.cc
@@ -28,6 +29,6 @@ add_executable(kestrel
 target_include_directories(kestrel PRIVATE "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(kestrel PRIVATE KESTREL_VERSION="${PROJECT_VERSION}")
 target_link_libraries(kestrel PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json kestrel_progress kestrel_warnings
-  kestrel_runtime kestrel_model_builder kestrel_test_model kestrel_synth kestrel_train kestrel_export
+  kestrel_runtime kestrel_model_builder kestrel_test_model kestrel_synth kestrel_train kestrel_export kestrel_experiments
   kestrel_onnx_export kestrel_bench_support opencv_core
   opencv_imgcodecs)

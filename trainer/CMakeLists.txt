@@ -82,7 +82,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   # Losses, checkpoints, prediction and the training loop; its public entry points
   # (train/trainer.h) are libtorch-free.
   add_library(kestrel_train STATIC
-    train/checkpoint.cc train/engine.cc train/loss.cc train/predictor.cc train/trainer.cc)
+    train/checkpoint.cc train/engine.cc train/loss.cc train/predictor.cc train/run_log.cc train/trainer.cc)
   target_include_directories(kestrel_train PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_train
     PUBLIC kestrel_train_config kestrel_eval kestrel_model
@@ -97,6 +97,14 @@ if(NOT KESTREL_RUNTIME_ONLY)
     PUBLIC kestrel_train kestrel_integer_reference kestrel_model_builder
     PRIVATE kestrel_data kestrel_progress kestrel_warnings)
   target_precompile_headers(kestrel_export REUSE_FROM kestrel_model)
+
+  # `kestrel experiments`: the paper's ablation grid through the training, evaluation, export
+  # and compare libraries, and its report (no libtorch in its own files).
+  add_library(kestrel_experiments STATIC experiments/grid.cc experiments/runner.cc experiments/report.cc)
+  target_include_directories(kestrel_experiments PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_experiments
+    PUBLIC kestrel_train kestrel_export nlohmann_json::nlohmann_json
+    PRIVATE kestrel_eval kestrel_data kestrel_progress kestrel_warnings)
 
   # The model as ONNX (float, or QDQ int8 with Kestrel's quantization): interop
   # and the benchmark's peers (no libtorch)

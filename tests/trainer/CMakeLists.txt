@@ -26,3 +26,6 @@ kestrel_add_gtest(trainer_model_test SOURCES model_test.cc pretrained_test.cc
 target_precompile_headers(trainer_model_test REUSE_FROM kestrel_model)
 kestrel_add_gtest(trainer_train_test SOURCES train_test.cc LIBS kestrel_train LABELS trainer TIMEOUT 600)
 target_precompile_headers(trainer_train_test REUSE_FROM kestrel_model)
+# kestrel experiments: the grid plan, and the smoke grid end to end (train, eval, export, compare, report).
+kestrel_add_gtest(trainer_experiments_test SOURCES experiments_test.cc LIBS kestrel_experiments LABELS trainer
+  TIMEOUT 600)

@@ -21,6 +21,8 @@ void AddOnnxCommand(CLI::App& app);       // cmd_onnx.cc
 void AddRunCommand(CLI::App& app);        // cmd_run.cc
 void AddTestModelCommand(CLI::App& app);  // cmd_testmodel.cc
 void AddSynthCommand(CLI::App& app);      // cmd_synth.cc
+// cmd_experiments.cc
+void AddExperimentsCommand(CLI::App& app);
 
 }  // namespace kestrel::tools
 

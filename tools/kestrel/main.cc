@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   kestrel::tools::AddRunCommand(app);
   kestrel::tools::AddTestModelCommand(app);
   kestrel::tools::AddSynthCommand(app);
+  kestrel::tools::AddExperimentsCommand(app);
 
   try {
     app.parse(argc, argv);

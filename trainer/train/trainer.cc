@@ -6,7 +6,6 @@
 #include <fstream>
 #include <limits>
 #include <set>
-#include <sstream>
 #include <stdexcept>
 
 #include <torch/torch.h>
@@ -19,6 +18,7 @@
 #include "trainer/train/engine.h"
 #include "trainer/train/loss.h"
 #include "trainer/train/predictor.h"
+#include "trainer/train/run_log.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::train {
@@ -26,123 +26,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
-constexpr double kNotMeasured = std::numeric_limits<double>::quiet_NaN();
 
 double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
-
-// One row of log.csv; NaN where nothing was measured (an empty cell).
-struct LogRow {
-  int64_t epoch = 0;  // epochs completed
-  int64_t global_step = 0;
-  double seconds = kNotMeasured;  // training time of the epoch
-  double train_loss = kNotMeasured;
-  double train_position_m = kNotMeasured;
-  double train_orientation_deg = kNotMeasured;
-  double test_position_m = kNotMeasured;
-  double test_orientation_deg = kNotMeasured;
-  double test_mean_position_m = kNotMeasured;
-  double test_mean_orientation_deg = kNotMeasured;
-  double images_per_second = kNotMeasured;
-  double data_wait_share = kNotMeasured;
-  double sx = kNotMeasured;
-  double sq = kNotMeasured;
-};
-
-// The one list of (column, member) for writing and reading log.csv.
-template <typename Row, typename Visitor>
-void VisitColumns(Row& r, Visitor&& visit) {
-  visit("train_loss", r.train_loss);
-  visit("train_median_position_m", r.train_position_m);
-  visit("train_median_orientation_deg", r.train_orientation_deg);
-  visit("test_median_position_m", r.test_position_m);
-  visit("test_median_orientation_deg", r.test_orientation_deg);
-  visit("test_mean_position_m", r.test_mean_position_m);
-  visit("test_mean_orientation_deg", r.test_mean_orientation_deg);
-  visit("seconds", r.seconds);
-  visit("images_per_second", r.images_per_second);
-  visit("data_wait_share", r.data_wait_share);
-  visit("sx", r.sx);
-  visit("sq", r.sq);
-}
-
-class RunLog {
- public:
-  explicit RunLog(fs::path path) : path_(std::move(path)) {}
-
-  // A new log with its header.
-  void Create() {
-    rows_.clear();
-    Rewrite();
-  }
-
-  // Reads the log, keeping the rows of the first `epochs` epochs (a resumed run redoes the rows
-  // written after its checkpoint).
-  void Load(int64_t epochs) {
-    rows_.clear();
-    std::ifstream in(path_);
-    std::string line;
-    if (!std::getline(in, line) || line != Header()) {
-      throw std::runtime_error(path_.string() + ": not this trainer's log (header differs)");
-    }
-    for (int line_number = 2; std::getline(in, line); ++line_number) {
-      std::vector<std::string> cells;
-      std::stringstream stream(line);
-      for (std::string cell; std::getline(stream, cell, ',');) cells.push_back(cell);
-      if (!line.empty() && line.back() == ',') cells.emplace_back();
-      LogRow row;
-      size_t i = 0;
-      try {
-        row.epoch = std::stoll(cells.at(i++));
-        row.global_step = std::stoll(cells.at(i++));
-        VisitColumns(row, [&](const char*, double& value) {
-          const std::string& cell = cells.at(i++);
-          value = cell.empty() ? kNotMeasured : std::stod(cell);
-        });
-      } catch (const std::exception&) {
-        throw std::runtime_error(path_.string() + ":" + std::to_string(line_number) + ": bad cell " +
-                                 std::to_string(i));
-      }
-      if (row.epoch <= epochs) rows_.push_back(row);
-    }
-  }
-
-  void Append(const LogRow& row) {
-    rows_.push_back(row);
-    std::ofstream out(path_, std::ios::app);
-    out << Line(row) << "\n";
-    if (!out) throw std::runtime_error("cannot write " + path_.string());
-  }
-
-  const std::vector<LogRow>& rows() const { return rows_; }
-
-  void Rewrite() {
-    std::ofstream out(path_, std::ios::trunc);
-    out << Header() << "\n";
-    for (const LogRow& row : rows_) out << Line(row) << "\n";
-    if (!out) throw std::runtime_error("cannot write " + path_.string());
-  }
-
- private:
-  static std::string Header() {
-    std::string header = "epoch,global_step";
-    LogRow row;
-    VisitColumns(row, [&](const char* name, double&) { header += std::string(",") + name; });
-    return header;
-  }
-
-  static std::string Line(LogRow row) {
-    std::string line = std::to_string(row.epoch) + "," + std::to_string(row.global_step);
-    VisitColumns(row, [&](const char*, double& value) {
-      char cell[32] = "";
-      if (std::isfinite(value)) std::snprintf(cell, sizeof(cell), "%.6g", value);
-      line += std::string(",") + cell;
-    });
-    return line;
-  }
-
-  fs::path path_;
-  std::vector<LogRow> rows_;
-};
 
 std::string RunTitle(const TrainConfig& c) {
   fs::path data = fs::path(c.data).lexically_normal();
@@ -155,12 +40,7 @@ std::string RunTitle(const TrainConfig& c) {
 }
 
 void PlotCurves(const RunLog& log, const fs::path& run_dir, const std::string& title) {
-  std::vector<eval::EpochErrors> epochs;
-  for (const LogRow& row : log.rows()) {
-    epochs.push_back({static_cast<int>(row.epoch), row.train_position_m, row.train_orientation_deg, row.test_position_m,
-                      row.test_orientation_deg});
-  }
-  if (!epochs.empty()) eval::PlotErrorCurves(epochs, run_dir / "error_curves.png", title);
+  if (!log.rows().empty()) eval::PlotErrorCurves(ErrorCurves(log.rows()), run_dir / "error_curves.png", title);
 }
 
 std::string Percent(double share) {
