@@ -31,3 +31,7 @@ target_precompile_headers(trainer_train_test REUSE_FROM kestrel_model)
 kestrel_add_gtest(trainer_integer_reference_test SOURCES integer_reference_test.cc
   LIBS kestrel_integer_reference kestrel_test_model LABELS trainer)
 kestrel_add_gtest(trainer_calibration_test SOURCES calibration_test.cc LIBS kestrel_export LABELS trainer)
+
+# kestrel experiments: the grid plan, and the smoke grid end to end (train, eval, export, compare, report).
+kestrel_add_gtest(trainer_experiments_test SOURCES experiments_test.cc LIBS kestrel_experiments LABELS trainer
+  TIMEOUT 600)

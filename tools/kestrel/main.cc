@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   kestrel::tools::AddTestModelCommand(app);
   kestrel::tools::AddSynthCommand(app);
   kestrel::tools::AddDemoCommand(app);
+  kestrel::tools::AddExperimentsCommand(app);
 
   try {
     app.parse(argc, argv);
