@@ -15,9 +15,11 @@
 
 #include <torch/torch.h>
 
+#include "trainer/data/batch_loader.h"
 #include "trainer/data/dataset.h"
 #include "trainer/train/checkpoint.h"
 #include "trainer/train/engine.h"
+#include "trainer/train/predictor.h"
 #include "trainer/train/trainer.h"
 
 namespace kestrel::train {
@@ -145,6 +147,52 @@ INSTANTIATE_TEST_SUITE_P(HeadsAndLosses, OverfitTest,
                                            OverfitCase{"lstm_learnable", model::HeadKind::kLstm, LossKind::kLearnable},
                                            OverfitCase{"lstm_beta", model::HeadKind::kLstm, LossKind::kBeta}),
                          [](const auto& info) { return std::string(info.param.name); });
+
+// The predictor (backbone once per frame, then the head) gives what forward() gives for the
+// same frames, the position frame included: a far offset and a large scale, as outdoors.
+class PredictorTest : public ::testing::TestWithParam<model::HeadKind> {};
+
+TEST_P(PredictorTest, EqualsForwardWithThePositionFrame) {
+  TrainConfig config = SmallConfig();
+  config.head = GetParam();
+  config.sequence_length = config.head == model::HeadKind::kLstm ? 3 : 1;
+  torch::manual_seed(3);
+  model::PoseNet net(ModelOptions(config));
+  net->SetPositionFrame(torch::tensor({120.0f, -45.0f, 30.0f}), 55.0);
+  net->eval();
+  const data::Dataset dataset = data::LoadDataset(config.data, data::Split::kTest, config.format);
+  const std::vector<geometry::CameraPose> predicted = PredictPoses(net, dataset, config, torch::kCPU);
+  ASSERT_EQ(predicted.size(), dataset.frames.size());
+
+  data::LoaderOptions options;
+  options.batch_size = static_cast<int>(dataset.frames.size());
+  options.shuffle = false;
+  options.workers = 0;
+  options.random_crop = false;
+  options.input = config.input;
+  data::BatchLoader loader(dataset, data::MakeSequences(dataset, 1, 1), options);
+  loader.StartEpoch(0);
+  data::Batch batch;
+  ASSERT_TRUE(loader.Next(&batch));
+  const torch::Tensor frames =
+      torch::from_blob(batch.images.data(), {batch.batch, batch.height, batch.width, batch.channels}, torch::kChar)
+          .clone();
+  torch::NoGradGuard no_grad;
+  const int length = config.sequence_length;
+  for (int64_t t = length - 1; t < batch.batch; ++t) {
+    // The window of L frames that ends at t; its last step is frame t's pose.
+    const model::PoseNetOutput out = net->forward(frames.slice(0, t - length + 1, t + 1).unsqueeze(0));
+    const torch::Tensor position = out.pose.position[0][length - 1];
+    const size_t frame = batch.frames[t].frame_index;
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_NEAR(predicted[frame].position[i], position[i].item<double>(), 1e-3) << "frame " << frame;
+    }
+    EXPECT_GT(predicted[frame].position.norm(), 50.0) << "the offset was not applied";
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Heads, PredictorTest, ::testing::Values(model::HeadKind::kFc, model::HeadKind::kLstm),
+                         [](const auto& info) { return info.param == model::HeadKind::kFc ? "fc" : "lstm"; });
 
 // Everything the checkpoint restores, as named tensors on the CPU.
 std::map<std::string, torch::Tensor> CheckpointTensors(const fs::path& run) {

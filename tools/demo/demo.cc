@@ -73,10 +73,14 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   synth_options.width = options.image_width;
   synth_options.height = options.image_height;
   synth_options.stream = stream;
+  synth_options.city.size = static_cast<float>(options.town_size_m);
+  synth_options.test_lane_offset = options.test_lane_offset;
+  synth_options.test_altitude_offset = options.test_altitude_offset_m;
   synth_options.render.threads = options.threads;
   const synth::SynthSummary scene_summary = synth::RunSynth(synth_options);
   summary["synth"] = {{"train_frames", scene_summary.train_frames},
                       {"test_frames", scene_summary.test_frames},
+                      {"town_m", synth::CitySide(synth_options.city)},
                       {"image", std::to_string(options.image_width) + "x" + std::to_string(options.image_height)},
                       {"seconds", SecondsSince(t)}};
 
@@ -131,7 +135,15 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   compare_json["layers"] = compared.layers.size();
   compare_json["seconds"] = SecondsSince(t);
   summary["compare"] = compare_json;
+  // What needs no learning, on the same test frames: the network must beat both.
   const data::Dataset train_set = data::LoadDataset(scene, data::Split::kTrain);
+  const data::Dataset test_set = data::LoadDataset(scene, data::Split::kTest);
+  const std::vector<geometry::CameraPose> test_truth = eval::Poses(test_set);
+  summary["baselines"] = {
+      {"mean_pose", eval::ToJson(eval::Summarize(
+                        eval::ComputeFrameErrors(test_truth, eval::MeanPoseBaseline(train_set, test_set))))},
+      {"nearest_thumbnail", eval::ToJson(eval::Summarize(eval::ComputeFrameErrors(
+                                test_truth, eval::NearestThumbnailBaseline(train_set, test_set))))}};
   eval::PlotTrajectory(eval::Poses(train_set), compared.truth, compared.int_poses, options.out / "trajectory_int8.png",
                        "test flight: int8 runtime vs ground truth (top view)");
 
@@ -158,8 +170,8 @@ std::string SummaryTable(const nlohmann::json& s) {
   };
   std::ostringstream out;
   char line[256];
-  std::snprintf(line, sizeof(line), "Kestrel demo, seed %llu: synthetic town, %d train / %d test frames at %s\n",
-                static_cast<unsigned long long>(s.at("seed").get<uint64_t>()),
+  std::snprintf(line, sizeof(line), "Kestrel demo, seed %llu: synthetic %.0f m town, %d train / %d test frames at %s\n",
+                static_cast<unsigned long long>(s.at("seed").get<uint64_t>()), number(s.at("synth"), "town_m"),
                 s.at("synth").at("train_frames").get<int>(), s.at("synth").at("test_frames").get<int>(),
                 s.at("synth").at("image").get<std::string>().c_str());
   out << line;
@@ -170,6 +182,12 @@ std::string SummaryTable(const nlohmann::json& s) {
   std::snprintf(line, sizeof(line), "  int8 runtime          %10.3f m       %10.2f deg\n",
                 number(c, "int_median_position_m"), number(c, "int_median_orientation_deg"));
   out << line;
+  for (const char* baseline : {"mean_pose", "nearest_thumbnail"}) {
+    const nlohmann::json& b = s.at("baselines").at(baseline);
+    std::snprintf(line, sizeof(line), "  baseline: %-17s %7.3f m       %10.2f deg\n", baseline,
+                  number(b, "median_position_m"), number(b, "median_orientation_deg"));
+    out << line;
+  }
   std::snprintf(line, sizeof(line), "  int8 / float          %10.3f x       %10.3f x\n",
                 number(c, "int_over_float_position"), number(c, "int_over_float_orientation"));
   out << line;

@@ -25,6 +25,12 @@ struct DemoOptions {
   uint64_t seed = 1;
   int image_width = 192;  // rendered frames; 7-Scenes' field of view
   int image_height = 144;
+  // The town and the test flight: the test flight re-flies the training lanes a few metres to
+  // the side and higher (a route the vehicle has recorded once and flies again), in a town small
+  // enough for a from-scratch network of a few minutes' training.
+  double town_size_m = 80;
+  double test_lane_offset = 0.1;  // share of the lane spacing
+  double test_altitude_offset_m = 2;
   int input_size = 96;  // network input (whole view)
   double width_multiplier = 0.25;
   int sequence_length = 5;

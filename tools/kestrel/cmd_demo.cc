@@ -20,6 +20,12 @@ void AddDemoCommand(CLI::App& app) {
   cmd->add_option("--seed", options->seed, "Seed of the town, the flights and the training")->capture_default_str();
   cmd->add_option("--image-width", options->image_width, "Rendered frame width")->capture_default_str();
   cmd->add_option("--image-height", options->image_height, "Rendered frame height")->capture_default_str();
+  cmd->add_option("--town", options->town_size_m, "Side of the synthetic town (m)")->capture_default_str();
+  cmd->add_option("--test-lane-offset", options->test_lane_offset,
+                  "Test flight's sideways shift, as a share of the lane spacing")
+      ->capture_default_str();
+  cmd->add_option("--test-altitude-offset", options->test_altitude_offset_m, "Test flight's extra altitude (m)")
+      ->capture_default_str();
   cmd->add_option("--input-size", options->input_size, "Network input side (whole view)")->capture_default_str();
   cmd->add_option("--width", options->width_multiplier, "GoogLeNet width multiplier")->capture_default_str();
   cmd->add_option("--sequence-length", options->sequence_length, "LSTM window (frames)")->capture_default_str();

@@ -244,17 +244,25 @@ PoseNetOutput PoseNetImpl::forward(const torch::Tensor& frames) {
             p.orientation.view({batch, length, 4})};
   };
   PoseNetOutput out;
-  if (options.head() == HeadKind::kFc) {
-    out.pose = per_window(fc_head->forward(features.features));
-  } else {
-    out.pose = lstm_head->forward(features.features.view({batch, length, -1}));
-    out.pose.position = position_offset + position_scale * out.pose.position;
-  }
+  out.pose = Head(features.features.view({batch, length, -1}));
   if (with_aux) {
     out.aux.push_back(per_window(aux1->forward(features.aux_sources[0])));
     out.aux.push_back(per_window(aux2->forward(features.aux_sources[1])));
   }
   return out;
+}
+
+PosePrediction PoseNetImpl::Head(const torch::Tensor& features) {
+  PosePrediction pose;
+  if (options.head() == HeadKind::kFc) {
+    const PosePrediction p = fc_head->forward(features.flatten(0, 1));
+    pose = {p.position.view({features.size(0), features.size(1), 3}),
+            p.orientation.view({features.size(0), features.size(1), 4})};
+  } else {
+    pose = lstm_head->forward(features);
+  }
+  pose.position = position_offset + position_scale * pose.position;
+  return pose;
 }
 
 void PoseNetImpl::SetPositionFrame(const torch::Tensor& offset, double scale) {

@@ -205,6 +205,11 @@ class PoseNetImpl : public torch::nn::Module {
   // real = scale * (q - zero_point), NHWC -> NCHW, float: [B, L, H, W, C] -> [B * L, C, H, W].
   torch::Tensor Dequantize(const torch::Tensor& frames) const;
 
+  // The main head on backbone features [B, L, C]: [B, L, 3] positions in metres (the position
+  // frame applied) and [B, L, 4] quaternions. forward() ends with it; callers that compute the
+  // features once (the predictor) use it directly.
+  PosePrediction Head(const torch::Tensor& features);
+
   // Multiply-adds of one frame at the configured input size (backbone and main head).
   int64_t MultiplyAdds();
 

@@ -66,8 +66,8 @@ std::vector<geometry::CameraPose> PredictPoses(model::PoseNet& model, const data
 
   std::vector<geometry::CameraPose> poses;
   if (model->options.head() == model::HeadKind::kFc) {
-    const model::PosePrediction p = model->fc_head->forward(features.to(device));
-    poses = ToCameraPoses(p.position, p.orientation);
+    const model::PosePrediction p = model->Head(features.unsqueeze(1).to(device));
+    poses = ToCameraPoses(p.position.select(1, 0), p.orientation.select(1, 0));
   } else {
     poses.resize(frames);
     for (int64_t begin = 0; begin < frames;) {
@@ -76,7 +76,7 @@ std::vector<geometry::CameraPose> PredictPoses(model::PoseNet& model, const data
       const int64_t length = std::min<int64_t>(config.sequence_length, end - begin);
       // [n, C] -> windows [n - L + 1, L, C]
       const torch::Tensor windows = features.slice(0, begin, end).unfold(0, length, 1).permute({0, 2, 1});
-      const model::PosePrediction p = model->lstm_head->forward(windows.contiguous().to(device));
+      const model::PosePrediction p = model->Head(windows.contiguous().to(device));
       const std::vector<geometry::CameraPose> first = ToCameraPoses(p.position[0], p.orientation[0]);
       const std::vector<geometry::CameraPose> last =
           ToCameraPoses(p.position.select(1, length - 1), p.orientation.select(1, length - 1));
