@@ -95,6 +95,7 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   config.sequence_length = options.sequence_length;
   config.sequence_stride = options.sequence_length;  // every frame once per epoch (and once rotated)
   config.epochs = options.epochs;
+  config.batch_size = options.batch_windows;
   config.learning_rate = options.learning_rate;
   config.seed = options.seed;
   config.threads = options.threads;

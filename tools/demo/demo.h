@@ -36,6 +36,7 @@ struct DemoOptions {
   int sequence_length = 5;
   double augment_rotation_deg = 20;
   int epochs = 12;
+  int batch_windows = 4;  // windows per step: 20 frames, as the experiments' small budget
   double learning_rate = 1e-3;
   int threads = 0;                      // 0: every core
   std::filesystem::path fw_sim_binary;  // kestrel-fw-sim; empty: beside this executable

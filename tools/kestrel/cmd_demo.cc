@@ -30,6 +30,7 @@ void AddDemoCommand(CLI::App& app) {
   cmd->add_option("--width", options->width_multiplier, "GoogLeNet width multiplier")->capture_default_str();
   cmd->add_option("--sequence-length", options->sequence_length, "LSTM window (frames)")->capture_default_str();
   cmd->add_option("--epochs", options->epochs, "Training epochs")->capture_default_str();
+  cmd->add_option("--batch", options->batch_windows, "Windows per training step")->capture_default_str();
   cmd->add_option("--lr", options->learning_rate, "Adam learning rate")->capture_default_str();
   cmd->add_option("--threads", options->threads, "Threads (0: every core)")->capture_default_str();
   cmd->add_option("--fw-sim", options->fw_sim_binary, "kestrel-fw-sim executable (default: beside kestrel)");
