@@ -152,13 +152,6 @@ void Session::Prepare() {
     const double rms = std::sqrt(square_sum / double(std::max<size_t>(poses.size(), 1)));
     const double scale = std::max(rms, 1e-3);
     model_->SetPositionFrame(torch::tensor({float(mean.x()), float(mean.y()), float(mean.z())}), scale);
-    // sx_init is meant in that frame: Lx exp(-sx) + sx with sx = sx_init + ln(scale) is, up to a
-    // constant, the loss of Lx / scale at sx_init. Starting from sx_init in metres instead, sx
-    // would need ln(scale) / learning_rate steps to catch up outdoors (thousands).
-    if (config_.loss == LossKind::kLearnable) {
-      torch::NoGradGuard no_grad;
-      loss_->sx.fill_(config_.sx_init + std::log(scale));
-    }
   }
   model_->to(engine_.device);
   loss_->to(engine_.device);
