@@ -6,6 +6,7 @@ project(kestrel VERSION 0.1.0 DESCRIPTION "CNN camera pose estimation: desktop t
 # nothing that needs libtorch or OpenCV: the sanitizer preset and the cross builds use it.
 option(KESTREL_RUNTIME_ONLY "Build only the runtime, its tests and firmware-sim" OFF)
 option(KESTREL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(KESTREL_FUZZ "Build the libFuzzer targets (clang; the fuzz preset, tools/fuzz.sh)" OFF)
 option(KESTREL_BUILD_TESTS "Build the GoogleTest suites" ON)
 set(KESTREL_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH
     "Real data shared by tests and benchmarks (7-Scenes frames, Cambridge labels)")

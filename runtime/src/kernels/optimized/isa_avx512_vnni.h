@@ -8,11 +8,16 @@
 #define KESTREL_KERNELS_OPTIMIZED_ISA_AVX512_VNNI_H_
 
 // GCC 12 warns inside its own AVX-512 headers (the `__Y = __Y` idiom of _mm512_undefined_*,
-// GCC bug 105593); the pragma covers the header text, where the warning is located.
+// GCC bug 105593); the pragma covers the header text, where the warning is located. Clang
+// has no such warning (and -Werror refuses the unknown name).
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 #include <immintrin.h>
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop
+#endif
 
 #include <cstddef>
 #include <cstdint>
