@@ -16,6 +16,11 @@ add_library(kestrel_progress STATIC util/progress.cc)
 target_include_directories(kestrel_progress PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_progress PRIVATE kestrel_warnings)
 
+# Crash-safe file writes (temporary, fsync, rename) for models, checkpoints, logs and plots.
+add_library(kestrel_atomic_file STATIC util/atomic_file.cc)
+target_include_directories(kestrel_atomic_file PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_atomic_file PRIVATE kestrel_warnings)
+
 add_library(kestrel_model_spec STATIC model/googlenet_spec.cc model/head_kind.cc)
 target_include_directories(kestrel_model_spec PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_model_spec PRIVATE kestrel_warnings)
@@ -29,7 +34,7 @@ target_link_libraries(kestrel_packed_weights_writer PUBLIC kestrel_runtime kestr
 add_library(kestrel_model_builder STATIC export/model_builder.cc export/model_file.cc)
 target_include_directories(kestrel_model_builder PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_model_builder PUBLIC kestrel_runtime kestrel_schema
-  PRIVATE kestrel_packed_weights_writer kestrel_warnings)
+  PRIVATE kestrel_packed_weights_writer kestrel_atomic_file kestrel_warnings)
 
 add_library(kestrel_test_model STATIC export/test_model.cc)
 target_include_directories(kestrel_test_model PUBLIC "${PROJECT_SOURCE_DIR}")
@@ -54,14 +59,14 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_data
     PUBLIC kestrel_geometry kestrel_runtime
-    PRIVATE opencv_core opencv_imgproc opencv_imgcodecs Threads::Threads kestrel_warnings)
+    PRIVATE kestrel_progress opencv_core opencv_imgproc opencv_imgcodecs Threads::Threads kestrel_warnings)
 
   # Metrics, baselines, per-frame CSV, plots.
   add_library(kestrel_eval STATIC eval/metrics.cc eval/plots.cc)
   target_include_directories(kestrel_eval PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_eval
     PUBLIC kestrel_data nlohmann_json::nlohmann_json
-    PRIVATE kestrel_progress opencv_core opencv_imgproc opencv_imgcodecs kestrel_warnings)
+    PRIVATE kestrel_progress kestrel_atomic_file opencv_core opencv_imgproc opencv_imgcodecs kestrel_warnings)
 
   # The libtorch network (backbone, heads) and its pretrained initialisation. It owns the
   # precompiled libtorch header every other libtorch target reuses (REUSE_FROM kestrel_model):
@@ -86,7 +91,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_include_directories(kestrel_train PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_train
     PUBLIC kestrel_train_config kestrel_eval kestrel_model
-    PRIVATE kestrel_data kestrel_progress ${CMAKE_DL_LIBS} kestrel_warnings)
+    PRIVATE kestrel_data kestrel_progress kestrel_atomic_file ${CMAKE_DL_LIBS} kestrel_warnings)
   target_precompile_headers(kestrel_train REUSE_FROM kestrel_model)
 
   # Calibration, quantization, model export and golden vectors.

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <fstream>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -11,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "trainer/util/atomic_file.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::eval {
@@ -184,22 +184,20 @@ std::vector<geometry::CameraPose> NearestThumbnailBaseline(const data::Dataset& 
 void WriteFrameCsv(const std::filesystem::path& path, const data::Dataset& dataset,
                    const std::vector<geometry::CameraPose>& predicted) {
   const std::vector<FrameError> errors = ComputeFrameErrors(Poses(dataset), predicted);
-  std::ofstream out(path, std::ios::binary);
-  if (!out) throw std::runtime_error(path.string() + ": cannot open for writing");
-  out << "recording,frame_number,image,true_x,true_y,true_z,true_qw,true_qx,true_qy,true_qz,"
-         "pred_x,pred_y,pred_z,pred_qw,pred_qx,pred_qy,pred_qz,position_error_m,orientation_error_deg\n";
+  std::string text =
+      "recording,frame_number,image,true_x,true_y,true_z,true_qw,true_qx,true_qy,true_qz,"
+      "pred_x,pred_y,pred_z,pred_qw,pred_qx,pred_qy,pred_qz,position_error_m,orientation_error_deg\n";
   for (size_t i = 0; i < dataset.frames.size(); ++i) {
     const data::FrameRecord& frame = dataset.frames[i];
     std::string row =
         CsvField(frame.recording) + "," + std::to_string(frame.frame_number) + "," + CsvField(frame.image.string());
     AppendPose(frame.pose, &row);
     AppendPose(predicted[i], &row);
-    char text[64];
-    std::snprintf(text, sizeof(text), ",%.9g,%.9g\n", errors[i].position_m, errors[i].orientation_deg);
-    out << row << text;
+    char cells[64];
+    std::snprintf(cells, sizeof(cells), ",%.9g,%.9g\n", errors[i].position_m, errors[i].orientation_deg);
+    text += row + cells;
   }
-  out.flush();
-  if (!out) throw std::runtime_error(path.string() + ": write failed");
+  util::WriteFileAtomically(path, text);
 }
 
 }  // namespace kestrel::eval

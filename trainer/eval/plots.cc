@@ -5,10 +5,13 @@
 #include <cstdio>
 #include <limits>
 #include <stdexcept>
+#include <vector>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "trainer/util/atomic_file.h"
 
 namespace kestrel::eval {
 namespace {
@@ -161,14 +164,17 @@ void DrawCurve(cv::Mat& canvas, const Axes& axes, const std::vector<double>& x, 
   }
 }
 
+// Encoded in memory, then written atomically: a run killed while plotting keeps its last plot.
 void Save(const cv::Mat& canvas, const std::filesystem::path& png) {
-  bool written = false;
+  std::vector<uchar> encoded;
+  bool ok = false;
   try {
-    written = cv::imwrite(png.string(), canvas);
+    ok = cv::imencode(".png", canvas, encoded);
   } catch (const cv::Exception& error) {
-    throw std::runtime_error(png.string() + ": cannot write the plot: " + error.what());
+    throw std::runtime_error(png.string() + ": cannot encode the plot: " + error.what());
   }
-  if (!written) throw std::runtime_error(png.string() + ": cannot write the plot");
+  if (!ok) throw std::runtime_error(png.string() + ": cannot encode the plot");
+  util::WriteFileAtomically(png, encoded.data(), encoded.size());
 }
 
 Range ZeroToMax(const std::vector<double>& a, const std::vector<double>& b) {

@@ -1,12 +1,11 @@
 #include "trainer/export/model_file.h"
 
-#include <fcntl.h>
-#include <unistd.h>
-
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <stdexcept>
+
+#include "trainer/util/atomic_file.h"
 
 namespace kestrel::exporter {
 namespace {
@@ -40,37 +39,7 @@ AlignedBytes ReadFileAligned(const std::string& path) {
 }
 
 void WriteFileAtomically(const std::string& path, const std::vector<uint8_t>& bytes) {
-  const std::string temporary = path + ".tmp." + std::to_string(::getpid());
-  const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) Fail("cannot create", temporary);
-  size_t written = 0;
-  while (written < bytes.size()) {
-    const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      const int error = errno;
-      ::close(fd);
-      ::unlink(temporary.c_str());
-      errno = error;
-      Fail("cannot write", temporary);
-    }
-    written += static_cast<size_t>(n);
-  }
-  const bool synced = ::fsync(fd) == 0;
-  int error = errno;
-  const bool closed = ::close(fd) == 0;
-  if (!synced || !closed) {
-    if (synced) error = errno;
-    ::unlink(temporary.c_str());
-    errno = error;
-    Fail("cannot flush", temporary);
-  }
-  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
-    const int error = errno;
-    ::unlink(temporary.c_str());
-    errno = error;
-    Fail("cannot rename " + temporary + " to", path);
-  }
+  util::WriteFileAtomically(path, bytes.data(), bytes.size());
 }
 
 }  // namespace kestrel::exporter

@@ -35,8 +35,8 @@ class AlignedBytes {
 // Reads a whole file; throws std::runtime_error naming the path and the reason.
 AlignedBytes ReadFileAligned(const std::string& path);
 
-// Writes `bytes` to `path` so that a crash leaves either the old file or the new one: a
-// temporary file beside it, flushed to disk, then renamed over it. Throws std::runtime_error.
+// Writes `bytes` to `path` so that a crash leaves either the old file or the new one
+// (trainer/util/atomic_file.h). Throws std::runtime_error.
 void WriteFileAtomically(const std::string& path, const std::vector<uint8_t>& bytes);
 
 }  // namespace kestrel::exporter

@@ -1,8 +1,10 @@
 #include "trainer/train/checkpoint.h"
 
 #include <stdexcept>
+#include <string>
 
 #include "trainer/train/engine.h"
+#include "trainer/util/atomic_file.h"
 
 namespace kestrel::train {
 namespace {
@@ -49,15 +51,26 @@ void SaveCheckpoint(const fs::path& file, const TrainConfig& config, model::Pose
   archive.write("epoch", torch::tensor(state.epoch));
   archive.write("step_in_epoch", torch::tensor(state.step_in_epoch));
   archive.write("global_step", torch::tensor(state.global_step));
+  archive.write("epoch_sums", torch::tensor({state.epoch_loss_sum, double(state.epoch_frames), state.epoch_seconds,
+                                             state.epoch_wait_seconds},
+                                            torch::kFloat64));
+  torch::Tensor errors = torch::empty({int64_t(state.epoch_errors.size()), 2}, torch::kFloat64);
+  for (size_t i = 0; i < state.epoch_errors.size(); ++i) {
+    errors[int64_t(i)][0] = state.epoch_errors[i].position_m;
+    errors[int64_t(i)][1] = state.epoch_errors[i].orientation_deg;
+  }
+  archive.write("epoch_errors", errors);
   const GeneratorStates generators = SaveGeneratorStates(device);
   archive.write("rng_cpu", generators.cpu);
   if (generators.device.defined()) archive.write("rng_device", generators.device);
   archive.write("config", c10::IValue(ToJson(config).dump()));
 
-  fs::path temporary = file;
-  temporary += ".tmp";
-  archive.save_to(temporary.string());
-  fs::rename(temporary, file);
+  std::string bytes;
+  archive.save_to([&bytes](const void* data, size_t size) {
+    bytes.append(static_cast<const char*>(data), size);
+    return size;
+  });
+  util::WriteFileAtomically(file, bytes);
 }
 
 TrainConfig ReadCheckpointConfig(const fs::path& file) {
@@ -105,6 +118,21 @@ TrainingState LoadCheckpoint(const fs::path& file, model::PoseNet& model, PoseLo
     state.epoch = ReadInt(archive, "epoch");
     state.step_in_epoch = ReadInt(archive, "step_in_epoch");
     state.global_step = ReadInt(archive, "global_step");
+    torch::Tensor sums, errors;
+    if (archive.try_read("epoch_sums", sums) && archive.try_read("epoch_errors", errors)) {
+      sums = sums.cpu().contiguous();
+      errors = errors.cpu().contiguous();
+      if (sums.numel() != 4 || errors.dim() != 2 || errors.size(1) != 2) {
+        throw std::runtime_error(file.string() + ": epoch_sums / epoch_errors have the wrong shape");
+      }
+      const double* s = sums.data_ptr<double>();
+      state.epoch_loss_sum = s[0];
+      state.epoch_frames = static_cast<int64_t>(s[1]);
+      state.epoch_seconds = s[2];
+      state.epoch_wait_seconds = s[3];
+      const double* e = errors.data_ptr<double>();
+      for (int64_t i = 0; i < errors.size(0); ++i) state.epoch_errors.push_back({e[2 * i], e[2 * i + 1]});
+    }
   } catch (const c10::Error& e) {
     throw std::runtime_error(file.string() + ": does not fit this network: " + e.what_without_backtrace());
   }

@@ -6,18 +6,23 @@
 //   "loss"            PoseLoss parameters (sx, sq; empty for the beta loss)
 //   "optimizer"       Adam's state
 //   "epoch", "step_in_epoch", "global_step"   int64 scalars: where training goes on
+//   "epoch_sums"      float64 [loss, frames, seconds, wait seconds] of the epoch's steps so far
+//   "epoch_errors"    float64 [n, 2]: position (m) and orientation (deg) error of each frame
+//                     the loss saw in the epoch so far (both absent in older checkpoints)
 //   "rng_cpu", "rng_device"                    generator states (rng_device on CUDA only)
 //   "config"          the TrainConfig as a JSON string (train_config.h)
-// It is written to a temporary file and renamed over the old one, so a crash never leaves a
-// half-written checkpoint.
+// It is written atomically (trainer/util/atomic_file.h): a crash never leaves a half-written
+// checkpoint.
 #ifndef KESTREL_TRAINER_TRAIN_CHECKPOINT_H_
 #define KESTREL_TRAINER_TRAIN_CHECKPOINT_H_
 
 #include <cstdint>
 #include <filesystem>
+#include <vector>
 
 #include <torch/torch.h>
 
+#include "trainer/eval/metrics.h"
 #include "trainer/model/posenet.h"
 #include "trainer/train/loss.h"
 #include "trainer/train/train_config.h"
@@ -31,6 +36,13 @@ struct TrainingState {
   int64_t epoch = 0;          // the epoch in progress (0-based)
   int64_t step_in_epoch = 0;  // optimiser steps already done in it
   int64_t global_step = 0;    // optimiser steps in all
+  // What the epoch's steps so far measured, so that the log row of an epoch a resume finishes
+  // covers all of its steps.
+  double epoch_loss_sum = 0;
+  int64_t epoch_frames = 0;
+  double epoch_seconds = 0;
+  double epoch_wait_seconds = 0;
+  std::vector<eval::FrameError> epoch_errors;
 };
 
 inline std::filesystem::path CheckpointPath(const std::filesystem::path& run_dir) { return run_dir / "checkpoint.pt"; }
