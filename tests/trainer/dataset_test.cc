@@ -3,10 +3,13 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "tests/trainer/test_data.h"
 
@@ -26,6 +29,23 @@ std::string ErrorOf(Load load) {
     return error.what();
   }
   return "";
+}
+
+std::string ReadBytes(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+// A real image file's bytes (the loader checks that images are image files): a 640x480 PNG of
+// the 7-Scenes format sample, or a JPEG of redkitchen.
+const std::string& RealPng() {
+  static const std::string bytes =
+      ReadBytes(SharedData() / "7scenes-format-sample" / "seq-01" / "frame-000150.color.png");
+  return bytes;
+}
+const std::string& RealJpeg() {
+  static const std::string bytes = ReadBytes(SharedData() / "7scenes-redkitchen" / "seq-01" / "frame-000000.color.jpg");
+  return bytes;
 }
 
 // Frames must come by recording, then strictly increasing frame number.
@@ -158,7 +178,7 @@ void WriteSevenScenes(const ScratchDir& dir, int frames, bool images = true) {
     std::snprintf(stem, sizeof(stem), "seq-01/frame-%06d", i);
     dir.Write(std::string(stem) + ".pose.txt",
               "1\t0\t0\t" + std::to_string(i) + "\r\n0 1 0 0\r\n0 0 1 0\r\n0 0 0 1\r\n");
-    if (images) dir.Write(std::string(stem) + ".color.png", "not decoded by the loader");
+    if (images) dir.Write(std::string(stem) + ".color.png", RealPng());
   }
 }
 
@@ -267,7 +287,7 @@ TEST(DatasetTest, PoseListFormat) {
             "flight10/img.0003.png 7 8 9 1 0 0 0\n");
   for (const char* image :
        {"flight2/img_0010.png", "flight2/img_0002.png", "flight10/img_0001.png", "flight10/img.0003.png"}) {
-    dir.Write(image, "x");
+    dir.Write(image, RealJpeg());
   }
   EXPECT_EQ(DetectFormat(dir.path()), DatasetFormat::kPoseList);
   const Dataset train = LoadDataset(dir.path(), Split::kTrain);
@@ -284,12 +304,12 @@ TEST(DatasetTest, PoseListFormat) {
   EXPECT_DOUBLE_EQ(train.frames[2].pose.position.y(), 8);
 
   dir.Write("poses_test.txt", "flight3/a.png 1 2 3 1 0 0 0\nflight3/b.png 1 2 3 1 0 0 0\n");
-  dir.Write("flight3/a.png", "x");
+  dir.Write("flight3/a.png", RealJpeg());
   const std::string missing = ErrorOf([&] { LoadDataset(dir.path(), Split::kTest); });
   EXPECT_NE(missing.find("poses_test.txt:2: image " + (dir.path() / "flight3" / "b.png").string() + " does not exist"),
             std::string::npos)
       << missing;
-  dir.Write("flight3/b.png", "x");
+  dir.Write("flight3/b.png", RealJpeg());
   const Dataset test = LoadDataset(dir.path(), Split::kTest);
   EXPECT_EQ(test.frames[0].frame_number, 0) << "no digits in the name: the line's place";
   EXPECT_EQ(test.frames[1].frame_number, 1);
@@ -342,6 +362,223 @@ TEST(DatasetTest, SequencesStayInsideOneRecording) {
   for (const Window& window : MakeSequences(kings, 20, 3)) {
     ASSERT_EQ(kings.frames[window.first].recording, kings.frames[window.first + 19].recording);
   }
+}
+
+// ---- Bad items: broken copies of real frames ----
+
+// Copies redkitchen seq-01 frames 0..count-1 (image and pose) into a 7-Scenes folder.
+void CopyKitchenFrames(const ScratchDir& dir, int count) {
+  dir.Write("TrainSplit.txt", "sequence1\n");
+  const fs::path from = SharedData() / "7scenes-redkitchen" / "seq-01";
+  for (int i = 0; i < count; ++i) {
+    char stem[32];
+    std::snprintf(stem, sizeof(stem), "frame-%06d", i);
+    for (const char* suffix : {".color.jpg", ".pose.txt"}) {
+      dir.Write("seq-01/" + std::string(stem) + suffix, ReadBytes(from / (std::string(stem) + suffix)));
+    }
+  }
+}
+
+fs::path KitchenFrame(const ScratchDir& dir, int i, const char* suffix) {
+  char name[48];
+  std::snprintf(name, sizeof(name), "frame-%06d%s", i, suffix);
+  return dir.path() / "seq-01" / name;
+}
+
+// 10 real frames, six of them broken in six ways, plus an image without a pose.
+void BreakKitchenFrames(const ScratchDir& dir) {
+  CopyKitchenFrames(dir, 10);
+  fs::remove(KitchenFrame(dir, 1, ".color.jpg"));
+  dir.Write("seq-01/frame-000002.color.jpg", "");
+  const std::string jpeg = ReadBytes(KitchenFrame(dir, 3, ".color.jpg"));
+  dir.Write("seq-01/frame-000003.color.jpg", jpeg.substr(0, jpeg.size() / 2));
+  dir.Write("seq-01/frame-000004.color.jpg", "these bytes are not an image");
+  dir.Write("seq-01/frame-000005.pose.txt", "1 0 0 0\n0 1 0 0\n0 0 1\n0 0 0 1\n");
+  dir.Write("seq-01/frame-000008.pose.txt", "1 0 0 0\n0 1 0 0\n0 0 1 0\n");
+  dir.Write("seq-01/frame-000012.color.jpg", jpeg);
+}
+
+TEST(DatasetBadItemsTest, SevenScenesErrorNamesEveryBadItem) {
+  ScratchDir dir;
+  BreakKitchenFrames(dir);
+  const std::string error = ErrorOf([&] { LoadDataset(dir.path(), Split::kTrain); });
+  EXPECT_NE(error.find("7 bad items in the train split"), std::string::npos) << error;
+  EXPECT_NE(error.find("--skip-bad"), std::string::npos) << error;
+  const std::string seq = (dir.path() / "seq-01").string() + "/";
+  const std::string frame3 = ReadBytes(SharedData() / "7scenes-redkitchen" / "seq-01" / "frame-000003.color.jpg");
+  for (const std::string& expected : std::vector<std::string>{
+           seq + "frame-000001.pose.txt: no image beside it: neither " + seq + "frame-000001.color.png nor .color.jpg",
+           seq + "frame-000002.pose.txt: image " + seq + "frame-000002.color.jpg is empty (0 bytes)",
+           seq + "frame-000003.pose.txt: image " + seq + "frame-000003.color.jpg (" + std::to_string(frame3.size() / 2) +
+               " bytes) is a JPEG without its end-of-image marker (truncated)",
+           seq + "frame-000004.pose.txt: image " + seq +
+               "frame-000004.color.jpg (28 bytes) is not an image file OpenCV reads",
+           seq + "frame-000005.pose.txt:3: expected 4 numbers in row 3, found 3",
+           seq + "frame-000008.pose.txt: expected 4 rows of a 4x4 pose matrix, found 3",
+           seq + "frame-000012.color.jpg: frame image without its pose file frame-000012.pose.txt",
+       }) {
+    EXPECT_NE(error.find(expected), std::string::npos) << "missing: " << expected << "\nin:\n" << error;
+  }
+}
+
+TEST(DatasetBadItemsTest, SevenScenesSkipBadKeepsTheRestWithTheirOwnLabels) {
+  ScratchDir dir;
+  BreakKitchenFrames(dir);
+  LoadOptions skip;
+  skip.skip_bad = true;
+  const Dataset dataset = LoadDataset(dir.path(), Split::kTrain, DatasetFormat::kAuto, skip);
+  std::vector<int64_t> numbers;
+  for (const FrameRecord& frame : dataset.frames) numbers.push_back(frame.frame_number);
+  EXPECT_EQ(numbers, (std::vector<int64_t>{0, 6, 7, 9}));
+  ASSERT_EQ(dataset.skipped.size(), 7u);
+  int kinds[kBadItemKinds] = {};
+  for (const BadItem& item : dataset.skipped) ++kinds[static_cast<int>(item.kind)];
+  EXPECT_EQ(kinds[int(BadItemKind::kBadLabel)], 2);
+  EXPECT_EQ(kinds[int(BadItemKind::kMissingImage)], 1);
+  EXPECT_EQ(kinds[int(BadItemKind::kEmptyImage)], 1);
+  EXPECT_EQ(kinds[int(BadItemKind::kCorruptImage)], 2);
+  EXPECT_EQ(kinds[int(BadItemKind::kUnlabelledImage)], 1);
+  const std::string report = SkippedReport(dataset);
+  EXPECT_NE(report.find("skipped 7 of 11 items of " + dir.path().string() +
+                        " (train split): 2 bad labels, 1 missing image, 1 empty image, 2 corrupt images, 1 "
+                        "unlabelled image"),
+            std::string::npos)
+      << report;
+  EXPECT_NE(report.find("bad label: " + KitchenFrame(dir, 5, ".pose.txt").string() + ":3"), std::string::npos)
+      << report;
+
+  // Each frame kept has the image and the label of its own number.
+  const Dataset kitchen = LoadDataset(SharedData() / "7scenes-redkitchen", Split::kTrain);
+  for (const FrameRecord& frame : dataset.frames) {
+    EXPECT_EQ(frame.image, KitchenFrame(dir, int(frame.frame_number), ".color.jpg"));
+    const FrameRecord& truth = kitchen.frames.at(size_t(frame.frame_number));
+    EXPECT_EQ(frame.pose.position, truth.pose.position);
+    EXPECT_EQ(frame.pose.orientation.coeffs(), truth.pose.orientation.coeffs());
+  }
+  // Sequences never bridge the frames left out: 0 | 6 7 | 9.
+  EXPECT_EQ(dataset.frames[0].segment, 0);
+  EXPECT_EQ(dataset.frames[1].segment, 1);
+  EXPECT_EQ(dataset.frames[2].segment, 1);
+  EXPECT_EQ(dataset.frames[3].segment, 2);
+  const std::vector<Window> pairs = MakeSequences(dataset, 2, 1);
+  ASSERT_EQ(pairs.size(), 1u);
+  EXPECT_EQ(dataset.frames[pairs[0].first].frame_number, 6);
+}
+
+TEST(DatasetBadItemsTest, SkipBadDecodesEveryImage) {
+  // A PNG damaged inside (its IDAT chunk's CRC no longer matches): header and IEND are intact,
+  // so only decoding finds it; skip_bad decodes while loading.
+  ScratchDir dir;
+  const fs::path from = SharedData() / "7scenes-format-sample" / "seq-01";
+  for (int i = 150; i < 155; ++i) {
+    for (const char* suffix : {".color.png", ".pose.txt"}) {
+      const std::string name = "frame-000" + std::to_string(i) + suffix;
+      dir.Write("seq-01/" + name, ReadBytes(from / name));
+    }
+  }
+  std::string png = RealPng();
+  const size_t idat = png.find("IDAT");
+  ASSERT_NE(idat, std::string::npos);
+  for (size_t i = idat + 100; i < idat + 200; ++i) png[i] = static_cast<char>(png[i] ^ 0x5A);
+  dir.Write("seq-01/frame-000152.color.png", png);
+
+  EXPECT_EQ(LoadDataset(dir.path(), Split::kAll).frames.size(), 5u) << "found by decoding only";
+  LoadOptions skip;
+  skip.skip_bad = true;
+  const Dataset dataset = LoadDataset(dir.path(), Split::kAll, DatasetFormat::kAuto, skip);
+  EXPECT_EQ(dataset.frames.size(), 4u);
+  ASSERT_EQ(dataset.skipped.size(), 1u);
+  EXPECT_EQ(dataset.skipped[0].kind, BadItemKind::kCorruptImage);
+  EXPECT_NE(dataset.skipped[0].message.find("frame-000152.color.png (" + std::to_string(png.size()) +
+                                            " bytes) does not decode"),
+            std::string::npos)
+      << dataset.skipped[0].message;
+}
+
+TEST(DatasetBadItemsTest, CambridgeLinesAndImages) {
+  ScratchDir dir;
+  const std::string header = "Visual Landmark Dataset V1\nImageFile, Camera Position [X Y Z W P Q R]\n\n";
+  for (int i = 1; i <= 8; ++i) dir.Write("seq1/frame0000" + std::to_string(i) + ".png", RealJpeg());
+  dir.Write("seq1/frame00006.png", "");
+  dir.Write("dataset_train.txt", header +
+                                     "seq1/frame00001.png 1 2 3 1 0 0 0\n"      // 4: good
+                                     "seq1/frame00002.png 1 2 3 1 0 0\n"        // 5: 7 fields
+                                     "seq1/frame00003.png 1 2 3 0.5 0 0 0\n"    // 6: not unit
+                                     "seq1/frame00004.png 1 nan 3 1 0 0 0\n"    // 7: nan
+                                     "seq1/frame00005.png 1 2 3 1 0 0 0\n"      // 8: duplicate ...
+                                     "seq1/frame00005.png 4 5 6 1 0 0 0\n"      // 9: ... of line 8
+                                     "seq1/frame00006.png 1 2 3 1 0 0 0\n"      // 10: empty image
+                                     "seq1/frame00007.png 7 8 9 0 1 0 0\n"      // 11: good
+                                     "seq1/frame00009.png 1 2 3 1 0 0 0\n"      // 12: missing image
+                                     "seq1/frame00008.png 1 2 3 1 0 0 0\n");    // 13: good
+  const std::string file = (dir.path() / "dataset_train.txt").string();
+  const std::string error = ErrorOf([&] { LoadDataset(dir.path(), Split::kTrain); });
+  EXPECT_NE(error.find("7 bad items"), std::string::npos) << error;
+  for (const std::string& expected : std::vector<std::string>{
+           file + ":5: expected 'seqN/frameNNNNN.png X Y Z W P Q R' (8 fields), found 7 fields",
+           file + ":6: quaternion has norm 0.5, expected 1",
+           file + ":7: Y: 'nan' is not a finite number",
+           file + ":8: frames " + (dir.path() / "seq1/frame00005.png").string(),
+           file + ":9: frames ",
+           "have the same recording 'seq1' and frame number 5",
+           file + ":10: image " + (dir.path() / "seq1/frame00006.png").string() + " is empty (0 bytes)",
+           file + ":12: image " + (dir.path() / "seq1/frame00009.png").string() + " does not exist",
+       }) {
+    EXPECT_NE(error.find(expected), std::string::npos) << "missing: " << expected << "\nin:\n" << error;
+  }
+  LoadOptions skip;
+  skip.skip_bad = true;
+  const Dataset dataset = LoadDataset(dir.path(), Split::kTrain, DatasetFormat::kAuto, skip);
+  ASSERT_EQ(dataset.frames.size(), 3u);
+  EXPECT_EQ(dataset.skipped.size(), 7u);
+  EXPECT_EQ(dataset.frames[1].frame_number, 7);
+  EXPECT_DOUBLE_EQ(dataset.frames[1].pose.position.x(), 7);
+  EXPECT_NE(SkippedReport(dataset).find(": 3 bad labels, 1 missing image, 1 empty image, 2 duplicate frames"),
+            std::string::npos)
+      << SkippedReport(dataset);
+  // Labels only: the images are not looked at, the bad lines still are.
+  LoadOptions labels_only;
+  labels_only.require_images = false;
+  labels_only.skip_bad = true;
+  EXPECT_EQ(LoadDataset(dir.path(), Split::kTrain, DatasetFormat::kAuto, labels_only).skipped.size(), 5u);
+}
+
+TEST(DatasetBadItemsTest, PoseListLinesAndImages) {
+  ScratchDir dir;
+  for (const char* image : {"a/0001.jpg", "a/0002.jpg", "a/0003.jpg", "a/0004.jpg"}) dir.Write(image, RealJpeg());
+  const std::string jpeg = RealJpeg();
+  dir.Write("a/0003.jpg", jpeg.substr(0, jpeg.size() - 10));
+  dir.Write("poses.txt",
+            "# image x y z qw qx qy qz\n"
+            "a/0001.jpg 1 2 3 1 0 0 0\n"
+            "a/0002.jpg 1 2 3 1 0 0 zero\n"
+            "a/0003.jpg 1 2 3 1 0 0 0\n"
+            "a/0004.jpg 1 2 3 1 0 0 0\n"
+            "a/0005.jpg 1 2 3 1 0 0 0\n"
+            "just-a-name\n");
+  const std::string file = (dir.path() / "poses.txt").string();
+  const std::string error = ErrorOf([&] { LoadDataset(dir.path(), Split::kAll); });
+  for (const std::string& expected : std::vector<std::string>{
+           file + ":3: quaternion z: 'zero' is not a finite number",
+           file + ":4: image " + (dir.path() / "a/0003.jpg").string() + " (" + std::to_string(jpeg.size() - 10) +
+               " bytes) is a JPEG without its end-of-image marker (truncated)",
+           file + ":6: image " + (dir.path() / "a/0005.jpg").string() + " does not exist",
+           file + ":7: expected 'image x y z qw qx qy qz' (8 fields), found 1 fields",
+       }) {
+    EXPECT_NE(error.find(expected), std::string::npos) << "missing: " << expected << "\nin:\n" << error;
+  }
+  LoadOptions skip;
+  skip.skip_bad = true;
+  const Dataset dataset = LoadDataset(dir.path(), Split::kAll, DatasetFormat::kAuto, skip);
+  ASSERT_EQ(dataset.frames.size(), 2u);
+  EXPECT_EQ(dataset.frames[0].frame_number, 1);
+  EXPECT_EQ(dataset.frames[1].frame_number, 4);
+  EXPECT_EQ(dataset.frames[1].segment, 1) << "frames 2 and 3 were left out between them";
+  // Every frame bad: an error even with skip_bad.
+  dir.Write("poses.txt", "a/0009.jpg 1 2 3 1 0 0 0\n");
+  EXPECT_NE(ErrorOf([&] { LoadDataset(dir.path(), Split::kAll, DatasetFormat::kAuto, skip); })
+                .find("the all split holds no frames (all 1 were bad)"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -33,6 +33,7 @@ void RunExport(ExportArgs& args) {
     j["golden_frames"] = report.golden_frames;
     j["calibration_method"] = args.calibration;
     j["calibration_frames"] = report.calibration_frames;
+    j["skipped_items"] = report.skipped_items;
     j["clamped_biases"] = report.clamped_biases;
     for (const auto& p : report.points) {
       j["quantization"].push_back({{"name", p.name},
@@ -82,6 +83,8 @@ void AddExportCommand(CLI::App& app) {
   cmd->add_option("--golden", args->options.golden_frames, "Golden frames to store beside the model (0: none)")
       ->capture_default_str();
   cmd->add_option("--threads", args->options.threads, "libtorch threads (default: every core)");
+  cmd->add_flag("--skip-bad", args->options.skip_bad,
+                "Leave out calibration frames with a bad label or image (each is named) instead of failing");
   cmd->add_flag("--json", args->json_output, "Print the report as JSON");
   cmd->callback([args] { RunExport(*args); });
 }

@@ -32,7 +32,8 @@ json ResultJson(const train::TrainResult& r) {
             {"epochs_done", r.epochs_done},
             {"global_step", r.global_step},
             {"images_per_second", r.images_per_second},
-            {"data_wait_share", r.data_wait_share}};
+            {"data_wait_share", r.data_wait_share},
+            {"skipped_items", r.skipped_items}};
   if (r.train) j["train"] = eval::ToJson(*r.train);
   if (r.test) j["test"] = eval::ToJson(*r.test);
   return j;
@@ -99,6 +100,8 @@ void AddTrainCommand(CLI::App& app) {
 
   KeyOption<std::string>(cmd, a, "--data", "data", "Dataset folder (7-Scenes, Cambridge or pose list)");
   KeyOption<std::string>(cmd, a, "--format", "format", "Dataset format: auto, 7scenes, cambridge, list");
+  KeyFlag(cmd, a, "--skip-bad", "skip_bad", true,
+          "Leave out frames with a bad label or image (each is named, with a count per reason) instead of failing");
   // Input.
   KeyOption<std::string>(cmd, a, "--input-mode", "input_mode", "whole-view (resize all, default) or crop");
   cmd->add_option_function<int>(

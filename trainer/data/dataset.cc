@@ -1,14 +1,23 @@
 #include "trainer/data/dataset.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cctype>
+#include <chrono>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <map>
+#include <set>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "trainer/util/progress.h"
 
 namespace kestrel::data {
 namespace fs = std::filesystem;
@@ -20,13 +29,49 @@ constexpr double kQuaternionNormTolerance = 1e-3;
 // 7-Scenes rotation blocks: singular values this close to 1 (7-digit numbers: ~1e-7).
 constexpr double kRotationTolerance = 1e-3;
 
-[[noreturn]] void Fail(const fs::path& file, int line, const std::string& what) {
-  std::ostringstream message;
-  message << file.string();
-  if (line > 0) message << ":" << line;
-  message << ": " << what;
-  throw std::runtime_error(message.str());
+// Bad items named in one error, at most (the count of the rest follows).
+constexpr size_t kMaxListedItems = 100;
+
+// "file:line", or "file" where there is no line.
+std::string Where(const fs::path& file, int line) {
+  return line > 0 ? file.string() + ":" + std::to_string(line) : file.string();
 }
+
+std::string Located(const fs::path& file, int line, const std::string& what) { return Where(file, line) + ": " + what; }
+
+// Something wrong that is not one frame's: loading stops.
+[[noreturn]] void Fail(const fs::path& file, int line, const std::string& what) {
+  throw std::runtime_error(Located(file, line, what));
+}
+
+// One frame's label or image is unusable: the loader records it and goes on.
+class ItemError : public std::runtime_error {
+ public:
+  ItemError(BadItemKind kind, const std::string& message) : std::runtime_error(message), kind_(kind) {}
+  // The item, at the frame's place when known.
+  BadItem item(const std::string& recording = "", int64_t frame_number = -1) const {
+    return BadItem{kind_, what(), recording, frame_number};
+  }
+
+ private:
+  BadItemKind kind_;
+};
+
+[[noreturn]] void FailItem(BadItemKind kind, const fs::path& file, int line, const std::string& what) {
+  throw ItemError(kind, Located(file, line, what));
+}
+
+// A frame with the label line or pose file it came from (for messages about its image).
+struct Labelled {
+  FrameRecord frame;
+  fs::path source;
+  int line = 0;
+};
+
+struct Loaded {
+  std::vector<Labelled> frames;
+  std::vector<BadItem> bad;
+};
 
 // A text file as lines without their line ends (LF or CRLF).
 std::vector<std::string> ReadLines(const fs::path& file) {
@@ -56,7 +101,7 @@ double ParseNumber(const std::string& token, const fs::path& file, int line, con
   char* end = nullptr;
   const double value = std::strtod(token.c_str(), &end);
   if (end == token.c_str() || *end != '\0' || errno == ERANGE || !std::isfinite(value)) {
-    Fail(file, line, field + ": '" + token + "' is not a finite number");
+    FailItem(BadItemKind::kBadLabel, file, line, field + ": '" + token + "' is not a finite number");
   }
   return value;
 }
@@ -82,15 +127,124 @@ Eigen::Quaterniond ParseQuaternion(const std::vector<std::string>& tokens, size_
   if (std::abs(q.norm() - 1.0) > kQuaternionNormTolerance) {
     std::ostringstream what;
     what << "quaternion has norm " << q.norm() << ", expected 1";
-    Fail(file, line, what.str());
+    FailItem(BadItemKind::kBadLabel, file, line, what.str());
   }
   return q;
 }
 
-void CheckImage(const FrameRecord& frame, const fs::path& list_file, int line, const LoadOptions& options) {
-  if (options.require_images && !fs::is_regular_file(frame.image)) {
-    Fail(list_file, line, "image " + frame.image.string() + " does not exist");
+// ---- images ----
+
+// The last `count` bytes of a file (fewer when it is shorter).
+std::string Tail(const fs::path& file, size_t size, size_t count) {
+  std::ifstream in(file, std::ios::binary);
+  const size_t n = std::min(size, count);
+  std::string tail(n, '\0');
+  in.seekg(static_cast<std::streamoff>(size - n));
+  in.read(tail.data(), static_cast<std::streamsize>(n));
+  return in ? tail : std::string();
+}
+
+// What is wrong with the image file of a frame (false when nothing): it exists, is not empty,
+// OpenCV recognises its signature, a JPEG ends with its EOI marker (after any zero padding) and
+// a PNG with its IEND chunk, and, with `decode`, it decodes (at 1/8 size, which still reads
+// every byte of the compressed data).
+bool ImageProblem(const fs::path& image, bool decode, BadItemKind* kind, std::string* what) {
+  std::error_code error;
+  if (!fs::is_regular_file(image, error)) {
+    *kind = BadItemKind::kMissingImage;
+    *what = "image " + image.string() + " does not exist";
+    return true;
   }
+  const uintmax_t size = fs::file_size(image, error);
+  if (error || size == 0) {
+    *kind = BadItemKind::kEmptyImage;
+    *what = "image " + image.string() + (error ? " cannot be read: " + error.message() : " is empty (0 bytes)");
+    return true;
+  }
+  *kind = BadItemKind::kCorruptImage;
+  const std::string corrupt = "image " + image.string() + " (" + std::to_string(size) + " bytes) ";
+  bool readable = false;
+  try {
+    readable = cv::haveImageReader(image.string());
+  } catch (const cv::Exception&) {
+  }
+  if (!readable) {
+    *what = corrupt + "is not an image file OpenCV reads";
+    return true;
+  }
+  std::string head(8, '\0');
+  std::ifstream(image, std::ios::binary).read(head.data(), 8);
+  const std::string tail = Tail(image, size, 4096);
+  const std::string kPng("\x89PNG\r\n\x1a\n", 8);
+  const std::string kPngEnd("IEND\xae\x42\x60\x82", 8);
+  if (head.compare(0, 2, "\xff\xd8") == 0) {
+    const size_t last = tail.find_last_not_of('\0');
+    if (last == std::string::npos || last < 1 || tail.compare(last - 1, 2, "\xff\xd9") != 0) {
+      *what = corrupt + "is a JPEG without its end-of-image marker (truncated)";
+      return true;
+    }
+  } else if (head == kPng) {
+    if (tail.size() < kPngEnd.size() || tail.compare(tail.size() - kPngEnd.size(), kPngEnd.size(), kPngEnd) != 0) {
+      *what = corrupt + "is a PNG without its IEND chunk at the end (truncated)";
+      return true;
+    }
+  }
+  if (decode) {
+    bool decoded = false;
+    try {
+      decoded = !cv::imread(image.string(), cv::IMREAD_REDUCED_GRAYSCALE_8).empty();
+    } catch (const cv::Exception&) {
+    }
+    if (!decoded) {
+      *what = corrupt + "does not decode";
+      return true;
+    }
+  }
+  return false;
+}
+
+// Checks every frame's image (in threads); moves the frames with a bad one to `loaded->bad`.
+void CheckImages(bool decode, Loaded* loaded) {
+  std::vector<Labelled>& frames = loaded->frames;
+  std::vector<BadItem> problems(frames.size());
+  std::vector<char> bad(frames.size(), 0);
+  std::atomic<size_t> next{0};
+  std::atomic<size_t> done{0};
+  auto work = [&] {
+    for (size_t i = next++; i < frames.size(); i = next++) {
+      std::string what;
+      if (ImageProblem(frames[i].frame.image, decode, &problems[i].kind, &what)) {
+        problems[i].message = Located(frames[i].source, frames[i].line, what);
+        problems[i].recording = frames[i].frame.recording;
+        problems[i].frame_number = frames[i].frame.frame_number;
+        bad[i] = 1;
+      }
+      ++done;
+    }
+  };
+  const size_t threads = std::min<size_t>({std::max(1u, std::thread::hardware_concurrency()), 8, frames.size()});
+  std::vector<std::thread> workers;
+  for (size_t t = 0; t < threads; ++t) workers.emplace_back(work);
+  if (decode) {
+    // Decoding takes seconds on a large dataset: the caller's thread reports progress.
+    util::Progress progress("checking images", static_cast<int64_t>(frames.size()), "image");
+    while (done < frames.size()) {
+      progress.Update(static_cast<int64_t>(done));
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    progress.Finish();
+  }
+  for (std::thread& worker : workers) worker.join();
+  std::vector<Labelled> good;
+  good.reserve(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (bad[i]) {
+      loaded->bad.push_back(std::move(problems[i]));
+    } else {
+      good.push_back(std::move(frames[i]));
+    }
+  }
+  frames = std::move(good);
 }
 
 // Names with their digit runs compared as numbers: "seq2" < "seq10". Ties ("seq01", "seq1")
@@ -127,21 +281,40 @@ bool NaturalLess(const std::string& a, const std::string& b) {
   return a < b;
 }
 
-// Orders by recording (natural order), then frame number; two frames with the same place are
-// an error.
-void SortFrames(std::vector<FrameRecord>* frames, const fs::path& source) {
-  std::stable_sort(frames->begin(), frames->end(), [](const FrameRecord& a, const FrameRecord& b) {
-    return a.recording != b.recording ? NaturalLess(a.recording, b.recording) : a.frame_number < b.frame_number;
+// Orders by recording (natural order), then frame number. Two labels for one place are both
+// bad: which of them belongs to the image is unknown.
+void SortFrames(Loaded* loaded) {
+  std::vector<Labelled>& frames = loaded->frames;
+  std::stable_sort(frames.begin(), frames.end(), [](const Labelled& a, const Labelled& b) {
+    return a.frame.recording != b.frame.recording ? NaturalLess(a.frame.recording, b.frame.recording)
+                                                  : a.frame.frame_number < b.frame.frame_number;
   });
-  for (size_t i = 1; i < frames->size(); ++i) {
-    const FrameRecord& a = (*frames)[i - 1];
-    const FrameRecord& b = (*frames)[i];
-    if (a.recording == b.recording && a.frame_number == b.frame_number) {
-      Fail(source, 0,
-           "frames " + a.image.string() + " and " + b.image.string() + " have the same recording '" + a.recording +
-               "' and frame number " + std::to_string(a.frame_number));
+  std::vector<Labelled> unique;
+  unique.reserve(frames.size());
+  for (size_t begin = 0; begin < frames.size();) {
+    size_t end = begin + 1;
+    const FrameRecord& first = frames[begin].frame;
+    while (end < frames.size() && frames[end].frame.recording == first.recording &&
+           frames[end].frame.frame_number == first.frame_number) {
+      ++end;
     }
+    if (end - begin == 1) {
+      unique.push_back(std::move(frames[begin]));
+    } else {
+      for (size_t i = begin; i < end; ++i) {
+        const Labelled& other = frames[i == begin ? begin + 1 : begin];
+        loaded->bad.push_back(BadItem{
+            BadItemKind::kDuplicateFrame,
+            Located(frames[i].source, frames[i].line,
+                    "frames " + frames[i].frame.image.string() + " and " + other.frame.image.string() + " (" +
+                        Where(other.source, other.line) + ") have the same recording '" + first.recording +
+                        "' and frame number " + std::to_string(first.frame_number)),
+            first.recording, first.frame_number});
+      }
+    }
+    begin = end;
   }
+  frames = std::move(unique);
 }
 
 // ---- 7-Scenes ----
@@ -173,17 +346,23 @@ std::vector<std::string> SevenScenesSplit(const fs::path& split_file) {
 }
 
 geometry::CameraPose ReadSevenScenesPose(const fs::path& file) {
-  const std::vector<std::string> lines = ReadLines(file);
+  const auto bad = [&file](int line, const std::string& what) { FailItem(BadItemKind::kBadLabel, file, line, what); };
+  std::vector<std::string> lines;
+  try {
+    lines = ReadLines(file);
+  } catch (const std::runtime_error& error) {
+    throw ItemError(BadItemKind::kBadLabel, error.what());
+  }
   Eigen::Matrix4d t;
   int row = 0;
   int last_row_line = 0;
   for (size_t i = 0; i < lines.size(); ++i) {
     const std::vector<std::string> tokens = Tokens(lines[i]);
     if (tokens.empty()) continue;
-    if (row == 4) Fail(file, int(i + 1), "more than 4 rows in a 4x4 pose matrix");
+    if (row == 4) bad(int(i + 1), "more than 4 rows in a 4x4 pose matrix");
     if (tokens.size() != 4) {
-      Fail(file, int(i + 1),
-           "expected 4 numbers in row " + std::to_string(row + 1) + ", found " + std::to_string(tokens.size()));
+      bad(int(i + 1),
+          "expected 4 numbers in row " + std::to_string(row + 1) + ", found " + std::to_string(tokens.size()));
     }
     for (int c = 0; c < 4; ++c) {
       t(row, c) = ParseNumber(tokens[c], file, int(i + 1),
@@ -192,51 +371,73 @@ geometry::CameraPose ReadSevenScenesPose(const fs::path& file) {
     ++row;
     last_row_line = int(i + 1);
   }
-  if (row != 4) Fail(file, 0, "expected 4 rows of a 4x4 pose matrix, found " + std::to_string(row));
+  if (row != 4) bad(0, "expected 4 rows of a 4x4 pose matrix, found " + std::to_string(row));
   if ((t.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-6) {
-    Fail(file, last_row_line, "last row of the pose matrix is not 0 0 0 1");
+    bad(last_row_line, "last row of the pose matrix is not 0 0 0 1");
   }
   const Eigen::Vector3d singular = t.topLeftCorner<3, 3>().jacobiSvd().singularValues();
   if ((singular.array() - 1.0).abs().maxCoeff() > kRotationTolerance || t.topLeftCorner<3, 3>().determinant() < 0) {
-    Fail(file, 0, "the 3x3 block of the pose matrix is not a rotation");
+    bad(0, "the 3x3 block of the pose matrix is not a rotation");
   }
   return geometry::PoseFromCameraToWorld(t);
 }
 
-std::vector<FrameRecord> LoadSevenScenesSequence(const fs::path& root, const std::string& folder,
-                                                 const fs::path& named_in, const LoadOptions& options) {
+bool EndsWith(const std::string& name, const std::string& suffix) {
+  return name.size() > suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+void LoadSevenScenesSequence(const fs::path& root, const std::string& folder, const fs::path& named_in,
+                             const LoadOptions& options, Loaded* loaded) {
   const fs::path dir = root / folder;
   if (!fs::is_directory(dir)) Fail(named_in, 0, "sequence folder " + dir.string() + " does not exist");
   const std::string pose_suffix = ".pose.txt";
-  std::vector<FrameRecord> frames;
+  std::set<std::string> pose_stems;
+  std::vector<fs::path> images;
+  size_t found = 0;
   for (const fs::directory_entry& entry : fs::directory_iterator(dir)) {
     const std::string name = entry.path().filename().string();
-    if (name.size() <= pose_suffix.size() ||
-        name.compare(name.size() - pose_suffix.size(), pose_suffix.size(), pose_suffix) != 0) {
-      continue;
-    }
+    if (EndsWith(name, ".color.png") || EndsWith(name, ".color.jpg")) images.push_back(entry.path());
+    if (!EndsWith(name, pose_suffix)) continue;
+    ++found;
     const std::string stem = name.substr(0, name.size() - pose_suffix.size());  // frame-000042
-    FrameRecord frame;
-    frame.recording = folder;
-    frame.frame_number = FrameNumberFromName(entry.path());
-    if (frame.frame_number < 0) Fail(entry.path(), 0, "no frame number in the file name");
-    frame.pose = ReadSevenScenesPose(entry.path());
-    frame.image = dir / (stem + ".color.png");
-    if (!fs::exists(frame.image)) {
-      const fs::path jpg = dir / (stem + ".color.jpg");
-      if (fs::exists(jpg) || !options.require_images) frame.image = jpg;
+    pose_stems.insert(stem);
+    try {
+      Labelled labelled;
+      labelled.source = entry.path();
+      FrameRecord& frame = labelled.frame;
+      frame.recording = folder;
+      frame.frame_number = FrameNumberFromName(entry.path());
+      if (frame.frame_number < 0) FailItem(BadItemKind::kBadLabel, entry.path(), 0, "no frame number in the file name");
+      frame.pose = ReadSevenScenesPose(entry.path());
+      frame.image = dir / (stem + ".color.png");
+      if (!fs::exists(frame.image)) {
+        const fs::path jpg = dir / (stem + ".color.jpg");
+        if (fs::exists(jpg) || !options.require_images) frame.image = jpg;
+      }
+      if (options.require_images && !fs::exists(frame.image)) {
+        FailItem(BadItemKind::kMissingImage, entry.path(), 0,
+                 "no image beside it: neither " + (dir / (stem + ".color.png")).string() + " nor .color.jpg");
+      }
+      loaded->frames.push_back(std::move(labelled));
+    } catch (const ItemError& error) {
+      loaded->bad.push_back(error.item(folder, FrameNumberFromName(entry.path())));
     }
-    if (options.require_images && !fs::is_regular_file(frame.image)) {
-      Fail(entry.path(), 0,
-           "no image beside it: neither " + (dir / (stem + ".color.png")).string() + " nor .color.jpg");
-    }
-    frames.push_back(std::move(frame));
   }
-  if (frames.empty()) Fail(dir, 0, "no frame-*.pose.txt files");
-  return frames;
+  if (found == 0) Fail(dir, 0, "no frame-*.pose.txt files");
+  if (!options.require_images) return;
+  std::sort(images.begin(), images.end());
+  for (const fs::path& image : images) {
+    const std::string name = image.filename().string();
+    const std::string stem = name.substr(0, name.size() - std::string(".color.png").size());
+    if (pose_stems.count(stem) == 0) {
+      loaded->bad.push_back(BadItem{BadItemKind::kUnlabelledImage,
+                                    Located(image, 0, "frame image without its pose file " + stem + pose_suffix),
+                                    folder, FrameNumberFromName(image)});
+    }
+  }
 }
 
-std::vector<FrameRecord> LoadSevenScenes(const fs::path& root, Split split, const LoadOptions& options) {
+void LoadSevenScenes(const fs::path& root, Split split, const LoadOptions& options, Loaded* loaded) {
   std::vector<std::string> folders;
   fs::path named_in = root;
   if (split == Split::kAll) {
@@ -245,61 +446,56 @@ std::vector<FrameRecord> LoadSevenScenes(const fs::path& root, Split split, cons
       if (entry.is_directory() && name.rfind("seq-", 0) == 0) folders.push_back(name);
     }
     if (folders.empty()) Fail(root, 0, "no seq-XX folders");
+    std::sort(folders.begin(), folders.end());
   } else {
     named_in = root / (split == Split::kTrain ? "TrainSplit.txt" : "TestSplit.txt");
     if (!fs::is_regular_file(named_in)) Fail(named_in, 0, "split file does not exist");
     folders = SevenScenesSplit(named_in);
   }
-  std::vector<FrameRecord> frames;
-  for (const std::string& folder : folders) {
-    std::vector<FrameRecord> sequence = LoadSevenScenesSequence(root, folder, named_in, options);
-    frames.insert(frames.end(), std::make_move_iterator(sequence.begin()), std::make_move_iterator(sequence.end()));
-  }
-  SortFrames(&frames, named_in);
-  return frames;
+  for (const std::string& folder : folders) LoadSevenScenesSequence(root, folder, named_in, options, loaded);
 }
 
 // ---- Cambridge Landmarks ----
 
 constexpr int kCambridgeHeaderLines = 3;
 
-void LoadCambridgeFile(const fs::path& root, const fs::path& file, const LoadOptions& options,
-                       std::vector<FrameRecord>* frames) {
+void LoadCambridgeFile(const fs::path& root, const fs::path& file, Loaded* loaded) {
   const std::vector<std::string> lines = ReadLines(file);
   if (lines.size() < size_t{kCambridgeHeaderLines}) Fail(file, 0, "shorter than its 3 header lines");
   for (size_t i = kCambridgeHeaderLines; i < lines.size(); ++i) {
     const int line = int(i + 1);
     const std::vector<std::string> tokens = Tokens(lines[i]);
     if (tokens.empty()) continue;
-    if (tokens.size() != 8) {
-      Fail(file, line,
-           "expected 'seqN/frameNNNNN.png X Y Z W P Q R' (8 fields), found " + std::to_string(tokens.size()) +
-               " fields");
-    }
     const fs::path relative(tokens[0]);
-    FrameRecord frame;
+    Labelled labelled{FrameRecord{}, file, line};
+    FrameRecord& frame = labelled.frame;
     frame.image = root / relative;
     frame.recording = relative.parent_path().generic_string();
     frame.frame_number = FrameNumberFromName(relative);
-    if (frame.recording.empty() || frame.frame_number < 0) {
-      Fail(file, line, "image '" + tokens[0] + "' is not of the form seqN/frameNNNNN.png");
+    try {
+      if (tokens.size() != 8) {
+        FailItem(BadItemKind::kBadLabel, file, line,
+                 "expected 'seqN/frameNNNNN.png X Y Z W P Q R' (8 fields), found " + std::to_string(tokens.size()) +
+                     " fields");
+      }
+      if (frame.recording.empty() || frame.frame_number < 0) {
+        FailItem(BadItemKind::kBadLabel, file, line, "image '" + tokens[0] + "' is not of the form seqN/frameNNNNN.png");
+      }
+      const Eigen::Vector3d centre(ParseNumber(tokens[1], file, line, "X"), ParseNumber(tokens[2], file, line, "Y"),
+                                   ParseNumber(tokens[3], file, line, "Z"));
+      frame.pose = geometry::PoseFromCambridge(centre, ParseQuaternion(tokens, 4, file, line));
+      loaded->frames.push_back(std::move(labelled));
+    } catch (const ItemError& error) {
+      loaded->bad.push_back(error.item(frame.recording, frame.frame_number));
     }
-    const Eigen::Vector3d centre(ParseNumber(tokens[1], file, line, "X"), ParseNumber(tokens[2], file, line, "Y"),
-                                 ParseNumber(tokens[3], file, line, "Z"));
-    frame.pose = geometry::PoseFromCambridge(centre, ParseQuaternion(tokens, 4, file, line));
-    CheckImage(frame, file, line, options);
-    frames->push_back(std::move(frame));
   }
 }
 
-std::vector<FrameRecord> LoadCambridge(const fs::path& root, Split split, const LoadOptions& options) {
+void LoadCambridge(const fs::path& root, Split split, Loaded* loaded) {
   std::vector<fs::path> files;
   if (split != Split::kTest) files.push_back(root / "dataset_train.txt");
   if (split != Split::kTrain) files.push_back(root / "dataset_test.txt");
-  std::vector<FrameRecord> frames;
-  for (const fs::path& file : files) LoadCambridgeFile(root, file, options, &frames);
-  SortFrames(&frames, files.size() == 1 ? files[0] : root);
-  return frames;
+  for (const fs::path& file : files) LoadCambridgeFile(root, file, loaded);
 }
 
 // ---- Kestrel pose list ----
@@ -316,45 +512,76 @@ fs::path PoseListFile(const fs::path& root, Split split) {
   return {};
 }
 
-void LoadPoseListFile(const fs::path& root, const fs::path& file, const LoadOptions& options,
-                      std::vector<FrameRecord>* frames) {
+void LoadPoseListFile(const fs::path& root, const fs::path& file, Loaded* loaded) {
   const std::vector<std::string> lines = ReadLines(file);
-  const size_t first_frame = frames->size();
+  int64_t frames_in_file = 0;  // the frame number of a name without digits: its place in the file
   for (size_t i = 0; i < lines.size(); ++i) {
     const int line = int(i + 1);
     const std::vector<std::string> tokens = Tokens(lines[i]);
     if (tokens.empty() || tokens[0][0] == '#') continue;
-    if (tokens.size() != 8) {
-      Fail(file, line,
-           "expected 'image x y z qw qx qy qz' (8 fields), found " + std::to_string(tokens.size()) + " fields");
-    }
     const fs::path relative(tokens[0]);
-    FrameRecord frame;
+    Labelled labelled{FrameRecord{}, file, line};
+    FrameRecord& frame = labelled.frame;
     frame.image = relative.is_absolute() ? relative : root / relative;
     frame.recording = relative.parent_path().generic_string();
     frame.frame_number = FrameNumberFromName(relative);
-    if (frame.frame_number < 0) frame.frame_number = int64_t(frames->size() - first_frame);
-    frame.pose.position =
-        Eigen::Vector3d(ParseNumber(tokens[1], file, line, "x"), ParseNumber(tokens[2], file, line, "y"),
-                        ParseNumber(tokens[3], file, line, "z"));
-    frame.pose.orientation = geometry::CanonicalQuaternion(ParseQuaternion(tokens, 4, file, line));
-    CheckImage(frame, file, line, options);
-    frames->push_back(std::move(frame));
+    if (frame.frame_number < 0) frame.frame_number = frames_in_file;
+    ++frames_in_file;
+    try {
+      if (tokens.size() != 8) {
+        FailItem(BadItemKind::kBadLabel, file, line,
+                 "expected 'image x y z qw qx qy qz' (8 fields), found " + std::to_string(tokens.size()) + " fields");
+      }
+      frame.pose.position =
+          Eigen::Vector3d(ParseNumber(tokens[1], file, line, "x"), ParseNumber(tokens[2], file, line, "y"),
+                          ParseNumber(tokens[3], file, line, "z"));
+      frame.pose.orientation = geometry::CanonicalQuaternion(ParseQuaternion(tokens, 4, file, line));
+      loaded->frames.push_back(std::move(labelled));
+    } catch (const ItemError& error) {
+      loaded->bad.push_back(error.item(frame.recording, frame.frame_number));
+    }
   }
 }
 
-std::vector<FrameRecord> LoadPoseList(const fs::path& root, Split split, const LoadOptions& options) {
+void LoadPoseList(const fs::path& root, Split split, Loaded* loaded) {
   std::vector<fs::path> files = {PoseListFile(root, split)};
   if (split == Split::kAll && !fs::exists(files[0])) {
     files = {PoseListFile(root, Split::kTrain), PoseListFile(root, Split::kTest)};
   }
-  std::vector<FrameRecord> frames;
   for (const fs::path& file : files) {
     if (!fs::is_regular_file(file)) Fail(file, 0, "pose list does not exist");
-    LoadPoseListFile(root, file, options, &frames);
+    LoadPoseListFile(root, file, loaded);
   }
-  SortFrames(&frames, files.size() == 1 ? files[0] : root);
-  return frames;
+}
+
+// Numbers the parts of each recording between skipped frames (FrameRecord::segment).
+void MarkGaps(const std::vector<BadItem>& bad, std::vector<Labelled>* frames) {
+  std::map<std::string, std::vector<int64_t>> skipped;  // recording -> frame numbers left out
+  for (const BadItem& item : bad) {
+    if (item.frame_number >= 0) skipped[item.recording].push_back(item.frame_number);
+  }
+  for (auto& [recording, numbers] : skipped) std::sort(numbers.begin(), numbers.end());
+  for (size_t i = 1; i < frames->size(); ++i) {
+    const FrameRecord& previous = (*frames)[i - 1].frame;
+    FrameRecord& frame = (*frames)[i].frame;
+    if (frame.recording != previous.recording) continue;
+    frame.segment = previous.segment;
+    const auto gaps = skipped.find(frame.recording);
+    if (gaps == skipped.end()) continue;
+    // A skipped frame number in (previous, frame]: the sequence breaks here.
+    const auto after = std::upper_bound(gaps->second.begin(), gaps->second.end(), previous.frame_number);
+    if (after != gaps->second.end() && *after <= frame.frame_number) ++frame.segment;
+  }
+}
+
+// The error that names every bad item.
+[[noreturn]] void FailBadItems(const fs::path& root, Split split, const std::vector<BadItem>& bad) {
+  std::string message = root.string() + ": " + std::to_string(bad.size()) + " bad item" + (bad.size() == 1 ? "" : "s") +
+                        " in the " + ToString(split) +
+                        " split (LoadOptions::skip_bad / --skip-bad leaves them out and uses the rest):";
+  for (size_t i = 0; i < bad.size() && i < kMaxListedItems; ++i) message += "\n  " + bad[i].message;
+  if (bad.size() > kMaxListedItems) message += "\n  ... and " + std::to_string(bad.size() - kMaxListedItems) + " more";
+  throw std::runtime_error(message);
 }
 
 }  // namespace
@@ -393,21 +620,71 @@ Dataset LoadDataset(const fs::path& root, Split split, DatasetFormat format, con
   dataset.root = root;
   dataset.split = split;
   dataset.format = format == DatasetFormat::kAuto ? DetectFormat(root) : format;
+  Loaded loaded;
   switch (dataset.format) {
     case DatasetFormat::kSevenScenes:
-      dataset.frames = LoadSevenScenes(root, split, options);
+      LoadSevenScenes(root, split, options, &loaded);
       break;
     case DatasetFormat::kCambridge:
-      dataset.frames = LoadCambridge(root, split, options);
+      LoadCambridge(root, split, &loaded);
       break;
     case DatasetFormat::kPoseList:
-      dataset.frames = LoadPoseList(root, split, options);
+      LoadPoseList(root, split, &loaded);
       break;
     case DatasetFormat::kAuto:
       break;
   }
-  if (dataset.frames.empty()) Fail(root, 0, "the " + ToString(split) + " split holds no frames");
+  SortFrames(&loaded);
+  if (options.require_images) CheckImages(options.skip_bad, &loaded);
+  std::stable_sort(loaded.bad.begin(), loaded.bad.end(),
+                   [](const BadItem& a, const BadItem& b) { return NaturalLess(a.message, b.message); });
+  if (!loaded.bad.empty() && !options.skip_bad) FailBadItems(root, split, loaded.bad);
+  MarkGaps(loaded.bad, &loaded.frames);
+  dataset.skipped = std::move(loaded.bad);
+  dataset.frames.reserve(loaded.frames.size());
+  for (Labelled& labelled : loaded.frames) dataset.frames.push_back(std::move(labelled.frame));
+  if (dataset.frames.empty()) {
+    Fail(root, 0,
+         "the " + ToString(split) + " split holds no frames" +
+             (dataset.skipped.empty() ? "" : " (all " + std::to_string(dataset.skipped.size()) + " were bad)"));
+  }
   return dataset;
+}
+
+std::string SkippedReport(const Dataset& dataset) {
+  if (dataset.skipped.empty()) return "";
+  int counts[kBadItemKinds] = {};
+  for (const BadItem& item : dataset.skipped) ++counts[static_cast<int>(item.kind)];
+  const size_t items = dataset.frames.size() + dataset.skipped.size();
+  std::string report = "skipped " + std::to_string(dataset.skipped.size()) + " of " + std::to_string(items) +
+                       " items of " + dataset.root.string() + " (" + ToString(dataset.split) + " split):";
+  const char* separator = " ";
+  for (int k = 0; k < kBadItemKinds; ++k) {
+    if (counts[k] == 0) continue;
+    report += separator + std::to_string(counts[k]) + " " + ToString(static_cast<BadItemKind>(k)) +
+              (counts[k] > 1 ? "s" : "");
+    separator = ", ";
+  }
+  for (const BadItem& item : dataset.skipped) report += "\n  " + ToString(item.kind) + ": " + item.message;
+  return report;
+}
+
+std::string ToString(BadItemKind kind) {
+  switch (kind) {
+    case BadItemKind::kBadLabel:
+      return "bad label";
+    case BadItemKind::kMissingImage:
+      return "missing image";
+    case BadItemKind::kEmptyImage:
+      return "empty image";
+    case BadItemKind::kCorruptImage:
+      return "corrupt image";
+    case BadItemKind::kUnlabelledImage:
+      return "unlabelled image";
+    case BadItemKind::kDuplicateFrame:
+      return "duplicate frame";
+  }
+  return "?";
 }
 
 std::vector<Window> MakeSequences(const Dataset& dataset, int length, int stride) {
@@ -419,7 +696,7 @@ std::vector<Window> MakeSequences(const Dataset& dataset, int length, int stride
   const std::vector<FrameRecord>& frames = dataset.frames;
   for (size_t begin = 0; begin < frames.size();) {
     size_t end = begin;
-    while (end < frames.size() && frames[end].recording == frames[begin].recording) ++end;
+    while (end < frames.size() && InOneSequence(frames[end], frames[begin])) ++end;
     for (size_t first = begin; first + size_t(length) <= end; first += size_t(stride)) {
       windows.push_back(Window{first, length});
     }

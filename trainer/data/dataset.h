@@ -1,8 +1,13 @@
 // Camera pose datasets on disk: 7-Scenes, Cambridge Landmarks and Kestrel's plain pose list
 // (docs/datasets.md). Every loader returns the same thing: frames with their image path and
 // their label in the conventions of trainer/geometry/pose.h, ordered by recording (natural
-// order: seq2 before seq10), then frame number. Bad input throws std::runtime_error naming the
-// file (and line) at fault.
+// order: seq2 before seq10), then frame number.
+//
+// Bad input throws std::runtime_error. A bad item (a frame whose label or image is unusable)
+// never stops the loader at the first one: it finds them all and the error names each (file
+// and line). With LoadOptions::skip_bad the bad items are left out instead and listed in
+// Dataset::skipped. What is not one frame's (a missing split file, a missing sequence folder,
+// a file with no frames) is always an error.
 #ifndef KESTREL_TRAINER_DATA_DATASET_H_
 #define KESTREL_TRAINER_DATA_DATASET_H_
 
@@ -26,6 +31,33 @@ struct FrameRecord {
   geometry::CameraPose pose;    // camera centre and q_wc (w >= 0)
   std::string recording;        // "seq-01", "seq5", ...: sequences never cross recordings
   int64_t frame_number = 0;     // order inside the recording
+  // Parts of a recording between frames left out as bad (LoadOptions::skip_bad) count from 0:
+  // a sequence never spans such a gap.
+  int segment = 0;
+};
+
+// Whether frames `a` and `b` may sit in one sequence: one recording, no skipped frame between.
+inline bool InOneSequence(const FrameRecord& a, const FrameRecord& b) {
+  return a.recording == b.recording && a.segment == b.segment;
+}
+
+// Why a frame could not be used.
+enum class BadItemKind : uint8_t {
+  kBadLabel,         // a pose line or pose file that does not parse or is not a valid pose
+  kMissingImage,     // the label's image does not exist
+  kEmptyImage,       // the image file has 0 bytes
+  kCorruptImage,     // not an image, truncated, or (skip_bad) does not decode
+  kUnlabelledImage,  // 7-Scenes: a frame image without its pose file
+  kDuplicateFrame,   // two labels for one (recording, frame number): neither is trusted
+};
+constexpr int kBadItemKinds = 6;
+
+struct BadItem {
+  BadItemKind kind = BadItemKind::kBadLabel;
+  std::string message;  // "file:line: what" (line only where there is one)
+  // Where the frame sat, when the item says (-1: a line without a usable image name).
+  std::string recording;
+  int64_t frame_number = -1;
 };
 
 struct Dataset {
@@ -33,12 +65,19 @@ struct Dataset {
   DatasetFormat format = DatasetFormat::kAuto;  // the format that was read (never kAuto)
   Split split = Split::kAll;
   std::vector<FrameRecord> frames;  // by recording, then frame number
+  std::vector<BadItem> skipped;     // with LoadOptions::skip_bad: the items left out
 };
 
 struct LoadOptions {
   // false: read the labels only and do not look for the images (the Cambridge label files in
-  // ../shared/data have no images). true: a missing image is an error naming its path.
+  // ../shared/data have no images). true: every image must exist, be non-empty, start like an
+  // image file OpenCV reads, and (JPEG, PNG) end with its format's end marker, which a
+  // truncated copy lacks.
   bool require_images = true;
+  // Leave bad items out (Dataset::skipped says which and why) instead of failing. It also
+  // decodes every image once while loading (in threads; ~4 ms per 640x480 frame), so images
+  // that are damaged inside are left out before training plans its epochs.
+  bool skip_bad = false;
 };
 
 // Which format a folder holds: a pose list file (poses_train.txt / poses_test.txt /
@@ -49,8 +88,8 @@ DatasetFormat DetectFormat(const std::filesystem::path& root);
 Dataset LoadDataset(const std::filesystem::path& root, Split split, DatasetFormat format = DatasetFormat::kAuto,
                     const LoadOptions& options = {});
 
-// A window of `length` consecutive frames of one recording: dataset.frames[first ...
-// first + length - 1]. Length 1 is a single frame.
+// A window of `length` consecutive frames of one recording (InOneSequence): dataset.frames[first
+// ... first + length - 1]. Length 1 is a single frame.
 struct Window {
   size_t first = 0;
   int length = 1;
@@ -60,6 +99,14 @@ struct Window {
 // recording, starting at frames 0, stride, 2 * stride, ... of each recording. A recording
 // shorter than `length` gives none. Throws for length < 1 or stride < 1.
 std::vector<Window> MakeSequences(const Dataset& dataset, int length, int stride);
+
+// "skipped 3 of 453 items of DIR (train split): 2 bad labels, 1 corrupt image", then one line
+// per item; "" when nothing was skipped.
+std::string SkippedReport(const Dataset& dataset);
+
+// "bad label", "missing image", "empty image", "corrupt image", "unlabelled image",
+// "duplicate frame".
+std::string ToString(BadItemKind kind);
 
 // "train", "test", "all"; "auto", "7scenes", "cambridge", "list". Parse* throw on other names.
 std::string ToString(Split split);

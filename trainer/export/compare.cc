@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <map>
 #include <optional>
 #include <stdexcept>
@@ -66,7 +67,11 @@ CompareReport Compare(const CompareOptions& options) {
                              " (is this the run the model was exported from?)");
   }
 
-  data::Dataset dataset = data::LoadDataset(options.data, options.split, config.format);
+  data::LoadOptions load;
+  load.skip_bad = options.skip_bad;
+  data::Dataset dataset = data::LoadDataset(options.data, options.split, config.format, load);
+  const std::string skipped = data::SkippedReport(dataset);
+  if (!skipped.empty()) std::fprintf(stderr, "%s\n", skipped.c_str());
   if (options.frames > 0 && dataset.frames.size() > size_t(options.frames))
     dataset.frames.resize(size_t(options.frames));
   if (dataset.frames.empty()) throw std::runtime_error("compare: no frames in " + options.data.string());
@@ -96,15 +101,15 @@ CompareReport Compare(const CompareOptions& options) {
   std::map<int, LayerAccuracy> layers;
   std::vector<geometry::CameraPose> int_poses;
   std::vector<double> position_diffs, orientation_diffs;
-  std::string recording;
+  const data::FrameRecord* previous = nullptr;
   data::Batch batch;
   while (loader.Next(&batch)) {
     const data::FrameRecord& frame = dataset.frames[batch.frames[0].frame_index];
-    if (frame.recording != recording) {
+    if (previous == nullptr || !data::InOneSequence(*previous, frame)) {
       runtime.Reset();
       reference.Reset();
-      recording = frame.recording;
     }
+    previous = &frame;
     const std::array<int32_t, 7> raw = runtime.Push(batch.images);
     reference.Push(batch.images);
     for (const auto& [index, values] : runtime.tensors()) {
@@ -134,6 +139,7 @@ CompareReport Compare(const CompareOptions& options) {
   if (progress) progress->Finish();
 
   report.frames = static_cast<int>(int_poses.size());
+  report.skipped_items = dataset.skipped.size();
   for (auto& [index, layer] : layers) {
     report.compared_values += layer.values;
     report.mismatched_values += layer.mismatched_values;
@@ -153,6 +159,7 @@ CompareReport Compare(const CompareOptions& options) {
 nlohmann::json ToJson(const CompareReport& r) {
   nlohmann::json j;
   j["frames"] = r.frames;
+  j["skipped_items"] = r.skipped_items;
   j["compared_values"] = r.compared_values;
   j["mismatched_values"] = r.mismatched_values;
   j["max_abs_diff_lsb"] = r.max_abs_diff_lsb;

@@ -32,6 +32,7 @@ struct CompareOptions {
   int threads = 0;
   const kernels::KernelTable* kernels = nullptr;  // nullptr: the reference kernels
   bool progress = true;
+  bool skip_bad = false;  // leave bad frames out (data::LoadOptions::skip_bad)
 };
 
 struct LayerAccuracy {
@@ -44,6 +45,7 @@ struct LayerAccuracy {
 
 struct CompareReport {
   int frames = 0;
+  size_t skipped_items = 0;  // bad frames left out of the split (skip_bad)
   std::vector<LayerAccuracy> layers;  // in tensor order
   int64_t compared_values = 0;
   int64_t mismatched_values = 0;

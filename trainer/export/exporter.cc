@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <map>
 #include <optional>
@@ -343,7 +344,11 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
   net->eval();
 
   // Calibration windows: the run's sequence length, consecutive frames, until N frames.
-  const data::Dataset calibration_set = data::LoadDataset(calibration_data, data::Split::kTrain, config.format);
+  data::LoadOptions load;
+  load.skip_bad = options.skip_bad;
+  const data::Dataset calibration_set = data::LoadDataset(calibration_data, data::Split::kTrain, config.format, load);
+  const std::string skipped = data::SkippedReport(calibration_set);
+  if (!skipped.empty()) std::fprintf(stderr, "%s\n", skipped.c_str());
   const int length = std::max(1, config.sequence_length);
   std::vector<data::Window> windows = data::MakeSequences(calibration_set, length, length);
   // Spread the windows over the whole set rather than its first recording.
@@ -357,6 +362,7 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
 
   ExportReport report;
   report.model_file = model_file;
+  report.skipped_items = calibration_set.skipped.size();
   Calibrator calibrator(net, options);
   {
     data::BatchLoader loader(calibration_set, windows, EvaluationLoader(config, std::max(1, 8 / length)));

@@ -33,6 +33,7 @@ struct ExportOptions {
   int golden_frames = 8;  // 0: no golden file
   int threads = 0;        // 0: every core
   bool progress = true;
+  bool skip_bad = false;  // leave bad calibration frames out (data::LoadOptions::skip_bad)
 };
 
 // One quantization point as calibration saw it and as it was quantized.
@@ -52,6 +53,7 @@ struct ExportReport {
   size_t model_bytes = 0;
   int calibration_frames = 0;
   int golden_frames = 0;
+  size_t skipped_items = 0;  // bad calibration frames left out (skip_bad)
   int clamped_biases = 0;  // biases clamped to keep the accumulator bound (should be 0)
   std::vector<QuantizationPoint> points;
 };

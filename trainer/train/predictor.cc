@@ -72,7 +72,7 @@ std::vector<geometry::CameraPose> PredictPoses(model::PoseNet& model, const data
     poses.resize(frames);
     for (int64_t begin = 0; begin < frames;) {
       int64_t end = begin + 1;
-      while (end < frames && dataset.frames[end].recording == dataset.frames[begin].recording) ++end;
+      while (end < frames && data::InOneSequence(dataset.frames[end], dataset.frames[begin])) ++end;
       const int64_t length = std::min<int64_t>(config.sequence_length, end - begin);
       // [n, C] -> windows [n - L + 1, L, C]
       const torch::Tensor windows = features.slice(0, begin, end).unfold(0, length, 1).permute({0, 2, 1});

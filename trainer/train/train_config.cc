@@ -52,6 +52,7 @@ template <typename Config, typename Visitor>
 void VisitFields(Config& c, Visitor&& visit) {
   visit("data", c.data);
   visit("format", c.format);
+  visit("skip_bad", c.skip_bad);
   visit("input_width", c.input.width);
   visit("input_height", c.input.height);
   visit("input_mode", c.input.resize);

@@ -19,6 +19,7 @@
 #include "trainer/train/engine.h"
 #include "trainer/train/loss.h"
 #include "trainer/train/predictor.h"
+#include "trainer/util/atomic_file.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::train {
@@ -27,6 +28,7 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 constexpr double kNotMeasured = std::numeric_limits<double>::quiet_NaN();
+constexpr const char* kConfigFile = "config.json";
 
 double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
@@ -108,18 +110,17 @@ class RunLog {
 
   void Append(const LogRow& row) {
     rows_.push_back(row);
-    std::ofstream out(path_, std::ios::app);
-    out << Line(row) << "\n";
-    if (!out) throw std::runtime_error("cannot write " + path_.string());
+    Rewrite();
   }
 
   const std::vector<LogRow>& rows() const { return rows_; }
 
+  // The whole file, atomically: an append that a kill cuts short would leave half a line (a
+  // log is one row per epoch, so rewriting it costs nothing).
   void Rewrite() {
-    std::ofstream out(path_, std::ios::trunc);
-    out << Header() << "\n";
-    for (const LogRow& row : rows_) out << Line(row) << "\n";
-    if (!out) throw std::runtime_error("cannot write " + path_.string());
+    std::string text = Header() + "\n";
+    for (const LogRow& row : rows_) text += Line(row) + "\n";
+    util::WriteFileAtomically(path_, text);
   }
 
  private:
@@ -173,6 +174,12 @@ std::string ErrorsText(const eval::ErrorSummary& s) {
   char text[96];
   std::snprintf(text, sizeof(text), "median %.3f m, %.2f deg", s.median_position_m, s.median_orientation_deg);
   return text;
+}
+
+// Bad frames left out are never silent: each is named on stderr (also with KESTREL_QUIET).
+void ReportSkipped(const data::Dataset& dataset) {
+  const std::string report = data::SkippedReport(dataset);
+  if (!report.empty()) std::fprintf(stderr, "%s\n", report.c_str());
 }
 
 bool AllFinite(const std::vector<torch::Tensor>& tensors) {
@@ -243,8 +250,14 @@ void Session::Prepare() {
   Validate(config_);
   title_ = RunTitle(config_);
   torch::manual_seed(config_.seed);
-  train_set_ = data::LoadDataset(config_.data, data::Split::kTrain, config_.format);
-  if (config_.eval_every_epochs > 0) test_set_ = data::LoadDataset(config_.data, data::Split::kTest, config_.format);
+  data::LoadOptions load;
+  load.skip_bad = config_.skip_bad;
+  train_set_ = data::LoadDataset(config_.data, data::Split::kTrain, config_.format, load);
+  ReportSkipped(*train_set_);
+  if (config_.eval_every_epochs > 0) {
+    test_set_ = data::LoadDataset(config_.data, data::Split::kTest, config_.format, load);
+    ReportSkipped(*test_set_);
+  }
 
   model_ = model::PoseNet(ModelOptions(config_));
   loss_ = PoseLoss(LossOptions(config_));
@@ -275,13 +288,23 @@ void Session::Prepare() {
     last_saved_step_ = state_.global_step;
     log_.Load(state_.epoch);
     log_.Rewrite();
+    if (util::Progress::Enabled()) {
+      std::fprintf(stderr, "resume: %s at epoch %lld, step %lld of it (global step %lld)\n",
+                   CheckpointPath(run_dir_).c_str(), static_cast<long long>(state_.epoch + 1),
+                   static_cast<long long>(state_.step_in_epoch), static_cast<long long>(state_.global_step));
+    }
   } else {
     fs::create_directories(run_dir_);
     if (fs::exists(CheckpointPath(run_dir_))) {
       throw std::invalid_argument(run_dir_.string() + " already holds a run (continue it with --resume)");
     }
-    std::ofstream(run_dir_ / "config.json") << ToJson(config_).dump(2) << "\n";
+    util::WriteFileAtomically(run_dir_ / kConfigFile, ToJson(config_).dump(2) + "\n");
     log_.Create();
+  }
+  // What a killed process was writing when it died.
+  const int stale = util::RemoveStaleTemporaries(run_dir_);
+  if (stale > 0 && util::Progress::Enabled()) {
+    std::fprintf(stderr, "removed %d unfinished temporary file(s) of a killed run from %s\n", stale, run_dir_.c_str());
   }
 }
 
@@ -390,6 +413,7 @@ TrainResult Session::Run() {
     result.global_step = state_.global_step;
     result.images_per_second = session_seconds > 0 ? session_frames / session_seconds : 0;
     result.data_wait_share = session_seconds > 0 ? session_wait / session_seconds : 0;
+    result.skipped_items = train_set_->skipped.size() + (test_set_ ? test_set_->skipped.size() : 0);
     return result;
   };
   auto stop_non_finite = [&](double loss_value) {
@@ -412,23 +436,20 @@ TrainResult Session::Run() {
     const int64_t epoch_end_step = std::min(steps_per_epoch, state_.step_in_epoch + total_steps - state_.global_step);
     util::Progress progress("epoch " + std::to_string(state_.epoch + 1) + "/" + std::to_string(config_.epochs),
                             epoch_end_step, "step");
-    std::vector<eval::FrameError> epoch_errors;
-    double epoch_loss = 0, epoch_seconds = 0, epoch_wait = 0;
-    int64_t epoch_steps = 0, epoch_frames = 0;
+    // The epoch's sums live in state_, so a checkpoint taken inside the epoch carries them.
     Clock::time_point step_start = Clock::now();
     while (loader.Next(&batch)) {
       double loss_value = 0;
-      if (!Step(batch, &loss_value, &epoch_errors)) return stop_non_finite(loss_value);
+      if (!Step(batch, &loss_value, &state_.epoch_errors)) return stop_non_finite(loss_value);
       const double seconds = Seconds(Clock::now() - step_start);
       step_start = Clock::now();
       ++state_.step_in_epoch;
       ++state_.global_step;
-      ++epoch_steps;
       ++session_steps;
-      epoch_loss += loss_value;
-      epoch_seconds += seconds;
-      epoch_wait += batch.wait_seconds;
-      epoch_frames += static_cast<int64_t>(batch.batch) * batch.length;
+      state_.epoch_loss_sum += loss_value;
+      state_.epoch_seconds += seconds;
+      state_.epoch_wait_seconds += batch.wait_seconds;
+      state_.epoch_frames += static_cast<int64_t>(batch.batch) * batch.length;
       session_seconds += seconds;
       session_wait += batch.wait_seconds;
       session_frames += static_cast<int64_t>(batch.batch) * batch.length;
@@ -436,7 +457,8 @@ TrainResult Session::Run() {
       char extra[160];
       const double left = (total_steps - state_.global_step) * session_seconds / session_steps;
       std::snprintf(extra, sizeof(extra), "loss %.4f  %.1f img/s  data wait %s  run left %.1f min", loss_value,
-                    epoch_frames / epoch_seconds, Percent(epoch_wait / epoch_seconds).c_str(), left / 60.0);
+                    state_.epoch_frames / state_.epoch_seconds,
+                    Percent(state_.epoch_wait_seconds / state_.epoch_seconds).c_str(), left / 60.0);
       progress.Update(state_.step_in_epoch, extra);
 
       const bool at_max_steps = config_.max_steps > 0 && state_.global_step >= config_.max_steps;
@@ -454,21 +476,25 @@ TrainResult Session::Run() {
     }
     progress.Finish();
 
-    ++state_.epoch;
-    state_.step_in_epoch = 0;
+    const int64_t epoch_steps = state_.step_in_epoch;
     LogRow row;
-    row.epoch = state_.epoch;
+    row.epoch = state_.epoch + 1;
     row.global_step = state_.global_step;
     if (epoch_steps > 0) {
-      const eval::ErrorSummary train = eval::Summarize(epoch_errors);
+      const eval::ErrorSummary train = eval::Summarize(state_.epoch_errors);
       result.train = train;
-      row.seconds = epoch_seconds;
-      row.train_loss = epoch_loss / epoch_steps;
+      row.seconds = state_.epoch_seconds;
+      row.train_loss = state_.epoch_loss_sum / double(epoch_steps);
       row.train_position_m = train.median_position_m;
       row.train_orientation_deg = train.median_orientation_deg;
-      row.images_per_second = epoch_frames / epoch_seconds;
-      row.data_wait_share = epoch_wait / epoch_seconds;
+      row.images_per_second = double(state_.epoch_frames) / state_.epoch_seconds;
+      row.data_wait_share = state_.epoch_wait_seconds / state_.epoch_seconds;
     }
+    // The next epoch starts empty.
+    const int64_t global_step = state_.global_step;
+    state_ = TrainingState();
+    state_.epoch = row.epoch;
+    state_.global_step = global_step;
     if (loss_->sx.defined()) {
       row.sx = loss_->sx.item<double>();
       row.sq = loss_->sq.item<double>();
@@ -511,13 +537,33 @@ TrainResult Train(const TrainConfig& config, const fs::path& run_dir) {
 
 TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides) {
   static const std::set<std::string> kMayChange = {
-      "epochs", "max_steps", "threads", "device", "workers", "data", "checkpoint_every_steps", "eval_every_epochs"};
+      "epochs",  "max_steps", "threads", "device", "workers", "data", "checkpoint_every_steps", "eval_every_epochs",
+      "skip_bad"};
   for (const auto& [key, value] : overrides.items()) {
     if (kMayChange.count(key) == 0) {
       throw std::invalid_argument("--resume: '" + key +
                                   "' cannot change in a resumed run (it would not continue "
                                   "the same training); start a new run instead");
     }
+  }
+  const fs::path config_file = run_dir / kConfigFile;
+  if (!fs::exists(CheckpointPath(run_dir)) && fs::is_regular_file(config_file)) {
+    // Stopped before its first checkpoint: nothing to continue, so the run starts again as
+    // configured (config.json is written atomically before anything else).
+    std::ifstream in(config_file);
+    nlohmann::json stored;
+    try {
+      stored = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::parse_error& e) {
+      throw std::runtime_error(config_file.string() + ": " + e.what());
+    }
+    if (util::Progress::Enabled()) {
+      std::fprintf(stderr, "resume: %s has no checkpoint yet; starting the run again from step 0\n",
+                   run_dir.c_str());
+    }
+    const TrainConfig config = ApplyJson(ApplyJson(TrainConfig{}, stored, config_file.string()), overrides,
+                                         "--resume overrides");
+    return Session(config, run_dir, /*resume=*/false).Run();
   }
   const TrainConfig stored = ReadCheckpointConfig(CheckpointPath(run_dir));
   return Session(ApplyJson(stored, overrides, "--resume overrides"), run_dir, /*resume=*/true).Run();
@@ -533,13 +579,17 @@ EvalResult Evaluate(const EvalOptions& options) {
   model::PoseNet model(ModelOptions(config));
   model->to(engine.device);
   const TrainingState state = LoadCheckpoint(checkpoint, model, nullptr, nullptr, engine.device);
-  const data::Dataset dataset = data::LoadDataset(config.data, options.split, config.format);
+  data::LoadOptions load;
+  load.skip_bad = options.skip_bad;
+  const data::Dataset dataset = data::LoadDataset(config.data, options.split, config.format, load);
+  ReportSkipped(dataset);
   const std::string split = data::ToString(options.split);
   const std::vector<geometry::CameraPose> predicted =
       PredictPoses(model, dataset, config, engine.device, "eval " + split);
 
   EvalResult result;
   result.epochs_trained = state.epoch;
+  result.skipped_items = dataset.skipped.size();
   result.summary = eval::Summarize(eval::ComputeFrameErrors(eval::Poses(dataset), predicted));
   const fs::path frames_csv = options.run_dir / ("eval_" + split + "_frames.csv");
   eval::WriteFrameCsv(frames_csv, dataset, predicted);
@@ -549,11 +599,13 @@ EvalResult Evaluate(const EvalOptions& options) {
   summary["data"] = config.data;
   summary["epochs_trained"] = state.epoch;
   summary["global_step"] = state.global_step;
-  std::ofstream(summary_json) << summary.dump(2) << "\n";
+  summary["skipped_items"] = dataset.skipped.size();
+  util::WriteFileAtomically(summary_json, summary.dump(2) + "\n");
   result.files = {frames_csv, summary_json};
 
   data::LoadOptions labels_only;
   labels_only.require_images = false;
+  labels_only.skip_bad = options.skip_bad;
   const data::Dataset train_set = data::LoadDataset(config.data, data::Split::kTrain, config.format, labels_only);
   const fs::path trajectory = options.run_dir / ("trajectory_" + split + ".png");
   eval::PlotTrajectory(eval::Poses(train_set), eval::Poses(dataset), predicted, trajectory,

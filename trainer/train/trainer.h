@@ -35,6 +35,7 @@ struct TrainResult {
   double data_wait_share = 0;               // share of this session's step time spent waiting for batches
   std::optional<eval::ErrorSummary> train;  // the last completed epoch's training predictions
   std::optional<eval::ErrorSummary> test;   // the last evaluation
+  size_t skipped_items = 0;                 // bad frames left out of the train and test splits (skip_bad)
 };
 
 // Starts a new run in `run_dir` (created; it must not hold a checkpoint yet). Throws
@@ -45,6 +46,11 @@ TrainResult Train(const TrainConfig& config, const std::filesystem::path& run_di
 // draws and optimiser state as an uninterrupted run. `overrides` (JSON keys of train_config.h)
 // may change only what does not change the result: epochs, max_steps, threads, device, workers,
 // data, checkpoint_every_steps, eval_every_epochs; anything else throws std::invalid_argument.
+// The one exception is skip_bad: a run whose data went bad since it started may go on without
+// the bad frames (then it no longer equals the uninterrupted run).
+//
+// A run directory killed before its first checkpoint has only config.json: the run starts
+// again from step 0, as configured there.
 TrainResult Resume(const std::filesystem::path& run_dir, const nlohmann::json& overrides);
 
 struct EvalOptions {
@@ -53,11 +59,13 @@ struct EvalOptions {
   data::Split split = data::Split::kTest;
   std::string device;  // empty: the run's
   int threads = 0;     // 0: every core
+  bool skip_bad = false;  // leave bad frames out (data::LoadOptions::skip_bad) instead of failing
 };
 
 struct EvalResult {
   eval::ErrorSummary summary;
   int64_t epochs_trained = 0;
+  size_t skipped_items = 0;  // bad frames left out of the split (skip_bad)
   std::vector<std::filesystem::path> files;  // what was written into the run directory
 };
 
