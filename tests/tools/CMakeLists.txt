@@ -25,3 +25,12 @@ kestrel_add_gtest(tools_thread_pool_test
   SOURCES thread_pool_test.cc
   LIBS kestrel_thread_pool
   LABELS tools)
+# Crash safety (SIGKILL during train and export, damaged model files) and bad datasets, through
+# the command line (docs/reliability.md).
+kestrel_add_gtest(tools_reliability_test
+  SOURCES crash_safety_test.cc bad_data_test.cc
+  LIBS kestrel_train kestrel_model_builder kestrel_atomic_file opencv_imgcodecs nlohmann_json::nlohmann_json
+  LABELS tools
+  TIMEOUT 600)
+target_precompile_headers(tools_reliability_test REUSE_FROM kestrel_model)
+add_dependencies(tools_reliability_test kestrel)
