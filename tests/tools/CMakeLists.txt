@@ -29,8 +29,15 @@ kestrel_add_gtest(tools_thread_pool_test
 # the command line (docs/reliability.md).
 kestrel_add_gtest(tools_reliability_test
   SOURCES crash_safety_test.cc bad_data_test.cc
-  LIBS kestrel_train kestrel_model_builder kestrel_atomic_file opencv_imgcodecs nlohmann_json::nlohmann_json
+  LIBS kestrel_export kestrel_atomic_file opencv_imgcodecs nlohmann_json::nlohmann_json
   LABELS tools
   TIMEOUT 600)
 target_precompile_headers(tools_reliability_test REUSE_FROM kestrel_model)
 add_dependencies(tools_reliability_test kestrel)
+# train -> export -> compare on real frames: 0 mismatched values.
+kestrel_add_gtest(tools_export_compare_test
+  SOURCES export_compare_test.cc
+  LIBS nlohmann_json::nlohmann_json
+  LABELS tools
+  TIMEOUT 600)
+add_dependencies(tools_export_compare_test kestrel)

@@ -13,6 +13,7 @@
 #include "trainer/data/batch_loader.h"
 #include "trainer/data/dataset.h"
 #include "trainer/export/golden.h"
+#include "trainer/export/input_spec.h"
 #include "trainer/export/model_builder.h"
 #include "trainer/export/model_file.h"
 #include "trainer/model/posenet.h"
@@ -292,26 +293,6 @@ class GraphWriter {
   ModelBuilder builder_;
 };
 
-fb::InputSpecT MakeInputSpec(const data::InputConfig& input) {
-  const InputTransform transform = data::MakeInputTransform(input);
-  fb::InputSpecT spec;
-  spec.width = input.width;
-  spec.height = input.height;
-  spec.channels = input.Channels();
-  spec.color_order = input.order == ChannelOrder::kGray  ? fb::ColorOrder::GRAY
-                     : input.order == ChannelOrder::kBgr ? fb::ColorOrder::BGR
-                                                         : fb::ColorOrder::RGB;
-  spec.resize = input.resize == data::InputResize::kCrop ? fb::ResizeMode::CENTER_CROP : fb::ResizeMode::WHOLE_VIEW;
-  spec.resize_shorter_side = transform.mode == ResizeMode::kCenterCrop ? transform.resize_shorter_side : 0;
-  for (int c = 0; c < input.Channels(); ++c) {
-    spec.pixel_multiplier_q16.push_back(transform.pixel_multiplier_q16[c]);
-    spec.pixel_offset_q16.push_back(transform.pixel_offset_q16[c]);
-    spec.mean.push_back(input.mean[size_t(c)]);
-    spec.std.push_back(input.std_dev[size_t(c)]);
-  }
-  return spec;
-}
-
 data::LoaderOptions EvaluationLoader(const train::TrainConfig& config, int batch_size) {
   data::LoaderOptions options;
   options.batch_size = batch_size;
@@ -422,9 +403,13 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
     fc_position = net->lstm_head->fc_position;
     fc_orientation = net->lstm_head->fc_orientation;
   }
-  const int position =
-      writer.FullyConnected(Stage::kReadout, "fc_position", LinearLayer(fc_position->weight, fc_position->bias),
-                            position_input, fb::ElementType::INT32, kPositionScale, 0, false);
+  // The network's position frame (posenet.h) folded into the regressor: offset + scale (W x + b).
+  const torch::Tensor frame_scale = net->position_scale.detach().to(torch::kCPU);
+  const torch::Tensor frame_offset = net->position_offset.detach().to(torch::kCPU);
+  const int position = writer.FullyConnected(
+      Stage::kReadout, "fc_position",
+      LinearLayer(fc_position->weight * frame_scale, fc_position->bias * frame_scale + frame_offset), position_input,
+      fb::ElementType::INT32, kPositionScale, 0, false);
   const int orientation = writer.FullyConnected(Stage::kReadout, "fc_orientation",
                                                 LinearLayer(fc_orientation->weight, fc_orientation->bias),
                                                 orientation_input, fb::ElementType::INT32, kOrientationScale, 0, false);
