@@ -14,6 +14,7 @@
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
+root="$(pwd)"
 seconds="${1:-60}"
 shift || true
 targets=("$@")
@@ -31,21 +32,19 @@ for target in "${targets[@]}"; do
   artifacts="$build/fuzz-artifacts/$target"
   log="$build/fuzz-logs/$target.log"
   mkdir -p "$corpus" "$artifacts" "$(dirname "$log")"
-  rm -f "$log" "$build"/fuzz-logs/"$target".job*.log
+  rm -rf "$log" "$build/fuzz-logs/$target.jobs"
   start=$(date +%s)
   status=0
-  # -jobs runs separate fuzzing processes that share the corpus; -print_final_stats gives the
-  # execution count.
-  "$build/bin/fuzz_$target" "$corpus" "tests/fuzz/corpus/$target" -max_total_time="$seconds" -print_final_stats=1 \
-    -artifact_prefix="$artifacts/" -jobs="$jobs" -workers="$jobs" ${FUZZ_ARGS:-} >"$log" 2>&1 || status=$?
-  # With -jobs each process writes fuzz-N.log in the working directory.
-  if [ "$jobs" -gt 1 ]; then
-    for job_log in fuzz-*.log; do
-      [ -f "$job_log" ] || continue
-      mv "$job_log" "$build/fuzz-logs/$target.job${job_log#fuzz-}"
-      cat "$build/fuzz-logs/$target.job${job_log#fuzz-}" >>"$log"
-    done
-  fi
+  # -print_final_stats gives the execution count. With FUZZ_JOBS > 1, separate processes share
+  # the corpus; each writes fuzz-N.log in the working directory (the job folder), and the
+  # parent's output repeats each job's log when it ends.
+  parallel=()
+  [ "$jobs" -gt 1 ] && parallel=(-jobs="$jobs" -workers="$jobs")
+  job_dir="$root/$build/fuzz-logs/$target.jobs"
+  mkdir -p "$job_dir"
+  (cd "$job_dir" && "$root/$build/bin/fuzz_$target" "$root/$corpus" "$root/tests/fuzz/corpus/$target" \
+    -max_total_time="$seconds" -print_final_stats=1 -artifact_prefix="$root/$artifacts/" "${parallel[@]}" \
+    ${FUZZ_ARGS:-}) >"$log" 2>&1 || status=$?
   elapsed=$(($(date +%s) - start))
   executions=$(awk '/stat::number_of_executed_units:/ {sum += $2} END {print sum + 0}' "$log")
   coverage=$(grep -oE 'cov: [0-9]+ ft: [0-9]+' "$log" | tail -n 1 || true)

@@ -29,9 +29,9 @@
 namespace kestrel::fuzz {
 namespace {
 
-constexpr int64_t kMaxMacs = 4'000'000;          // per frame, sliding window included
+constexpr int64_t kMaxMacs = 4'000'000;  // per frame, sliding window included
 constexpr size_t kMaxArenaBytes = size_t{64} << 20;
-constexpr int kFrames = 3;                       // fills a window of 3, then slides it
+constexpr int kFrames = 3;  // fills a window of 3, then slides it
 
 // Exactly `size` bytes (so ASan sees any read past the end) at `alignment`.
 struct AlignedBuffer {
@@ -148,8 +148,8 @@ void FuzzModel(const uint8_t* data, size_t size) {
              with_crc.message());
   FUZZ_CHECK((model.ComputeWeightsCrc() == model.fb().weights_crc32()) == with_crc.ok(), "CRC verdicts differ");
   const Status reverified = model.Reverify();
-  FUZZ_CHECK(reverified.code() == with_crc.code(), "Reverify says %s, Load said %s",
-             StatusCodeName(reverified.code()), StatusCodeName(with_crc.code()));
+  FUZZ_CHECK(reverified.code() == with_crc.code(), "Reverify says %s, Load said %s", StatusCodeName(reverified.code()),
+             StatusCodeName(with_crc.code()));
 
   const InputTransform transform = ModelInputTransform(model);
   (void)transform;

@@ -94,8 +94,7 @@ void FuzzPreprocess(const uint8_t* data, size_t size) {
   const size_t needed = sane ? size_t(int64_t{transform.width} * transform.height * channels) : 16;
   if (needed > kMaxOutputBytes) {
     Bytes out(kMaxOutputBytes);
-    const Status status =
-        Preprocess(frame, transform, crop, reinterpret_cast<int8_t*>(out.data), out.size);
+    const Status status = Preprocess(frame, transform, crop, reinterpret_cast<int8_t*>(out.data), out.size);
     FUZZ_CHECK(!status.ok(), "accepted %zu output bytes for %dx%dx%lld", out.size, transform.width, transform.height,
                static_cast<long long>(channels));
     return;
