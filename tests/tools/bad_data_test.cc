@@ -14,12 +14,12 @@ namespace kestrel {
 namespace {
 
 namespace fs = std::filesystem;
+using test_support::CommandResult;
 using testing::Concat;
-using testing::KestrelResult;
+using testing::Kestrel;
 using testing::PoseLine;
 using testing::ReadFile;
-using testing::RunKestrel;
-using testing::TempDir;
+using testing::TimedResult;
 
 // The tiny dataset of reliability_test_support.h with broken copies of real frames: in the
 // train list an empty image (line 3), a truncated one (line 6), a missing one (line 9) and a
@@ -63,12 +63,13 @@ BrokenDataset WriteBrokenDataset(const fs::path& dir) {
   return d;
 }
 
-void ExpectNamesEach(const KestrelResult& r, const std::vector<std::string>& items, const std::string& what) {
+void ExpectNamesEach(const CommandResult& r, const std::vector<std::string>& items, const std::string& what) {
   EXPECT_EQ(r.exit_code, 1) << what;
-  for (const std::string& item : items) EXPECT_NE(r.err.find(item), std::string::npos) << what << ": " << item << "\n" << r.err;
+  for (const std::string& item : items)
+    EXPECT_NE(r.err.find(item), std::string::npos) << what << ": " << item << "\n" << r.err;
 }
 
-nlohmann::json JsonOf(const KestrelResult& r, const std::string& what) {
+nlohmann::json JsonOf(const CommandResult& r, const std::string& what) {
   EXPECT_EQ(r.exit_code, 0) << what << ":\n" << r.err;
   try {
     return nlohmann::json::parse(r.out);
@@ -79,7 +80,7 @@ nlohmann::json JsonOf(const KestrelResult& r, const std::string& what) {
 }
 
 TEST(BadDataTest, EveryCommandNamesBadItemsOrSkipsThemWithACount) {
-  TempDir dir("bad-data");
+  test_support::ScratchDir dir;
   const BrokenDataset broken = WriteBrokenDataset(dir.path() / "data");
   const fs::path good = testing::WriteKitchenDataset(dir.path() / "good");
   const std::vector<std::string> flags =
@@ -87,11 +88,10 @@ TEST(BadDataTest, EveryCommandNamesBadItemsOrSkipsThemWithACount) {
   const std::string data = broken.dir.string();
 
   // train
-  ExpectNamesEach(RunKestrel(Concat({"train", "--out", (dir.path() / "refused").string()}, flags), dir.path(), "t1"),
-                  broken.train_bad, "train");
+  ExpectNamesEach(Kestrel(dir, Concat({"train", "--out", (dir.path() / "refused").string()}, flags)), broken.train_bad,
+                  "train");
   const fs::path run = dir.path() / "run";
-  const KestrelResult trained =
-      RunKestrel(Concat({"train", "--out", run.string(), "--skip-bad", "--json"}, flags), dir.path(), "t2");
+  const CommandResult trained = Kestrel(dir, Concat({"train", "--out", run.string(), "--skip-bad", "--json"}, flags));
   EXPECT_EQ(JsonOf(trained, "train --skip-bad").value("skipped_items", -1), 5);
   EXPECT_NE(trained.err.find("skipped 4 of 24 items of " + data +
                              " (train split): 1 bad label, 1 missing image, 1 empty image, 1 corrupt image"),
@@ -102,41 +102,39 @@ TEST(BadDataTest, EveryCommandNamesBadItemsOrSkipsThemWithACount) {
   for (const std::string& item : broken.train_bad) EXPECT_NE(trained.err.find(item), std::string::npos) << item;
 
   // eval
-  ExpectNamesEach(RunKestrel({"eval", "--checkpoint", run.string(), "--data", data, "--threads", "1"}, dir.path(), "e1"),
+  ExpectNamesEach(Kestrel(dir, {"eval", "--checkpoint", run.string(), "--data", data, "--threads", "1"}),
                   broken.test_bad, "eval");
   const nlohmann::json evaluated = JsonOf(
-      RunKestrel({"eval", "--checkpoint", run.string(), "--data", data, "--threads", "1", "--skip-bad", "--json"},
-                 dir.path(), "e2"),
+      Kestrel(dir, {"eval", "--checkpoint", run.string(), "--data", data, "--threads", "1", "--skip-bad", "--json"}),
       "eval --skip-bad");
   EXPECT_EQ(evaluated.value("skipped_items", -1), 1);
   EXPECT_EQ(evaluated.value("frames", -1), 7);
 
   // export: the broken train split calibrates
   const fs::path model = dir.path() / "model.kestrel";
-  const std::vector<std::string> export_args = {"export", "--checkpoint", run.string(), "--calib-data", data, "--out",
-                                                model.string(), "--calib-frames", "24", "--golden", "0", "--threads",
-                                                "1"};
-  ExpectNamesEach(RunKestrel(export_args, dir.path(), "x1"), broken.train_bad, "export");
+  const std::vector<std::string> export_args = {
+      "export", "--checkpoint", run.string(), "--calib-data", data, "--out", model.string(), "--calib-frames",
+      "24",     "--golden",     "0",          "--threads",    "1"};
+  ExpectNamesEach(Kestrel(dir, export_args), broken.train_bad, "export");
   EXPECT_FALSE(fs::exists(model));
   const nlohmann::json exported =
-      JsonOf(RunKestrel(Concat(export_args, {"--skip-bad", "--json"}), dir.path(), "x2"), "export --skip-bad");
+      JsonOf(Kestrel(dir, Concat(export_args, {"--skip-bad", "--json"})), "export --skip-bad");
   EXPECT_EQ(exported.value("skipped_items", -1), 4);
   EXPECT_EQ(exported.value("calibration_frames", -1), 20);
 
   // compare
-  const std::vector<std::string> compare_args = {"compare", "--model", model.string(), "--data", data,
-                                                 "--checkpoint", run.string(), "--threads", "1"};
-  ExpectNamesEach(RunKestrel(compare_args, dir.path(), "c1"), broken.test_bad, "compare");
+  const std::vector<std::string> compare_args = {"compare",      "--model",    model.string(), "--data", data,
+                                                 "--checkpoint", run.string(), "--threads",    "1"};
+  ExpectNamesEach(Kestrel(dir, compare_args), broken.test_bad, "compare");
   const nlohmann::json compared =
-      JsonOf(RunKestrel(Concat(compare_args, {"--skip-bad", "--json"}), dir.path(), "c2"), "compare --skip-bad");
+      JsonOf(Kestrel(dir, Concat(compare_args, {"--skip-bad", "--json"})), "compare --skip-bad");
   EXPECT_EQ(compared.value("skipped_items", -1), 1);
   EXPECT_EQ(compared.value("frames", -1), 7);
   EXPECT_EQ(compared.value("mismatched_values", -1), 0);
 
   // Nothing bad: nothing skipped, nothing said.
-  const KestrelResult clean = RunKestrel(
-      {"eval", "--checkpoint", run.string(), "--data", good.string(), "--threads", "1", "--skip-bad", "--json"},
-      dir.path(), "e3");
+  const CommandResult clean = Kestrel(
+      dir, {"eval", "--checkpoint", run.string(), "--data", good.string(), "--threads", "1", "--skip-bad", "--json"});
   EXPECT_EQ(JsonOf(clean, "eval on good data").value("skipped_items", -1), 0);
   EXPECT_EQ(clean.err.find("skipped"), std::string::npos) << clean.err;
 }

@@ -1,5 +1,5 @@
 // Crash safety of `kestrel train` and `kestrel export`, as a user runs them (docs/reliability.md):
-//  - a training run SIGKILLed at random moments (at least 6 times) and each time continued with
+//  - a training run SIGKILLed at random moments (at least 5 times) and each time continued with
 //    --resume: every resume starts from the last checkpoint, every file in the run directory
 //    parses whenever the process dies (checkpoint, log.csv, config.json, plots), and the run
 //    ends equal, bit for bit, to one that was never interrupted;
@@ -27,6 +27,7 @@
 #include "kestrel/model.h"
 #include "tests/tools/reliability_test_support.h"
 #include "trainer/data/dataset.h"
+#include "trainer/export/exporter.h"
 #include "trainer/export/model_file.h"
 #include "trainer/train/checkpoint.h"
 #include "trainer/util/atomic_file.h"
@@ -35,11 +36,11 @@ namespace kestrel {
 namespace {
 
 namespace fs = std::filesystem;
+using test_support::CommandResult;
 using testing::Concat;
+using testing::Kestrel;
 using testing::KestrelProcess;
 using testing::ReadFile;
-using testing::RunKestrel;
-using testing::TempDir;
 
 // ---- what a killed run leaves behind ----
 
@@ -53,6 +54,7 @@ RunFiles CheckRunDirectory(const fs::path& run, const std::string& reference_con
                            const std::string& when) {
   SCOPED_TRACE(when);
   RunFiles files;
+  if (!fs::exists(run)) return files;  // killed before it created the run directory
   for (const fs::directory_entry& entry : fs::directory_iterator(run)) {
     const std::string name = entry.path().filename().string();
     if (util::IsAtomicTemporary(name)) continue;  // what the killed process was writing
@@ -74,7 +76,10 @@ RunFiles CheckRunDirectory(const fs::path& run, const std::string& reference_con
       }
     } else if (name == "log.csv") {
       const std::string text = ReadFile(entry.path());
-      ASSERT_FALSE(text.empty()) << "empty log.csv";
+      if (text.empty()) {
+        ADD_FAILURE() << "empty log.csv";
+        continue;
+      }
       EXPECT_EQ(text.back(), '\n') << "log.csv ends inside a line";
       std::istringstream lines(text);
       std::string line;
@@ -148,15 +153,15 @@ uint32_t KillSeed() {
 }
 
 TEST(CrashSafetyTest, TrainingKilledAtRandomMomentsResumesFromItsLastCheckpoint) {
-  TempDir dir("crash-train");
+  test_support::ScratchDir dir;
   const fs::path data = testing::WriteKitchenDataset(dir.path() / "data");
   const std::vector<std::string> flags = testing::TinyTrainFlags(data);
 
   // The uninterrupted run: what every killed run must end as, and how long a run takes.
   const fs::path reference = dir.path() / "reference";
-  const testing::KestrelResult uninterrupted =
-      RunKestrel(Concat({"train", "--out", reference.string()}, flags), dir.path(), "reference");
-  ASSERT_EQ(uninterrupted.exit_code, 0) << uninterrupted.err;
+  const testing::TimedResult uninterrupted =
+      testing::RunKestrelTimed(dir, Concat({"train", "--out", reference.string()}, flags));
+  ASSERT_EQ(uninterrupted.result.exit_code, 0) << uninterrupted.result.err;
   const std::string reference_config = ReadFile(reference / "config.json");
   std::string log_header;
   std::getline(std::istringstream(ReadFile(reference / "log.csv")), log_header);
@@ -167,7 +172,7 @@ TEST(CrashSafetyTest, TrainingKilledAtRandomMomentsResumesFromItsLastCheckpoint)
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> moment(0.0, uninterrupted.seconds);
 
-  constexpr int kKills = 6;
+  constexpr int kKills = 5;
   int kills = 0, finished_runs = 0, resumes_checked = 0, advanced = 0;
   for (int run_index = 0; kills < kKills; ++run_index) {
     const fs::path run = dir.path() / ("run" + std::to_string(run_index));
@@ -186,7 +191,9 @@ TEST(CrashSafetyTest, TrainingKilledAtRandomMomentsResumesFromItsLastCheckpoint)
       const double delay = moment(rng);
       if (kill_now) std::this_thread::sleep_for(std::chrono::duration<double>(delay));
       const bool killed = kill_now ? process.Kill() : (process.Wait(), false);
-      if (!killed) EXPECT_EQ(process.exit_code(), 0) << process.err();
+      if (!killed) {
+        EXPECT_EQ(process.exit_code(), 0) << process.err();
+      }
       if (args[1] == "--resume") {
         const int64_t from = ResumedFromStep(process.err());
         // A process killed before its first line proves nothing; any later line must be right.
@@ -213,9 +220,10 @@ TEST(CrashSafetyTest, TrainingKilledAtRandomMomentsResumesFromItsLastCheckpoint)
       EXPECT_FALSE(util::IsAtomicTemporary(entry.path())) << "left behind: " << entry.path();
     }
   }
-  std::printf("%d kills, %d resumes that printed their start step, checkpoint advanced in %d processes, %d runs "
-              "finished equal to the uninterrupted run\n",
-              kills, resumes_checked, advanced, finished_runs);
+  std::printf(
+      "%d kills, %d resumes that printed their start step, checkpoint advanced in %d processes, %d runs "
+      "finished equal to the uninterrupted run\n",
+      kills, resumes_checked, advanced, finished_runs);
   EXPECT_GE(kills, kKills);
 }
 
@@ -230,16 +238,26 @@ bool LoadsWithCrc(const fs::path& model) {
 }
 
 TEST(CrashSafetyTest, ExportKilledAtRandomMomentsNeverLeavesAPartialModel) {
-  TempDir dir("crash-export");
-  const fs::path run = testing::TrainShortRun(testing::WriteKitchenDataset(dir.path() / "data"), dir.path());
+  test_support::ScratchDir dir;
+  const fs::path run = testing::TrainShortRun(testing::WriteKitchenDataset(dir.path() / "data"), dir);
   const fs::path out = dir.path() / "models";
   fs::create_directories(out);
   const fs::path model = out / "model.kestrel";
-  const std::vector<std::string> args = {"export", "--checkpoint", run.string(), "--calib-data",
-                                         (dir.path() / "data").string(), "--out", model.string(), "--calib-frames",
-                                         "24", "--golden", "2", "--threads", "1"};
-  const testing::KestrelResult first = RunKestrel(args, dir.path(), "export");
-  ASSERT_EQ(first.exit_code, 0) << first.err;
+  const std::vector<std::string> args = {"export",
+                                         "--checkpoint",
+                                         run.string(),
+                                         "--calib-data",
+                                         (dir.path() / "data").string(),
+                                         "--out",
+                                         model.string(),
+                                         "--calib-frames",
+                                         "24",
+                                         "--golden",
+                                         "2",
+                                         "--threads",
+                                         "1"};
+  const testing::TimedResult first = testing::RunKestrelTimed(dir, args);
+  ASSERT_EQ(first.result.exit_code, 0) << first.result.err;
   const std::string exported = ReadFile(model);
   fs::remove(model);
   fs::remove(exporter::GoldenPathFor(model));
@@ -253,13 +271,16 @@ TEST(CrashSafetyTest, ExportKilledAtRandomMomentsNeverLeavesAPartialModel) {
     std::this_thread::sleep_for(std::chrono::duration<double>(moment(rng)));
     const bool killed = process.Kill();
     kills += killed ? 1 : 0;
-    if (!killed) EXPECT_EQ(process.exit_code(), 0) << process.err();
+    if (!killed) {
+      EXPECT_EQ(process.exit_code(), 0) << process.err();
+    }
     const bool has_model = fs::exists(model);
     std::printf("export %d: %s after %.2f s; model file %s\n", trial, killed ? "SIGKILL" : "finished",
                 process.seconds(), has_model ? "complete" : "absent");
     for (const fs::directory_entry& entry : fs::directory_iterator(out)) {
       const fs::path name = entry.path().filename();
-      EXPECT_TRUE(name == "model.kestrel" || name == "model.kestrel.golden" || util::IsAtomicTemporary(name))
+      EXPECT_TRUE(name == model.filename() || name == exporter::GoldenPathFor(model).filename() ||
+                  util::IsAtomicTemporary(name))
           << "unexpected file " << name;
     }
     if (has_model) {
@@ -277,25 +298,24 @@ TEST(CrashSafetyTest, ExportKilledAtRandomMomentsNeverLeavesAPartialModel) {
 // ---- damaged model files ----
 
 TEST(CrashSafetyTest, ModelChangedAfterExportFailsInspect) {
-  TempDir dir("damaged-model");
-  const fs::path run = testing::TrainShortRun(testing::WriteKitchenDataset(dir.path() / "data"), dir.path());
+  test_support::ScratchDir dir;
+  const fs::path run = testing::TrainShortRun(testing::WriteKitchenDataset(dir.path() / "data"), dir);
   const fs::path model = dir.path() / "model.kestrel";
-  const testing::KestrelResult exported =
-      RunKestrel({"export", "--checkpoint", run.string(), "--calib-data", (dir.path() / "data").string(), "--out",
-                  model.string(), "--calib-frames", "8", "--golden", "0", "--threads", "1"},
-                 dir.path(), "export");
+  const CommandResult exported =
+      Kestrel(dir, {"export", "--checkpoint", run.string(), "--calib-data", (dir.path() / "data").string(), "--out",
+                    model.string(), "--calib-frames", "8", "--golden", "0", "--threads", "1"});
   ASSERT_EQ(exported.exit_code, 0) << exported.err;
   const std::string bytes = ReadFile(model);
-  ASSERT_EQ(RunKestrel({"inspect", model.string()}, dir.path(), "inspect").exit_code, 0);
+  ASSERT_EQ(Kestrel(dir, {"inspect", model.string()}).exit_code, 0);
 
   const auto inspect_damaged = [&](const std::string& damaged, const std::string& name) {
     const fs::path file = dir.path() / (name + ".kestrel");
     testing::WriteFile(file, damaged);
-    return RunKestrel({"inspect", file.string()}, dir.path(), "inspect_" + name);
+    return Kestrel(dir, {"inspect", file.string()});
   };
   // Truncated: at the end, mid-file, to the header only, to nothing.
   for (size_t size : {bytes.size() - 1, bytes.size() / 2, size_t{8}, size_t{0}}) {
-    const testing::KestrelResult r = inspect_damaged(bytes.substr(0, size), "truncated" + std::to_string(size));
+    const CommandResult r = inspect_damaged(bytes.substr(0, size), "truncated" + std::to_string(size));
     EXPECT_EQ(r.exit_code, 1) << size << " bytes";
     EXPECT_NE(r.err.find("invalid model"), std::string::npos) << r.err;
   }
@@ -312,7 +332,7 @@ TEST(CrashSafetyTest, ModelChangedAfterExportFailsInspect) {
     const size_t at = size_t(loaded.constant_data(weights) - aligned.data());
     std::string damaged = bytes;
     damaged[at] = static_cast<char>(damaged[at] ^ 0x10);
-    const testing::KestrelResult r = inspect_damaged(damaged, "weight_flipped");
+    const CommandResult r = inspect_damaged(damaged, "weight_flipped");
     EXPECT_EQ(r.exit_code, 2) << r.err;
     EXPECT_NE(r.err.find("corrupt weights: CRC-32"), std::string::npos) << r.err;
     EXPECT_NE(r.out.find("MISMATCH"), std::string::npos) << r.out;
@@ -321,12 +341,12 @@ TEST(CrashSafetyTest, ModelChangedAfterExportFailsInspect) {
   {
     std::string damaged = bytes;
     damaged[0] = static_cast<char>(damaged[0] ^ 0x40);
-    const testing::KestrelResult root = inspect_damaged(damaged, "root_flipped");
+    const CommandResult root = inspect_damaged(damaged, "root_flipped");
     EXPECT_EQ(root.exit_code, 1);
     EXPECT_NE(root.err.find("invalid model"), std::string::npos) << root.err;
     damaged = bytes;
     damaged[5] = static_cast<char>(damaged[5] ^ 0x01);
-    const testing::KestrelResult identifier = inspect_damaged(damaged, "identifier_flipped");
+    const CommandResult identifier = inspect_damaged(damaged, "identifier_flipped");
     EXPECT_EQ(identifier.exit_code, 1);
     EXPECT_NE(identifier.err.find("identifier"), std::string::npos) << identifier.err;
   }

@@ -1,6 +1,6 @@
 // For the reliability tests (crash safety, bad data): the `kestrel` command line as a child
-// process the test can wait for or SIGKILL at any moment, scratch folders, and small real
-// datasets and runs.
+// process the test can SIGKILL at any moment (tests/support/command.h runs commands to their
+// end), and small real datasets and runs.
 #ifndef KESTREL_TESTS_TOOLS_RELIABILITY_TEST_SUPPORT_H_
 #define KESTREL_TESTS_TOOLS_RELIABILITY_TEST_SUPPORT_H_
 
@@ -17,56 +17,56 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <iterator>
-#include <random>
 #include <sstream>
 #include <string>
-#include <thread>
 #include <vector>
 
+#include "tests/support/command.h"
 #include "trainer/data/dataset.h"
 
 extern char** environ;
 
 namespace kestrel::testing {
 
-inline std::string ReadFile(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
+inline std::string ReadFile(const std::filesystem::path& file) { return test_support::ReadText(file.string()); }
 
 inline void WriteFile(const std::filesystem::path& file, const std::string& bytes) {
   std::filesystem::create_directories(file.parent_path());
   std::ofstream(file, std::ios::binary) << bytes;
 }
 
-// A fresh folder under the system's temporary directory, removed with the object.
-class TempDir {
- public:
-  explicit TempDir(const std::string& name) {
-    std::random_device device;
-    path_ = std::filesystem::temp_directory_path() / ("kestrel-" + name + "-" + std::to_string(device()));
-    std::filesystem::create_directories(path_);
+// ARGS as one single-quoted shell word each, for test_support::RunKestrel.
+inline std::string ShellWords(const std::vector<std::string>& args) {
+  std::string line;
+  for (const std::string& arg : args) {
+    if (!line.empty()) line += ' ';
+    line += '\'';
+    for (char c : arg) line += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    line += '\'';
   }
-  ~TempDir() {
-    std::error_code ignored;
-    std::filesystem::remove_all(path_, ignored);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const std::filesystem::path& path() const { return path_; }
+  return line;
+}
 
- private:
-  std::filesystem::path path_;
+// `kestrel ARGS...` to its end (test_support::RunKestrel).
+inline test_support::CommandResult Kestrel(const test_support::ScratchDir& dir, const std::vector<std::string>& args) {
+  return test_support::RunKestrel(dir, ShellWords(args));
+}
+
+// The same, and how long it took.
+struct TimedResult {
+  test_support::CommandResult result;
+  double seconds = 0;
 };
+inline TimedResult RunKestrelTimed(const test_support::ScratchDir& dir, const std::vector<std::string>& args) {
+  const auto start = std::chrono::steady_clock::now();
+  TimedResult timed{Kestrel(dir, args), 0};
+  timed.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return timed;
+}
 
-inline std::filesystem::path KestrelBinary() {
-  const char* bin = std::getenv("KESTREL_BIN_DIR");
-  if (bin == nullptr) {
-    ADD_FAILURE() << "KESTREL_BIN_DIR is not set (run through ctest)";
-    return "kestrel";
-  }
-  return std::filesystem::path(bin) / "kestrel";
+inline std::vector<std::string> Concat(std::vector<std::string> a, const std::vector<std::string>& b) {
+  a.insert(a.end(), b.begin(), b.end());
+  return a;
 }
 
 // One `kestrel ARGS...` process with stdout and stderr going to files in `log_dir`.
@@ -74,7 +74,7 @@ class KestrelProcess {
  public:
   KestrelProcess(const std::vector<std::string>& args, const std::filesystem::path& log_dir, const std::string& name)
       : out_(log_dir / (name + ".out")), err_(log_dir / (name + ".err")) {
-    const std::string binary = KestrelBinary().string();
+    const std::string binary = test_support::BinaryPath("kestrel");
     std::vector<std::string> argv_strings = {binary};
     argv_strings.insert(argv_strings.end(), args.begin(), args.end());
     std::vector<char*> argv;
@@ -132,19 +132,6 @@ class KestrelProcess {
   std::chrono::steady_clock::time_point started_;
 };
 
-// Runs `kestrel ARGS...` to its end.
-struct KestrelResult {
-  int exit_code;
-  std::string out, err;
-  double seconds;
-};
-inline KestrelResult RunKestrel(const std::vector<std::string>& args, const std::filesystem::path& log_dir,
-                                const std::string& name) {
-  KestrelProcess process(args, log_dir, name);
-  process.Wait();
-  return {process.exit_code(), process.out(), process.err(), process.seconds()};
-}
-
 // ---- real data and runs ----
 
 inline const data::Dataset& KitchenTrainSplit() {
@@ -186,22 +173,37 @@ inline std::filesystem::path WriteKitchenDataset(const std::filesystem::path& di
 // A tiny network that trains in seconds on one thread, deterministically (so a resumed run can
 // equal an uninterrupted one bit for bit), with a checkpoint every 2 of its 36 steps.
 inline std::vector<std::string> TinyTrainFlags(const std::filesystem::path& data) {
-  return {"--data", data.string(), "--width", "0.25", "--input-size", "64", "--fc-features", "64", "--dropout", "0",
-          "--batch", "4", "--epochs", "6", "--lr", "1e-3", "--seed", "3", "--threads", "1", "--workers", "1",
-          "--checkpoint-every", "2"};
-}
-
-inline std::vector<std::string> Concat(std::vector<std::string> a, const std::vector<std::string>& b) {
-  a.insert(a.end(), b.begin(), b.end());
-  return a;
+  return {"--data",
+          data.string(),
+          "--width",
+          "0.25",
+          "--input-size",
+          "64",
+          "--fc-features",
+          "64",
+          "--dropout",
+          "0",
+          "--batch",
+          "4",
+          "--epochs",
+          "6",
+          "--lr",
+          "1e-3",
+          "--seed",
+          "3",
+          "--threads",
+          "1",
+          "--workers",
+          "1",
+          "--checkpoint-every",
+          "2"};
 }
 
 // A run of the tiny network trained for 4 steps on `data` (a checkpoint to export, not a good network).
-inline std::filesystem::path TrainShortRun(const std::filesystem::path& data, const std::filesystem::path& dir) {
-  const std::filesystem::path run = dir / "run";
-  const KestrelResult r =
-      RunKestrel(Concat(Concat({"train", "--out", run.string()}, TinyTrainFlags(data)), {"--max-steps", "4"}), dir,
-                 "train_short");
+inline std::filesystem::path TrainShortRun(const std::filesystem::path& data, const test_support::ScratchDir& dir) {
+  const std::filesystem::path run = dir.path() / "run";
+  const test_support::CommandResult r = test_support::RunKestrel(
+      dir, ShellWords(Concat(Concat({"train", "--out", run.string()}, TinyTrainFlags(data)), {"--max-steps", "4"})));
   EXPECT_EQ(r.exit_code, 0) << r.err;
   return run;
 }
