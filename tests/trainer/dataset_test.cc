@@ -409,8 +409,8 @@ TEST(DatasetBadItemsTest, SevenScenesErrorNamesEveryBadItem) {
   for (const std::string& expected : std::vector<std::string>{
            seq + "frame-000001.pose.txt: no image beside it: neither " + seq + "frame-000001.color.png nor .color.jpg",
            seq + "frame-000002.pose.txt: image " + seq + "frame-000002.color.jpg is empty (0 bytes)",
-           seq + "frame-000003.pose.txt: image " + seq + "frame-000003.color.jpg (" + std::to_string(frame3.size() / 2) +
-               " bytes) is a JPEG without its end-of-image marker (truncated)",
+           seq + "frame-000003.pose.txt: image " + seq + "frame-000003.color.jpg (" +
+               std::to_string(frame3.size() / 2) + " bytes) is a JPEG without its end-of-image marker (truncated)",
            seq + "frame-000004.pose.txt: image " + seq +
                "frame-000004.color.jpg (28 bytes) is not an image file OpenCV reads",
            seq + "frame-000005.pose.txt:3: expected 4 numbers in row 3, found 3",
@@ -501,16 +501,16 @@ TEST(DatasetBadItemsTest, CambridgeLinesAndImages) {
   for (int i = 1; i <= 8; ++i) dir.Write("seq1/frame0000" + std::to_string(i) + ".png", RealJpeg());
   dir.Write("seq1/frame00006.png", "");
   dir.Write("dataset_train.txt", header +
-                                     "seq1/frame00001.png 1 2 3 1 0 0 0\n"      // 4: good
-                                     "seq1/frame00002.png 1 2 3 1 0 0\n"        // 5: 7 fields
-                                     "seq1/frame00003.png 1 2 3 0.5 0 0 0\n"    // 6: not unit
-                                     "seq1/frame00004.png 1 nan 3 1 0 0 0\n"    // 7: nan
-                                     "seq1/frame00005.png 1 2 3 1 0 0 0\n"      // 8: duplicate ...
-                                     "seq1/frame00005.png 4 5 6 1 0 0 0\n"      // 9: ... of line 8
-                                     "seq1/frame00006.png 1 2 3 1 0 0 0\n"      // 10: empty image
-                                     "seq1/frame00007.png 7 8 9 0 1 0 0\n"      // 11: good
-                                     "seq1/frame00009.png 1 2 3 1 0 0 0\n"      // 12: missing image
-                                     "seq1/frame00008.png 1 2 3 1 0 0 0\n");    // 13: good
+                                     "seq1/frame00001.png 1 2 3 1 0 0 0\n"    // 4: good
+                                     "seq1/frame00002.png 1 2 3 1 0 0\n"      // 5: 7 fields
+                                     "seq1/frame00003.png 1 2 3 0.5 0 0 0\n"  // 6: not unit
+                                     "seq1/frame00004.png 1 nan 3 1 0 0 0\n"  // 7: nan
+                                     "seq1/frame00005.png 1 2 3 1 0 0 0\n"    // 8: duplicate ...
+                                     "seq1/frame00005.png 4 5 6 1 0 0 0\n"    // 9: ... of line 8
+                                     "seq1/frame00006.png 1 2 3 1 0 0 0\n"    // 10: empty image
+                                     "seq1/frame00007.png 7 8 9 0 1 0 0\n"    // 11: good
+                                     "seq1/frame00009.png 1 2 3 1 0 0 0\n"    // 12: missing image
+                                     "seq1/frame00008.png 1 2 3 1 0 0 0\n");  // 13: good
   const std::string file = (dir.path() / "dataset_train.txt").string();
   const std::string error = ErrorOf([&] { LoadDataset(dir.path(), Split::kTrain); });
   EXPECT_NE(error.find("7 bad items"), std::string::npos) << error;
@@ -576,8 +576,9 @@ TEST(DatasetBadItemsTest, PoseListLinesAndImages) {
   EXPECT_EQ(dataset.frames[1].segment, 1) << "frames 2 and 3 were left out between them";
   // Every frame bad: an error even with skip_bad.
   dir.Write("poses.txt", "a/0009.jpg 1 2 3 1 0 0 0\n");
-  EXPECT_NE(ErrorOf([&] { LoadDataset(dir.path(), Split::kAll, DatasetFormat::kAuto, skip); })
-                .find("the all split holds no frames (all 1 were bad)"),
+  EXPECT_NE(ErrorOf([&] {
+              LoadDataset(dir.path(), Split::kAll, DatasetFormat::kAuto, skip);
+            }).find("the all split holds no frames (all 1 were bad)"),
             std::string::npos);
 }
 

@@ -76,8 +76,9 @@ void AddCompareCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--threads", args->options.threads, "libtorch threads (default: every core)");
   cmd->add_flag("--all-layers", args->all_layers, "List every layer, not only those with mismatches");
-  cmd->add_flag("--skip-bad", args->options.skip_bad,
-                "Leave out frames with a bad label or image (each is named, with a count per reason) instead of failing");
+  cmd->add_flag(
+      "--skip-bad", args->options.skip_bad,
+      "Leave out frames with a bad label or image (each is named, with a count per reason) instead of failing");
   cmd->add_flag("--json", args->json_output, "Print the report as JSON");
   cmd->callback([args] { RunCompare(*args); });
 }

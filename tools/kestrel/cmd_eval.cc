@@ -47,8 +47,9 @@ void AddEvalCommand(CLI::App& app) {
   cmd->add_option("--split", args->split, "train, test or all")->capture_default_str();
   cmd->add_option("--device", args->options.device, "cpu, cuda or cuda:N (default: the run's)");
   cmd->add_option("--threads", args->options.threads, "libtorch threads (default: every core)");
-  cmd->add_flag("--skip-bad", args->options.skip_bad,
-                "Leave out frames with a bad label or image (each is named, with a count per reason) instead of failing");
+  cmd->add_flag(
+      "--skip-bad", args->options.skip_bad,
+      "Leave out frames with a bad label or image (each is named, with a count per reason) instead of failing");
   cmd->add_flag("--json", args->json_output, "Print the summary as JSON");
   cmd->callback([args] { RunEval(*args); });
 }

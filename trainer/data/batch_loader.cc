@@ -267,8 +267,9 @@ class BatchLoader::Impl {
     const std::string path = dataset_.frames[frame_index].image.string();
     auto image = std::make_shared<cv::Mat>(cv::imread(path, cv::IMREAD_COLOR));
     if (image->empty()) {
-      throw std::runtime_error(path + ": cannot read or decode the image (skip_bad / --skip-bad decodes every image "
-                                      "while loading the dataset and leaves such frames out)");
+      throw std::runtime_error(path +
+                               ": cannot read or decode the image (skip_bad / --skip-bad decodes every image "
+                               "while loading the dataset and leaves such frames out)");
     }
     const size_t bytes = image->total() * image->elemSize();
     std::lock_guard<std::mutex> lock(cache_mutex_);

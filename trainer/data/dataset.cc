@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cctype>
-#include <chrono>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -303,13 +303,13 @@ void SortFrames(Loaded* loaded) {
     } else {
       for (size_t i = begin; i < end; ++i) {
         const Labelled& other = frames[i == begin ? begin + 1 : begin];
-        loaded->bad.push_back(BadItem{
-            BadItemKind::kDuplicateFrame,
-            Located(frames[i].source, frames[i].line,
-                    "frames " + frames[i].frame.image.string() + " and " + other.frame.image.string() + " (" +
-                        Where(other.source, other.line) + ") have the same recording '" + first.recording +
-                        "' and frame number " + std::to_string(first.frame_number)),
-            first.recording, first.frame_number});
+        loaded->bad.push_back(
+            BadItem{BadItemKind::kDuplicateFrame,
+                    Located(frames[i].source, frames[i].line,
+                            "frames " + frames[i].frame.image.string() + " and " + other.frame.image.string() + " (" +
+                                Where(other.source, other.line) + ") have the same recording '" + first.recording +
+                                "' and frame number " + std::to_string(first.frame_number)),
+                    first.recording, first.frame_number});
       }
     }
     begin = end;
@@ -479,7 +479,8 @@ void LoadCambridgeFile(const fs::path& root, const fs::path& file, Loaded* loade
                      " fields");
       }
       if (frame.recording.empty() || frame.frame_number < 0) {
-        FailItem(BadItemKind::kBadLabel, file, line, "image '" + tokens[0] + "' is not of the form seqN/frameNNNNN.png");
+        FailItem(BadItemKind::kBadLabel, file, line,
+                 "image '" + tokens[0] + "' is not of the form seqN/frameNNNNN.png");
       }
       const Eigen::Vector3d centre(ParseNumber(tokens[1], file, line, "X"), ParseNumber(tokens[2], file, line, "Y"),
                                    ParseNumber(tokens[3], file, line, "Z"));

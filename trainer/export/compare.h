@@ -46,7 +46,7 @@ struct LayerAccuracy {
 
 struct CompareReport {
   int frames = 0;
-  size_t skipped_items = 0;  // bad frames left out of the split (skip_bad)
+  size_t skipped_items = 0;           // bad frames left out of the split (skip_bad)
   std::vector<LayerAccuracy> layers;  // in tensor order
   int64_t compared_values = 0;
   int64_t mismatched_values = 0;

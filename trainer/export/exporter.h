@@ -54,7 +54,7 @@ struct ExportReport {
   int calibration_frames = 0;
   int golden_frames = 0;
   size_t skipped_items = 0;  // bad calibration frames left out (skip_bad)
-  int clamped_biases = 0;  // biases clamped to keep the accumulator bound (should be 0)
+  int clamped_biases = 0;    // biases clamped to keep the accumulator bound (should be 0)
   std::vector<QuantizationPoint> points;
 };
 

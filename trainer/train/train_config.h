@@ -32,7 +32,7 @@ struct TrainConfig {
   // Data.
   std::string data;  // dataset folder (trainer/data/dataset.h)
   data::DatasetFormat format = data::DatasetFormat::kAuto;
-  bool skip_bad = false;  // leave bad frames out (data::LoadOptions::skip_bad) instead of failing
+  bool skip_bad = false;            // leave bad frames out (data::LoadOptions::skip_bad) instead of failing
   data::InputConfig input;          // size, whole-view or crop, normalisation, quantization
   double augment_rotation_deg = 0;  // paper: 20; 0 turns the rotated copies off
   int workers = 2;                  // loader threads

@@ -57,15 +57,15 @@ struct EvalOptions {
   std::filesystem::path run_dir;
   std::string data;  // empty: the run's dataset
   data::Split split = data::Split::kTest;
-  std::string device;  // empty: the run's
-  int threads = 0;     // 0: every core
+  std::string device;     // empty: the run's
+  int threads = 0;        // 0: every core
   bool skip_bad = false;  // leave bad frames out (data::LoadOptions::skip_bad) instead of failing
 };
 
 struct EvalResult {
   eval::ErrorSummary summary;
   int64_t epochs_trained = 0;
-  size_t skipped_items = 0;  // bad frames left out of the split (skip_bad)
+  size_t skipped_items = 0;                  // bad frames left out of the split (skip_bad)
   std::vector<std::filesystem::path> files;  // what was written into the run directory
 };
 
