@@ -25,11 +25,18 @@ struct DemoOptions {
   uint64_t seed = 1;
   int image_width = 192;  // rendered frames; 7-Scenes' field of view
   int image_height = 144;
+  // The town and the test flight: the test flight re-flies the training lanes a few metres to
+  // the side and higher (a route the vehicle has recorded once and flies again), in a town small
+  // enough for a from-scratch network of a few minutes' training.
+  double town_size_m = 80;
+  double test_lane_offset = 0.1;  // share of the lane spacing
+  double test_altitude_offset_m = 2;
   int input_size = 96;  // network input (whole view)
   double width_multiplier = 0.25;
   int sequence_length = 5;
   double augment_rotation_deg = 20;
   int epochs = 12;
+  int batch_windows = 4;  // windows per step: 20 frames, as the experiments' small budget
   double learning_rate = 1e-3;
   int threads = 0;                      // 0: every core
   std::filesystem::path fw_sim_binary;  // kestrel-fw-sim; empty: beside this executable
