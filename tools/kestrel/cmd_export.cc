@@ -54,6 +54,7 @@ void RunExport(ExportArgs& args) {
     j["golden_frames"] = report.golden_frames;
     j["calibration_method"] = args.calibration;
     j["calibration_frames"] = report.calibration_frames;
+    j["skipped_items"] = report.skipped_items;
     j["clamped_biases"] = report.clamped_biases;
     for (const auto& p : report.points) {
       j["quantization"].push_back({{"name", p.name},
@@ -107,6 +108,8 @@ void AddExportCommand(CLI::App& app) {
   cmd->add_option("--onnx", args->onnx_float, "Also write the model as float ONNX (the dequantized network)");
   cmd->add_option("--onnx-qdq", args->onnx_qdq, "Also write it as QDQ int8 ONNX with Kestrel's scales");
   cmd->add_option("--threads", args->options.threads, "libtorch threads (default: every core)");
+  cmd->add_flag("--skip-bad", args->options.skip_bad,
+                "Leave out calibration frames with a bad label or image (each is named) instead of failing");
   cmd->add_flag("--json", args->json_output, "Print the report as JSON");
   cmd->callback([args] { RunExport(*args); });
 }

@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "trainer/util/atomic_file.h"
+
 namespace kestrel::train {
 namespace {
 
@@ -86,16 +88,15 @@ void RunLog::Load(int64_t epochs) {
 
 void RunLog::Append(const LogRow& row) {
   rows_.push_back(row);
-  std::ofstream out(path_, std::ios::app);
-  out << Line(row) << "\n";
-  if (!out) throw std::runtime_error("cannot write " + path_.string());
+  Rewrite();
 }
 
+// The whole file, atomically: an append that a kill cuts short would leave half a line (a log
+// is one row per epoch, so rewriting it costs nothing).
 void RunLog::Rewrite() {
-  std::ofstream out(path_, std::ios::trunc);
-  out << Header() << "\n";
-  for (const LogRow& row : rows_) out << Line(row) << "\n";
-  if (!out) throw std::runtime_error("cannot write " + path_.string());
+  std::string text = Header() + "\n";
+  for (const LogRow& row : rows_) text += Line(row) + "\n";
+  util::WriteFileAtomically(path_, text);
 }
 
 std::vector<LogRow> ReadRunLog(const fs::path& log_csv) {
