@@ -1,5 +1,6 @@
 #include "kestrel/memory_planner.h"
 
+#include <cinttypes>
 #include <cstdint>
 
 namespace kestrel {
@@ -180,7 +181,7 @@ Status MemoryPlan::Build(const Model& model, const PlanOptions& options, uint8_t
   report_ = MemoryReport();
   if (!model.loaded()) return Status::Error(StatusCode::kInvalidArgument, "memory plan: the model is not loaded");
   if (options.window_length < 0 || options.window_length > Model::kMaxSequenceLength) {
-    return Status::Error(StatusCode::kInvalidArgument, "memory plan: window_length %d outside 0..%d",
+    return Status::Error(StatusCode::kInvalidArgument, "memory plan: window_length %" PRId32 " outside 0..%" PRId32,
                          options.window_length, Model::kMaxSequenceLength);
   }
   if (arena == nullptr || reinterpret_cast<uintptr_t>(arena) % kAlignment != 0) {
@@ -190,7 +191,8 @@ Status MemoryPlan::Build(const Model& model, const PlanOptions& options, uint8_t
   const size_t bookkeeping = BookkeepingBytes(model);
   if (arena_size < bookkeeping) {
     return Status::Error(StatusCode::kArenaTooSmall,
-                         "arena of %zu bytes cannot hold the planner's bookkeeping (%zu bytes for %d tensors); "
+                         "arena of %zu bytes cannot hold the planner's bookkeeping (%zu bytes for %" PRId32
+                         " tensors); "
                          "the whole plan needs more (MemoryPlan::Measure tells how much)",
                          arena_size, bookkeeping, model.tensor_count());
   }

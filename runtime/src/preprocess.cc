@@ -1,5 +1,6 @@
 #include "kestrel/preprocess.h"
 
+#include <cinttypes>
 #include <cstdint>
 
 namespace kestrel {
@@ -74,17 +75,19 @@ Status CheckFrame(const Frame& frame) {
                          static_cast<int>(frame.format));
   }
   if (frame.width < 1 || frame.height < 1 || frame.width > kMaxImageSide || frame.height > kMaxImageSide) {
-    return Status::Error(StatusCode::kInvalidArgument, "frame: size %dx%d outside 1..%d", frame.width, frame.height,
-                         kMaxImageSide);
+    return Status::Error(StatusCode::kInvalidArgument, "frame: size %" PRId32 "x%" PRId32 " outside 1..%" PRId32,
+                         frame.width, frame.height, kMaxImageSide);
   }
   const int64_t row_bytes = int64_t{frame.width} * BytesPerPixel(frame.format);
   if (frame.stride_bytes < row_bytes) {
-    return Status::Error(StatusCode::kInvalidArgument, "frame: stride %d bytes is less than a row (%lld bytes)",
-                         frame.stride_bytes, static_cast<long long>(row_bytes));
+    return Status::Error(StatusCode::kInvalidArgument,
+                         "frame: stride %" PRId32 " bytes is less than a row (%lld bytes)", frame.stride_bytes,
+                         static_cast<long long>(row_bytes));
   }
   const int64_t needed = int64_t{frame.stride_bytes} * (frame.height - 1) + row_bytes;
   if (static_cast<uint64_t>(needed) > frame.size_bytes) {
-    return Status::Error(StatusCode::kInvalidArgument, "frame: %dx%d with stride %d needs %lld bytes, buffer has %llu",
+    return Status::Error(StatusCode::kInvalidArgument,
+                         "frame: %" PRId32 "x%" PRId32 " with stride %" PRId32 " needs %lld bytes, buffer has %llu",
                          frame.width, frame.height, frame.stride_bytes, static_cast<long long>(needed),
                          static_cast<unsigned long long>(frame.size_bytes));
   }
@@ -94,7 +97,8 @@ Status CheckFrame(const Frame& frame) {
 Status CheckTransform(const InputTransform& transform) {
   if (transform.width < 1 || transform.height < 1 || transform.width > kMaxImageSide ||
       transform.height > kMaxImageSide) {
-    return Status::Error(StatusCode::kInvalidArgument, "input transform: size %dx%d outside 1..%d", transform.width,
+    return Status::Error(StatusCode::kInvalidArgument,
+                         "input transform: size %" PRId32 "x%" PRId32 " outside 1..%" PRId32, transform.width,
                          transform.height, kMaxImageSide);
   }
   if (transform.order != ChannelOrder::kRgb && transform.order != ChannelOrder::kBgr &&
@@ -106,7 +110,8 @@ Status CheckTransform(const InputTransform& transform) {
     const int32_t shorter = transform.width < transform.height ? transform.width : transform.height;
     if (transform.resize_shorter_side < shorter || transform.resize_shorter_side > kMaxImageSide) {
       return Status::Error(StatusCode::kInvalidArgument,
-                           "input transform: resize_shorter_side %d must lie in %d..%d for a %dx%d crop",
+                           "input transform: resize_shorter_side %" PRId32 " must lie in %" PRId32 "..%" PRId32
+                           " for a %" PRId32 "x%" PRId32 " crop",
                            transform.resize_shorter_side, shorter, kMaxImageSide, transform.width, transform.height);
     }
   } else if (transform.mode != ResizeMode::kWholeView) {
@@ -129,7 +134,8 @@ Status ResizedSize(const Frame& frame, const InputTransform& transform, int32_t*
     return Status::Ok();
   }
   if (frame.width < 1 || frame.height < 1) {
-    return Status::Error(StatusCode::kInvalidArgument, "frame: size %dx%d is empty", frame.width, frame.height);
+    return Status::Error(StatusCode::kInvalidArgument, "frame: size %" PRId32 "x%" PRId32 " is empty", frame.width,
+                         frame.height);
   }
   const int64_t s = transform.resize_shorter_side;
   const bool landscape = frame.width > frame.height;
@@ -137,8 +143,9 @@ Status ResizedSize(const Frame& frame, const InputTransform& transform, int32_t*
   const int64_t longer = landscape ? frame.width : frame.height;
   const int64_t scaled_longer = (2 * longer * s + shorter) / (2 * shorter);  // round half up
   if (scaled_longer > kMaxImageSide) {
-    return Status::Error(StatusCode::kInvalidArgument, "frame %dx%d resized to shorter side %lld is too long",
-                         frame.width, frame.height, static_cast<long long>(s));
+    return Status::Error(StatusCode::kInvalidArgument,
+                         "frame %" PRId32 "x%" PRId32 " resized to shorter side %lld is too long", frame.width,
+                         frame.height, static_cast<long long>(s));
   }
   *resized_width = static_cast<int32_t>(landscape ? scaled_longer : s);
   *resized_height = static_cast<int32_t>(landscape ? s : scaled_longer);
@@ -153,7 +160,8 @@ Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffse
   const int channels = OutputChannels(transform);
   const size_t needed = size_t(transform.width) * size_t(transform.height) * size_t(channels);
   if (out == nullptr || out_size < needed) {
-    return Status::Error(StatusCode::kInvalidArgument, "preprocess: output holds %zu bytes, %dx%dx%d needs %zu",
+    return Status::Error(StatusCode::kInvalidArgument,
+                         "preprocess: output holds %zu bytes, %" PRId32 "x%" PRId32 "x%d needs %zu",
                          out == nullptr ? size_t{0} : out_size, transform.height, transform.width, channels, needed);
   }
 
@@ -165,8 +173,9 @@ Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffse
     if (crop_x < 0 || crop_y < 0 || crop_x > resized_width - transform.width ||
         crop_y > resized_height - transform.height) {
       return Status::Error(StatusCode::kInvalidArgument,
-                           "preprocess: crop at (%d, %d) of size %dx%d leaves the %dx%d resized frame", crop_x, crop_y,
-                           transform.width, transform.height, resized_width, resized_height);
+                           "preprocess: crop at (%" PRId32 ", %" PRId32 ") of size %" PRId32 "x%" PRId32
+                           " leaves the %" PRId32 "x%" PRId32 " resized frame",
+                           crop_x, crop_y, transform.width, transform.height, resized_width, resized_height);
     }
   }
 
