@@ -2,6 +2,8 @@
 
 #include <cstdint>
 
+#include "kestrel/packed_weights.h"
+
 namespace kestrel {
 namespace {
 
@@ -33,10 +35,12 @@ kernels::Requantization MakeRequantization(const fb::Requantization& r, const fb
 
 }  // namespace
 
-void Interpreter::Init(const Model& model, const MemoryPlan& plan, const kernels::KernelTable& kernels) {
+void Interpreter::Init(const Model& model, const MemoryPlan& plan, const kernels::KernelTable& kernels,
+                       WorkerPool* workers) {
   model_ = &model;
   plan_ = &plan;
   kernels_ = &kernels;
+  workers_ = workers;
 }
 
 const uint8_t* Interpreter::tensor_data(int32_t index) const {
@@ -112,6 +116,7 @@ void Interpreter::RunConv2D(const fb::Operator& op) const {
   params.pad_left = o.pad_left();
   params.input_zero_point = ZeroPoint(model_->tensor(input));
   params.requant = MakeRequantization(*o.requant(), model_->tensor(output), o.activation());
+  params.workers = workers_;
   kernels::ConvFilter weights;
   weights.data = reinterpret_cast<const int8_t*>(tensor_data(filter));
   weights.bias = reinterpret_cast<const int32_t*>(tensor_data(bias));
@@ -119,6 +124,7 @@ void Interpreter::RunConv2D(const fb::Operator& op) const {
   weights.kernel_h = filter_shape.Get(1);
   weights.kernel_w = filter_shape.Get(2);
   weights.in_channels = filter_shape.Get(3);
+  weights.packed = PackedWeights(model_->fb(), filter);
   kernels_->conv2d(params, InputView(input), weights, OutputView(output));
 }
 
@@ -131,6 +137,7 @@ void Interpreter::RunPool2D(const fb::Operator& op) const {
   params.stride_w = o.stride_w();
   params.pad_top = o.pad_top();
   params.pad_left = o.pad_left();
+  params.workers = workers_;
   const auto pool = o.kind() == fb::PoolKind::MAXIMUM ? kernels_->max_pool2d : kernels_->average_pool2d;
   pool(params, InputView(op.inputs()->Get(0)), OutputView(op.outputs()->Get(0)));
 }
@@ -162,6 +169,8 @@ void Interpreter::RunFullyConnected(const fb::Operator& op) const {
   params.output_size = model_->tensor(weights).shape()->Get(0);
   params.input_zero_point = ZeroPoint(model_->tensor(input));
   params.requant = MakeRequantization(*o.requant(), out, o.activation());
+  params.packed_weights = PackedWeights(model_->fb(), weights);
+  params.workers = workers_;
   const auto* x = reinterpret_cast<const int8_t*>(tensor_data(input));
   const auto* w = reinterpret_cast<const int8_t*>(tensor_data(weights));
   const auto* b = reinterpret_cast<const int32_t*>(tensor_data(bias));
@@ -189,10 +198,13 @@ void Interpreter::RunLstmCell(const fb::Operator& op) const {
   params.hidden_multiplier = o.hidden_requant()->multiplier()->Get(0);
   params.hidden_shift = o.hidden_requant()->shift()->Get(0);
   params.cell_integer_bits = o.cell_integer_bits();
+  params.workers = workers_;
   kernels::LstmWeights weights;
   weights.input_weights = reinterpret_cast<const int8_t*>(tensor_data(in.Get(1)));
   weights.recurrent_weights = reinterpret_cast<const int8_t*>(tensor_data(in.Get(2)));
   weights.bias = reinterpret_cast<const int32_t*>(tensor_data(in.Get(3)));
+  weights.packed_input_weights = PackedWeights(model_->fb(), in.Get(1));
+  weights.packed_recurrent_weights = PackedWeights(model_->fb(), in.Get(2));
   kernels_->lstm_cell(params, reinterpret_cast<const int8_t*>(tensor_data(x)), weights,
                       reinterpret_cast<int8_t*>(plan_->tensor_data(h_state)),
                       reinterpret_cast<int16_t*>(plan_->tensor_data(c_state)),

@@ -1,5 +1,6 @@
 #include "model_verifier.h"
 
+#include <cinttypes>
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
@@ -9,6 +10,7 @@
 #include "kestrel/kernels/reference.h"
 #include "kestrel/kernels/requantize.h"
 #include "kestrel/output_shapes.h"
+#include "kestrel/packed_weights.h"
 #include "kestrel/preprocess.h"
 
 namespace kestrel {
@@ -141,7 +143,11 @@ class ModelChecker {
     KESTREL_RETURN_IF_ERROR(CheckFeature());
     KESTREL_RETURN_IF_ERROR(CheckStage(Stage::kRecurrent));
     KESTREL_RETURN_IF_ERROR(CheckStage(Stage::kReadout));
-    return CheckOutput();
+    KESTREL_RETURN_IF_ERROR(CheckOutput());
+    // Last, once the canonical weights are known to be valid: every packed copy (schema:
+    // Tensor.packing) must be exactly PackWeights of them.
+    for (int32_t i = 0; i < TensorCount(); ++i) KESTREL_RETURN_IF_ERROR(VerifyPackedWeights(model_, i));
+    return Status::Ok();
   }
 
  private:
@@ -164,7 +170,7 @@ class ModelChecker {
 
   Status TensorError(int32_t index, const char* format, ...) const __attribute__((format(printf, 3, 4))) {
     char prefix[80];
-    std::snprintf(prefix, sizeof prefix, "tensor %d '%s': ", index, PrintableName(T(index).name()).text);
+    std::snprintf(prefix, sizeof prefix, "tensor %" PRId32 " '%s': ", index, PrintableName(T(index).name()).text);
     va_list args;
     va_start(args, format);
     Status status = ErrorWithPrefix(StatusCode::kInvalidModel, prefix, format, args);
@@ -174,7 +180,7 @@ class ModelChecker {
 
   Status OpErrorCode(StatusCode code, const OpRef& op, const char* format, va_list args) const {
     char prefix[96];
-    std::snprintf(prefix, sizeof prefix, "%s[%d] '%s' (%s): ", StageName(op.stage), op.index,
+    std::snprintf(prefix, sizeof prefix, "%s[%" PRId32 "] '%s' (%s): ", StageName(op.stage), op.index,
                   PrintableName(op.op->name()).text, OperatorTypeName(op.op->options_type()));
     return ErrorWithPrefix(code, prefix, format, args);
   }
@@ -191,7 +197,8 @@ class ModelChecker {
   struct Operand {
     char text[72];
     Operand(const ModelChecker& checker, const char* role, int32_t index) {
-      std::snprintf(text, sizeof text, "%s '%s' (tensor %d)", role, PrintableName(checker.T(index).name()).text, index);
+      std::snprintf(text, sizeof text, "%s '%s' (tensor %" PRId32 ")", role,
+                    PrintableName(checker.T(index).name()).text, index);
     }
   };
 
@@ -201,14 +208,14 @@ class ModelChecker {
     const auto& buffers = *model_.buffers();
     const auto* empty = buffers.Get(0)->data();
     if (empty != nullptr && empty->size() != 0) {
-      return Invalid("buffers[0] must be the empty buffer, it holds %u bytes", empty->size());
+      return Invalid("buffers[0] must be the empty buffer, it holds %" PRIu32 " bytes", empty->size());
     }
     for (uint32_t b = 1; b < buffers.size(); ++b) {
       const auto* bytes = buffers.Get(b)->data();
       if (bytes == nullptr || bytes->size() == 0) continue;
       const size_t offset = static_cast<size_t>(bytes->data() - data_);
       if (offset % Model::kBufferAlignment != 0) {
-        return Invalid("buffers[%u]: data at file offset %zu is not %zu-byte aligned", b, offset,
+        return Invalid("buffers[%" PRIu32 "]: data at file offset %zu is not %zu-byte aligned", b, offset,
                        Model::kBufferAlignment);
       }
     }
@@ -223,14 +230,14 @@ class ModelChecker {
     }
     const auto* shape = t.shape();
     if (shape == nullptr || shape->size() < 1 || shape->size() > static_cast<uint32_t>(Model::kMaxRank)) {
-      return TensorError(index, "shape has rank %u, expected 1..%d", shape == nullptr ? 0u : shape->size(),
-                         Model::kMaxRank);
+      return TensorError(index, "shape has rank %" PRIu32 ", expected 1..%" PRId32,
+                         shape == nullptr ? 0u : shape->size(), Model::kMaxRank);
     }
     int64_t elements = 1;
     for (uint32_t i = 0; i < shape->size(); ++i) {
       const int32_t dim = shape->Get(i);
       if (dim < 1 || dim > kMaxDimension) {
-        return TensorError(index, "shape[%u] = %d outside 1..%d", i, dim, kMaxDimension);
+        return TensorError(index, "shape[%" PRIu32 "] = %" PRId32 " outside 1..%" PRId32, i, dim, kMaxDimension);
       }
       elements *= dim;
       if (elements > Model::kMaxTensorElements) {
@@ -239,16 +246,18 @@ class ModelChecker {
     }
     const uint32_t buffer = t.buffer();
     if (buffer >= model_.buffers()->size()) {
-      return TensorError(index, "buffer %u out of range (the model has %u buffers)", buffer, model_.buffers()->size());
+      return TensorError(index, "buffer %" PRIu32 " out of range (the model has %" PRIu32 " buffers)", buffer,
+                         model_.buffers()->size());
     }
     if (buffer != 0) {
-      if (t.is_state()) return TensorError(index, "a state tensor cannot have constant data (buffer %u)", buffer);
+      if (t.is_state())
+        return TensorError(index, "a state tensor cannot have constant data (buffer %" PRIu32 ")", buffer);
       const auto* bytes = model_.buffers()->Get(buffer)->data();
       const size_t needed = static_cast<size_t>(elements) * element_bytes;
       const size_t held = bytes == nullptr ? 0 : bytes->size();
       if (held != needed) {
-        return TensorError(index, "buffer %u holds %zu bytes, %s %s needs %zu", buffer, held, ShapeText(DimsOf(t)).text,
-                           TypeName(t.type()), needed);
+        return TensorError(index, "buffer %" PRIu32 " holds %zu bytes, %s %s needs %zu", buffer, held,
+                           ShapeText(DimsOf(t)).text, TypeName(t.type()), needed);
       }
     }
     return CheckQuantization(index);
@@ -261,31 +270,32 @@ class ModelChecker {
     const FloatVector* scale = q->scale();
     const auto* zero_point = q->zero_point();
     if (scale == nullptr || zero_point == nullptr || scale->size() == 0 || scale->size() != zero_point->size()) {
-      return TensorError(index, "quantization needs as many zero points as scales (>= 1), has %u and %u",
+      return TensorError(index, "quantization needs as many zero points as scales (>= 1), has %" PRIu32 " and %" PRIu32,
                          zero_point == nullptr ? 0u : zero_point->size(), scale == nullptr ? 0u : scale->size());
     }
     const int32_t axis = q->channel_axis();
     const int32_t rank = static_cast<int32_t>(t.shape()->size());
     if (axis == -1) {
       if (scale->size() != 1) {
-        return TensorError(index, "per-tensor quantization (channel_axis -1) has %u scales", scale->size());
+        return TensorError(index, "per-tensor quantization (channel_axis -1) has %" PRIu32 " scales", scale->size());
       }
     } else if (axis < 0 || axis >= rank) {
-      return TensorError(index, "quantization channel_axis %d outside -1..%d", axis, rank - 1);
+      return TensorError(index, "quantization channel_axis %" PRId32 " outside -1..%" PRId32, axis, rank - 1);
     } else if (scale->size() != static_cast<uint32_t>(t.shape()->Get(static_cast<uint32_t>(axis)))) {
-      return TensorError(index, "per-channel quantization along axis %d has %u scales for %d channels", axis,
-                         scale->size(), t.shape()->Get(static_cast<uint32_t>(axis)));
+      return TensorError(
+          index, "per-channel quantization along axis %" PRId32 " has %" PRIu32 " scales for %" PRId32 " channels",
+          axis, scale->size(), t.shape()->Get(static_cast<uint32_t>(axis)));
     }
     for (uint32_t i = 0; i < scale->size(); ++i) {
       const float s = scale->Get(i);
       if (!std::isnormal(s) || s < 0.0f) {
-        return TensorError(index, "quantization scale[%u] = %g is not a positive normal number", i,
+        return TensorError(index, "quantization scale[%" PRIu32 "] = %g is not a positive normal number", i,
                            static_cast<double>(s));
       }
       const int32_t zp = zero_point->Get(i);
       const bool in_range = t.type() == fb::ElementType::INT8 ? (zp >= -128 && zp <= 127) : zp == 0;
       if (!in_range) {
-        return TensorError(index, "zero_point[%u] = %d outside %s", i, zp,
+        return TensorError(index, "zero_point[%" PRIu32 "] = %" PRId32 " outside %s", i, zp,
                            t.type() == fb::ElementType::INT8 ? "-128..127" : "{0} (int16 and int32 are symmetric)");
       }
     }
@@ -295,7 +305,8 @@ class ModelChecker {
   Status CheckInput() const {
     const fb::InputSpec& spec = *model_.input();
     if (spec.width() < 1 || spec.height() < 1 || spec.width() > kMaxImageSide || spec.height() > kMaxImageSide) {
-      return Invalid("input: size %dx%d outside 1..%d", spec.width(), spec.height(), kMaxImageSide);
+      return Invalid("input: size %" PRId32 "x%" PRId32 " outside 1..%" PRId32, spec.width(), spec.height(),
+                     kMaxImageSide);
     }
     int32_t channels = 0;
     switch (spec.color_order()) {
@@ -309,13 +320,14 @@ class ModelChecker {
     }
     if (channels == 0) return Invalid("input: unknown color_order %d", static_cast<int>(spec.color_order()));
     if (spec.channels() != channels) {
-      return Invalid("input: channels = %d, but color_order %s has %d", spec.channels(),
+      return Invalid("input: channels = %" PRId32 ", but color_order %s has %" PRId32, spec.channels(),
                      fb::EnumNameColorOrder(spec.color_order()), channels);
     }
     if (spec.resize() == fb::ResizeMode::CENTER_CROP) {
       const int32_t longer = spec.width() > spec.height() ? spec.width() : spec.height();
       if (spec.resize_shorter_side() < longer || spec.resize_shorter_side() > kMaxImageSide) {
-        return Invalid("input: resize_shorter_side = %d outside %d..%d (the %dx%d crop must fit every frame)",
+        return Invalid("input: resize_shorter_side = %" PRId32 " outside %" PRId32 "..%" PRId32 " (the %" PRId32
+                       "x%" PRId32 " crop must fit every frame)",
                        spec.resize_shorter_side(), longer, kMaxImageSide, spec.width(), spec.height());
       }
     } else if (spec.resize() != fb::ResizeMode::WHOLE_VIEW) {
@@ -325,12 +337,14 @@ class ModelChecker {
     const auto* offset = spec.pixel_offset_q16();
     if (multiplier == nullptr || offset == nullptr || multiplier->size() != static_cast<uint32_t>(channels) ||
         offset->size() != static_cast<uint32_t>(channels)) {
-      return Invalid("input: pixel_multiplier_q16 and pixel_offset_q16 need %d values each, have %u and %u", channels,
-                     multiplier == nullptr ? 0u : multiplier->size(), offset == nullptr ? 0u : offset->size());
+      return Invalid("input: pixel_multiplier_q16 and pixel_offset_q16 need %" PRId32 " values each, have %" PRIu32
+                     " and %" PRIu32,
+                     channels, multiplier == nullptr ? 0u : multiplier->size(),
+                     offset == nullptr ? 0u : offset->size());
     }
     for (const FloatVector* v : {spec.mean(), spec.std()}) {
       if (v != nullptr && v->size() != static_cast<uint32_t>(channels) && v->size() != 0) {
-        return Invalid("input: mean and std need %d values (or none), one has %u", channels, v->size());
+        return Invalid("input: mean and std need %" PRId32 " values (or none), one has %" PRIu32, channels, v->size());
       }
     }
     const int32_t index = model_.input_tensor();
@@ -338,8 +352,9 @@ class ModelChecker {
     const Dims dims = DimsOf(t);
     if (t.type() != fb::ElementType::INT8 || dims.rank != 4 || dims.d[0] != 1 || dims.d[1] != spec.height() ||
         dims.d[2] != spec.width() || dims.d[3] != channels) {
-      return TensorError(index, "the input tensor is %s %s, the input spec needs int8 [1, %d, %d, %d]",
-                         TypeName(t.type()), ShapeText(dims).text, spec.height(), spec.width(), channels);
+      return TensorError(
+          index, "the input tensor is %s %s, the input spec needs int8 [1, %" PRId32 ", %" PRId32 ", %" PRId32 "]",
+          TypeName(t.type()), ShapeText(dims).text, spec.height(), spec.width(), channels);
     }
     if (t.buffer() != 0 || t.is_state()) {
       return TensorError(index, "the input tensor cannot be a constant or a state tensor");
@@ -401,7 +416,8 @@ class ModelChecker {
   Status CheckOperator(const OpRef& op, bool last_in_stage) {
     const fb::OperatorOptions type = op.op->options_type();
     if (static_cast<uint8_t>(type) > static_cast<uint8_t>(fb::OperatorOptions::MAX)) {
-      return Status::Error(StatusCode::kUnsupported, "%s[%d]: operator type %d is unknown to this runtime (format %u)",
+      return Status::Error(StatusCode::kUnsupported,
+                           "%s[%" PRId32 "]: operator type %d is unknown to this runtime (format %" PRIu32 ")",
                            StageName(op.stage), op.index, static_cast<int>(type), Model::kFormatVersion);
     }
     if (type == fb::OperatorOptions::NONE || op.op->options() == nullptr) return OpError(op, "has no options");
@@ -414,19 +430,21 @@ class ModelChecker {
     const uint32_t expected_inputs = InputCount(type);
     const uint32_t input_count = inputs == nullptr ? 0 : inputs->size();
     if (expected_inputs != 0 ? input_count != expected_inputs : input_count < 1) {
-      return OpError(op, "has %u inputs, expected %u", input_count, expected_inputs == 0 ? 1u : expected_inputs);
+      return OpError(op, "has %" PRIu32 " inputs, expected %" PRIu32, input_count,
+                     expected_inputs == 0 ? 1u : expected_inputs);
     }
     if (outputs == nullptr || outputs->size() != 1) {
-      return OpError(op, "has %u outputs, expected 1", outputs == nullptr ? 0u : outputs->size());
+      return OpError(op, "has %" PRIu32 " outputs, expected 1", outputs == nullptr ? 0u : outputs->size());
     }
     for (uint32_t i = 0; i < input_count; ++i) {
       if (inputs->Get(i) < 0 || inputs->Get(i) >= TensorCount()) {
-        return OpError(op, "input %u is tensor %d, out of range (the model has %d tensors)", i, inputs->Get(i),
-                       TensorCount());
+        return OpError(op, "input %" PRIu32 " is tensor %" PRId32 ", out of range (the model has %" PRId32 " tensors)",
+                       i, inputs->Get(i), TensorCount());
       }
     }
     if (op.output() < 0 || op.output() >= TensorCount()) {
-      return OpError(op, "output is tensor %d, out of range (the model has %d tensors)", op.output(), TensorCount());
+      return OpError(op, "output is tensor %" PRId32 ", out of range (the model has %" PRId32 " tensors)", op.output(),
+                     TensorCount());
     }
     switch (type) {
       case fb::OperatorOptions::Conv2DOptions:
@@ -534,9 +552,9 @@ class ModelChecker {
     const fb::Tensor& t = T(index);
     const fb::Tensor& r = T(reference);
     if (Scale(t) != Scale(r) || ZeroPoint(t) != ZeroPoint(r)) {
-      return OpError(op, "%s: scale %g, zero point %d; tensor %d: %g, %d (%s)", Operand(*this, role, index).text,
-                     static_cast<double>(Scale(t)), ZeroPoint(t), reference, static_cast<double>(Scale(r)),
-                     ZeroPoint(r), rule);
+      return OpError(op, "%s: scale %g, zero point %" PRId32 "; tensor %" PRId32 ": %g, %" PRId32 " (%s)",
+                     Operand(*this, role, index).text, static_cast<double>(Scale(t)), ZeroPoint(t), reference,
+                     static_cast<double>(Scale(r)), ZeroPoint(r), rule);
     }
     return Status::Ok();
   }
@@ -553,15 +571,15 @@ class ModelChecker {
     }
     for (uint32_t i = 0; i < q->zero_point()->size(); ++i) {
       if (q->zero_point()->Get(i) != 0) {
-        return OpError(op, "%s has zero_point[%u] = %d: weights are symmetric", Operand(*this, role, index).text, i,
-                       q->zero_point()->Get(i));
+        return OpError(op, "%s has zero_point[%" PRIu32 "] = %" PRId32 ": weights are symmetric",
+                       Operand(*this, role, index).text, i, q->zero_point()->Get(i));
       }
     }
     const auto* bytes = model_.buffers()->Get(t.buffer())->data();
     for (uint32_t i = 0; i < bytes->size(); ++i) {
       if (static_cast<int8_t>(bytes->Get(i)) == -128) {
-        return OpError(op, "%s holds -128 at element %u: weights lie in [-127, 127]", Operand(*this, role, index).text,
-                       i);
+        return OpError(op, "%s holds -128 at element %" PRIu32 ": weights lie in [-127, 127]",
+                       Operand(*this, role, index).text, i);
       }
     }
     return Status::Ok();
@@ -623,19 +641,19 @@ class ModelChecker {
     }
     const uint32_t count = r->multiplier()->size();
     if (r->shift()->size() != count || !(count == channels || (allow_single && count == 1))) {
-      return OpError(op, "%s has %u multipliers and %u shifts, expected %lld%s", field, count, r->shift()->size(),
-                     static_cast<long long>(channels), allow_single ? " or 1" : "");
+      return OpError(op, "%s has %" PRIu32 " multipliers and %" PRIu32 " shifts, expected %lld%s", field, count,
+                     r->shift()->size(), static_cast<long long>(channels), allow_single ? " or 1" : "");
     }
     for (int64_t c = 0; c < channels; ++c) {
       const uint32_t i = count == 1 ? 0 : static_cast<uint32_t>(c);
       const int32_t multiplier = r->multiplier()->Get(i);
       const int32_t shift = r->shift()->Get(i);
       if (multiplier < (int32_t{1} << 30)) {
-        return OpError(op, "%s.multiplier[%u] = %d outside [2^30, 2^31)", field, i, multiplier);
+        return OpError(op, "%s.multiplier[%" PRIu32 "] = %" PRId32 " outside [2^30, 2^31)", field, i, multiplier);
       }
       if (shift < kernels::kMinRequantShift || shift > kernels::kMaxRequantShift) {
-        return OpError(op, "%s.shift[%u] = %d outside %d..%d", field, i, shift, kernels::kMinRequantShift,
-                       kernels::kMaxRequantShift);
+        return OpError(op, "%s.shift[%" PRIu32 "] = %" PRId32 " outside %" PRId32 "..%" PRId32, field, i, shift,
+                       kernels::kMinRequantShift, kernels::kMaxRequantShift);
       }
       const double scale = channel_scales == nullptr
                                ? 1.0
@@ -643,7 +661,7 @@ class ModelChecker {
       const double real = factor * scale;
       const double stored = std::ldexp(static_cast<double>(multiplier), shift - 31);
       if (!(std::fabs(stored - real) <= kMultiplierTolerance * real)) {
-        return OpError(op, "%s[%lld] = %d * 2^(%d - 31) = %.9g, but the scales give %.9g", field,
+        return OpError(op, "%s[%lld] = %" PRId32 " * 2^(%" PRId32 " - 31) = %.9g, but the scales give %.9g", field,
                        static_cast<long long>(c), multiplier, shift, stored, real);
       }
     }
@@ -657,7 +675,7 @@ class ModelChecker {
     if (activation != fb::Activation::RELU) return OpError(op, "unknown activation %d", static_cast<int>(activation));
     if (T(output).type() != fb::ElementType::INT8) return OpError(op, "RELU needs an int8 output");
     if (ZeroPoint(T(output)) >= 127) {
-      return OpError(op, "RELU output zero point %d leaves no positive values", ZeroPoint(T(output)));
+      return OpError(op, "RELU output zero point %" PRId32 " leaves no positive values", ZeroPoint(T(output)));
     }
     return Status::Ok();
   }
@@ -666,13 +684,15 @@ class ModelChecker {
                              int32_t stride_w, int32_t pad_top, int32_t pad_bottom, int32_t pad_left,
                              int32_t pad_right) const {
     if (stride_h < 1 || stride_w < 1 || stride_h > kMaxDimension || stride_w > kMaxDimension) {
-      return OpError(op, "strides %dx%d outside 1..%d", stride_h, stride_w, kMaxDimension);
+      return OpError(op, "strides %" PRId32 "x%" PRId32 " outside 1..%" PRId32, stride_h, stride_w, kMaxDimension);
     }
     // A pad as large as the window would make windows that see only padding.
     if (pad_top < 0 || pad_bottom < 0 || pad_top >= window_h || pad_bottom >= window_h || pad_left < 0 ||
         pad_right < 0 || pad_left >= window_w || pad_right >= window_w) {
-      return OpError(op, "pads (top %d, bottom %d, left %d, right %d) must lie in 0..%s size - 1 (%dx%d)", pad_top,
-                     pad_bottom, pad_left, pad_right, what, window_h, window_w);
+      return OpError(op,
+                     "pads (top %" PRId32 ", bottom %" PRId32 ", left %" PRId32 ", right %" PRId32
+                     ") must lie in 0..%s size - 1 (%" PRId32 "x%" PRId32 ")",
+                     pad_top, pad_bottom, pad_left, pad_right, what, window_h, window_w);
     }
     return Status::Ok();
   }
@@ -721,8 +741,8 @@ class ModelChecker {
       return OpError(op, "unknown pool kind %d", static_cast<int>(o.kind()));
     }
     if (o.filter_h() < 1 || o.filter_w() < 1 || int64_t{o.filter_h()} * o.filter_w() > kMaxPoolWindow) {
-      return OpError(op, "filter %dx%d: sides must be >= 1 and the window at most 2^23 elements", o.filter_h(),
-                     o.filter_w());
+      return OpError(op, "filter %" PRId32 "x%" PRId32 ": sides must be >= 1 and the window at most 2^23 elements",
+                     o.filter_h(), o.filter_w());
     }
     KESTREL_RETURN_IF_ERROR(CheckWindowGeometry(op, "filter", o.filter_h(), o.filter_w(), o.stride_h(), o.stride_w(),
                                                 o.pad_top(), o.pad_bottom(), o.pad_left(), o.pad_right()));
@@ -735,15 +755,15 @@ class ModelChecker {
     expected.d[1] = PoolOutputSize(x.d[1], o.filter_h(), o.stride_h(), o.pad_top(), o.pad_bottom(), o.ceil_mode());
     expected.d[2] = PoolOutputSize(x.d[2], o.filter_w(), o.stride_w(), o.pad_left(), o.pad_right(), o.ceil_mode());
     if (expected.d[1] < 1 || expected.d[2] < 1) {
-      return OpError(op, "the %dx%d filter does not fit the padded %lldx%lld input", o.filter_h(), o.filter_w(),
-                     static_cast<long long>(x.d[1]), static_cast<long long>(x.d[2]));
+      return OpError(op, "the %" PRId32 "x%" PRId32 " filter does not fit the padded %lldx%lld input", o.filter_h(),
+                     o.filter_w(), static_cast<long long>(x.d[1]), static_cast<long long>(x.d[2]));
     }
     KESTREL_RETURN_IF_ERROR(ExpectShape(op, "output", out, expected));
     return ExpectSameQuantization(op, "output", out, in, "pools keep the input's quantization");
   }
 
   Status CheckConcat(const OpRef& op, const fb::ConcatOptions& o) const {
-    if (o.axis() != 3) return OpError(op, "axis = %d: only the channel axis (3) is supported", o.axis());
+    if (o.axis() != 3) return OpError(op, "axis = %" PRId32 ": only the channel axis (3) is supported", o.axis());
     const int32_t out = op.output();
     KESTREL_RETURN_IF_ERROR(ExpectOutput(op, out));
     KESTREL_RETURN_IF_ERROR(ExpectImage(op, "output", out));
@@ -831,13 +851,14 @@ class ModelChecker {
     KESTREL_RETURN_IF_ERROR(ExpectShape(op, "c_state", c_state, state_shape));
 
     if (o.cell_integer_bits() < kernels::kMinCellIntegerBits || o.cell_integer_bits() > kernels::kMaxCellIntegerBits) {
-      return OpError(op, "cell_integer_bits = %d outside %d..%d", o.cell_integer_bits(), kernels::kMinCellIntegerBits,
-                     kernels::kMaxCellIntegerBits);
+      return OpError(op, "cell_integer_bits = %" PRId32 " outside %" PRId32 "..%" PRId32, o.cell_integer_bits(),
+                     kernels::kMinCellIntegerBits, kernels::kMaxCellIntegerBits);
     }
     const double cell_scale = std::ldexp(1.0, -(15 - o.cell_integer_bits()));
     if (Scale(T(c_state)) != cell_scale) {
-      return OpError(op, "%s has scale %g, cell_integer_bits %d needs 2^-%d", Operand(*this, "c_state", c_state).text,
-                     static_cast<double>(Scale(T(c_state))), o.cell_integer_bits(), 15 - o.cell_integer_bits());
+      return OpError(op, "%s has scale %g, cell_integer_bits %" PRId32 " needs 2^-%" PRId32,
+                     Operand(*this, "c_state", c_state).text, static_cast<double>(Scale(T(c_state))),
+                     o.cell_integer_bits(), 15 - o.cell_integer_bits());
     }
 
     KESTREL_RETURN_IF_ERROR(ExpectWeights(op, "input_weights", wx));
@@ -903,7 +924,8 @@ class ModelChecker {
     const OperatorVector& backbone = *model_.backbone();
     const int32_t last = backbone.Get(backbone.size() - 1)->outputs()->Get(0);
     if (last != model_.feature_tensor()) {
-      return Invalid("backbone ends with tensor %d, but feature_tensor is %d", last, model_.feature_tensor());
+      return Invalid("backbone ends with tensor %" PRId32 ", but feature_tensor is %" PRId32, last,
+                     model_.feature_tensor());
     }
     const fb::Tensor& feature = T(last);
     const Dims f = DimsOf(feature);
@@ -920,7 +942,8 @@ class ModelChecker {
     const OperatorVector& readout = *model_.head_readout();
     const int32_t pose = readout.Get(readout.size() - 1)->outputs()->Get(0);
     if (pose != model_.output_tensor()) {
-      return Invalid("head_readout ends with tensor %d, but output_tensor is %d", pose, model_.output_tensor());
+      return Invalid("head_readout ends with tensor %" PRId32 ", but output_tensor is %" PRId32, pose,
+                     model_.output_tensor());
     }
     return Status::Ok();
   }
@@ -937,12 +960,13 @@ Status CheckTopLevel(const fb::Model& model) {
   if (model.format_version() != Model::kFormatVersion) {
     return Status::Error(
         model.format_version() > Model::kFormatVersion ? StatusCode::kUnsupported : StatusCode::kInvalidModel,
-        "format_version %u, this runtime reads version %u", model.format_version(), Model::kFormatVersion);
+        "format_version %" PRIu32 ", this runtime reads version %" PRIu32, model.format_version(),
+        Model::kFormatVersion);
   }
   if (model.input() == nullptr) return Invalid("the input spec is missing");
   const uint32_t tensors = model.tensors() == nullptr ? 0 : model.tensors()->size();
   if (tensors < 1 || tensors > static_cast<uint32_t>(Model::kMaxTensors)) {
-    return Invalid("%u tensors, expected 1..%d", tensors, Model::kMaxTensors);
+    return Invalid("%" PRIu32 " tensors, expected 1..%" PRId32, tensors, Model::kMaxTensors);
   }
   if (model.buffers() == nullptr || model.buffers()->size() < 1) {
     return Invalid("buffers are missing (buffers[0] is the empty buffer)");
@@ -957,16 +981,18 @@ Status CheckTopLevel(const fb::Model& model) {
     operators += list->size();
   }
   if (operators > static_cast<uint32_t>(Model::kMaxOperators)) {
-    return Invalid("%u operators, at most %d are supported", operators, Model::kMaxOperators);
+    return Invalid("%" PRIu32 " operators, at most %" PRId32 " are supported", operators, Model::kMaxOperators);
   }
   const int32_t count = static_cast<int32_t>(tensors);
   const int32_t roles[] = {model.input_tensor(), model.feature_tensor(), model.output_tensor()};
   const char* names[] = {"input_tensor", "feature_tensor", "output_tensor"};
   for (int i = 0; i < 3; ++i) {
-    if (roles[i] < 0 || roles[i] >= count) return Invalid("%s = %d outside 0..%d", names[i], roles[i], count - 1);
+    if (roles[i] < 0 || roles[i] >= count)
+      return Invalid("%s = %" PRId32 " outside 0..%" PRId32, names[i], roles[i], count - 1);
   }
   if (model.sequence_length() < 1 || model.sequence_length() > Model::kMaxSequenceLength) {
-    return Invalid("sequence_length = %d outside 1..%d", model.sequence_length(), Model::kMaxSequenceLength);
+    return Invalid("sequence_length = %" PRId32 " outside 1..%" PRId32, model.sequence_length(),
+                   Model::kMaxSequenceLength);
   }
   return Status::Ok();
 }
@@ -1005,7 +1031,7 @@ Status VerifyModel(const uint8_t* data, size_t size, const LoadOptions& options,
   if (!fb::VerifyModelBuffer(verifier)) {
     return Invalid(
         "model: FlatBuffers verification failed (an offset, size or alignment is out of bounds, or the "
-        "nesting is deeper than %u / more than %u tables)",
+        "nesting is deeper than %" PRIu32 " / more than %" PRIu32 " tables)",
         kMaxDepth, kMaxTables);
   }
   const fb::Model& root = *fb::GetModel(data);
@@ -1014,8 +1040,8 @@ Status VerifyModel(const uint8_t* data, size_t size, const LoadOptions& options,
   if (options.check_weights_crc) {
     const uint32_t crc = WeightsCrc(root);
     if (crc != root.weights_crc32()) {
-      return Status::Error(StatusCode::kCorruptWeights, "weights CRC-32 is 0x%08x, the model says 0x%08x", crc,
-                           root.weights_crc32());
+      return Status::Error(StatusCode::kCorruptWeights,
+                           "weights CRC-32 is 0x%08" PRIx32 ", the model says 0x%08" PRIx32, crc, root.weights_crc32());
     }
   }
   KESTREL_RETURN_IF_ERROR(ModelChecker(data, root).Run());

@@ -1,5 +1,6 @@
 #include "kestrel/session.h"
 
+#include <cinttypes>
 #include <cstring>
 
 #include "kestrel/kernels/reference.h"
@@ -42,11 +43,14 @@ Status Session::Init(const Model& model, const SessionOptions& options, uint8_t*
                          static_cast<int>(options.head_mode));
   }
   if (options.window_length < 0 || options.window_length > Model::kMaxSequenceLength) {
-    return Status::Error(StatusCode::kInvalidArgument, "session: window_length %d outside 0..%d", options.window_length,
-                         Model::kMaxSequenceLength);
+    return Status::Error(StatusCode::kInvalidArgument, "session: window_length %" PRId32 " outside 0..%" PRId32,
+                         options.window_length, Model::kMaxSequenceLength);
   }
+  const kernels::KernelTable* table = nullptr;
+  KESTREL_RETURN_IF_ERROR(kernels::SelectKernels(options.kernels, &table));
   KESTREL_RETURN_IF_ERROR(plan_.Create(model, PlanOptionsFor(model, options), arena, arena_size));
-  interpreter_.Init(model, plan_, options.kernels != nullptr ? *options.kernels : kernels::ReferenceKernels());
+  kernels_ = table;
+  interpreter_.Init(model, plan_, *table, options.workers);
   transform_ = ModelInputTransform(model);
   head_mode_ = options.head_mode;
   model_ = &model;

@@ -9,6 +9,7 @@
 #include "kestrel/kernels/kernel_types.h"
 #include "kestrel/memory_planner.h"
 #include "kestrel/model.h"
+#include "kestrel/worker_pool.h"
 
 namespace kestrel {
 
@@ -26,8 +27,11 @@ struct OperatorObserver {
 
 class Interpreter {
  public:
-  // `model`, `plan` and `kernels` must outlive the interpreter.
-  void Init(const Model& model, const MemoryPlan& plan, const kernels::KernelTable& kernels);
+  // `model`, `plan`, `kernels` and `workers` must outlive the interpreter. `workers` (nullptr:
+  // the calling thread only) lends threads to the kernels that split their work; the results
+  // are the same bytes for every thread count.
+  void Init(const Model& model, const MemoryPlan& plan, const kernels::KernelTable& kernels,
+            WorkerPool* workers = nullptr);
   void set_observer(const OperatorObserver& observer) { observer_ = observer; }
 
   void RunStage(Stage stage) const;
@@ -49,6 +53,7 @@ class Interpreter {
   const Model* model_ = nullptr;
   const MemoryPlan* plan_ = nullptr;
   const kernels::KernelTable* kernels_ = nullptr;
+  WorkerPool* workers_ = nullptr;
   OperatorObserver observer_;
 };
 

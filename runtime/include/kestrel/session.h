@@ -24,10 +24,12 @@
 
 #include "kestrel/interpreter.h"
 #include "kestrel/kernels/kernel_types.h"
+#include "kestrel/kernels/select.h"
 #include "kestrel/memory_planner.h"
 #include "kestrel/model.h"
 #include "kestrel/preprocess.h"
 #include "kestrel/status.h"
+#include "kestrel/worker_pool.h"
 
 namespace kestrel {
 
@@ -35,8 +37,12 @@ enum class HeadMode : uint8_t { kCarriedState, kSlidingWindow };
 
 struct SessionOptions {
   HeadMode head_mode = HeadMode::kSlidingWindow;
-  int32_t window_length = 0;                      // sliding window: frames; 0 = the model's sequence_length
-  const kernels::KernelTable* kernels = nullptr;  // nullptr: the reference kernels
+  int32_t window_length = 0;  // sliding window: frames; 0 = the model's sequence_length
+  // The kernel table (kestrel/kernels/select.h): kAuto is the fastest this CPU runs. Every table
+  // gives the same bits; Init fails with kUnsupported for one this build or CPU lacks.
+  kernels::KernelChoice kernels = kernels::KernelChoice::kAuto;
+  // Threads for the kernels (nullptr: the calling thread only); must outlive the session.
+  WorkerPool* workers = nullptr;
 };
 
 struct Pose {
@@ -65,6 +71,8 @@ class Session {
 
   const MemoryPlan& plan() const { return plan_; }
   const Interpreter& interpreter() const { return interpreter_; }
+  // The table SessionOptions::kernels chose (after a successful Init).
+  const kernels::KernelTable& kernel_table() const { return *kernels_; }
   void set_observer(const OperatorObserver& observer) { interpreter_.set_observer(observer); }
   HeadMode head_mode() const { return head_mode_; }
   int32_t window_length() const { return plan_.window_length(); }
@@ -75,6 +83,7 @@ class Session {
   void RunNetwork(Pose* pose);
 
   const Model* model_ = nullptr;
+  const kernels::KernelTable* kernels_ = nullptr;
   MemoryPlan plan_;
   Interpreter interpreter_;
   InputTransform transform_;
