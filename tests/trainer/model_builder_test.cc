@@ -116,5 +116,45 @@ TEST(ModelBuilder, WritesAlignedBuffersWithTheCrc) {
   }
 }
 
+// Every conv, FC and LSTM weight tensor gets exactly one packed copy (the verifier in Finish
+// checks its bytes); with packed_weights off there are none, and the buffers are the canonical ones.
+TEST(ModelBuilder, PacksTheWeightsOfEveryMatrixOperatorUnlessAskedNotTo) {
+  for (const bool packed : {true, false}) {
+    for (const TestHead head : {TestHead::kFullyConnected, TestHead::kLstm}) {
+      TestModelOptions options;
+      options.arch = TestArch::kTiny;
+      options.head = head;
+      options.input_size = 32;
+      options.progress = false;
+      options.packed_weights = packed;
+      const AlignedBytes bytes(GenerateTestModel(options));
+      Model model;
+      ASSERT_TRUE(model.Load(bytes.data(), bytes.size()).ok());
+      int weights = 0, with_copy = 0;
+      for (int s = 0; s < kStageCount; ++s) {
+        for (int32_t i = 0; i < model.operator_count(static_cast<Stage>(s)); ++i) {
+          const fb::Operator& op = model.op(static_cast<Stage>(s), i);
+          const int matrices = op.options_type() == fb::OperatorOptions::LstmCellOptions ? 2
+                               : op.options_type() == fb::OperatorOptions::Conv2DOptions ||
+                                       op.options_type() == fb::OperatorOptions::FullyConnectedOptions
+                                   ? 1
+                                   : 0;
+          for (int m = 1; m <= matrices; ++m) {
+            const fb::Tensor& t = model.tensor(op.inputs()->Get(m));
+            ++weights;
+            if (t.packing() == fb::WeightPacking::BLOCKED_16X4 && t.packed_buffer() != 0) ++with_copy;
+          }
+        }
+      }
+      EXPECT_GT(weights, 0);
+      EXPECT_EQ(with_copy, packed ? weights : 0) << (head == TestHead::kLstm ? "lstm" : "fc");
+      int packed_buffers = 0;
+      for (int32_t i = 0; i < model.tensor_count(); ++i) packed_buffers += model.tensor(i).packed_buffer() != 0;
+      // No other tensor points to a packed copy.
+      EXPECT_EQ(packed_buffers, packed ? weights : 0);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace kestrel::exporter

@@ -156,7 +156,8 @@ RealLayer LinearLayer(const torch::Tensor& weight, const torch::Tensor& bias) {
 
 class GraphWriter {
  public:
-  GraphWriter(const Calibrator& calibration, ExportReport* report) : calibration_(calibration), report_(report) {}
+  GraphWriter(const Calibrator& calibration, ExportReport* report, const ModelBuilderOptions& builder_options)
+      : calibration_(calibration), report_(report), builder_(builder_options) {}
 
   ModelBuilder& builder() { return builder_; }
 
@@ -374,7 +375,7 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
     report.calibration_frames = static_cast<int>(done);
   }
 
-  GraphWriter writer(calibrator, &report);
+  GraphWriter writer(calibrator, &report, ModelBuilderOptions{options.packed_weights});
   ModelBuilder& b = writer.builder();
   const data::InputConfig& input_config = config.input;
   const int input = b.AddActivation("input", fb::ElementType::INT8,

@@ -33,6 +33,7 @@ struct ExportOptions {
   int golden_frames = 8;  // 0: no golden file
   int threads = 0;        // 0: every core
   bool progress = true;
+  bool packed_weights = true;  // ModelBuilderOptions::packed_weights
 };
 
 // One quantization point as calibration saw it and as it was quantized.

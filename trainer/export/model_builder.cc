@@ -8,6 +8,7 @@
 #include "kestrel/kernels/reference.h"
 #include "kestrel/kernels/requantize.h"
 #include "trainer/export/model_file.h"
+#include "trainer/export/packed_weights_writer.h"
 
 namespace kestrel::exporter {
 namespace {
@@ -99,7 +100,7 @@ std::vector<uint8_t> Serialize(const fb::ModelT& model) {
   return std::vector<uint8_t>(fbb.GetBufferPointer(), fbb.GetBufferPointer() + fbb.GetSize());
 }
 
-ModelBuilder::ModelBuilder() {
+ModelBuilder::ModelBuilder(const ModelBuilderOptions& options) : options_(options) {
   model_.format_version = Model::kFormatVersion;
   model_.buffers.push_back(std::make_unique<fb::BufferT>());  // buffers[0]: no data
   model_.input_tensor = model_.feature_tensor = model_.output_tensor = -1;
@@ -199,6 +200,11 @@ fb::OperatorT& ModelBuilder::AddOperator(Stage stage, const std::string& name, s
   return *list.back();
 }
 
+void ModelBuilder::PackWeights(int weights) {
+  if (!options_.packed_weights || tensor(weights).packing != fb::WeightPacking::NONE) return;
+  AttachPackedWeights(model_, weights);
+}
+
 std::vector<QuantizedMultiplier> ModelBuilder::LayerRequantization(int input, int weights, int output) const {
   const std::vector<float>& weight_scales = tensor(weights).quantization->scale;
   return QuantizeAll(double(scale(input)) / scale(output), weight_scales, weight_scales.size());
@@ -216,6 +222,7 @@ void ModelBuilder::AddConv2D(Stage stage, const std::string& name, int input, in
   options.activation = relu ? fb::Activation::RELU : fb::Activation::NONE;
   options.requant = MakeRequantization(LayerRequantization(input, filter, output));
   AddOperator(stage, name, {input, filter, bias}, output).options.Set(std::move(options));
+  PackWeights(filter);
 }
 
 void ModelBuilder::AddPool2D(Stage stage, const std::string& name, fb::PoolKind kind, int input, int output,
@@ -246,6 +253,7 @@ void ModelBuilder::AddFullyConnected(Stage stage, const std::string& name, int i
   options.activation = relu ? fb::Activation::RELU : fb::Activation::NONE;
   options.requant = MakeRequantization(LayerRequantization(input, weights, output));
   AddOperator(stage, name, {input, weights, bias}, output).options.Set(std::move(options));
+  PackWeights(weights);
 }
 
 void ModelBuilder::AddLstmCell(Stage stage, const std::string& name, int x, int input_weights, int recurrent_weights,
@@ -262,6 +270,8 @@ void ModelBuilder::AddLstmCell(Stage stage, const std::string& name, int x, int 
   options.cell_integer_bits = cell_integer_bits;
   AddOperator(stage, name, {x, input_weights, recurrent_weights, bias, h_state, c_state}, h_out)
       .options.Set(std::move(options));
+  PackWeights(input_weights);
+  PackWeights(recurrent_weights);
 }
 
 void ModelBuilder::AddPoseOutput(Stage stage, const std::string& name, int position, int orientation, int output) {

@@ -61,9 +61,17 @@ uint32_t WeightsCrc(const fb::ModelT& model);
 // (tests use it to write deliberately broken files).
 std::vector<uint8_t> Serialize(const fb::ModelT& model);
 
+struct ModelBuilderOptions {
+  // Store a BLOCKED_16X4 copy (kestrel/packed_weights.h) of the weights of every conv, fully
+  // connected and LSTM operator, which the optimised kernel tables need. Without the copies the
+  // file is smaller by about the weights' size (flash on embedded targets, where the reference
+  // kernels run anyway), and every table runs the reference kernel for those operators.
+  bool packed_weights = true;
+};
+
 class ModelBuilder {
  public:
-  ModelBuilder();
+  explicit ModelBuilder(const ModelBuilderOptions& options = ModelBuilderOptions());
 
   // --- tensors (each returns the tensor's index) -------------------------------------------
   // An activation computed at run time, per-tensor quantization (int32: zero point 0).
@@ -116,7 +124,11 @@ class ModelBuilder {
   int AddTensor(const std::string& name, fb::ElementType type, const std::vector<int32_t>& shape);
   void CheckTensorIndex(int index) const;
   fb::OperatorT& AddOperator(Stage stage, const std::string& name, std::vector<int32_t> inputs, int output);
+  // Attaches the packed copy of weight tensor `weights` (once, however many operators read it)
+  // when the options ask for packed weights.
+  void PackWeights(int weights);
 
+  ModelBuilderOptions options_;
   fb::ModelT model_;
 };
 

@@ -115,7 +115,10 @@ kernels::Int8View MutableView(Activation& a) { return {a.values.data(), a.height
 class Generator {
  public:
   explicit Generator(const TestModelOptions& options)
-      : options_(options), rng_(options.seed), kernels_(kernels::ReferenceKernels()) {}
+      : options_(options),
+        rng_(options.seed),
+        kernels_(kernels::ReferenceKernels()),
+        builder_(ModelBuilderOptions{options.packed_weights}) {}
 
   std::vector<uint8_t> Build() {
     const std::vector<model::Stage> stages =

@@ -44,7 +44,8 @@ struct TestModelOptions {
   int sequence_length = 0;  // 0: 1 for the FC head, kDefaultLstmSequenceLength for the LSTM head
   int fc_units = 2048;
   int lstm_units = 64;
-  bool progress = true;  // a progress line on stderr (trainer/util/progress.h)
+  bool progress = true;        // a progress line on stderr (trainer/util/progress.h)
+  bool packed_weights = true;  // ModelBuilderOptions::packed_weights
 };
 
 constexpr int kDefaultLstmSequenceLength = 5;
