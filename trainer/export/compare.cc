@@ -48,7 +48,7 @@ geometry::CameraPose PoseFromRaw(const std::array<int32_t, 7>& raw) {
 CompareReport Compare(const CompareOptions& options) {
   const AlignedBytes file = ReadFileAligned(options.model_file.string());
   const std::vector<uint8_t> bytes(file.data(), file.data() + file.size());
-  RecordingSession runtime(bytes, HeadMode::kSlidingWindow, 0, options.kernels);
+  RecordingSession runtime(bytes, HeadMode::kSlidingWindow, 0, options.kernels, options.kernel_workers);
   IntegerReference reference(bytes, HeadMode::kSlidingWindow, 0);
   const fb::Model& model = runtime.model().fb();
 
@@ -93,6 +93,8 @@ CompareReport Compare(const CompareOptions& options) {
   if (options.progress) progress.emplace("compare", int64_t(dataset.frames.size()), "frames");
 
   CompareReport report;
+  report.kernels = runtime.kernel_table().name;
+  report.kernel_threads = options.kernel_workers != nullptr ? options.kernel_workers->thread_count() : 1;
   std::map<int, LayerAccuracy> layers;
   std::vector<geometry::CameraPose> int_poses;
   std::vector<double> position_diffs, orientation_diffs;
@@ -153,6 +155,8 @@ CompareReport Compare(const CompareOptions& options) {
 nlohmann::json ToJson(const CompareReport& r) {
   nlohmann::json j;
   j["frames"] = r.frames;
+  j["kernels"] = r.kernels;
+  j["kernel_threads"] = r.kernel_threads;
   j["compared_values"] = r.compared_values;
   j["mismatched_values"] = r.mismatched_values;
   j["max_abs_diff_lsb"] = r.max_abs_diff_lsb;

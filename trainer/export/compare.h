@@ -17,7 +17,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "kestrel/kernels/kernel_types.h"
+#include "kestrel/kernels/select.h"
+#include "kestrel/worker_pool.h"
 #include "trainer/data/dataset.h"
 #include "trainer/eval/metrics.h"
 
@@ -30,7 +31,8 @@ struct CompareOptions {
   data::Split split = data::Split::kTest;
   int frames = 0;  // 0: every frame of the split
   int threads = 0;
-  const kernels::KernelTable* kernels = nullptr;  // nullptr: the reference kernels
+  kernels::KernelChoice kernels = kernels::KernelChoice::kAuto;  // the runtime's kernel table
+  WorkerPool* kernel_workers = nullptr;                          // the runtime's threads (nullptr: one)
   bool progress = true;
 };
 
@@ -44,6 +46,8 @@ struct LayerAccuracy {
 
 struct CompareReport {
   int frames = 0;
+  std::string kernels;  // the runtime's kernel table
+  int kernel_threads = 1;
   std::vector<LayerAccuracy> layers;  // in tensor order
   int64_t compared_values = 0;
   int64_t mismatched_values = 0;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <random>
 #include <stdexcept>
 
 #include "kestrel/model.h"
@@ -60,6 +61,33 @@ GoldenSet MakeGolden(const std::vector<uint8_t>& model_bytes, HeadMode mode, int
     golden.frames.push_back(std::move(frame));
   }
   return golden;
+}
+
+std::vector<std::vector<int8_t>> DeterministicInputs(const std::vector<uint8_t>& model_bytes, int frames,
+                                                     uint32_t seed) {
+  if (frames < 0) throw std::invalid_argument("golden: frames must not be negative, got " + std::to_string(frames));
+  flatbuffers::Verifier verifier(model_bytes.data(), model_bytes.size());
+  if (!fb::VerifyModelBuffer(verifier)) throw std::runtime_error("golden: the model bytes are not a Kestrel model");
+  const fb::Model* model = fb::GetModel(model_bytes.data());
+  if (model->tensors() == nullptr || model->input_tensor() < 0 ||
+      static_cast<uint32_t>(model->input_tensor()) >= model->tensors()->size()) {
+    throw std::runtime_error("golden: the model has no input tensor");
+  }
+  const size_t size = TensorBytes(*model->tensors()->Get(static_cast<uint32_t>(model->input_tensor())));
+  std::mt19937 random(seed);
+  std::vector<std::vector<int8_t>> inputs(static_cast<size_t>(frames), std::vector<int8_t>(size));
+  for (std::vector<int8_t>& input : inputs) {
+    for (int8_t& value : input) value = static_cast<int8_t>(static_cast<uint8_t>(random() >> 24));
+  }
+  return inputs;
+}
+
+GoldenSet MakeDeterministicGolden(const std::vector<uint8_t>& model_bytes, HeadMode mode, int window, int frames,
+                                  uint32_t seed) {
+  std::vector<std::string> sources;
+  for (int f = 0; f < frames; ++f)
+    sources.push_back("mt19937 seed " + std::to_string(seed) + " frame " + std::to_string(f));
+  return MakeGolden(model_bytes, mode, window, DeterministicInputs(model_bytes, frames, seed), sources);
 }
 
 std::vector<uint8_t> SerializeGolden(const GoldenSet& golden, const std::vector<uint8_t>& model_bytes) {
@@ -140,12 +168,13 @@ GoldenSet ParseGolden(const std::vector<uint8_t>& bytes, const std::vector<uint8
 }
 
 GoldenReplay ReplayGolden(const std::vector<uint8_t>& model_bytes, const GoldenSet& golden,
-                          const kernels::KernelTable* kernels) {
-  RecordingSession session(model_bytes, golden.mode, golden.window, kernels);
+                          kernels::KernelChoice kernels, WorkerPool* workers) {
+  RecordingSession session(model_bytes, golden.mode, golden.window, kernels, workers);
   if (session.model().fb().weights_crc32() != golden.model_weights_crc32) {
     throw std::runtime_error("golden replay: the golden vectors belong to another model (weights CRC differs)");
   }
   GoldenReplay replay;
+  replay.kernels = session.kernel_table().name;
   for (size_t f = 0; f < golden.frames.size(); ++f) {
     const GoldenFrame& frame = golden.frames[f];
     const std::array<int32_t, 7> pose = session.Push(frame.input);

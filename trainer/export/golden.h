@@ -12,7 +12,8 @@
 #include <string>
 #include <vector>
 
-#include "kestrel/kernels/kernel_types.h"
+#include "kestrel/kernels/select.h"
+#include "kestrel/worker_pool.h"
 #include "trainer/export/integer_reference.h"
 
 namespace kestrel::exporter {
@@ -36,6 +37,16 @@ struct GoldenSet {
 GoldenSet MakeGolden(const std::vector<uint8_t>& model_bytes, HeadMode mode, int window,
                      const std::vector<std::vector<int8_t>>& inputs, const std::vector<std::string>& sources);
 
+// `frames` int8 input tensors for the model's input, the same on every platform: each element is
+// the top 8 bits of one draw of std::mt19937(seed), whose output sequence the C++ standard fixes.
+// For golden vectors that need no data (the committed fixture, `kestrel golden`).
+std::vector<std::vector<int8_t>> DeterministicInputs(const std::vector<uint8_t>& model_bytes, int frames,
+                                                     uint32_t seed);
+// MakeGolden on DeterministicInputs(model_bytes, frames, seed); frame f's source reads
+// "mt19937 seed S frame f".
+GoldenSet MakeDeterministicGolden(const std::vector<uint8_t>& model_bytes, HeadMode mode, int window, int frames,
+                                  uint32_t seed);
+
 std::vector<uint8_t> SerializeGolden(const GoldenSet& golden, const std::vector<uint8_t>& model_bytes);
 // Decodes a golden file against the model it belongs to (the weights' CRC must match). Throws
 // std::runtime_error when the bytes are not a golden file of this model.
@@ -43,6 +54,7 @@ GoldenSet ParseGolden(const std::vector<uint8_t>& bytes, const std::vector<uint8
 
 // What replaying a golden set on the runtime found.
 struct GoldenReplay {
+  std::string kernels;  // the kernel table that ran
   int frames = 0;
   int64_t compared_values = 0;
   int64_t mismatched_values = 0;
@@ -51,10 +63,11 @@ struct GoldenReplay {
 };
 
 // Pushes every golden frame's input through a runtime Session on `model_bytes` with `kernels`
-// (nullptr: reference) and compares every recorded tensor and the pose. Throws
-// std::runtime_error when the model does not load or does not belong to the golden set.
+// and `workers` (as in SessionOptions) and compares every recorded tensor and the pose. Throws
+// std::runtime_error when the model does not load, does not belong to the golden set, or the
+// kernel table is not available here.
 GoldenReplay ReplayGolden(const std::vector<uint8_t>& model_bytes, const GoldenSet& golden,
-                          const kernels::KernelTable* kernels = nullptr);
+                          kernels::KernelChoice kernels = kernels::KernelChoice::kAuto, WorkerPool* workers = nullptr);
 
 }  // namespace kestrel::exporter
 

@@ -53,7 +53,7 @@ std::vector<int64_t> ReadTensorValues(const fb::Tensor& tensor, const void* data
 }
 
 RecordingSession::RecordingSession(const std::vector<uint8_t>& model_bytes, HeadMode mode, int window,
-                                   const kernels::KernelTable* kernels)
+                                   kernels::KernelChoice kernels, WorkerPool* workers)
     : bytes_(model_bytes) {
   Check(model_.Load(bytes_.data(), bytes_.size()), "the model does not load");
   SessionOptions options;
@@ -61,6 +61,7 @@ RecordingSession::RecordingSession(const std::vector<uint8_t>& model_bytes, Head
       mode == HeadMode::kCarriedState ? kestrel::HeadMode::kCarriedState : kestrel::HeadMode::kSlidingWindow;
   options.window_length = window;
   options.kernels = kernels;
+  options.workers = workers;
   std::vector<uint8_t> scratch(MemoryPlan::BookkeepingBytes(model_));
   MemoryReport need;
   Check(Session::Measure(model_, options, scratch.data(), scratch.size(), &need), "planning the arena");

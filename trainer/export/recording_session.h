@@ -10,7 +10,7 @@
 #include <memory>
 #include <vector>
 
-#include "kestrel/kernels/kernel_types.h"
+#include "kestrel/kernels/select.h"
 #include "kestrel/model.h"
 #include "kestrel/session.h"
 #include "trainer/export/integer_reference.h"
@@ -20,9 +20,9 @@ namespace kestrel::exporter {
 
 class RecordingSession {
  public:
-  // `window` 0: the model's sequence length. `kernels` nullptr: the reference kernels.
+  // `window` 0: the model's sequence length. `kernels` and `workers` as in SessionOptions.
   RecordingSession(const std::vector<uint8_t>& model_bytes, HeadMode mode, int window,
-                   const kernels::KernelTable* kernels = nullptr);
+                   kernels::KernelChoice kernels = kernels::KernelChoice::kAuto, WorkerPool* workers = nullptr);
   RecordingSession(const RecordingSession&) = delete;
   RecordingSession& operator=(const RecordingSession&) = delete;
 
@@ -34,6 +34,7 @@ class RecordingSession {
   // every state tensor after it, by tensor index, decoded densely (NHWC without slice strides).
   const std::map<int, std::vector<int64_t>>& tensors() const { return tensors_; }
   const Model& model() const { return model_; }
+  const kernels::KernelTable& kernel_table() const { return session_.kernel_table(); }
 
  private:
   static void AfterOperator(void* context, Stage stage, int32_t op_index, int32_t output_tensor, const void* data,
