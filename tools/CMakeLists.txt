@@ -5,7 +5,7 @@ add_library(kestrel_bench_support STATIC bench/bench_frames.cc bench/bench_sessi
 target_include_directories(kestrel_bench_support PUBLIC "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(kestrel_bench_support PRIVATE KESTREL_SHARED_DATA_DIR="${KESTREL_SHARED_DATA}")
 target_link_libraries(kestrel_bench_support
-  PUBLIC kestrel_runtime kestrel_model_builder opencv_core
+  PUBLIC kestrel_runtime kestrel_model_builder kestrel_thread_pool opencv_core
   PRIVATE opencv_imgcodecs opencv_imgproc kestrel_warnings)
 
 # The `kestrel` command line. One file per subcommand under kestrel/; they are listed here and
@@ -17,6 +17,7 @@ add_executable(kestrel
   kestrel/cmd_compare.cc
   kestrel/cmd_eval.cc
   kestrel/cmd_export.cc
+  kestrel/cmd_golden.cc
   kestrel/cmd_inspect.cc
   kestrel/cmd_onnx.cc
   kestrel/cmd_run.cc

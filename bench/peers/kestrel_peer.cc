@@ -9,10 +9,11 @@
 namespace kestrel::peers {
 namespace {
 
-SessionOptions CarriedState(const kernels::KernelTable& kernels) {
+SessionOptions CarriedState(kernels::KernelChoice kernels, WorkerPool* workers) {
   SessionOptions options;
   options.head_mode = HeadMode::kCarriedState;
-  options.kernels = &kernels;
+  options.kernels = kernels;
+  options.workers = workers;
   return options;
 }
 
@@ -22,10 +23,14 @@ float Dequantize(const fb::Tensor& t, int32_t q) {
 
 }  // namespace
 
-KestrelPeer::KestrelPeer(const std::string& model_path, const kernels::KernelTable& kernels, std::vector<int8_t> input)
-    : session_(model_path, CarriedState(kernels)), input_(std::move(input)) {
-  // The runtime has no worker pool yet: it runs on the calling thread whatever the peers get.
-  details_ = std::string("kernels ") + kernels.name + ", 1 thread, Session::PushInput (carried state, reset per frame)";
+KestrelPeer::KestrelPeer(const std::string& model_path, kernels::KernelChoice kernels, int threads,
+                         std::vector<int8_t> input, std::string name)
+    : workers_(bench::MakeWorkers(threads)),
+      session_(model_path, CarriedState(kernels, workers_.get())),
+      input_(std::move(input)),
+      name_(std::move(name)) {
+  details_ = std::string("kernels ") + session_.session().kernel_table().name + ", " + std::to_string(threads) +
+             (threads == 1 ? " thread" : " threads") + ", Session::PushInput (carried state, reset per frame)";
 }
 
 std::vector<double> KestrelPeer::Time(int frames) {

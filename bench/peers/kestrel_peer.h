@@ -5,21 +5,26 @@
 
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "bench/peers/peer.h"
-#include "kestrel/kernels/kernel_types.h"
+#include "kestrel/kernels/select.h"
 #include "tools/bench/bench_session.h"
+#include "tools/bench/kernel_choice.h"
+#include "tools/thread_pool/thread_pool.h"
 
 namespace kestrel::peers {
 
 class KestrelPeer : public Peer {
  public:
-  // `input` is the int8 input tensor (NHWC) every frame gets.
-  KestrelPeer(const std::string& model_path, const kernels::KernelTable& kernels, std::vector<int8_t> input);
+  // `input` is the int8 input tensor (NHWC) every frame gets; `threads` > 1 gives the kernels a
+  // worker pool of that many threads. `name` labels the peer's row.
+  KestrelPeer(const std::string& model_path, kernels::KernelChoice kernels, int threads, std::vector<int8_t> input,
+              std::string name = "Kestrel int8");
 
-  std::string name() const override { return "Kestrel int8"; }
+  std::string name() const override { return name_; }
   std::string details() const override { return details_; }
   std::vector<double> Time(int frames) override;
   // "pose" and "feature", dequantized.
@@ -32,8 +37,10 @@ class KestrelPeer : public Peer {
   void SetInput(std::vector<int8_t> input) { input_ = std::move(input); }
 
  private:
+  std::unique_ptr<tools::ThreadPool> workers_;  // before session_, which uses it
   bench::BenchSession session_;
   std::vector<int8_t> input_;
+  std::string name_;
   std::string details_;
   Pose last_pose_{};
 };

@@ -43,6 +43,7 @@ struct Flags {
   int warmup = 5;
   int crosscheck_frames = 3;
   std::string kernels = "auto";
+  bool reference = false;
   std::string out = "bench-out";
   std::string images;
   std::string node = "node";
@@ -137,11 +138,11 @@ int Run(const Flags& flags) {
   std::fprintf(stderr, "peers: ONNX files in %s\n", out.c_str());
 
   const bench::BenchFrames frames = bench::LoadBenchFrames(flags.images, std::max(flags.crosscheck_frames, 1));
-  const kernels::KernelTable& kernels = bench::ChooseKernels(flags.kernels);
+  const kernels::KernelChoice kernel_choice = bench::ChooseKernels(flags.kernels);
   std::vector<std::vector<int8_t>> inputs;
   for (const cv::Mat& image : frames.images) inputs.push_back(KestrelInputTensor(flags.model, bench::ToFrame(image)));
 
-  KestrelPeer kestrel(flags.model, kernels, inputs[0]);
+  KestrelPeer kestrel(flags.model, kernel_choice, 1, inputs[0]);
   const Model& model = kestrel.model();
   const PeerInput input = MakePeerInput(model, inputs[0]);
   const ModelStats stats = ComputeModelStats(model);
@@ -166,7 +167,12 @@ int Run(const Flags& flags) {
       }
     };
     const std::string t = std::to_string(threads);
-    peers.push_back(std::make_unique<KestrelPeer>(flags.model, kernels, inputs[0]));
+    peers.push_back(std::make_unique<KestrelPeer>(flags.model, kernel_choice, threads, inputs[0]));
+    if (flags.reference && threads == flags.threads.front()) {
+      // The portable path, once: the reference kernels run on the calling thread only.
+      peers.push_back(std::make_unique<KestrelPeer>(flags.model, kernels::KernelChoice::kReference, 1, inputs[0],
+                                                    "Kestrel int8 reference kernels"));
+    }
     const std::string optimized = out + "/ort_int8_optimized_" + t + ".onnx";
     add("ONNX Runtime int8 (QDQ)", [&] {
       return std::make_unique<OrtPeer>(node, "int8_" + t, "ONNX Runtime int8 (QDQ)", qdq_u8_onnx, threads, input, out,
@@ -394,7 +400,11 @@ int main(int argc, char** argv) {
   app.add_option("--crosscheck-frames", flags.crosscheck_frames, "frames for the int8 cross-check")
       ->check(CLI::Range(1, 150))
       ->capture_default_str();
-  app.add_option("--kernels", flags.kernels, "Kestrel's kernel table (auto: the fastest here)")->capture_default_str();
+  app.add_option("--kernels", flags.kernels, "Kestrel's kernel table: " + kestrel::bench::KernelNamesHelp())
+      ->capture_default_str();
+  app.add_flag("--reference", flags.reference,
+               "also time Kestrel's reference kernels (the portable path; about 0.9 s per GoogLeNet frame), at the "
+               "first thread count");
   app.add_option("--images", flags.images, "folder of frames (default: the shared 7-Scenes frames)");
   app.add_option("--out", flags.out, "folder for the ONNX files and the report")->capture_default_str();
   app.add_option("--node", flags.node, "node executable")->capture_default_str();

@@ -10,8 +10,10 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "kestrel/kernels/select.h"
 #include "kestrel/model.h"
 #include "kestrel/model_stats.h"
+#include "tools/bench/kernel_choice.h"
 #include "tools/bench/timing.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/test_model.h"
@@ -74,7 +76,6 @@ TEST(BenchCommand, JsonHasTheKeysAndConsistentOperatorTimes) {
   for (const char* key : {"model",
                           "kernels",
                           "threads",
-                          "threads_requested",
                           "frames",
                           "warmup",
                           "input",
@@ -95,7 +96,10 @@ TEST(BenchCommand, JsonHasTheKeysAndConsistentOperatorTimes) {
                           "ops"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
-  EXPECT_EQ(j["kernels"], "reference");
+  const kernels::KernelTable* fastest = nullptr;
+  ASSERT_TRUE(kernels::SelectKernels(kernels::KernelChoice::kAuto, &fastest).ok());
+  EXPECT_EQ(j["kernels"], fastest->name);  // auto
+  EXPECT_EQ(j["threads"], 1);
   EXPECT_EQ(j["frames"], 4);
   EXPECT_EQ(j["head_mode"], "window");
   EXPECT_LE(j["median_ms"].get<double>(), j["p99_ms"].get<double>());
@@ -136,6 +140,18 @@ TEST(BenchCommand, CarriedStateRunsTheCellsOncePerFrame) {
   Model model;
   ASSERT_TRUE(model.Load(bytes.data(), bytes.size()).ok());
   EXPECT_EQ(j["macs"].get<int64_t>(), ComputeModelStats(model).macs);
+}
+
+TEST(BenchCommand, RunsEveryTableOnTwoThreads) {
+  const std::string model_path = TinyModelFile("bench_threads.kestrel", exporter::TestHead::kFullyConnected);
+  for (const kernels::KernelTable* table : bench::AvailableKernelTables()) {
+    const Result result = RunKestrel("bench --model " + model_path + " --frames 2 --warmup 0 --threads 2 --kernels " +
+                                     table->name + " --json");
+    ASSERT_EQ(result.exit_code, 0) << table->name;
+    const nlohmann::json j = nlohmann::json::parse(result.output);
+    EXPECT_EQ(j["kernels"], table->name);
+    EXPECT_EQ(j["threads"], 2);
+  }
 }
 
 TEST(BenchCommand, UnknownKernelsFail) {

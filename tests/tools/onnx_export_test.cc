@@ -107,7 +107,7 @@ INSTANTIATE_TEST_SUITE_P(Heads, OnnxExportTest,
 TEST_P(OnnxExportTest, FloatFirstConvolutionIsKestrelsWithinOneLsb) {
   const TinyModel tiny = MakeTinyModel(GetParam());
   const std::string path = WriteOnnx(tiny, OnnxFlavour::kFloat, "first_conv_float.onnx");
-  peers::KestrelPeer kestrel(tiny.path, kernels::ReferenceKernels(), FirstFrameInput(tiny.path));
+  peers::KestrelPeer kestrel(tiny.path, kernels::KernelChoice::kAuto, 1, FirstFrameInput(tiny.path));
   const Model& model = kestrel.model();
   const peers::PeerInput input = peers::MakePeerInput(model, FirstFrameInput(tiny.path));
 
@@ -140,7 +140,7 @@ TEST_P(OnnxExportTest, FloatOnnxInOpenCvIsTheNetworkKestrelQuantizes) {
   const TinyModel tiny = MakeTinyModel(GetParam());
   const std::string path = WriteOnnx(tiny, OnnxFlavour::kFloat, "end_to_end_float.onnx");
   const std::vector<int8_t> q = FirstFrameInput(tiny.path);
-  peers::KestrelPeer kestrel(tiny.path, kernels::ReferenceKernels(), q);
+  peers::KestrelPeer kestrel(tiny.path, kernels::KernelChoice::kAuto, 1, q);
   const peers::PeerInput input = peers::MakePeerInput(kestrel.model(), q);
   peers::OpenCvPeer opencv("opencv", path, 1, input);
   peers::TorchPeer torch(kestrel.model(), 1, input);
@@ -270,7 +270,7 @@ TEST(OnnxExport, CeilPoolWhoseLastWindowStartsInThePaddingKeepsKestrelsShape) {
   // The float file in OpenCV: max pool exact, the average pool within one LSB of Kestrel's.
   std::vector<int8_t> q(75);
   for (size_t i = 0; i < q.size(); ++i) q[i] = static_cast<int8_t>(int(i * 53 % 256) - 128);
-  peers::KestrelPeer kestrel(edge.path, kernels::ReferenceKernels(), q);
+  peers::KestrelPeer kestrel(edge.path, kernels::KernelChoice::kAuto, 1, q);
   peers::OpenCvPeer opencv("opencv", WriteOnnx(edge, OnnxFlavour::kFloat, "ceil_edge_float.onnx"), 1,
                            peers::MakePeerInput(kestrel.model(), q));
   const peers::Tensors ours = kestrel.Outputs(), theirs = opencv.Outputs();
@@ -294,7 +294,7 @@ TEST_P(OnnxExportTest, QdqOnnxRunsInOnnxRuntime) {
   if (!OnnxRuntimeInstalled()) GTEST_SKIP() << "onnxruntime-node is not installed in bench/peers (run_peers.sh does)";
   const TinyModel tiny = MakeTinyModel(GetParam());
   const std::vector<int8_t> q = FirstFrameInput(tiny.path);
-  peers::KestrelPeer kestrel(tiny.path, kernels::ReferenceKernels(), q);
+  peers::KestrelPeer kestrel(tiny.path, kernels::KernelChoice::kAuto, 1, q);
   const Model& model = kestrel.model();
   const peers::PeerInput input = peers::MakePeerInput(model, q);
   const std::string work = testing::TempDir();

@@ -29,13 +29,12 @@ namespace {
 
 struct BenchFlags {
   std::string model;
-  int threads = 1;
   int frames = 50;
   int warmup = 5;
-  std::string kernels = "auto";
   std::string images;
   bool json = false;
   SessionFlags session;
+  KernelFlags kernels;
 };
 
 // Accumulates the time of every operator (all stages, in execution order) across frames, and the
@@ -94,15 +93,13 @@ std::string LoadAverage() {
 }
 
 int Bench(const BenchFlags& flags) {
-  const kernels::KernelTable& kernels = bench::ChooseKernels(flags.kernels);
   SessionOptions options = flags.session.ToOptions();
-  options.kernels = &kernels;
+  const std::unique_ptr<tools::ThreadPool> workers = flags.kernels.Apply(&options);
   bench::BenchSession bench_session(flags.model, options);
   const Model& model = bench_session.model();
   Session& session = bench_session.session();
+  const kernels::KernelTable& kernels = session.kernel_table();
   const bench::BenchFrames frames = bench::LoadBenchFrames(flags.images, std::min(flags.frames, 150));
-  // The runtime has no worker pool yet: every kernel table runs on the calling thread.
-  const int threads_used = 1;
   const std::string load_before = LoadAverage();
 
   OperatorClock clock(model);
@@ -165,8 +162,7 @@ int Bench(const BenchFlags& flags) {
   if (flags.json) {
     const nlohmann::json out = {{"model", flags.model},
                                 {"kernels", kernels.name},
-                                {"threads_requested", flags.threads},
-                                {"threads", threads_used},
+                                {"threads", flags.kernels.threads},
                                 {"frames", flags.frames},
                                 {"warmup", flags.warmup},
                                 {"input", frames.description},
@@ -189,10 +185,7 @@ int Bench(const BenchFlags& flags) {
     return 0;
   }
   std::printf("kestrel bench %s\n", flags.model.c_str());
-  std::printf("kernels %s, threads %d", kernels.name, threads_used);
-  if (flags.threads != threads_used) {
-    std::printf(" (asked for %d: the runtime has no worker pool in this build)", flags.threads);
-  }
+  std::printf("kernels %s, threads %d", kernels.name, flags.kernels.threads);
   std::printf("; head mode %s, window %d\n", HeadModeName(session.head_mode()), window);
   std::printf("input: %s; %d warm-up + %d timed frames through Session::Push (preprocessing included)\n",
               frames.description.c_str(), flags.warmup, flags.frames);
@@ -221,16 +214,13 @@ void AddBenchCommand(CLI::App& app) {
   auto flags = std::make_shared<BenchFlags>();
   CLI::App* command = app.add_subcommand("bench", "Time the runtime per frame and per operator");
   command->add_option("--model", flags->model, "model file (.kestrel)")->required();
-  command->add_option("--threads", flags->threads, "threads")->check(CLI::Range(1, 256))->capture_default_str();
   command->add_option("--frames", flags->frames, "timed frames (>= 50 for a p99)")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
   command->add_option("--warmup", flags->warmup, "untimed frames first")
       ->check(CLI::Range(0, 100000))
       ->capture_default_str();
-  std::string names = "auto";
-  for (const kernels::KernelTable* table : bench::AvailableKernelTables()) names += std::string("|") + table->name;
-  command->add_option("--kernels", flags->kernels, "kernel table: " + names)->capture_default_str();
+  flags->kernels.AddTo(command);
   command->add_option("--images", flags->images, "folder of .jpg/.png frames (default: the shared 7-Scenes frames)");
   command->add_flag("--json", flags->json, "print JSON");
   flags->session.AddTo(command);

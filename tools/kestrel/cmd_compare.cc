@@ -4,6 +4,7 @@
 #include <memory>
 #include <string>
 
+#include "tools/bench/kernel_choice.h"
 #include "tools/kestrel/commands.h"
 #include "trainer/export/compare.h"
 
@@ -13,6 +14,8 @@ namespace {
 struct CompareArgs {
   exporter::CompareOptions options;
   std::string model, data, checkpoint, split = "test";
+  std::string kernels = "auto";
+  int kernel_threads = 1;
   bool json_output = false;
   bool all_layers = false;
 };
@@ -23,11 +26,15 @@ void RunCompare(CompareArgs& args) {
   args.options.checkpoint = args.checkpoint;
   args.options.split = data::ParseSplit(args.split);
   args.options.progress = !args.json_output;
+  args.options.kernels = bench::ChooseKernels(args.kernels);
+  const std::unique_ptr<tools::ThreadPool> workers = bench::MakeWorkers(args.kernel_threads);
+  args.options.kernel_workers = workers.get();
   const exporter::CompareReport r = exporter::Compare(args.options);
   if (args.json_output) {
     std::printf("%s\n", exporter::ToJson(r).dump(2).c_str());
   } else {
-    std::printf("bit accuracy: runtime vs integer reference, %d frames\n", r.frames);
+    std::printf("bit accuracy: runtime (kernels %s, %d thread%s) vs integer reference, %d frames\n", r.kernels.c_str(),
+                r.kernel_threads, r.kernel_threads == 1 ? "" : "s", r.frames);
     std::printf("  %-44s %12s %10s %8s\n", "layer", "values", "mismatched", "max LSB");
     for (const auto& layer : r.layers) {
       if (!args.all_layers && layer.mismatched_values == 0 && &layer != &r.layers.back()) continue;
@@ -75,6 +82,11 @@ void AddCompareCommand(CLI::App& app) {
   cmd->add_option("--frames", args->options.frames, "Frames to compare, from the start of the split (0: all)")
       ->capture_default_str();
   cmd->add_option("--threads", args->options.threads, "libtorch threads (default: every core)");
+  cmd->add_option("--kernels", args->kernels, "the runtime's kernel table: " + bench::KernelNamesHelp())
+      ->capture_default_str();
+  cmd->add_option("--kernel-threads", args->kernel_threads, "threads the runtime's kernels use")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
   cmd->add_flag("--all-layers", args->all_layers, "List every layer, not only those with mismatches");
   cmd->add_flag("--json", args->json_output, "Print the report as JSON");
   cmd->callback([args] { RunCompare(*args); });

@@ -82,6 +82,9 @@ void AddExportCommand(CLI::App& app) {
   cmd->add_option("--golden", args->options.golden_frames, "Golden frames to store beside the model (0: none)")
       ->capture_default_str();
   cmd->add_option("--threads", args->options.threads, "libtorch threads (default: every core)");
+  cmd->add_flag("!--no-packed-weights", args->options.packed_weights,
+                "Store no packed weight copies (smaller file for flash; the optimised kernels then run the "
+                "reference code for conv, FC and LSTM)");
   cmd->add_flag("--json", args->json_output, "Print the report as JSON");
   cmd->callback([args] { RunExport(*args); });
 }

@@ -1,4 +1,4 @@
-// kestrel run MODEL IMAGE... [--json] [--mode window|carried] [--window L]
+// kestrel run MODEL IMAGE... [--json] [--mode window|carried] [--window L] [--kernels NAME] [--threads N]
 //
 // Runs the runtime on images in the order given, as a camera stream: OpenCV decodes each file
 // here, the runtime sees the raw BGR pixels (and preprocesses them itself). Prints one pose per
@@ -26,6 +26,7 @@ struct RunFlags {
   std::vector<std::string> images;
   bool json = false;
   SessionFlags session;
+  KernelFlags kernels;
 };
 
 void Check(const Status& status, const std::string& what) {
@@ -38,7 +39,8 @@ int Run(const RunFlags& flags) {
   const exporter::AlignedBytes bytes = exporter::ReadFileAligned(flags.model);
   Model model;
   Check(model.Load(bytes.data(), bytes.size()), flags.model);
-  const SessionOptions options = flags.session.ToOptions();
+  SessionOptions options = flags.session.ToOptions();
+  const std::unique_ptr<tools::ThreadPool> workers = flags.kernels.Apply(&options);
   exporter::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
   MemoryReport memory;
   Check(Session::Measure(model, options, scratch.data(), scratch.size(), &memory), "memory plan");
@@ -76,6 +78,8 @@ int Run(const RunFlags& flags) {
   }
   if (flags.json) {
     const nlohmann::json out = {{"model", flags.model},
+                                {"kernels", session.kernel_table().name},
+                                {"threads", flags.kernels.threads},
                                 {"head_mode", HeadModeName(session.head_mode())},
                                 {"window_length", session.window_length()},
                                 {"arena_bytes", memory.arena_bytes},
@@ -94,6 +98,7 @@ void AddRunCommand(CLI::App& app) {
   command->add_option("images", flags->images, "image files, decoded by OpenCV")->required();
   command->add_flag("--json", flags->json, "print JSON");
   flags->session.AddTo(command);
+  flags->kernels.AddTo(command);
   command->callback([flags] { ExitCode() = Run(*flags); });
 }
 

@@ -1,5 +1,5 @@
 // kestrel testmodel --arch googlenet|tiny --head fc|lstm --input 224 [--width 1.0] [--seed S]
-//                   [--sequence-length L] [--fc-units N] [--lstm-units N] --out FILE
+//                   [--sequence-length L] [--fc-units N] [--lstm-units N] [--no-packed-weights] --out FILE
 //
 // Writes a valid model with random weights and realistic activations
 // (trainer/export/test_model.h says how), atomically.
@@ -66,6 +66,9 @@ void AddTestModelCommand(CLI::App& app) {
   command->add_option("--lstm-units", flags->options.lstm_units, "units of each LSTM cell")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  command->add_flag("!--no-packed-weights", flags->options.packed_weights,
+                    "store no packed weight copies (smaller file; the optimised kernels then run the reference code "
+                    "for conv, FC and LSTM)");
   command->add_option("--out", flags->out, "model file to write")->required();
   command->callback([flags] { ExitCode() = GenerateTestModel(*flags); });
 }

@@ -15,6 +15,7 @@ void AddTrainCommand(CLI::App& app);      // cmd_train.cc
 void AddEvalCommand(CLI::App& app);       // cmd_eval.cc
 void AddExportCommand(CLI::App& app);     // cmd_export.cc
 void AddCompareCommand(CLI::App& app);    // cmd_compare.cc
+void AddGoldenCommand(CLI::App& app);     // cmd_golden.cc
 void AddBenchCommand(CLI::App& app);      // cmd_bench.cc
 void AddInspectCommand(CLI::App& app);    // cmd_inspect.cc
 void AddOnnxCommand(CLI::App& app);       // cmd_onnx.cc

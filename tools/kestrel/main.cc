@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   kestrel::tools::AddEvalCommand(app);
   kestrel::tools::AddExportCommand(app);
   kestrel::tools::AddCompareCommand(app);
+  kestrel::tools::AddGoldenCommand(app);
   kestrel::tools::AddBenchCommand(app);
   kestrel::tools::AddInspectCommand(app);
   kestrel::tools::AddOnnxCommand(app);

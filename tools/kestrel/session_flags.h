@@ -1,11 +1,15 @@
-// The session flags `kestrel inspect` and `kestrel run` share: --mode and --window.
+// The session flags `kestrel inspect`, `run` and `bench` share (--mode, --window), and the kernel
+// flags of the commands that run the network (--kernels, --threads).
 #ifndef KESTREL_TOOLS_KESTREL_SESSION_FLAGS_H_
 #define KESTREL_TOOLS_KESTREL_SESSION_FLAGS_H_
 
 #include <CLI/CLI.hpp>
+#include <memory>
 #include <string>
 
 #include "kestrel/session.h"
+#include "tools/bench/kernel_choice.h"
+#include "tools/thread_pool/thread_pool.h"
 
 namespace kestrel::tools {
 
@@ -28,6 +32,28 @@ struct SessionFlags {
     options.head_mode = mode == "carried" ? HeadMode::kCarriedState : HeadMode::kSlidingWindow;
     options.window_length = window;
     return options;
+  }
+};
+
+struct KernelFlags {
+  std::string kernels = "auto";
+  int threads = 1;
+
+  void AddTo(CLI::App* command) {
+    command->add_option("--kernels", kernels, "kernel table: " + bench::KernelNamesHelp())->capture_default_str();
+    command->add_option("--threads", threads, "threads the kernels use")
+        ->check(CLI::Range(1, 256))
+        ->capture_default_str();
+  }
+
+  // Sets options->kernels and, for more than one thread, creates the pool options->workers points
+  // to (the caller keeps it alive as long as the session). Throws std::invalid_argument for
+  // kernels this build or CPU cannot run.
+  std::unique_ptr<tools::ThreadPool> Apply(SessionOptions* options) const {
+    options->kernels = bench::ChooseKernels(kernels);
+    std::unique_ptr<tools::ThreadPool> workers = bench::MakeWorkers(threads);
+    options->workers = workers.get();
+    return workers;
   }
 };
 
