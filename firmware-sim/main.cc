@@ -1,7 +1,7 @@
 // kestrel-fw-sim: the onboard computer around the runtime (docs/firmware-sim.md).
 //
 //   kestrel-fw-sim --model M --stream S [--rate HZ] [--realtime] [--csv FILE] [--json] [--quiet]
-//                  [--mode window|carried] [--window L] [--reset-every N] [--gap-reset K]
+//                  [--mode window|carried] [--window L] [--kernels NAME] [--reset-every N] [--gap-reset K]
 //                  [--inject bitflip-weights|truncate-frame|drop-frame|stale-state]
 //                  [--inject-rate R] [--seed S] [--recheck-every N]
 //                  [--arena-limit BYTES] [--max-frames N]
@@ -54,6 +54,8 @@ constexpr const char* kUsage =
     "  --quiet               no per-frame lines, no progress\n"
     "  --mode window|carried LSTM head: sliding window of the last L features, or carried state (window)\n"
     "  --window L            sliding window length (0: the model's sequence_length)\n"
+    "  --kernels NAME        kernel table: auto (the fastest this CPU runs), reference, avx2, avx512_vnni,\n"
+    "                        neon, neon_dot (auto)\n"
     "  --reset-every N       reset the head before every N-th frame (0: never)\n"
     "  --gap-reset K         reset the head when K or more frames are missing before a frame (1; 0: never)\n"
     "  --inject KIND         bitflip-weights | truncate-frame | drop-frame | stale-state\n"
@@ -144,6 +146,10 @@ int Parse(int argc, char** argv, CommandLine* c) {
         return UsageError("--window: '%s' is not a window length 0..1024", value);
       }
       c->sim.window_length = static_cast<int32_t>(integer);
+    } else if (std::strcmp(flag, "--kernels") == 0) {
+      if (!kernels::ParseKernelChoice(value, &c->sim.kernels)) {
+        return UsageError("--kernels: '%s', expected auto, reference, avx2, avx512_vnni, neon or neon_dot", value);
+      }
     } else if (std::strcmp(flag, "--reset-every") == 0) {
       if (!ParseInteger(value, 0, &c->sim.reset_every))
         return UsageError("--reset-every: '%s' is not a count >= 0", value);
@@ -273,6 +279,7 @@ void PrintJson(const CommandLine& c, const SimReport& r) {
   json.String("message", r.status.ok() ? nullptr : r.status.message());
   json.String("mode", r.head_mode == HeadMode::kCarriedState ? "carried" : "window");
   json.Integer("window_length", r.window_length);
+  json.String("kernels", r.kernels);
   json.Bool("realtime", r.realtime);
   json.Number("stream_rate_hz", r.stream_rate_hz);
   json.Number("rate_hz", r.rate_hz);
@@ -335,8 +342,8 @@ void PrintSummary(const SimReport& r) {
               " overruns, %" PRId64 " late starts\n",
               r.latency_ms_p50, r.latency_ms_p99, r.rate_hz, r.realtime ? "real time" : "fast", r.deadline_misses,
               r.overruns, r.late_starts);
-  std::printf("arena %zu bytes (capacity %zu), heap allocations %" PRId64 ", ", r.arena_bytes, r.arena_capacity_bytes,
-              r.heap_allocations);
+  std::printf("kernels %s; arena %zu bytes (capacity %zu), heap allocations %" PRId64 ", ",
+              r.kernels != nullptr ? r.kernels : "-", r.arena_bytes, r.arena_capacity_bytes, r.heap_allocations);
   if (r.stack_measured) {
     std::printf("stack %zu bytes (%zu per frame)\n", r.stack_bytes, r.stack_bytes_push);
   } else {

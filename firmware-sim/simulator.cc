@@ -199,6 +199,7 @@ bool Simulation::Setup() {
 
   session_options_.head_mode = options_.head_mode;
   session_options_.window_length = options_.window_length;
+  session_options_.kernels = options_.kernels;
   report_.arena_capacity_bytes =
       options_.arena_limit > 0 && options_.arena_limit < sizeof(g_arena) ? options_.arena_limit : sizeof(g_arena);
   // The arena is free until Init: Measure keeps its bookkeeping there.
@@ -222,6 +223,7 @@ bool Simulation::Setup() {
     return false;
   }
   report_.window_length = session_.window_length();
+  report_.kernels = session_.kernel_table().name;
   return true;
 }
 

@@ -32,8 +32,9 @@ struct SimOptions {
   bool realtime = false;  // sleep to each frame's arrival (false: account deadlines only)
   HeadMode head_mode = HeadMode::kSlidingWindow;
   int32_t window_length = 0;  // 0: the model's sequence_length
-  int64_t reset_every = 0;    // reset the head before every N-th delivered frame; 0: never
-  int64_t gap_reset = 1;      // reset the head when at least this many frames are missing; 0: never
+  kernels::KernelChoice kernels = kernels::KernelChoice::kAuto;
+  int64_t reset_every = 0;  // reset the head before every N-th delivered frame; 0: never
+  int64_t gap_reset = 1;    // reset the head when at least this many frames are missing; 0: never
   FaultKind inject = FaultKind::kNone;
   double inject_rate = 0.1;  // per frame
   uint64_t seed = 1;
@@ -67,7 +68,8 @@ struct SimReport {
   size_t arena_capacity_bytes = 0;     // static arena (or --arena-limit)
   int32_t window_length = 0;
   HeadMode head_mode = HeadMode::kSlidingWindow;
-  int64_t heap_allocations = 0;  // from reading the model to the last frame
+  const char* kernels = nullptr;  // the kernel table's name (after a successful setup)
+  int64_t heap_allocations = 0;   // from reading the model to the last frame
   bool stack_measured = false;
   size_t stack_bytes = 0;  // high-water mark over every runtime call
   size_t stack_bytes_push = 0;
