@@ -23,6 +23,13 @@ kestrel_add_gtest(runtime_optimized_kernels_test
   SOURCES optimized_kernels_test.cc
   LIBS kestrel_runtime kestrel_thread_pool
   LABELS runtime)
+# Whole networks on every kernel table and thread count against the integer reference, and the
+# committed golden fixture (tests/fixtures/golden/): the aarch64 preset runs them under qemu.
+kestrel_add_gtest(runtime_bit_accuracy_test
+  SOURCES bit_accuracy_test.cc golden_fixture_test.cc
+  LIBS kestrel_integer_reference kestrel_test_model kestrel_thread_pool
+  LABELS runtime)
+target_compile_definitions(runtime_bit_accuracy_test PRIVATE KESTREL_DEFAULT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 kestrel_add_gtest(runtime_packed_weights_test
   SOURCES packed_weights_test.cc
   LIBS kestrel_runtime

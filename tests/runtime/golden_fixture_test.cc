@@ -1,0 +1,100 @@
+// The committed golden fixture (tests/fixtures/golden/, README.md there): a tiny LSTM model and
+// golden vectors the integer reference made for it on deterministic inputs, in both head modes.
+//  - On x86-64, where it was made, regenerating model and golden files gives the committed
+//    bytes, so the fixture cannot go stale silently when the generator, the integer reference
+//    or the formats change (make_fixture.sh regenerates it).
+//  - On every build (x86-64, and AArch64 under qemu in the aarch64 preset), every kernel table
+//    the CPU runs replays the committed files with no difference on one and on two threads:
+//    the runtime gives x86's bits on every ISA.
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "kestrel/kernels/select.h"
+#include "tools/thread_pool/thread_pool.h"
+#include "trainer/export/golden.h"
+#include "trainer/export/model_file.h"
+#include "trainer/export/test_model.h"
+
+namespace kestrel {
+namespace {
+
+using exporter::HeadMode;
+using kernels::KernelChoice;
+
+// What tests/fixtures/golden/make_fixture.sh passes to `kestrel testmodel` and `kestrel golden`.
+constexpr const char* kModelFile = "tiny_lstm_32.kestrel";
+constexpr int kFrames = 5;
+constexpr uint32_t kInputSeed = 1;
+struct GoldenFile {
+  const char* name;
+  HeadMode mode;
+};
+constexpr GoldenFile kGoldenFiles[] = {{"tiny_lstm_32_window.golden", HeadMode::kSlidingWindow},
+                                       {"tiny_lstm_32_carried.golden", HeadMode::kCarriedState}};
+
+exporter::TestModelOptions FixtureModelOptions() {
+  exporter::TestModelOptions options;  // testmodel's defaults, but for these
+  options.arch = exporter::TestArch::kTiny;
+  options.head = exporter::TestHead::kLstm;
+  options.input_size = 32;
+  options.sequence_length = 3;
+  options.lstm_units = 16;
+  options.progress = false;
+  return options;
+}
+
+std::string FixturePath(const std::string& name) {
+  const char* source = std::getenv("KESTREL_SOURCE_DIR");
+  return std::string(source != nullptr ? source : KESTREL_DEFAULT_SOURCE_DIR) + "/tests/fixtures/golden/" + name;
+}
+
+std::vector<uint8_t> ReadFixture(const std::string& name) {
+  const exporter::AlignedBytes file = exporter::ReadFileAligned(FixturePath(name));
+  return std::vector<uint8_t>(file.data(), file.data() + file.size());
+}
+
+TEST(GoldenFixture, RegeneratesToTheCommittedBytes) {
+#if !defined(__x86_64__)
+  GTEST_SKIP() << "the fixture is made on x86-64 (floating-point calibration of the test model); other ISAs "
+                  "replay it";
+#endif
+  const std::vector<uint8_t> model = ReadFixture(kModelFile);
+  EXPECT_TRUE(exporter::GenerateTestModel(FixtureModelOptions()) == model)
+      << kModelFile << " is stale: run tests/fixtures/golden/make_fixture.sh";
+  for (const GoldenFile& g : kGoldenFiles) {
+    const std::vector<uint8_t> made =
+        exporter::SerializeGolden(exporter::MakeDeterministicGolden(model, g.mode, 0, kFrames, kInputSeed), model);
+    EXPECT_TRUE(made == ReadFixture(g.name)) << g.name << " is stale: run tests/fixtures/golden/make_fixture.sh";
+  }
+}
+
+TEST(GoldenFixture, EveryTableReplaysTheCommittedVectorsExactly) {
+  const std::vector<uint8_t> model = ReadFixture(kModelFile);
+  tools::ThreadPool two_threads(2);
+  for (const KernelChoice choice : {KernelChoice::kReference, KernelChoice::kAvx2, KernelChoice::kAvx512Vnni,
+                                    KernelChoice::kNeon, KernelChoice::kNeonDot}) {
+    if (!kernels::KernelChoiceAvailable(choice)) continue;
+    for (const GoldenFile& g : kGoldenFiles) {
+      const exporter::GoldenSet golden = exporter::ParseGolden(ReadFixture(g.name), model);
+      ASSERT_EQ(golden.frames.size(), size_t(kFrames));
+      for (WorkerPool* workers : {static_cast<WorkerPool*>(nullptr), static_cast<WorkerPool*>(&two_threads)}) {
+        const exporter::GoldenReplay r = exporter::ReplayGolden(model, golden, choice, workers);
+        const std::string label = std::string(g.name) + " on " + kernels::KernelChoiceName(choice) +
+                                  (workers == nullptr ? ", 1 thread" : ", 2 threads");
+        EXPECT_EQ(r.frames, kFrames) << label;
+        EXPECT_GT(r.compared_values, 0) << label;
+        EXPECT_EQ(r.mismatched_values, 0) << label << ": " << r.first_mismatch;
+      }
+    }
+  }
+#if defined(__aarch64__)
+  EXPECT_TRUE(kernels::KernelChoiceAvailable(KernelChoice::kNeon));  // every AArch64 CPU: an optimised table ran
+#endif
+}
+
+}  // namespace
+}  // namespace kestrel
