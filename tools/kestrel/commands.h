@@ -11,17 +11,19 @@ namespace kestrel::tools {
 // this slot; main returns it.
 int& ExitCode();
 
-void AddTrainCommand(CLI::App& app);      // cmd_train.cc
-void AddEvalCommand(CLI::App& app);       // cmd_eval.cc
-void AddExportCommand(CLI::App& app);     // cmd_export.cc
-void AddCompareCommand(CLI::App& app);    // cmd_compare.cc
-void AddGoldenCommand(CLI::App& app);     // cmd_golden.cc
-void AddBenchCommand(CLI::App& app);      // cmd_bench.cc
-void AddInspectCommand(CLI::App& app);    // cmd_inspect.cc
-void AddOnnxCommand(CLI::App& app);       // cmd_onnx.cc
-void AddRunCommand(CLI::App& app);        // cmd_run.cc
-void AddTestModelCommand(CLI::App& app);  // cmd_testmodel.cc
-void AddSynthCommand(CLI::App& app);      // cmd_synth.cc
+void AddTrainCommand(CLI::App& app);        // cmd_train.cc
+void AddEvalCommand(CLI::App& app);         // cmd_eval.cc
+void AddExportCommand(CLI::App& app);       // cmd_export.cc
+void AddCompareCommand(CLI::App& app);      // cmd_compare.cc
+void AddGoldenCommand(CLI::App& app);       // cmd_golden.cc
+void AddBenchCommand(CLI::App& app);        // cmd_bench.cc
+void AddInspectCommand(CLI::App& app);      // cmd_inspect.cc
+void AddOnnxCommand(CLI::App& app);         // cmd_onnx.cc
+void AddRunCommand(CLI::App& app);          // cmd_run.cc
+void AddTestModelCommand(CLI::App& app);    // cmd_testmodel.cc
+void AddSynthCommand(CLI::App& app);        // cmd_synth.cc
+void AddDemoCommand(CLI::App& app);         // cmd_demo.cc
+void AddExperimentsCommand(CLI::App& app);  // cmd_experiments.cc
 
 }  // namespace kestrel::tools
 
