@@ -132,7 +132,8 @@ struct OpRef {
 // fields are known to be present.
 class ModelChecker {
  public:
-  ModelChecker(const uint8_t* data, const fb::Model& model) : data_(data), model_(model) {}
+  ModelChecker(const uint8_t* data, const fb::Model& model, PackedWeightsCheck packed_check)
+      : data_(data), model_(model), packed_check_(packed_check) {}
 
   Status Run() {
     KESTREL_RETURN_IF_ERROR(CheckBuffers());
@@ -146,7 +147,9 @@ class ModelChecker {
     KESTREL_RETURN_IF_ERROR(CheckOutput());
     // Last, once the canonical weights are known to be valid: every packed copy (schema:
     // Tensor.packing) must be exactly PackWeights of them.
-    for (int32_t i = 0; i < TensorCount(); ++i) KESTREL_RETURN_IF_ERROR(VerifyPackedWeights(model_, i));
+    for (int32_t i = 0; i < TensorCount(); ++i) {
+      KESTREL_RETURN_IF_ERROR(VerifyPackedWeights(model_, i, packed_check_));
+    }
     return Status::Ok();
   }
 
@@ -950,6 +953,7 @@ class ModelChecker {
 
   const uint8_t* data_;
   const fb::Model& model_;
+  const PackedWeightsCheck packed_check_;
   TensorSet produced_;    // written by an operator so far
   TensorSet readable_;    // may be read by the current stage's next operator
   TensorSet state_used_;  // the state of some LSTM cell
@@ -1044,7 +1048,11 @@ Status VerifyModel(const uint8_t* data, size_t size, const LoadOptions& options,
                            "weights CRC-32 is 0x%08" PRIx32 ", the model says 0x%08" PRIx32, crc, root.weights_crc32());
     }
   }
-  KESTREL_RETURN_IF_ERROR(ModelChecker(data, root).Run());
+  // Without the CRC check the packed copies' bytes are not compared either (both check the
+  // weights' integrity; packed_weights.h).
+  const PackedWeightsCheck packed_check =
+      options.check_weights_crc ? PackedWeightsCheck::kLayoutAndContent : PackedWeightsCheck::kLayoutOnly;
+  KESTREL_RETURN_IF_ERROR(ModelChecker(data, root, packed_check).Run());
   *model = &root;
   return Status::Ok();
 }

@@ -29,7 +29,7 @@ bool PackedWeightShape(const fb::Tensor& tensor, kernels::WeightShape* shape) {
   return true;
 }
 
-Status VerifyPackedWeights(const fb::Model& model, int32_t tensor_index) {
+Status VerifyPackedWeights(const fb::Model& model, int32_t tensor_index, PackedWeightsCheck check) {
   const fb::Tensor& tensor = *model.tensors()->Get(static_cast<uint32_t>(tensor_index));
   const fb::WeightPacking packing = tensor.packing();
   if (packing == fb::WeightPacking::NONE) {
@@ -59,6 +59,16 @@ Status VerifyPackedWeights(const fb::Model& model, int32_t tensor_index) {
     return Status::Error(StatusCode::kInvalidModel,
                          "tensor %" PRId32 " '%s': buffer %" PRIu32 " does not hold its %lld weights", tensor_index,
                          TensorName(tensor), tensor.buffer(), static_cast<long long>(elements));
+  }
+  if (check == PackedWeightsCheck::kLayoutOnly) {
+    kernels::PackedLayout layout;
+    if (!kernels::PackedLayoutOf(shape, &layout) || static_cast<uint64_t>(layout.total_bytes) != packed->size()) {
+      return Status::Error(StatusCode::kInvalidModel,
+                           "tensor %" PRId32 " '%s': packed_buffer %" PRIu32 " holds %" PRIu32
+                           " bytes, not the BLOCKED_16X4 layout of its weights",
+                           tensor_index, TensorName(tensor), tensor.packed_buffer(), packed->size());
+    }
+    return Status::Ok();
   }
   const Status match = kernels::CheckPackedWeights(reinterpret_cast<const int8_t*>(canonical->data()), shape,
                                                    packed->data(), packed->size());

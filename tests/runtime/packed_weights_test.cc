@@ -204,6 +204,22 @@ TEST(PackedWeightsTest, VerifierRejectsBrokenCopies) {
   }
 }
 
+// kLayoutOnly (loading without the CRC check) lets a flipped byte through but never a copy of
+// the wrong size, which the kernels would read past.
+TEST(PackedWeightsTest, LayoutOnlyCheckSkipsTheBytesButNotTheSize) {
+  Random random(706);
+  const std::vector<int8_t> w = random.Int8s(16 * 2 * 2 * 4, -127, 127);
+  const std::vector<uint8_t> flipped =
+      FilterModel(w, {16, 2, 2, 4}, true, [](fb::ModelT& m) { m.buffers[2]->data[5] ^= 1; });
+  EXPECT_FALSE(VerifyPackedWeights(AsModel(flipped), 0).ok());
+  EXPECT_TRUE(VerifyPackedWeights(AsModel(flipped), 0, PackedWeightsCheck::kLayoutOnly).ok());
+  const std::vector<uint8_t> short_copy =
+      FilterModel(w, {16, 2, 2, 4}, true, [](fb::ModelT& m) { m.buffers[2]->data.pop_back(); });
+  const Status status = VerifyPackedWeights(AsModel(short_copy), 0, PackedWeightsCheck::kLayoutOnly);
+  ASSERT_FALSE(status.ok());
+  EXPECT_NE(std::string(status.message()).find("not the BLOCKED_16X4 layout"), std::string::npos) << status.message();
+}
+
 // A newer file may carry a layout this runtime does not know: the copy is ignored, the model
 // still loads, and the reference kernel runs for that operator.
 TEST(PackedWeightsTest, UnknownPackingIsIgnored) {

@@ -23,7 +23,12 @@ bool PackedWeightShape(const fb::Tensor& tensor, kernels::WeightShape* shape);
 // BLOCKED_16X4 needs an int8 constant of rank 4 or 2 and a packed_buffer index in range whose data
 // is exactly kernels::PackWeights of the canonical values (CheckPackedWeights; no allocation).
 // Errors are kInvalidModel and name the tensor and the field.
-Status VerifyPackedWeights(const fb::Model& model, int32_t tensor_index);
+// kLayoutOnly skips the byte comparison (the size and every other check remain, so the kernels
+// never read outside the copy): like the weights CRC it checks the weights' integrity, and tools
+// that load without the CRC check (LoadOptions::check_weights_crc) skip it with the CRC.
+enum class PackedWeightsCheck : uint8_t { kLayoutAndContent, kLayoutOnly };
+Status VerifyPackedWeights(const fb::Model& model, int32_t tensor_index,
+                           PackedWeightsCheck check = PackedWeightsCheck::kLayoutAndContent);
 
 // The packed BLOCKED_16X4 bytes of a verified tensor, nullptr when it has none: what the
 // interpreter passes as ConvFilter::packed / FullyConnectedParams::packed_weights.
