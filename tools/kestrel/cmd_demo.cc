@@ -20,10 +20,17 @@ void AddDemoCommand(CLI::App& app) {
   cmd->add_option("--seed", options->seed, "Seed of the town, the flights and the training")->capture_default_str();
   cmd->add_option("--image-width", options->image_width, "Rendered frame width")->capture_default_str();
   cmd->add_option("--image-height", options->image_height, "Rendered frame height")->capture_default_str();
+  cmd->add_option("--town", options->town_size_m, "Side of the synthetic town (m)")->capture_default_str();
+  cmd->add_option("--test-lane-offset", options->test_lane_offset,
+                  "Test flight's sideways shift, as a share of the lane spacing")
+      ->capture_default_str();
+  cmd->add_option("--test-altitude-offset", options->test_altitude_offset_m, "Test flight's extra altitude (m)")
+      ->capture_default_str();
   cmd->add_option("--input-size", options->input_size, "Network input side (whole view)")->capture_default_str();
   cmd->add_option("--width", options->width_multiplier, "GoogLeNet width multiplier")->capture_default_str();
   cmd->add_option("--sequence-length", options->sequence_length, "LSTM window (frames)")->capture_default_str();
   cmd->add_option("--epochs", options->epochs, "Training epochs")->capture_default_str();
+  cmd->add_option("--batch", options->batch_windows, "Windows per training step")->capture_default_str();
   cmd->add_option("--lr", options->learning_rate, "Adam learning rate")->capture_default_str();
   cmd->add_option("--threads", options->threads, "Threads (0: every core)")->capture_default_str();
   cmd->add_option("--fw-sim", options->fw_sim_binary, "kestrel-fw-sim executable (default: beside kestrel)");
