@@ -35,7 +35,7 @@ struct DemoOptions {
   double width_multiplier = 0.25;
   int sequence_length = 5;
   double augment_rotation_deg = 20;
-  int epochs = 12;
+  int epochs = 20;
   int batch_windows = 4;  // windows per step: 20 frames, as the experiments' small budget
   double learning_rate = 1e-3;
   int threads = 0;                      // 0: every core
