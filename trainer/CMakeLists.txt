@@ -74,7 +74,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_precompile_headers(kestrel_model PRIVATE <torch/torch.h>)
 
   # The training configuration and its JSON (no libtorch: the exporter and the tools read it too).
-  add_library(kestrel_train_config STATIC train/train_config.cc)
+  add_library(kestrel_train_config STATIC train/train_config.cc train/distributed_settings.cc)
   target_include_directories(kestrel_train_config PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_train_config
     PUBLIC kestrel_data kestrel_model_spec nlohmann_json::nlohmann_json PRIVATE kestrel_warnings)
@@ -82,12 +82,26 @@ if(NOT KESTREL_RUNTIME_ONLY)
   # Losses, checkpoints, prediction and the training loop; its public entry points
   # (train/trainer.h) are libtorch-free.
   add_library(kestrel_train STATIC
-    train/checkpoint.cc train/engine.cc train/loss.cc train/predictor.cc train/trainer.cc)
+    train/checkpoint.cc train/data_parallel.cc train/engine.cc train/loss.cc train/predictor.cc
+    train/trainer.cc train/training_group.cc)
   target_include_directories(kestrel_train PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_train
     PUBLIC kestrel_train_config kestrel_eval kestrel_model
     PRIVATE kestrel_data kestrel_progress ${CMAKE_DL_LIBS} kestrel_warnings)
   target_precompile_headers(kestrel_train REUSE_FROM kestrel_model)
+  # Data-parallel training on libtorch's c10d (train/training_group.cc). libtorch's targets
+  # define USE_C10D_GLOO (and, in CUDA builds with NCCL, USE_C10D_NCCL); Gloo's headers come
+  # from Debian's libgloo-dev (the library is inside libtorch). A CUDA libtorch whose targets do
+  # not say USE_C10D_NCCL still gets the NCCL backend when nccl.h is found.
+  find_path(KESTREL_GLOO_INCLUDE_DIR gloo/config.h REQUIRED)
+  target_include_directories(kestrel_train SYSTEM PRIVATE "${KESTREL_GLOO_INCLUDE_DIR}")
+  if(CAFFE2_USE_CUDA)
+    find_path(KESTREL_NCCL_INCLUDE_DIR nccl.h HINTS "${CUDA_TOOLKIT_ROOT_DIR}/include")
+    if(KESTREL_NCCL_INCLUDE_DIR)
+      target_include_directories(kestrel_train SYSTEM PRIVATE "${KESTREL_NCCL_INCLUDE_DIR}")
+      set_source_files_properties(train/training_group.cc PROPERTIES COMPILE_DEFINITIONS USE_C10D_NCCL)
+    endif()
+  endif()
 
   # Calibration, quantization, model export and golden vectors.
   add_library(kestrel_export STATIC export/calibration.cc export/compare.cc export/exporter.cc)

@@ -2,7 +2,10 @@
 //
 // The configuration is TrainConfig's defaults, then --config FILE.json, then the flags; each
 // flag sets one key of train_config.h, so a config file and the flags say the same things.
+// --world-size / --rank / --master (or torch's WORLD_SIZE, RANK, MASTER_ADDR, MASTER_PORT) make
+// the process one rank of a data-parallel group (docs/distributed.md).
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <memory>
 #include <string>
@@ -23,6 +26,7 @@ struct TrainArgs {
   std::string resume;
   bool json_output = false;
   json flags = json::object();  // key of train_config.h -> value given on the command line
+  train::DistributedFlags distributed;
 };
 
 json ResultJson(const train::TrainResult& r) {
@@ -54,14 +58,17 @@ void KeyFlag(CLI::App* cmd, TrainArgs* args, const std::string& name, const char
 }
 
 void RunTrain(const TrainArgs& args) {
+  const train::DistributedSettings distributed = train::ResolveDistributedSettings(args.distributed);
+  // Rank 0 shows the group's progress and writes the run; the others train quietly.
+  if (distributed.rank > 0) setenv("KESTREL_QUIET", "1", /*overwrite=*/1);
   train::TrainResult result;
   if (!args.resume.empty()) {
     if (!args.out.empty() || !args.config_file.empty()) {
       throw std::invalid_argument("--resume continues a run as configured: no --out or --config with it");
     }
-    result = train::Resume(args.resume, args.flags);
+    result = train::Resume(args.resume, args.flags, distributed);
   } else {
-    if (args.out.empty()) throw std::invalid_argument("give the run directory: --out RUN_DIR");
+    if (args.out.empty() && distributed.rank == 0) throw std::invalid_argument("give the run directory: --out RUN_DIR");
     train::TrainConfig config;
     if (!args.config_file.empty()) {
       std::ifstream in(args.config_file);
@@ -75,7 +82,7 @@ void RunTrain(const TrainArgs& args) {
       config = train::ApplyJson(config, file, args.config_file);
     }
     config = train::ApplyJson(config, args.flags, "command line");
-    result = train::Train(config, args.out);
+    result = train::Train(config, args.out, distributed);
   }
   if (args.json_output) {
     std::printf("%s\n", ResultJson(result).dump(2).c_str());
@@ -96,6 +103,22 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--config", a->config_file, "JSON file of training settings (keys as in config.json)");
   cmd->add_option("--resume", a->resume, "Continue the run in this directory exactly where it stopped");
   cmd->add_flag("--json", a->json_output, "Print the result as JSON");
+  // Data-parallel training (each flag wins over its environment variable).
+  cmd->add_option_function<int>(
+      "--world-size", [a](const int& n) { a->distributed.world_size = n; },
+      "Processes training together (WORLD_SIZE; default 1)");
+  cmd->add_option_function<int>(
+      "--rank", [a](const int& r) { a->distributed.rank = r; },
+      "This process's rank, 0..world size - 1; rank 0 writes the run (RANK)");
+  cmd->add_option_function<std::string>(
+      "--master", [a](const std::string& m) { a->distributed.master = m; },
+      "Rank 0's HOST:PORT (MASTER_ADDR, MASTER_PORT; default 127.0.0.1:29500)");
+  cmd->add_option_function<double>(
+      "--dist-timeout", [a](const double& t) { a->distributed.timeout_s = t; },
+      "Seconds the rendezvous and each collective wait for a silent peer (300)");
+  cmd->add_option_function<std::string>(
+      "--dist-backend", [a](const std::string& b) { a->distributed.backend = b; },
+      "auto (NCCL on CUDA when built with it, else Gloo), gloo or nccl");
 
   KeyOption<std::string>(cmd, a, "--data", "data", "Dataset folder (7-Scenes, Cambridge or pose list)");
   KeyOption<std::string>(cmd, a, "--format", "format", "Dataset format: auto, 7scenes, cambridge, list");

@@ -71,6 +71,10 @@ class BatchLoader::Impl {
     if (options_.batch_size < 1) throw std::invalid_argument("loader: batch_size must be at least 1");
     if (options_.workers < 0) throw std::invalid_argument("loader: workers must be >= 0");
     if (options_.queue_capacity < 1) throw std::invalid_argument("loader: queue_capacity must be at least 1");
+    if (options_.shards < 1 || options_.shard < 0 || options_.shard >= options_.shards) {
+      throw std::invalid_argument("loader: shard " + std::to_string(options_.shard) + " of " +
+                                  std::to_string(options_.shards) + " does not exist");
+    }
     if (!(options_.augment_rotation_deg >= 0 && options_.augment_rotation_deg <= 180)) {
       throw std::invalid_argument("loader: augment_rotation_deg must lie in [0, 180]");
     }
@@ -221,8 +225,12 @@ class BatchLoader::Impl {
   }
 
   void MakeBatch(const Plan& plan, int64_t index, Batch* batch) {
-    const size_t begin = size_t(index) * size_t(options_.batch_size);
-    const size_t end = std::min(plan.samples.size(), begin + size_t(options_.batch_size));
+    const size_t whole_begin = size_t(index) * size_t(options_.batch_size);
+    const size_t whole = std::min(plan.samples.size(), whole_begin + size_t(options_.batch_size)) - whole_begin;
+    const size_t shards = size_t(options_.shards);
+    const size_t begin = whole_begin + whole * size_t(options_.shard) / shards;
+    const size_t end = whole_begin + whole * size_t(options_.shard + 1) / shards;
+    batch->whole_batch = int(whole);
     batch->batch = int(end - begin);
     batch->length = length_;
     batch->height = transform_.height;

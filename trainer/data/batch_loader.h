@@ -34,6 +34,13 @@ struct LoaderOptions {
   InputConfig input;
   bool drop_last = false;                // drop the last, smaller batch of an epoch
   size_t cache_bytes = size_t{2} << 30;  // decoded images kept in memory, at most
+  // Data-parallel training: every batch of n samples (batch_size, or fewer at an epoch's end)
+  // is cut into `shards` contiguous parts, part k holding its samples [k n / shards,
+  // (k + 1) n / shards) (rounded down), and this loader makes part `shard` only. The plan and
+  // the batch count stay those of the whole batches: the parts of every shard together are
+  // exactly the batches of an unsharded loader. A part is empty when n < shards.
+  int shards = 1;
+  int shard = 0;
 };
 
 // Where one frame of a batch came from.
@@ -56,6 +63,7 @@ struct Batch {
   std::vector<float> positions;     // batch * length * 3: camera centre (m)
   std::vector<float> orientations;  // batch * length * 4: q_wc as (w, x, y, z), w >= 0
   std::vector<FrameRef> frames;     // batch * length
+  int whole_batch = 0;              // samples of the whole batch this part was cut from (shards)
   double wait_seconds = 0;          // how long Next waited for this batch
 };
 

@@ -22,7 +22,10 @@ ConvBnReluImpl::ConvBnReluImpl(const ConvSpec& spec_) : spec(spec_) {
   bn = register_module("bn", nn::BatchNorm2d(nn::BatchNormOptions(spec.out_channels).eps(1e-3)));
 }
 
-torch::Tensor ConvBnReluImpl::forward(const torch::Tensor& x) { return torch::relu(bn->forward(conv->forward(x))); }
+torch::Tensor ConvBnReluImpl::forward(const torch::Tensor& x) {
+  const torch::Tensor y = conv->forward(x);
+  return torch::relu(is_training() && training_batch_norm ? training_batch_norm(*bn, y) : bn->forward(y));
+}
 
 InceptionImpl::InceptionImpl(const InceptionSpec& s) {
   branch1 = register_module("branch1", ConvBnRelu(Conv1x1(s.in_channels, s.ch1x1)));
@@ -244,7 +247,7 @@ PoseNetOutput PoseNetImpl::forward(const torch::Tensor& frames) {
   if (options.head() == HeadKind::kFc) {
     out.pose = per_window(fc_head->forward(features.features));
   } else {
-    out.pose = lstm_head->forward(features.features.view({batch, length, -1}));
+    out.pose = lstm_head->forward(features.features.view({batch, length, features.features.size(1)}));  // batch may be 0
   }
   if (with_aux) {
     out.aux.push_back(per_window(aux1->forward(features.aux_sources[0])));

@@ -13,6 +13,7 @@
 #define KESTREL_TRAINER_MODEL_POSENET_H_
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -33,6 +34,10 @@ class ConvBnReluImpl : public torch::nn::Module {
   ConvSpec spec;
   torch::nn::Conv2d conv{nullptr};
   torch::nn::BatchNorm2d bn{nullptr};
+  // How a training forward normalises. Unset: `bn` itself, with the statistics of this
+  // process's batch. Data-parallel training sets a function that takes them over every
+  // process's part of the batch (trainer/train/data_parallel.h). Eval mode always uses `bn`.
+  std::function<torch::Tensor(torch::nn::BatchNorm2dImpl& bn, const torch::Tensor& x)> training_batch_norm;
 };
 TORCH_MODULE(ConvBnRelu);
 

@@ -1,8 +1,10 @@
 #include "trainer/train/predictor.h"
 
 #include <algorithm>
+#include <optional>
 
 #include "trainer/data/batch_loader.h"
+#include "trainer/train/training_group.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::train {
@@ -29,7 +31,7 @@ geometry::CameraPose ToCameraPose(const float* position, const float* orientatio
 
 std::vector<geometry::CameraPose> PredictPoses(model::PoseNet& model, const data::Dataset& dataset,
                                                const TrainConfig& config, const torch::Device& device,
-                                               const std::string& progress_label) {
+                                               const std::string& progress_label, TrainingGroup* group) {
   torch::NoGradGuard no_grad;
   const bool was_training = model->is_training();
   model->eval();
@@ -42,16 +44,29 @@ std::vector<geometry::CameraPose> PredictPoses(model::PoseNet& model, const data
   options.augment_rotation_deg = 0;
   options.random_crop = false;
   options.input = config.input;
-  data::BatchLoader loader(dataset, data::MakeSequences(dataset, 1, 1), options);
+  std::vector<data::Window> windows = data::MakeSequences(dataset, 1, 1);
+  if (group != nullptr) {
+    std::vector<data::Window> mine;
+    for (size_t i = size_t(group->rank()); i < windows.size(); i += size_t(group->world_size())) {
+      mine.push_back(windows[i]);
+    }
+    windows = std::move(mine);
+  }
 
   const int64_t frames = static_cast<int64_t>(dataset.frames.size());
   torch::Tensor features = torch::zeros({frames, model->backbone->feature_channels()});
   std::unique_ptr<util::Progress> progress;
-  if (!progress_label.empty()) progress = std::make_unique<util::Progress>(progress_label, frames, "frames");
-  loader.StartEpoch(0);
+  if (!progress_label.empty()) {
+    progress = std::make_unique<util::Progress>(progress_label, static_cast<int64_t>(windows.size()), "frames");
+  }
+  std::optional<data::BatchLoader> loader;
+  if (!windows.empty()) {  // a rank of a group larger than the dataset may have no frame
+    loader.emplace(dataset, std::move(windows), options);
+    loader->StartEpoch(0);
+  }
   data::Batch batch;
   int64_t done = 0;
-  while (loader.Next(&batch)) {
+  while (loader && loader->Next(&batch)) {
     const torch::Tensor images =
         torch::from_blob(batch.images.data(), {batch.batch, 1, batch.height, batch.width, batch.channels}, torch::kChar)
             .to(device);
@@ -63,6 +78,7 @@ std::vector<geometry::CameraPose> PredictPoses(model::PoseNet& model, const data
     if (progress) progress->Update(done);
   }
   if (progress) progress->Finish();
+  if (group != nullptr) group->SumInPlace(features);
 
   std::vector<geometry::CameraPose> poses;
   if (model->options.head() == model::HeadKind::kFc) {

@@ -25,11 +25,17 @@ namespace kestrel::train {
 // with w >= 0.
 geometry::CameraPose ToCameraPose(const float* position, const float* orientation);
 
+class TrainingGroup;
+
 // One pose per frame of `dataset`, in its order. Uses config's input, batch size, workers and
-// sequence length. `progress_label` empty: no progress line.
+// sequence length. `progress_label` empty: no progress line. With a `group` (data-parallel
+// training, training_group.h) each rank runs the backbone on frames rank, rank + N, ... only and
+// the feature rows are summed over the group (every row is zero on all ranks but one, so the
+// sum is exact): every rank returns every pose.
 std::vector<geometry::CameraPose> PredictPoses(model::PoseNet& model, const data::Dataset& dataset,
                                                const TrainConfig& config, const torch::Device& device,
-                                               const std::string& progress_label = "");
+                                               const std::string& progress_label = "",
+                                               TrainingGroup* group = nullptr);
 
 }  // namespace kestrel::train
 

@@ -16,9 +16,11 @@
 #include "trainer/model/posenet.h"
 #include "trainer/model/pretrained.h"
 #include "trainer/train/checkpoint.h"
+#include "trainer/train/data_parallel.h"
 #include "trainer/train/engine.h"
 #include "trainer/train/loss.h"
 #include "trainer/train/predictor.h"
+#include "trainer/train/training_group.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::train {
@@ -205,14 +207,27 @@ std::optional<model::InputNormalisation> FileNormalisation(const TrainConfig& c)
   return n;
 }
 
+// An empty part of a batch (a batch smaller than the group) still runs the forward and backward
+// passes, whose synchronised BatchNorms are collectives, with a loss that adds nothing.
+torch::Tensor ZeroLoss(const model::PoseNetOutput& output) {
+  torch::Tensor sum = output.pose.position.sum() + output.pose.orientation.sum();
+  for (const model::PosePrediction& aux : output.aux) sum = sum + aux.position.sum() + aux.orientation.sum();
+  return sum * 0;
+}
+
+// One training run: a single process (group == nullptr) or one rank of a data-parallel group
+// (data_parallel.h), of which rank 0 alone reads and writes the run directory.
 class Session {
  public:
-  Session(TrainConfig config, fs::path run_dir, bool resume)
+  Session(TrainConfig config, fs::path run_dir, bool resume, TrainingGroup* group)
       : config_(std::move(config)),
         run_dir_(std::move(run_dir)),
         resume_(resume),
+        group_(group),
         engine_(ConfigureEngine({config_.threads, config_.deterministic, config_.device})),
-        log_(run_dir_ / "log.csv") {}
+        log_(run_dir_ / "log.csv") {
+    if (group_ != nullptr) group_->Start(engine_.device);
+  }
 
   TrainResult Run();
 
@@ -222,10 +237,12 @@ class Session {
   bool Step(const data::Batch& batch, double* loss_value, std::vector<eval::FrameError>* errors);
   bool SaveIfFinite();
   std::vector<geometry::CameraPose> EvaluateTest(eval::ErrorSummary* summary);
+  bool IsRoot() const { return group_ == nullptr || group_->is_root(); }
 
   TrainConfig config_;
   fs::path run_dir_;
   bool resume_;
+  TrainingGroup* group_;
   Engine engine_;
   RunLog log_;
   std::string title_;
@@ -234,6 +251,7 @@ class Session {
   std::optional<data::Dataset> test_set_;
   model::PoseNet model_{nullptr};
   PoseLoss loss_{nullptr};
+  std::vector<torch::Tensor> parameters_;  // the optimiser's: model, then loss
   std::unique_ptr<torch::optim::Adam> optimizer_;
   TrainingState state_;
   int64_t last_saved_step_ = 0;
@@ -241,6 +259,11 @@ class Session {
 
 void Session::Prepare() {
   Validate(config_);
+  if (group_ != nullptr && config_.batch_size < group_->world_size()) {
+    throw std::invalid_argument("training config: batch_size " + std::to_string(config_.batch_size) +
+                                " is the whole group's batch: it must be at least the world size " +
+                                std::to_string(group_->world_size()));
+  }
   title_ = RunTitle(config_);
   torch::manual_seed(config_.seed);
   train_set_ = data::LoadDataset(config_.data, data::Split::kTrain, config_.format);
@@ -248,7 +271,7 @@ void Session::Prepare() {
 
   model_ = model::PoseNet(ModelOptions(config_));
   loss_ = PoseLoss(LossOptions(config_));
-  if (!resume_ && !config_.pretrained.empty()) {
+  if (!resume_ && !config_.pretrained.empty() && IsRoot()) {  // a group gets it from rank 0
     model::PretrainedOptions options;
     options.path = config_.pretrained;
     options.prototxt = config_.pretrained_prototxt;
@@ -264,18 +287,17 @@ void Session::Prepare() {
   }
   model_->to(engine_.device);
   loss_->to(engine_.device);
-  std::vector<torch::Tensor> parameters = model_->parameters();
-  for (const torch::Tensor& p : loss_->parameters()) parameters.push_back(p);
-  optimizer_ = std::make_unique<torch::optim::Adam>(parameters, torch::optim::AdamOptions(config_.learning_rate)
+  parameters_ = model_->parameters();
+  for (const torch::Tensor& p : loss_->parameters()) parameters_.push_back(p);
+  optimizer_ = std::make_unique<torch::optim::Adam>(parameters_, torch::optim::AdamOptions(config_.learning_rate)
                                                                     .betas({config_.adam_beta1, config_.adam_beta2})
                                                                     .eps(config_.adam_eps)
                                                                     .weight_decay(config_.weight_decay));
-  if (resume_) {
+  if (resume_ && IsRoot()) {
     state_ = LoadCheckpoint(CheckpointPath(run_dir_), model_, &loss_, optimizer_.get(), engine_.device);
-    last_saved_step_ = state_.global_step;
     log_.Load(state_.epoch);
     log_.Rewrite();
-  } else {
+  } else if (IsRoot()) {
     fs::create_directories(run_dir_);
     if (fs::exists(CheckpointPath(run_dir_))) {
       throw std::invalid_argument(run_dir_.string() + " already holds a run (continue it with --resume)");
@@ -283,6 +305,11 @@ void Session::Prepare() {
     std::ofstream(run_dir_ / "config.json") << ToJson(config_).dump(2) << "\n";
     log_.Create();
   }
+  if (group_ != nullptr) {
+    BroadcastFromRoot(*group_, model_, loss_, *optimizer_, /*with_optimizer=*/resume_, &state_);
+    UseSynchronisedBatchNorm(*model_, *group_);
+  }
+  last_saved_step_ = state_.global_step;
 }
 
 bool Session::Step(const data::Batch& batch, double* loss_value, std::vector<eval::FrameError>* errors) {
@@ -297,14 +324,29 @@ bool Session::Step(const data::Batch& batch, double* loss_value, std::vector<eva
   const torch::Tensor positions = from(batch.positions.data(), {b, l, 3}, torch::kFloat);
   const torch::Tensor orientations = from(batch.orientations.data(), {b, l, 4}, torch::kFloat);
 
+  if (group_ != nullptr) torch::manual_seed(DropoutSeed(config_.seed, state_.global_step, group_->rank()));
   model_->train();
   const model::PoseNetOutput output = model_->forward(images);
-  const PoseLossTerms terms =
-      NetworkLoss(loss_, output, positions, orientations, config_.loss_all_steps, config_.aux_loss_weight);
-  *loss_value = terms.total.item<double>();
-  if (!std::isfinite(*loss_value)) return false;
-  optimizer_->zero_grad();
-  terms.total.backward();
+  if (group_ == nullptr) {
+    const PoseLossTerms terms =
+        NetworkLoss(loss_, output, positions, orientations, config_.loss_all_steps, config_.aux_loss_weight);
+    *loss_value = terms.total.item<double>();
+    if (!std::isfinite(*loss_value)) return false;
+    optimizer_->zero_grad();
+    terms.total.backward();
+  } else {
+    // This part's share of the whole batch's loss; the sum of all ranks' gradients is the
+    // whole batch's gradient (data_parallel.h).
+    const torch::Tensor part_loss =
+        b == 0 ? ZeroLoss(output)
+               : NetworkLoss(loss_, output, positions, orientations, config_.loss_all_steps, config_.aux_loss_weight)
+                         .total *
+                     (static_cast<double>(b) / batch.whole_batch);
+    optimizer_->zero_grad();
+    part_loss.backward();
+    *loss_value = SumGradients(*group_, parameters_, part_loss.item<double>());
+    if (!std::isfinite(*loss_value)) return false;  // every rank sees the same sum
+  }
   optimizer_->step();
 
   // Errors of the predictions the loss saw.
@@ -323,13 +365,14 @@ bool Session::Step(const data::Batch& batch, double* loss_value, std::vector<eva
 }
 
 bool Session::SaveIfFinite() {
+  // Parameters and buffers are the same on every rank, so every rank gets the same answer.
   if (!AllFinite(model_->parameters()) || !AllFinite(model_->buffers())) return false;
-  SaveCheckpoint(CheckpointPath(run_dir_), config_, model_, loss_, *optimizer_, state_, engine_.device);
+  if (IsRoot()) SaveCheckpoint(CheckpointPath(run_dir_), config_, model_, loss_, *optimizer_, state_, engine_.device);
   return true;
 }
 
 std::vector<geometry::CameraPose> Session::EvaluateTest(eval::ErrorSummary* summary) {
-  std::vector<geometry::CameraPose> predicted = PredictPoses(model_, *test_set_, config_, engine_.device);
+  std::vector<geometry::CameraPose> predicted = PredictPoses(model_, *test_set_, config_, engine_.device, "", group_);
   *summary = eval::Summarize(eval::ComputeFrameErrors(eval::Poses(*test_set_), predicted));
   return predicted;
 }
@@ -344,6 +387,10 @@ TrainResult Session::Run() {
   loader_options.augment_rotation_deg = config_.augment_rotation_deg;
   loader_options.random_crop = true;
   loader_options.input = config_.input;
+  if (group_ != nullptr) {
+    loader_options.shards = group_->world_size();
+    loader_options.shard = group_->rank();
+  }
   std::vector<data::Window> windows =
       data::MakeSequences(*train_set_, config_.sequence_length, config_.sequence_stride);
   if (windows.empty()) {
@@ -363,6 +410,10 @@ TrainResult Session::Run() {
                  train_set_->frames.size(), window_count, config_.sequence_length,
                  static_cast<long long>(loader.SamplesPerEpoch()), static_cast<long long>(steps_per_epoch),
                  model_->MultiplyAdds() / 1e9, engine_.device.str().c_str(), engine_.threads, run_dir_.c_str());
+    if (group_ != nullptr) {
+      std::fprintf(stderr, "train: %s (%s), %d samples of each batch of %d\n", group_->Name().c_str(),
+                   group_->backend().c_str(), config_.batch_size / group_->world_size(), config_.batch_size);
+    }
   }
 
   TrainResult result;
@@ -375,7 +426,7 @@ TrainResult Session::Run() {
     row.test_orientation_deg = initial.median_orientation_deg;
     row.test_mean_position_m = initial.mean_position_m;
     row.test_mean_orientation_deg = initial.mean_orientation_deg;
-    log_.Append(row);
+    if (IsRoot()) log_.Append(row);
     result.test = initial;
   }
 
@@ -428,10 +479,11 @@ TrainResult Session::Run() {
       epoch_loss += loss_value;
       epoch_seconds += seconds;
       epoch_wait += batch.wait_seconds;
-      epoch_frames += static_cast<int64_t>(batch.batch) * batch.length;
+      // The whole group's frames: the group's images per second.
+      epoch_frames += static_cast<int64_t>(batch.whole_batch) * batch.length;
       session_seconds += seconds;
       session_wait += batch.wait_seconds;
-      session_frames += static_cast<int64_t>(batch.batch) * batch.length;
+      session_frames += static_cast<int64_t>(batch.whole_batch) * batch.length;
 
       char extra[160];
       const double left = (total_steps - state_.global_step) * session_seconds / session_steps;
@@ -459,6 +511,7 @@ TrainResult Session::Run() {
     LogRow row;
     row.epoch = state_.epoch;
     row.global_step = state_.global_step;
+    if (group_ != nullptr) epoch_errors = GatherFrameErrors(*group_, epoch_errors);
     if (epoch_steps > 0) {
       const eval::ErrorSummary train = eval::Summarize(epoch_errors);
       result.train = train;
@@ -487,13 +540,15 @@ TrainResult Session::Run() {
       summary += ", test " + ErrorsText(test);
     }
     if (util::Progress::Enabled()) std::fprintf(stderr, "%s\n", summary.c_str());
-    log_.Append(row);
-    PlotCurves(log_, run_dir_, title_);
+    if (IsRoot()) {
+      log_.Append(row);
+      PlotCurves(log_, run_dir_, title_);
+    }
     if (!SaveIfFinite()) return stop_non_finite(std::numeric_limits<double>::quiet_NaN());
     last_saved_step_ = state_.global_step;
   }
 
-  if (test_set_ && !test_predictions.empty()) {
+  if (test_set_ && !test_predictions.empty() && IsRoot()) {
     eval::PlotTrajectory(eval::Poses(*train_set_), eval::Poses(*test_set_), test_predictions,
                          run_dir_ / "trajectory.png", title_);
   }
@@ -505,11 +560,34 @@ TrainResult Session::Run() {
 
 }  // namespace
 
-TrainResult Train(const TrainConfig& config, const fs::path& run_dir) {
-  return Session(config, run_dir, /*resume=*/false).Run();
+namespace {
+
+// The keys `config` sets to other values than the defaults: what a rank > 0 was given.
+nlohmann::json GivenKeys(const TrainConfig& config) {
+  const nlohmann::json defaults = ToJson(TrainConfig{});
+  const nlohmann::json values = ToJson(config);
+  nlohmann::json given = nlohmann::json::object();
+  for (const auto& [key, value] : values.items()) {
+    if (defaults.at(key) != value) given[key] = value;
+  }
+  return given;
 }
 
-TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides) {
+TrainResult RunInGroup(TrainingGroup& group, const TrainConfig& config, const fs::path& run_dir, bool resume) {
+  TrainResult result = Session(config, run_dir, resume, &group).Run();
+  group.Barrier();  // nobody closes its connections while another rank still needs them
+  return result;
+}
+
+}  // namespace
+
+TrainResult Train(const TrainConfig& config, const fs::path& run_dir, const DistributedSettings& distributed) {
+  if (!distributed.enabled()) return Session(config, run_dir, /*resume=*/false, nullptr).Run();
+  TrainingGroup group(distributed);
+  return RunInGroup(group, AgreeOnConfig(group, config, GivenKeys(config)), run_dir, /*resume=*/false);
+}
+
+TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, const DistributedSettings& distributed) {
   static const std::set<std::string> kMayChange = {
       "epochs", "max_steps", "threads", "device", "workers", "data", "checkpoint_every_steps", "eval_every_epochs"};
   for (const auto& [key, value] : overrides.items()) {
@@ -519,8 +597,16 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides) {
                                   "the same training); start a new run instead");
     }
   }
-  const TrainConfig stored = ReadCheckpointConfig(CheckpointPath(run_dir));
-  return Session(ApplyJson(stored, overrides, "--resume overrides"), run_dir, /*resume=*/true).Run();
+  if (!distributed.enabled()) {
+    const TrainConfig stored = ReadCheckpointConfig(CheckpointPath(run_dir));
+    return Session(ApplyJson(stored, overrides, "--resume overrides"), run_dir, /*resume=*/true, nullptr).Run();
+  }
+  // Only rank 0 reads the run directory; the others get its configuration and state.
+  TrainingGroup group(distributed);
+  const TrainConfig own = group.is_root() ? ApplyJson(ReadCheckpointConfig(CheckpointPath(run_dir)), overrides,
+                                                      "--resume overrides")
+                                          : TrainConfig{};
+  return RunInGroup(group, AgreeOnConfig(group, own, overrides), run_dir, /*resume=*/true);
 }
 
 EvalResult Evaluate(const EvalOptions& options) {

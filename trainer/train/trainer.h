@@ -21,6 +21,7 @@
 #include <nlohmann/json.hpp>
 
 #include "trainer/eval/metrics.h"
+#include "trainer/train/distributed_settings.h"
 #include "trainer/train/train_config.h"
 
 namespace kestrel::train {
@@ -39,13 +40,24 @@ struct TrainResult {
 
 // Starts a new run in `run_dir` (created; it must not hold a checkpoint yet). Throws
 // std::invalid_argument for a bad config and std::runtime_error for unreadable data.
-TrainResult Train(const TrainConfig& config, const std::filesystem::path& run_dir);
+//
+// With distributed.world_size > 1 this process is one rank of a data-parallel group
+// (data_parallel.h): every rank calls Train with its own settings; the group trains with rank
+// 0's config (a rank > 0 may set only data, threads, workers and device for itself, and any
+// other key it sets must equal rank 0's); batch_size is the whole group's batch; only rank 0
+// writes `run_dir` (the others ignore theirs). A failed or vanished rank makes the others throw
+// std::runtime_error.
+TrainResult Train(const TrainConfig& config, const std::filesystem::path& run_dir,
+                  const DistributedSettings& distributed = {});
 
 // Continues `run_dir` from its checkpoint, exactly where it stopped: the same batches, random
 // draws and optimiser state as an uninterrupted run. `overrides` (JSON keys of train_config.h)
 // may change only what does not change the result: epochs, max_steps, threads, device, workers,
 // data, checkpoint_every_steps, eval_every_epochs; anything else throws std::invalid_argument.
-TrainResult Resume(const std::filesystem::path& run_dir, const nlohmann::json& overrides);
+// In a group rank 0 reads the checkpoint and sends its state to the others; the world size
+// may differ from the interrupted run's (batch_size stays the whole group's).
+TrainResult Resume(const std::filesystem::path& run_dir, const nlohmann::json& overrides,
+                   const DistributedSettings& distributed = {});
 
 struct EvalOptions {
   std::filesystem::path run_dir;
