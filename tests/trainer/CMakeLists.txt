@@ -26,3 +26,7 @@ kestrel_add_gtest(trainer_model_test SOURCES model_test.cc pretrained_test.cc
 target_precompile_headers(trainer_model_test REUSE_FROM kestrel_model)
 kestrel_add_gtest(trainer_train_test SOURCES train_test.cc LIBS kestrel_train LABELS trainer TIMEOUT 600)
 target_precompile_headers(trainer_train_test REUSE_FROM kestrel_model)
+# Data-parallel training: groups of two `kestrel train` processes on 127.0.0.1 (KESTREL_BIN_DIR).
+kestrel_add_gtest(trainer_distributed_test SOURCES distributed_test.cc LIBS kestrel_train LABELS trainer TIMEOUT 900)
+target_precompile_headers(trainer_distributed_test REUSE_FROM kestrel_model)
+add_dependencies(trainer_distributed_test kestrel)
