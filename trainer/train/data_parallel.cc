@@ -1,6 +1,7 @@
 #include "trainer/train/data_parallel.h"
 
 #include <algorithm>
+#include <array>
 #include <cstdint>
 #include <random>
 #include <set>
@@ -16,64 +17,98 @@ const std::set<std::string>& MachineLocalKeys() {
   return keys;
 }
 
-// The sum over all ranks as an autograd function. Every rank uses the sum, so the gradient of
-// the group's loss with respect to one rank's addend is the sum of every rank's gradient with
-// respect to the sum: the backward pass is the same all-reduce.
-class SumOverGroup : public torch::autograd::Function<SumOverGroup> {
+constexpr std::array<int64_t, 3> kNHW = {0, 2, 3};
+
+torch::Tensor PerChannel(const torch::Tensor& values) { return values.view({1, -1, 1, 1}); }
+
+// BatchNorm2d's training backward over the whole group, as an autograd function (forward and
+// the formulas: SynchronisedBatchNorm). The group outlives every graph (UseSynchronisedBatchNorm).
+class SynchronisedBatchNormFunction : public torch::autograd::Function<SynchronisedBatchNormFunction> {
  public:
-  static torch::Tensor forward(torch::autograd::AutogradContext* context, const torch::Tensor& addend,
-                               TrainingGroup* group) {
-    // saved_data holds IValues; the group outlives every graph (UseSynchronisedBatchNorm).
+  static torch::Tensor forward(torch::autograd::AutogradContext* context, const torch::Tensor& x,
+                               const torch::Tensor& weight, const torch::Tensor& bias, const torch::Tensor& mean,
+                               const torch::Tensor& inverse_std, double count, TrainingGroup* group) {
+    context->save_for_backward({x, weight, mean, inverse_std});
+    context->saved_data["count"] = count;
     context->saved_data["group"] = static_cast<int64_t>(reinterpret_cast<intptr_t>(group));
-    torch::Tensor sum = addend.clone();
-    group->SumInPlace(sum);
-    return sum;
+    // y = x * scale + shift, libtorch's CPU kernel's form.
+    const torch::Tensor scale = inverse_std * weight.to(torch::kDouble);
+    const torch::Tensor shift = bias.to(torch::kDouble) - mean * scale;
+    return torch::addcmul(PerChannel(shift.to(x.scalar_type())), x, PerChannel(scale.to(x.scalar_type())));
   }
 
   static torch::autograd::variable_list backward(torch::autograd::AutogradContext* context,
                                                  torch::autograd::variable_list gradients) {
+    const torch::autograd::variable_list saved = context->get_saved_variables();
+    const torch::Tensor& x = saved[0];
+    const torch::Tensor& weight = saved[1];
+    const torch::Tensor& mean = saved[2];
+    const torch::Tensor& inverse_std = saved[3];
+    const double count = context->saved_data["count"].toDouble();
     auto* group = reinterpret_cast<TrainingGroup*>(static_cast<intptr_t>(context->saved_data["group"].toInt()));
-    torch::Tensor sum = gradients[0].clone();
-    group->SumInPlace(sum);
-    return {sum, torch::Tensor()};
+    const int64_t channels = x.size(1);
+
+    const torch::Tensor dy = gradients[0].to(torch::kDouble);
+    const torch::Tensor centred = x.to(torch::kDouble) - PerChannel(mean);
+    const torch::Tensor local = torch::cat({dy.sum(kNHW), (dy * centred).sum(kNHW)});
+    torch::Tensor sums = local.clone();
+    group->SumInPlace(sums);
+    const torch::Tensor mean_dy = sums.slice(0, 0, channels) / count;
+    const torch::Tensor mean_dy_centred = sums.slice(0, channels, 2 * channels) / count;
+    const torch::Tensor dx = (dy - PerChannel(mean_dy) - centred * PerChannel(inverse_std.square() * mean_dy_centred)) *
+                             PerChannel(inverse_std * weight.to(torch::kDouble));
+    // This rank's share of dw and db; SumGradients adds the ranks' shares.
+    const torch::Tensor dw = local.slice(0, channels, 2 * channels) * inverse_std;
+    const torch::Tensor db = local.slice(0, 0, channels);
+    return {dx.to(x.scalar_type()),
+            dw.to(weight.scalar_type()),
+            db.to(weight.scalar_type()),
+            torch::Tensor(),
+            torch::Tensor(),
+            torch::Tensor(),
+            torch::Tensor()};
   }
 };
 
-// BatchNorm2d's training forward with the statistics of the whole group's batch. Per channel,
-// over N, H, W of every rank: count n, sum S and sum of squares Q, added up across the ranks in
-// double; mean = S / n, biased variance = Q / n - mean^2 (the subtraction cancels digits that
-// float would not have), y = (x - mean) / sqrt(variance + eps) * weight + bias, evaluated as
-// x * scale + shift. Autograd differentiates through the sums (SumOverGroup), which gives
-// SyncBatchNorm's backward pass. The running statistics get BatchNorm's update with the group's
-// mean and unbiased variance (n / (n - 1) times the biased one), the same on every rank.
+// BatchNorm2d's training forward with the statistics of the whole group's batch. Per channel c,
+// over N, H, W of every rank's part (n values in all), each sum added up across the ranks in
+// double, in two passes as libtorch's CPU kernel does (the one-pass E[x^2] - mean^2 cancels
+// the digits of the variance when |mean| >> std, as deep in a randomly initialised network):
+//   mean = sum x / n,   var = sum (x - mean)^2 / n,   invstd = 1 / sqrt(var + eps)
+//   y = (x - mean) invstd w + b
+// and the backward pass, from the group's sums of dy and dy (x - mean):
+//   dx = (dy - sum dy / n - (x - mean) invstd^2 sum dy (x - mean) / n) invstd w
+//   dw = sum dy (x - mean) invstd,   db = sum dy.
+// Three all-reduces per layer and step. The running statistics get BatchNorm's update with the
+// group's mean and unbiased variance (n / (n - 1) var), the same on every rank.
 torch::Tensor SynchronisedBatchNorm(torch::nn::BatchNorm2dImpl& bn, const torch::Tensor& x, TrainingGroup& group) {
   TORCH_CHECK(x.dim() == 4, "SynchronisedBatchNorm expects NCHW input, got ", x.sizes());
+  TORCH_CHECK(bn.options.affine(), "SynchronisedBatchNorm expects an affine BatchNorm");
   const int64_t channels = x.size(1);
-  const std::vector<int64_t> reduced = {0, 2, 3};
-  const torch::Tensor addends =
-      torch::cat({x.sum(reduced, /*keepdim=*/false, torch::kDouble),
-                  x.square().sum(reduced, /*keepdim=*/false, torch::kDouble),
-                  torch::full({1}, static_cast<double>(x.numel() / channels), x.options().dtype(torch::kDouble))});
-  const torch::Tensor sums = SumOverGroup::apply(addends, &group);
-  const torch::Tensor count = sums[2 * channels];
-  const torch::Tensor mean = sums.slice(0, 0, channels) / count;
-  const torch::Tensor variance = sums.slice(0, channels, 2 * channels) / count - mean.square();
-  const torch::Tensor inverse_std = (variance + bn.options.eps()).rsqrt();
-  torch::Tensor scale = inverse_std.to(x.scalar_type());
-  torch::Tensor shift = (-mean * inverse_std).to(x.scalar_type());
-  if (bn.options.affine()) {
-    scale = scale * bn.weight;
-    shift = shift * bn.weight + bn.bias;
-  }
-  if (bn.options.track_running_stats()) {
+  torch::Tensor mean, variance;
+  double count = 0;
+  {
     torch::NoGradGuard no_grad;
-    bn.num_batches_tracked += 1;
-    const double factor = bn.options.momentum() ? *bn.options.momentum() : 1.0 / bn.num_batches_tracked.item<double>();
-    const torch::Tensor unbiased = variance * count / (count - 1);
-    bn.running_mean.mul_(1 - factor).add_(mean.to(bn.running_mean.scalar_type()), factor);
-    bn.running_var.mul_(1 - factor).add_(unbiased.to(bn.running_var.scalar_type()), factor);
+    const torch::Tensor values = x.detach().to(torch::kDouble);
+    torch::Tensor sums = torch::cat({values.sum(kNHW), torch::full({1}, static_cast<double>(x.numel() / channels),
+                                                                  values.options())});
+    group.SumInPlace(sums);
+    count = sums[channels].item<double>();
+    mean = sums.slice(0, 0, channels) / count;
+    torch::Tensor squares = (values - PerChannel(mean)).square().sum(kNHW);
+    group.SumInPlace(squares);
+    variance = squares / count;
+    if (bn.options.track_running_stats()) {
+      bn.num_batches_tracked += 1;
+      const double factor =
+          bn.options.momentum() ? *bn.options.momentum() : 1.0 / bn.num_batches_tracked.item<double>();
+      const torch::Tensor unbiased = variance * (count / std::max(count - 1, 1.0));
+      bn.running_mean.mul_(1 - factor).add_(mean.to(bn.running_mean.scalar_type()), factor);
+      bn.running_var.mul_(1 - factor).add_(unbiased.to(bn.running_var.scalar_type()), factor);
+    }
   }
-  return torch::addcmul(shift.view({1, channels, 1, 1}), x, scale.view({1, channels, 1, 1}));
+  const torch::Tensor inverse_std = (variance + bn.options.eps()).rsqrt();
+  return SynchronisedBatchNormFunction::apply(x, bn.weight, bn.bias, mean, inverse_std, count, &group);
 }
 
 }  // namespace
