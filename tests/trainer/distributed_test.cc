@@ -670,13 +670,15 @@ TEST(GroupResumeTest, ResumedGroupEqualsUninterruptedGroup) {
 
 TEST(GroupSettingsTest, SettingsThatDifferFromRankZerosStopTheGroup) {
   const fs::path run = FreshDir("mismatch");
-  const std::vector<std::string> args = Join(SmallRun(), {"--max-steps", "2", "--eval-every", "0"});
+  const std::vector<std::string> args =
+      Join(SmallRun(), {"--max-steps", "2", "--eval-every", "0", "--dist-timeout", "60"});
   const int port = FreePort();
   const std::string master = "127.0.0.1:" + std::to_string(port);
   Process root = Start(Join(args, {"--out", run.string(), "--world-size", "2", "--rank", "0", "--master", master}), {},
                        TestRoot() / "mismatch.rank0.log");
-  Process other = Start(Join(args, {"--lr", "0.5", "--threads", "1", "--world-size", "2", "--rank", "1", "--master",
-                                    master}),
+  // Another learning rate; the same thread count (given, equal: allowed).
+  Process other = Start(Join(SmallRun("0.5"), {"--max-steps", "2", "--eval-every", "0", "--dist-timeout", "60",
+                                               "--world-size", "2", "--rank", "1", "--master", master}),
                         {}, TestRoot() / "mismatch.rank1.log");
   const bool done = WaitFor(&other, kRunSeconds) && WaitFor(&root, 120);
   if (!done) {
