@@ -1,6 +1,7 @@
 # The desktop trainer. Targets are split so that few translation units include libtorch:
 #   kestrel_progress          - progress lines for long work
 #   kestrel_model_spec        - the GoogLeNet architecture as data
+#   kestrel_input_config      - the network input and its folded normalisation
 #   kestrel_packed_weights_writer - packed weight copies for the optimised kernels
 #   kestrel_model_builder     - writes model files (FlatBuffers object API)
 #   kestrel_test_model        - random-weight models with realistic activations
@@ -25,10 +26,15 @@ add_library(kestrel_packed_weights_writer STATIC export/packed_weights_writer.cc
 target_include_directories(kestrel_packed_weights_writer PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_packed_weights_writer PUBLIC kestrel_runtime kestrel_schema PRIVATE kestrel_warnings)
 
+# The network input: size, normalisation and its fold into the runtime's preprocessing.
+add_library(kestrel_input_config STATIC data/input_config.cc)
+target_include_directories(kestrel_input_config PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_input_config PUBLIC kestrel_runtime PRIVATE kestrel_warnings)
+
 # Verifies every file with the runtime before handing it out.
-add_library(kestrel_model_builder STATIC export/model_builder.cc export/model_file.cc)
+add_library(kestrel_model_builder STATIC export/model_builder.cc export/model_file.cc export/input_spec.cc)
 target_include_directories(kestrel_model_builder PUBLIC "${PROJECT_SOURCE_DIR}")
-target_link_libraries(kestrel_model_builder PUBLIC kestrel_runtime kestrel_schema
+target_link_libraries(kestrel_model_builder PUBLIC kestrel_runtime kestrel_schema kestrel_input_config
   PRIVATE kestrel_packed_weights_writer kestrel_warnings)
 
 add_library(kestrel_test_model STATIC export/test_model.cc)
@@ -50,10 +56,10 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_link_libraries(kestrel_geometry PUBLIC Eigen3::Eigen PRIVATE kestrel_warnings)
 
   # Dataset loaders, input configuration, batch loader (OpenCV + runtime preprocessing).
-  add_library(kestrel_data STATIC data/dataset.cc data/input_config.cc data/batch_loader.cc)
+  add_library(kestrel_data STATIC data/dataset.cc data/batch_loader.cc)
   target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_data
-    PUBLIC kestrel_geometry kestrel_runtime
+    PUBLIC kestrel_geometry kestrel_input_config kestrel_runtime
     PRIVATE opencv_core opencv_imgproc opencv_imgcodecs Threads::Threads kestrel_warnings)
 
   # Metrics, baselines, per-frame CSV, plots.
@@ -83,7 +89,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   # (train/trainer.h) are libtorch-free.
   add_library(kestrel_train STATIC
     train/checkpoint.cc train/data_parallel.cc train/engine.cc train/loss.cc train/predictor.cc
-    train/trainer.cc train/training_group.cc)
+    train/run_log.cc train/trainer.cc train/training_group.cc)
   target_include_directories(kestrel_train PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_train
     PUBLIC kestrel_train_config kestrel_eval kestrel_model
@@ -111,6 +117,14 @@ if(NOT KESTREL_RUNTIME_ONLY)
     PUBLIC kestrel_train kestrel_integer_reference kestrel_model_builder
     PRIVATE kestrel_data kestrel_progress kestrel_warnings)
   target_precompile_headers(kestrel_export REUSE_FROM kestrel_model)
+
+  # `kestrel experiments`: the paper's ablation grid through the training, evaluation, export
+  # and compare libraries, and its report (no libtorch in its own files).
+  add_library(kestrel_experiments STATIC experiments/grid.cc experiments/runner.cc experiments/report.cc)
+  target_include_directories(kestrel_experiments PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_experiments
+    PUBLIC kestrel_train kestrel_export nlohmann_json::nlohmann_json
+    PRIVATE kestrel_eval kestrel_data kestrel_progress kestrel_warnings)
 
   # The model as ONNX (float, or QDQ int8 with Kestrel's quantization): interop
   # and the benchmark's peers (no libtorch)

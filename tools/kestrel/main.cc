@@ -27,6 +27,8 @@ int main(int argc, char** argv) {
   kestrel::tools::AddRunCommand(app);
   kestrel::tools::AddTestModelCommand(app);
   kestrel::tools::AddSynthCommand(app);
+  kestrel::tools::AddDemoCommand(app);
+  kestrel::tools::AddExperimentsCommand(app);
 
   try {
     app.parse(argc, argv);

@@ -206,6 +206,8 @@ PoseNetImpl::PoseNetImpl(PoseNetOptions options_) : options(options_) {
     lstm_head = register_module(
         "lstm_head", LstmHead(LstmHeadOptions(features).hidden(options.lstm_hidden()).dropout(options.dropout())));
   }
+  position_offset = register_buffer("position_offset", torch::zeros({3}));
+  position_scale = register_buffer("position_scale", torch::ones({1}));
   if (options.aux_heads()) {
     // Scaled with the backbone so that small configurations stay small (width 1: 128, 1024).
     auto aux_options = [&](int64_t in_channels) {
@@ -241,19 +243,37 @@ PoseNetOutput PoseNetImpl::forward(const torch::Tensor& frames) {
   BackboneOutput features = backbone->forward(Dequantize(windows), with_aux);
 
   auto per_window = [&](const PosePrediction& p) -> PosePrediction {
-    return {p.position.view({batch, length, 3}), p.orientation.view({batch, length, 4})};
+    return {position_offset + position_scale * p.position.view({batch, length, 3}),
+            p.orientation.view({batch, length, 4})};
   };
   PoseNetOutput out;
-  if (options.head() == HeadKind::kFc) {
-    out.pose = per_window(fc_head->forward(features.features));
-  } else {
-    out.pose = lstm_head->forward(features.features.view({batch, length, features.features.size(1)}));  // batch may be 0
-  }
+  // The feature count spelled out: a rank's part of a batch may have no window.
+  out.pose = Head(features.features.view({batch, length, features.features.size(1)}));
   if (with_aux) {
     out.aux.push_back(per_window(aux1->forward(features.aux_sources[0])));
     out.aux.push_back(per_window(aux2->forward(features.aux_sources[1])));
   }
   return out;
+}
+
+PosePrediction PoseNetImpl::Head(const torch::Tensor& features) {
+  PosePrediction pose;
+  if (options.head() == HeadKind::kFc) {
+    const PosePrediction p = fc_head->forward(features.flatten(0, 1));
+    pose = {p.position.view({features.size(0), features.size(1), 3}),
+            p.orientation.view({features.size(0), features.size(1), 4})};
+  } else {
+    pose = lstm_head->forward(features);
+  }
+  pose.position = position_offset + position_scale * pose.position;
+  return pose;
+}
+
+void PoseNetImpl::SetPositionFrame(const torch::Tensor& offset, double scale) {
+  TORCH_CHECK(offset.numel() == 3 && scale > 0, "SetPositionFrame: needs 3 offsets and a positive scale");
+  torch::NoGradGuard no_grad;
+  position_offset.copy_(offset.reshape({3}));
+  position_scale.fill_(scale);
 }
 
 int64_t PoseNetImpl::MultiplyAdds() {
