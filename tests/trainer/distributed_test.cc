@@ -28,6 +28,7 @@
 
 #include <torch/torch.h>
 
+#include "tests/support/command.h"
 #include "tests/trainer/test_data.h"
 #include "trainer/data/batch_loader.h"
 #include "trainer/data/dataset.h"
@@ -286,8 +287,8 @@ TEST(DataParallelNetworkTest, TwoRanksOnPartsGiveTheWholeBatchsGradient) {
   const int64_t n = 13;
   const torch::Tensor frames = torch::randint(-128, 128, {n, 1, 64, 64, 3}).to(torch::kChar);
   const torch::Tensor positions = torch::randn({n, 1, 3});
-  const torch::Tensor orientations = torch::nn::functional::normalize(torch::randn({n, 1, 4}),
-                                                                    torch::nn::functional::NormalizeFuncOptions().dim(2));
+  const torch::Tensor orientations =
+      torch::nn::functional::normalize(torch::randn({n, 1, 4}), torch::nn::functional::NormalizeFuncOptions().dim(2));
   const std::vector<int64_t> bounds = {0, 6, 13};
   auto make = [&] {
     torch::manual_seed(7);
@@ -296,7 +297,8 @@ TEST(DataParallelNetworkTest, TwoRanksOnPartsGiveTheWholeBatchsGradient) {
   model::PoseNet whole = make();
   PoseLoss whole_loss(LossOptions(config));
   whole->train();
-  const torch::Tensor whole_total = NetworkLoss(whole_loss, whole->forward(frames), positions, orientations, false, 0).total;
+  const torch::Tensor whole_total =
+      NetworkLoss(whole_loss, whole->forward(frames), positions, orientations, false, 0).total;
   whole_total.backward();
   const double whole_loss_value = whole_total.item<double>();
 
@@ -396,9 +398,15 @@ const fs::path& KitchenFrames() {
 
 // A small network on one thread per process (two processes share this 2-core machine).
 std::vector<std::string> SmallRun(const std::string& learning_rate = "1e-3") {
-  return {"--data",   KitchenFrames().string(), "--format",      "list",        "--input-size", "64",
-          "--width",  "0.25",                   "--fc-features", "64",          "--lr",         learning_rate,
-          "--threads", "1",                     "--workers",     "1",           "--seed",       "5"};
+  return {"--data",        KitchenFrames().string(),
+          "--format",      "list",
+          "--input-size",  "64",
+          "--width",       "0.25",
+          "--fc-features", "64",
+          "--lr",          learning_rate,
+          "--threads",     "1",
+          "--workers",     "1",
+          "--seed",        "5"};
 }
 
 std::vector<std::string> Join(std::vector<std::string> a, const std::vector<std::string>& b) {
@@ -422,7 +430,8 @@ int FreePort() {
   return ntohs(address.sin_port);
 }
 
-// One `kestrel train` process; its stdout and stderr go to `log`.
+// One `kestrel train` process, started without waiting for it (test_support::RunCommand waits,
+// and a group needs its ranks running at once, or a rank to kill); stdout and stderr go to `log`.
 struct Process {
   pid_t pid = -1;
   fs::path log;
@@ -438,9 +447,7 @@ struct Process {
 
 Process Start(const std::vector<std::string>& train_args, const std::map<std::string, std::string>& variables,
               const fs::path& log) {
-  const char* bin = std::getenv("KESTREL_BIN_DIR");
-  EXPECT_NE(bin, nullptr) << "KESTREL_BIN_DIR is not set (run through ctest)";
-  std::vector<std::string> args = {(fs::path(bin ? bin : ".") / "kestrel").string(), "train"};
+  std::vector<std::string> args = {test_support::BinaryPath("kestrel"), "train"};
   args.insert(args.end(), train_args.begin(), train_args.end());
   std::vector<char*> argv;
   for (std::string& a : args) argv.push_back(a.data());
@@ -498,12 +505,13 @@ void RunGroup(const std::vector<std::string>& args, const fs::path& run, const s
               const std::vector<std::string>& rank1_args = {}) {
   const int port = FreePort();
   ASSERT_GT(port, 0);
-  Process root = Start(Join(args, {"--world-size", "2", "--rank", "0", "--master", "127.0.0.1:" + std::to_string(port)}),
-                       {}, TestRoot() / (name + ".rank0.log"));
-  Process other = Start(rank1_args.empty() ? args : rank1_args,
-                        {{"WORLD_SIZE", "2"}, {"RANK", "1"}, {"MASTER_ADDR", "127.0.0.1"},
-                         {"MASTER_PORT", std::to_string(port)}},
-                        TestRoot() / (name + ".rank1.log"));
+  Process root =
+      Start(Join(args, {"--world-size", "2", "--rank", "0", "--master", "127.0.0.1:" + std::to_string(port)}), {},
+            TestRoot() / (name + ".rank0.log"));
+  Process other =
+      Start(rank1_args.empty() ? args : rank1_args,
+            {{"WORLD_SIZE", "2"}, {"RANK", "1"}, {"MASTER_ADDR", "127.0.0.1"}, {"MASTER_PORT", std::to_string(port)}},
+            TestRoot() / (name + ".rank1.log"));
   const bool root_done = WaitFor(&root, kRunSeconds);
   const bool other_done = WaitFor(&other, root_done ? 60 : 1);
   if (!root_done) Kill(&root);
@@ -563,6 +571,7 @@ struct EqualityCase {
   std::vector<std::string> flags;
   int64_t steps;
 };
+void PrintTo(const EqualityCase& c, std::ostream* out) { *out << c.name; }
 
 class GroupEqualsOneProcessTest : public ::testing::TestWithParam<EqualityCase> {};
 
@@ -573,8 +582,7 @@ TEST_P(GroupEqualsOneProcessTest, ParametersAfterKStepsEqualThoseOfOneProcessOnT
   // relative ends 6 steps 54% of the update away). Comparable in float: dropout off (its masks
   // are per rank), one epoch, and Adam with a large epsilon (a plain gradient step of
   // lr / eps = 1e-5, which does not amplify rounding). docs/distributed.md has the figures.
-  const std::vector<std::string> args =
-      Join(SmallRun("0.01"), Join(c.flags, {"--dropout", "0", "--adam-eps", "1000"}));
+  const std::vector<std::string> args = Join(SmallRun("0.01"), Join(c.flags, {"--dropout", "0", "--adam-eps", "1000"}));
   const fs::path single = FreshDir(std::string(c.name) + "_single");
   const fs::path group = FreshDir(std::string(c.name) + "_group");
   const fs::path rank1_out = FreshDir(std::string(c.name) + "_rank1");
@@ -635,14 +643,13 @@ TEST_P(GroupEqualsOneProcessTest, ParametersAfterKStepsEqualThoseOfOneProcessOnT
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Configurations, GroupEqualsOneProcessTest,
-    ::testing::Values(
-        // 16 samples in batches of 10 and 6: parts of 5 and 3.
-        EqualityCase{"fc_one_epoch", {"--batch", "10", "--epochs", "1"}, 2},
-        // 16 samples in batches of 15 and 1: rank 0's part of the second batch is empty.
-        EqualityCase{"fc_empty_part", {"--batch", "15", "--epochs", "1"}, 2}),
-    [](const auto& info) { return std::string(info.param.name); });
+INSTANTIATE_TEST_SUITE_P(Configurations, GroupEqualsOneProcessTest,
+                         ::testing::Values(
+                             // 16 samples in batches of 10 and 6: parts of 5 and 3.
+                             EqualityCase{"fc_one_epoch", {"--batch", "10", "--epochs", "1"}, 2},
+                             // 16 samples in batches of 15 and 1: rank 0's part of the second batch is empty.
+                             EqualityCase{"fc_empty_part", {"--batch", "15", "--epochs", "1"}, 2}),
+                         [](const auto& info) { return std::string(info.param.name); });
 
 TEST(GroupResumeTest, ResumedGroupEqualsUninterruptedGroup) {
   // Every random draw: dropout (per rank and step), rotations, shuffling; auxiliary heads.

@@ -90,8 +90,8 @@ torch::Tensor SynchronisedBatchNorm(torch::nn::BatchNorm2dImpl& bn, const torch:
   {
     torch::NoGradGuard no_grad;
     const torch::Tensor values = x.detach().to(torch::kDouble);
-    torch::Tensor sums = torch::cat({values.sum(kNHW), torch::full({1}, static_cast<double>(x.numel() / channels),
-                                                                  values.options())});
+    torch::Tensor sums =
+        torch::cat({values.sum(kNHW), torch::full({1}, static_cast<double>(x.numel() / channels), values.options())});
     group.SumInPlace(sums);
     count = sums[channels].item<double>();
     mean = sums.slice(0, 0, channels) / count;

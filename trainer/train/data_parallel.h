@@ -28,8 +28,8 @@
 #include <cstdint>
 #include <vector>
 
-#include <nlohmann/json.hpp>
 #include <torch/torch.h>
+#include <nlohmann/json.hpp>
 
 #include "trainer/eval/metrics.h"
 #include "trainer/model/posenet.h"

@@ -34,8 +34,7 @@ class TrainingGroup;
 // sum is exact): every rank returns every pose.
 std::vector<geometry::CameraPose> PredictPoses(model::PoseNet& model, const data::Dataset& dataset,
                                                const TrainConfig& config, const torch::Device& device,
-                                               const std::string& progress_label = "",
-                                               TrainingGroup* group = nullptr);
+                                               const std::string& progress_label = "", TrainingGroup* group = nullptr);
 
 }  // namespace kestrel::train
 

@@ -188,9 +188,9 @@ void Session::Prepare() {
   parameters_ = model_->parameters();
   for (const torch::Tensor& p : loss_->parameters()) parameters_.push_back(p);
   optimizer_ = std::make_unique<torch::optim::Adam>(parameters_, torch::optim::AdamOptions(config_.learning_rate)
-                                                                    .betas({config_.adam_beta1, config_.adam_beta2})
-                                                                    .eps(config_.adam_eps)
-                                                                    .weight_decay(config_.weight_decay));
+                                                                     .betas({config_.adam_beta1, config_.adam_beta2})
+                                                                     .eps(config_.adam_eps)
+                                                                     .weight_decay(config_.weight_decay));
   if (resume_ && IsRoot()) {
     state_ = LoadCheckpoint(CheckpointPath(run_dir_), model_, &loss_, optimizer_.get(), engine_.device);
     log_.Load(state_.epoch);
@@ -501,9 +501,9 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, con
   }
   // Only rank 0 reads the run directory; the others get its configuration and state.
   TrainingGroup group(distributed);
-  const TrainConfig own = group.is_root() ? ApplyJson(ReadCheckpointConfig(CheckpointPath(run_dir)), overrides,
-                                                      "--resume overrides")
-                                          : TrainConfig{};
+  const TrainConfig own =
+      group.is_root() ? ApplyJson(ReadCheckpointConfig(CheckpointPath(run_dir)), overrides, "--resume overrides")
+                      : TrainConfig{};
   return RunInGroup(group, AgreeOnConfig(group, own, overrides), run_dir, /*resume=*/true);
 }
 

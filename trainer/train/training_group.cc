@@ -34,9 +34,7 @@ std::string Reason(const std::exception& e) {
   return text.substr(0, text.find('\n'));
 }
 
-bool IsLoopback(const std::string& host) {
-  return host == "localhost" || host.rfind("127.", 0) == 0 || host == "::1";
-}
+bool IsLoopback(const std::string& host) { return host == "localhost" || host.rfind("127.", 0) == 0 || host == "::1"; }
 
 // The interface Gloo's connections use: GLOO_SOCKET_IFNAME (torch's variable) when set, the
 // loopback interface when the whole group runs on this machine, else the address this
@@ -74,8 +72,7 @@ TrainingGroup::TrainingGroup(const DistributedSettings& settings) : settings_(se
     if (is_root()) {
       throw std::runtime_error(Name() + ": the rendezvous on port " + std::to_string(settings_.master_port) +
                                " failed (port in use, or not all " + std::to_string(settings_.world_size) +
-                               " processes joined within " + std::to_string(settings_.timeout_s) +
-                               " s): " + Reason(e));
+                               " processes joined within " + std::to_string(settings_.timeout_s) + " s): " + Reason(e));
     }
     throw std::runtime_error(Name() + ": cannot join rank 0's rendezvous at " + address + " within " +
                              std::to_string(settings_.timeout_s) +
@@ -146,8 +143,9 @@ void TrainingGroup::Start([[maybe_unused]] const torch::Device& device) {  // un
           c10::make_intrusive<c10d::ProcessGroupNCCL>(impl_->store, rank(), world_size(), std::move(options));
       collective_device_ = device;
 #else
-      throw std::invalid_argument("this build has no NCCL (build against a CUDA libtorch with NCCL; see "
-                                  "docs/distributed.md)");
+      throw std::invalid_argument(
+          "this build has no NCCL (build against a CUDA libtorch with NCCL; see "
+          "docs/distributed.md)");
 #endif
     } else {
       auto options = c10d::ProcessGroupGloo::Options::create(Milliseconds(settings_.timeout_s));
@@ -159,9 +157,9 @@ void TrainingGroup::Start([[maybe_unused]] const torch::Device& device) {  // un
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(Name() + ": " + e.what());
   } catch (const std::exception& e) {
-    throw std::runtime_error(Name() + ": cannot connect the " + backend + " process group (a process stopped, or " +
-                             "the machines cannot reach each other: GLOO_SOCKET_IFNAME picks the interface): " +
-                             Reason(e));
+    throw std::runtime_error(
+        Name() + ": cannot connect the " + backend + " process group (a process stopped, or " +
+        "the machines cannot reach each other: GLOO_SOCKET_IFNAME picks the interface): " + Reason(e));
   }
   backend_ = backend;
 }
