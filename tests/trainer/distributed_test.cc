@@ -1,7 +1,7 @@
 // Data-parallel training (trainer/train/data_parallel.h): the settings, the sharded loader, and
 // groups of two `kestrel train` processes on 127.0.0.1 (run as a user runs them, through
-// KESTREL_BIN_DIR): after K steps the group's parameters equal those of one process trained on
-// the same (whole) batches; a group resumes exactly; settings that differ from rank 0's stop
+// KESTREL_BIN_DIR): after an epoch the group's parameters equal those of one process trained
+// on the same (whole) batches to float tolerance; a group resumes exactly; settings that differ from rank 0's stop
 // the group; a killed or stopped rank makes the other one exit with a message in bounded time.
 //
 // The data: 16 frames of 7scenes-redkitchen seq-01 for training, 8 others for the test split,

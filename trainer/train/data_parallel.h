@@ -11,8 +11,8 @@
 //   sx + sq, so sum_r (n_r / n) L_r is the whole batch's loss and the sum of the gradients its
 //   gradient. Every rank then takes the same Adam step: parameters stay equal on all ranks.
 // - BatchNorm: synchronised. A training forward normalises with the mean and variance over the
-//   whole batch, every rank's part (one all-reduce of per-channel sums per layer, and one in
-//   the backward pass), and every rank updates its running statistics with them: the same
+//   whole batch, every rank's part (two all-reduces of per-channel sums per layer forward, one
+//   backward), and every rank updates its running statistics with them: the same
 //   statistics as one process's BatchNorm over the whole batch, and the same buffers on all
 //   ranks. (PyTorch's DistributedDataParallel keeps per-rank statistics unless SyncBatchNorm is
 //   asked for; per-rank statistics would make the result depend on the world size.)
