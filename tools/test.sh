@@ -23,6 +23,11 @@ step "release build (build/)"
 cmake --preset release
 cmake --build --preset release
 done_step
+step "ONNX Runtime for the peer cross-check tests (bench/peers/node_modules, npm registry)"
+if [ ! -d bench/peers/node_modules/onnxruntime-node ]; then
+  (cd bench/peers && ONNXRUNTIME_NODE_INSTALL_CUDA=skip ONNXRUNTIME_NODE_INSTALL=skip npm ci --no-audit --no-fund)
+fi
+done_step
 step "tests (build/)"
 ctest --preset release
 done_step

@@ -160,10 +160,11 @@ void FuzzModel(const uint8_t* data, size_t size) {
   for (HeadMode mode : {HeadMode::kSlidingWindow, HeadMode::kCarriedState}) {
     SessionOptions options;
     options.head_mode = mode;
+    options.kernels = kernels::KernelChoice::kReference;
     Outputs reference;
     if (!RunSession(model, options, &reference)) continue;
     if (!have_optimised) continue;
-    options.kernels = optimised;
+    options.kernels = kernels::KernelChoice::kAuto;
     Outputs fast;
     FUZZ_CHECK(RunSession(model, options, &fast), "the optimised session did not run");
     for (size_t i = 0; i < reference.poses.size(); ++i) {
