@@ -456,7 +456,7 @@ std::array<int64_t, 4> NormaliseQuaternion(const std::array<int64_t, 4>& q) {
   const auto norm = static_cast<int64_t>(sum - root * root > root ? root + 1 : root);
   std::array<int64_t, 4> out;
   for (int i = 0; i < 4; ++i) {
-    const __int128 n = static_cast<__int128>(b[i]) << 30;
+    const __int128 n = static_cast<__int128>(b[i]) * (__int128{1} << 30);  // b * 2^30 (a shift of a negative is UB)
     const __int128 magnitude = ((n < 0 ? -n : n) * 2 + norm) / (2 * static_cast<__int128>(norm));
     out[i] = static_cast<int64_t>(n < 0 ? -magnitude : magnitude);
   }
