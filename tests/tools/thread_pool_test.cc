@@ -55,6 +55,26 @@ TEST(ThreadPoolTest, UsesSeveralThreads) {
   EXPECT_EQ(c.threads.size(), 2u);
 }
 
+// The caller owns the first share of the indices and starts on it at once, so consecutive calls
+// give it the same memory (kernels number their tasks by rows). The worker would have to run its
+// whole share (32 tasks of 100 us) before it could take task 0.
+void RecordThread(void* context, int32_t index) {
+  auto& threads = *static_cast<std::vector<std::thread::id>*>(context);
+  threads[size_t(index)] = std::this_thread::get_id();
+  const auto until = std::chrono::steady_clock::now() + std::chrono::microseconds(100);
+  while (std::chrono::steady_clock::now() < until) {
+  }
+}
+
+TEST(ThreadPoolTest, CallerStartsOnTheFirstShare) {
+  ThreadPool pool(2);
+  for (int repeat = 0; repeat < 20; ++repeat) {
+    std::vector<std::thread::id> threads(64);
+    pool.ParallelFor(64, &RecordThread, &threads);
+    ASSERT_EQ(threads[0], std::this_thread::get_id()) << repeat;
+  }
+}
+
 TEST(ThreadPoolTest, RejectsNoThreads) { EXPECT_THROW(ThreadPool(0), std::invalid_argument); }
 
 }  // namespace

@@ -14,8 +14,10 @@ constexpr std::chrono::microseconds kSpinBeforeSleep{500};
 
 ThreadPool::ThreadPool(int32_t threads) {
   if (threads < 1) throw std::invalid_argument("ThreadPool: threads must be >= 1, got " + std::to_string(threads));
+  next_.assign(static_cast<size_t>(threads), 0);
+  end_.assign(static_cast<size_t>(threads), 0);
   workers_.reserve(static_cast<size_t>(threads - 1));
-  for (int32_t i = 1; i < threads; ++i) workers_.emplace_back([this] { WorkerLoop(); });
+  for (int32_t slot = 1; slot < threads; ++slot) workers_.emplace_back([this, slot] { WorkerLoop(slot); });
 }
 
 ThreadPool::~ThreadPool() {
@@ -39,26 +41,35 @@ void ThreadPool::ParallelFor(int32_t count, Task task, void* context) {
     generation = generation_.load(std::memory_order_relaxed) + 1;
     task_ = task;
     context_ = context;
-    count_ = count;
-    next_ = 0;
+    const int64_t slots = static_cast<int64_t>(next_.size());
+    for (int64_t s = 0; s < slots; ++s) {
+      next_[size_t(s)] = static_cast<int32_t>(count * s / slots);
+      end_[size_t(s)] = static_cast<int32_t>(count * (s + 1) / slots);
+    }
     unfinished_.store(count, std::memory_order_relaxed);
     generation_.store(generation, std::memory_order_release);
   }
   wake_.notify_all();
-  RunTasks(generation);
+  RunTasks(generation, 0);
   while (unfinished_.load(std::memory_order_acquire) != 0) std::this_thread::yield();
 }
 
-void ThreadPool::RunTasks(uint32_t generation) {
+void ThreadPool::RunTasks(uint32_t generation, int32_t slot) {
+  const int32_t slots = static_cast<int32_t>(next_.size());
   for (;;) {
     Task task = nullptr;
     void* context = nullptr;
-    int32_t index = 0;
+    int32_t index = -1;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       // A worker that arrives after its job finished finds a newer generation (or no task left).
-      if (generation_.load(std::memory_order_relaxed) != generation || next_ >= count_) return;
-      index = next_++;
+      if (generation_.load(std::memory_order_relaxed) != generation) return;
+      // Its own share first, then the others' in turn.
+      for (int32_t i = 0; i < slots && index < 0; ++i) {
+        const size_t s = static_cast<size_t>((slot + i) % slots);
+        if (next_[s] < end_[s]) index = next_[s]++;
+      }
+      if (index < 0) return;
       task = task_;
       context = context_;
     }
@@ -67,7 +78,7 @@ void ThreadPool::RunTasks(uint32_t generation) {
   }
 }
 
-void ThreadPool::WorkerLoop() {
+void ThreadPool::WorkerLoop(int32_t slot) {
   uint32_t seen = 0;
   for (;;) {
     const auto spin_until = std::chrono::steady_clock::now() + kSpinBeforeSleep;
@@ -83,7 +94,7 @@ void ThreadPool::WorkerLoop() {
       generation = generation_.load(std::memory_order_acquire);
     }
     seen = generation;
-    RunTasks(generation);
+    RunTasks(generation, slot);
   }
 }
 

@@ -1,9 +1,14 @@
 // ThreadPool: the host's kestrel::WorkerPool, built on std::thread, for the tools, tests and
 // benchmarks (the runtime itself never creates threads; kestrel/worker_pool.h).
 //
-// thread_count() - 1 worker threads plus the caller share each ParallelFor's tasks, claiming them
-// one at a time under a mutex (a few tens of claims per operator). Between calls the workers spin
-// for a short while (operators follow each other within microseconds), then sleep until the next.
+// thread_count() - 1 worker threads plus the caller share each ParallelFor's tasks. Each thread
+// owns a contiguous share of the task indices (the caller the first) and runs it in order, then
+// takes what is left of the others' shares, one task at a time under a mutex (a few tens of claims
+// per operator). Kernels number their tasks so that neighbouring indices touch neighbouring
+// memory (rows of an image), so consecutive operators give each thread the data it has just
+// written in its own cache; the stealing keeps a thread that was held up by something else on its
+// core from holding the others up. Between calls the workers spin for a short while (operators
+// follow each other within microseconds), then sleep until the next.
 #ifndef KESTREL_TOOLS_THREAD_POOL_THREAD_POOL_H_
 #define KESTREL_TOOLS_THREAD_POOL_THREAD_POOL_H_
 
@@ -30,9 +35,9 @@ class ThreadPool final : public WorkerPool {
   int32_t thread_count() const override { return static_cast<int32_t>(workers_.size()) + 1; }
 
  private:
-  void WorkerLoop();
-  // Runs tasks of job `generation` until none is left to claim.
-  void RunTasks(uint32_t generation);
+  void WorkerLoop(int32_t slot);
+  // Runs tasks of job `generation`, slot `slot`'s share first, until none is left to claim.
+  void RunTasks(uint32_t generation, int32_t slot);
 
   std::vector<std::thread> workers_;
   std::mutex mutex_;
@@ -42,8 +47,10 @@ class ThreadPool final : public WorkerPool {
   std::atomic<uint32_t> generation_{0};
   Task task_ = nullptr;
   void* context_ = nullptr;
-  int32_t count_ = 0;
-  int32_t next_ = 0;
+  // Per thread slot (0: the caller, i: worker i - 1): the next unclaimed task of its share and the
+  // end of the share.
+  std::vector<int32_t> next_;
+  std::vector<int32_t> end_;
   // Tasks of the current job not finished yet; ParallelFor returns when it reaches 0.
   std::atomic<int32_t> unfinished_{0};
 };
