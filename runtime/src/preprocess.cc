@@ -44,27 +44,34 @@ Tap ComputeTap(int32_t index, int32_t crop, int32_t source, int32_t resized) {
   return tap;
 }
 
-// Per-pixel colour mapping into the network's channel order. Returns channel `c` of the pixel
-// at `p` for a frame of `format`, as the network with `order` expects it.
-inline int32_t Channel(const uint8_t* p, PixelFormat format, ChannelOrder order, int c) {
-  switch (order) {
-    case ChannelOrder::kGray:
-      if (format == PixelFormat::kGray8) return p[0];
-      {
-        const int32_t r = format == PixelFormat::kRgb888 ? p[0] : p[2];
-        const int32_t b = format == PixelFormat::kRgb888 ? p[2] : p[0];
-        return (77 * r + 150 * p[1] + 29 * b + 128) >> 8;
-      }
-    case ChannelOrder::kRgb:
-    case ChannelOrder::kBgr:
-      if (format == PixelFormat::kGray8) return p[0];
-      {
-        const bool frame_is_rgb = format == PixelFormat::kRgb888;
-        const bool network_is_rgb = order == ChannelOrder::kRgb;
-        return p[frame_is_rgb == network_is_rgb ? c : 2 - c];
-      }
+// Where a pixel's channels come from, fixed once per frame so that the inner loop has no
+// branches: a colour network reads byte index[c] of each source pixel (all 0 for a gray frame);
+// a gray network of a colour frame computes Y = (77 R + 150 G + 29 B + 128) >> 8 from the bytes
+// index[0] (R), 1 (G) and index[2] (B).
+struct ChannelSource {
+  int index[3];
+};
+
+ChannelSource SourceOf(PixelFormat format, ChannelOrder order) {
+  ChannelSource s{{0, 0, 0}};
+  if (format == PixelFormat::kGray8) return s;
+  const bool frame_is_rgb = format == PixelFormat::kRgb888;
+  if (order == ChannelOrder::kGray) {
+    s.index[0] = frame_is_rgb ? 0 : 2;
+    s.index[1] = 1;
+    s.index[2] = frame_is_rgb ? 2 : 0;
+    return s;
   }
-  return 0;
+  const bool network_is_rgb = order == ChannelOrder::kRgb;
+  for (int c = 0; c < 3; ++c) s.index[c] = frame_is_rgb == network_is_rgb ? c : 2 - c;
+  return s;
+}
+
+// Channel c of the pixel at p: kLuma for a gray network of a colour frame.
+template <bool kLuma>
+inline int32_t Sample(const uint8_t* p, const ChannelSource& s, int c) {
+  if (kLuma) return (77 * p[s.index[0]] + 150 * p[s.index[1]] + 29 * p[s.index[2]] + 128) >> 8;
+  return p[s.index[c]];
 }
 
 Status CheckFrame(const Frame& frame) {
@@ -121,6 +128,72 @@ Status CheckTransform(const InputTransform& transform) {
   return Status::Ok();
 }
 
+// One frame's resampling, cut into tasks of whole output rows.
+struct ResampleJob {
+  const Frame* frame = nullptr;
+  const InputTransform* transform = nullptr;
+  ChannelSource source;
+  int32_t crop_x = 0, crop_y = 0;
+  int32_t resized_width = 0, resized_height = 0;
+  int8_t* out = nullptr;
+  int32_t row_parts = 1;
+};
+
+// Output columns whose taps a task computes at a time (on the stack), for all its rows.
+constexpr int32_t kColumnChunk = 256;
+// Below this many output values a frame is resampled on the calling thread.
+constexpr int64_t kMinParallelValues = int64_t{1} << 15;
+// Row tasks per thread: a thread held up elsewhere does not hold the frame up.
+constexpr int32_t kTasksPerThread = 4;
+
+// Output rows of task `part` (steps 2 to 4 of preprocess.h), for kChannels output channels.
+template <bool kLuma, int kChannels>
+void ResampleTask(void* context, int32_t part) {
+  const ResampleJob& job = *static_cast<const ResampleJob*>(context);
+  const Frame& frame = *job.frame;
+  const InputTransform& transform = *job.transform;
+  const int64_t bpp = BytesPerPixel(frame.format);
+  const int32_t y_begin = static_cast<int32_t>(int64_t{transform.height} * part / job.row_parts);
+  const int32_t y_end = static_cast<int32_t>(int64_t{transform.height} * (part + 1) / job.row_parts);
+  int64_t multiplier[kChannels], offset[kChannels];
+  for (int c = 0; c < kChannels; ++c) {
+    multiplier[c] = transform.pixel_multiplier_q16[c];
+    offset[c] = int64_t{transform.pixel_offset_q16[c]} * (int64_t{1} << kPixelFractionBits);
+  }
+  Tap columns[kColumnChunk];
+  for (int32_t x_begin = 0; x_begin < transform.width; x_begin += kColumnChunk) {
+    const int32_t x_count = transform.width - x_begin < kColumnChunk ? transform.width - x_begin : kColumnChunk;
+    for (int32_t i = 0; i < x_count; ++i) {
+      columns[i] = ComputeTap(x_begin + i, job.crop_x, frame.width, job.resized_width);
+    }
+    for (int32_t y = y_begin; y < y_end; ++y) {
+      const Tap ty = ComputeTap(y, job.crop_y, frame.height, job.resized_height);
+      const uint8_t* row0 = frame.pixels + size_t(ty.first) * size_t(frame.stride_bytes);
+      const uint8_t* row1 = frame.pixels + size_t(ty.second) * size_t(frame.stride_bytes);
+      const int32_t wy1 = ty.weight_second;
+      const int32_t wy0 = kWeightOne - wy1;
+      int8_t* dst = job.out + (int64_t{y} * transform.width + x_begin) * kChannels;
+      for (int32_t i = 0; i < x_count; ++i, dst += kChannels) {
+        const Tap& tx = columns[i];
+        const int32_t wx1 = tx.weight_second;
+        const int32_t wx0 = kWeightOne - wx1;
+        const uint8_t* p00 = row0 + tx.first * bpp;
+        const uint8_t* p01 = row0 + tx.second * bpp;
+        const uint8_t* p10 = row1 + tx.first * bpp;
+        const uint8_t* p11 = row1 + tx.second * bpp;
+        for (int c = 0; c < kChannels; ++c) {
+          const int32_t top = Sample<kLuma>(p00, job.source, c) * wx0 + Sample<kLuma>(p01, job.source, c) * wx1;
+          const int32_t bottom = Sample<kLuma>(p10, job.source, c) * wx0 + Sample<kLuma>(p11, job.source, c) * wx1;
+          const int64_t p = int64_t{top} * wy0 + int64_t{bottom} * wy1;  // Q22
+          int64_t q = RoundingDivideByPowerOfTwo(p * multiplier[c] + offset[c], kTotalShift);
+          q = q < -128 ? -128 : (q > 127 ? 127 : q);
+          dst[c] = static_cast<int8_t>(q);
+        }
+      }
+    }
+  }
+}
+
 }  // namespace
 
 int BytesPerPixel(PixelFormat format) { return format == PixelFormat::kGray8 ? 1 : 3; }
@@ -152,7 +225,8 @@ Status ResizedSize(const Frame& frame, const InputTransform& transform, int32_t*
   return Status::Ok();
 }
 
-Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffset crop, int8_t* out, size_t out_size) {
+Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffset crop, int8_t* out, size_t out_size,
+                  WorkerPool* workers) {
   KESTREL_RETURN_IF_ERROR(CheckFrame(frame));
   int32_t resized_width = 0;
   int32_t resized_height = 0;
@@ -179,35 +253,25 @@ Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffse
     }
   }
 
-  const int bpp = BytesPerPixel(frame.format);
-  for (int32_t y = 0; y < transform.height; ++y) {
-    const Tap ty = ComputeTap(y, crop_y, frame.height, resized_height);
-    const uint8_t* row0 = frame.pixels + size_t(ty.first) * size_t(frame.stride_bytes);
-    const uint8_t* row1 = frame.pixels + size_t(ty.second) * size_t(frame.stride_bytes);
-    const int32_t wy1 = ty.weight_second;
-    const int32_t wy0 = kWeightOne - wy1;
-    for (int32_t x = 0; x < transform.width; ++x) {
-      const Tap tx = ComputeTap(x, crop_x, frame.width, resized_width);
-      const int32_t wx1 = tx.weight_second;
-      const int32_t wx0 = kWeightOne - wx1;
-      const uint8_t* p00 = row0 + size_t(tx.first) * bpp;
-      const uint8_t* p01 = row0 + size_t(tx.second) * bpp;
-      const uint8_t* p10 = row1 + size_t(tx.first) * bpp;
-      const uint8_t* p11 = row1 + size_t(tx.second) * bpp;
-      int8_t* dst = out + (size_t(y) * size_t(transform.width) + size_t(x)) * size_t(channels);
-      for (int c = 0; c < channels; ++c) {
-        const int32_t top =
-            Channel(p00, frame.format, transform.order, c) * wx0 + Channel(p01, frame.format, transform.order, c) * wx1;
-        const int32_t bottom =
-            Channel(p10, frame.format, transform.order, c) * wx0 + Channel(p11, frame.format, transform.order, c) * wx1;
-        const int64_t p = int64_t{top} * wy0 + int64_t{bottom} * wy1;  // Q22
-        const int64_t acc = p * transform.pixel_multiplier_q16[c] +
-                            int64_t{transform.pixel_offset_q16[c]} * (int64_t{1} << kPixelFractionBits);
-        int64_t q = RoundingDivideByPowerOfTwo(acc, kTotalShift);
-        q = q < -128 ? -128 : (q > 127 ? 127 : q);
-        dst[c] = static_cast<int8_t>(q);
-      }
-    }
+  ResampleJob job;
+  job.frame = &frame;
+  job.transform = &transform;
+  job.source = SourceOf(frame.format, transform.order);
+  job.crop_x = crop_x;
+  job.crop_y = crop_y;
+  job.resized_width = resized_width;
+  job.resized_height = resized_height;
+  job.out = out;
+  const int64_t values = int64_t{transform.width} * transform.height * channels;
+  const bool luma = transform.order == ChannelOrder::kGray && frame.format != PixelFormat::kGray8;
+  const WorkerPool::Task task =
+      luma ? &ResampleTask<true, 1> : (channels == 3 ? &ResampleTask<false, 3> : &ResampleTask<false, 1>);
+  if (workers == nullptr || workers->thread_count() < 2 || values < kMinParallelValues) {
+    task(&job, 0);
+  } else {
+    const int32_t wanted = workers->thread_count() * kTasksPerThread;
+    job.row_parts = transform.height < wanted ? transform.height : wanted;
+    workers->ParallelFor(job.row_parts, task, &job);
   }
   return Status::Ok();
 }

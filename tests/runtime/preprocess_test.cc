@@ -9,6 +9,8 @@
 #include <random>
 #include <vector>
 
+#include "tools/thread_pool/thread_pool.h"
+
 namespace kestrel {
 namespace {
 
@@ -112,6 +114,83 @@ TEST(Preprocess, MatchesDoubleReferenceWithinOneStep) {
     }
   }
   EXPECT_GT(compared, 10000);
+}
+
+// Steps 2 to 4 of preprocess.h written out once more, value by value, with plain int64 and
+// floor division: the implementation (tap tables, row tasks) must give exactly these bytes.
+int8_t DocumentedValue(const Frame& f, const InputTransform& t, int crop_x, int crop_y, int rw, int rh, int x, int y,
+                       int c) {
+  struct Axis {
+    int first, second, weight;
+  };
+  auto tap = [](int index, int crop, int source, int resized) {
+    int64_t u = (2 * int64_t{index + crop} + 1) * source * 32768 / resized - 32768;
+    u = std::max<int64_t>(u, 0);
+    Axis a{int(u >> 16), int(u >> 16) + 1, int(((u & 0xFFFF) + 16) >> 5)};
+    if (a.first >= source - 1) a = Axis{source - 1, source - 1, 0};
+    return a;
+  };
+  const Axis ax = tap(x, crop_x, f.width, rw), ay = tap(y, crop_y, f.height, rh);
+  auto channel = [&](int px, int py) -> int64_t {
+    const uint8_t* p = f.pixels + size_t(py) * f.stride_bytes + size_t(px) * BytesPerPixel(f.format);
+    if (f.format == PixelFormat::kGray8) return p[0];
+    const bool rgb = f.format == PixelFormat::kRgb888;
+    const int r = rgb ? p[0] : p[2], g = p[1], b = rgb ? p[2] : p[0];
+    if (t.order == ChannelOrder::kGray) return (77 * r + 150 * g + 29 * b + 128) >> 8;
+    const int values[3] = {r, g, b};
+    return t.order == ChannelOrder::kRgb ? values[c] : values[2 - c];
+  };
+  const int64_t p =
+      (2048 - ay.weight) *
+          ((2048 - ax.weight) * channel(ax.first, ay.first) + ax.weight * channel(ax.second, ay.first)) +
+      ay.weight * ((2048 - ax.weight) * channel(ax.first, ay.second) + ax.weight * channel(ax.second, ay.second));
+  const int64_t acc = p * t.pixel_multiplier_q16[c] + int64_t{t.pixel_offset_q16[c]} * (int64_t{1} << 22);
+  // Round half away from zero of acc / 2^38.
+  const int64_t magnitude = ((acc < 0 ? -acc : acc) + (int64_t{1} << 37)) >> 38;
+  return static_cast<int8_t>(std::clamp<int64_t>(acc < 0 ? -magnitude : magnitude, -128, 127));
+}
+
+TEST(Preprocess, EqualsTheDocumentedIntegerFormulaOnAnyThreadCount) {
+  std::mt19937 rng(11);
+  tools::ThreadPool two(2), three(3);
+  const PixelFormat formats[] = {PixelFormat::kRgb888, PixelFormat::kBgr888, PixelFormat::kGray8};
+  const ChannelOrder orders[] = {ChannelOrder::kRgb, ChannelOrder::kBgr, ChannelOrder::kGray};
+  int64_t compared = 0;
+  for (int trial = 0; trial < 18; ++trial) {
+    const PixelFormat format = formats[trial % 3];
+    const ChannelOrder order = orders[(trial / 3) % 3];
+    const bool crop = trial >= 9;
+    // Sizes past the 256-column tap table and frames both larger and smaller than the input.
+    const int fw = std::uniform_int_distribution<int>(100, 700)(rng);
+    const int fh = std::uniform_int_distribution<int>(60, 500)(rng);
+    const int out_w = std::uniform_int_distribution<int>(200, 300)(rng);
+    const int out_h = std::uniform_int_distribution<int>(150, 260)(rng);
+    TestFrame tf = MakeFrame(fw, fh, trial % 4, format, rng);
+    InputTransform t = MakeTransform(out_w, out_h, order, crop ? ResizeMode::kCenterCrop : ResizeMode::kWholeView,
+                                     std::max(out_w, out_h) + trial);
+    int32_t rw = 0, rh = 0;
+    ASSERT_TRUE(ResizedSize(tf.frame, t, &rw, &rh).ok());
+    const int cx = crop ? (rw - out_w) / 2 : 0, cy = crop ? (rh - out_h) / 2 : 0;
+    const int ch = OutputChannels(t);
+    const size_t size = size_t(out_w) * out_h * ch;
+    std::vector<int8_t> one(size), with_two(size), with_three(size);
+    ASSERT_TRUE(Preprocess(tf.frame, t, CropOffset{}, one.data(), size).ok());
+    ASSERT_TRUE(Preprocess(tf.frame, t, CropOffset{}, with_two.data(), size, &two).ok());
+    ASSERT_TRUE(Preprocess(tf.frame, t, CropOffset{}, with_three.data(), size, &three).ok());
+    ASSERT_EQ(one, with_two) << "trial " << trial;
+    ASSERT_EQ(one, with_three) << "trial " << trial;
+    for (int y = 0; y < out_h; ++y) {
+      for (int x = 0; x < out_w; ++x) {
+        for (int c = 0; c < ch; ++c) {
+          ASSERT_EQ(int(one[(size_t(y) * out_w + x) * ch + c]),
+                    int(DocumentedValue(tf.frame, t, cx, cy, rw, rh, x, y, c)))
+              << "trial " << trial << " at (" << x << ", " << y << ", " << c << ")";
+          ++compared;
+        }
+      }
+    }
+  }
+  EXPECT_GT(compared, 1000000);
 }
 
 TEST(Preprocess, SameSizeIsExactCopy) {

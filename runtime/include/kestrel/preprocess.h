@@ -23,6 +23,7 @@
 #include <cstdint>
 
 #include "kestrel/status.h"
+#include "kestrel/worker_pool.h"
 
 namespace kestrel {
 
@@ -74,8 +75,11 @@ constexpr int32_t kMaxImageSide = 32767;
 Status ResizedSize(const Frame& frame, const InputTransform& transform, int32_t* resized_width,
                    int32_t* resized_height);
 
-// Writes height * width * OutputChannels(transform) int8 values, NHWC, into `out`.
-Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffset crop, int8_t* out, size_t out_size);
+// Writes height * width * OutputChannels(transform) int8 values, NHWC, into `out`. With
+// `workers`, tasks of output rows run on its threads; every value is computed the same way
+// whichever thread computes it, so the bytes do not depend on the thread count.
+Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffset crop, int8_t* out, size_t out_size,
+                  WorkerPool* workers = nullptr);
 
 }  // namespace kestrel
 
