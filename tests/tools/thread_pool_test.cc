@@ -48,6 +48,25 @@ TEST(ThreadPoolTest, EveryTaskRunsOnce) {
   }
 }
 
+// Thousands of jobs of instant tasks back to back: workers still finishing one job while the
+// next is published must neither take a task of the new job with the old one's context nor lose
+// one (which would hang ParallelFor).
+void CountOnly(void* context, int32_t index) {
+  static_cast<std::vector<std::atomic<int32_t>>*>(context)->at(size_t(index)).fetch_add(1);
+}
+
+TEST(ThreadPoolTest, ManyShortJobsInARow) {
+  for (const int32_t threads : {2, 3, 4}) {
+    ThreadPool pool(threads);
+    for (int job = 0; job < 20000; ++job) {
+      const int32_t count = 2 + job % 19;
+      std::vector<std::atomic<int32_t>> runs(static_cast<size_t>(count));
+      pool.ParallelFor(count, &CountOnly, &runs);
+      for (int32_t i = 0; i < count; ++i) ASSERT_EQ(runs[size_t(i)].load(), 1) << threads << " job " << job;
+    }
+  }
+}
+
 TEST(ThreadPoolTest, UsesSeveralThreads) {
   ThreadPool pool(2);
   Counts c(400);
@@ -56,22 +75,33 @@ TEST(ThreadPoolTest, UsesSeveralThreads) {
 }
 
 // The caller owns the first share of the indices and starts on it at once, so consecutive calls
-// give it the same memory (kernels number their tasks by rows). The worker would have to run its
-// whole share (32 tasks of 100 us) before it could take task 0.
-void RecordThread(void* context, int32_t index) {
-  auto& threads = *static_cast<std::vector<std::thread::id>*>(context);
-  threads[size_t(index)] = std::this_thread::get_id();
-  const auto until = std::chrono::steady_clock::now() + std::chrono::microseconds(100);
-  while (std::chrono::steady_clock::now() < until) {
+// give it the same memory (kernels number their tasks by rows). The workers' tasks wait until the
+// caller has begun, so a worker can never finish its own share and take task 0 first.
+struct FirstShare {
+  std::thread::id caller = std::this_thread::get_id();
+  std::atomic<bool> caller_began{false};
+  std::atomic<int32_t> caller_first{-1};
+};
+
+void RecordFirstShare(void* context, int32_t index) {
+  auto& c = *static_cast<FirstShare*>(context);
+  if (std::this_thread::get_id() == c.caller) {
+    int32_t none = -1;
+    c.caller_first.compare_exchange_strong(none, index);
+    c.caller_began.store(true);
+  } else {
+    while (!c.caller_began.load()) std::this_thread::yield();
   }
 }
 
 TEST(ThreadPoolTest, CallerStartsOnTheFirstShare) {
-  ThreadPool pool(2);
-  for (int repeat = 0; repeat < 20; ++repeat) {
-    std::vector<std::thread::id> threads(64);
-    pool.ParallelFor(64, &RecordThread, &threads);
-    ASSERT_EQ(threads[0], std::this_thread::get_id()) << repeat;
+  for (const int32_t threads : {2, 3}) {
+    ThreadPool pool(threads);
+    for (int repeat = 0; repeat < 50; ++repeat) {
+      FirstShare c;
+      pool.ParallelFor(12, &RecordFirstShare, &c);
+      ASSERT_EQ(c.caller_first.load(), 0) << threads << " threads, repeat " << repeat;
+    }
   }
 }
 

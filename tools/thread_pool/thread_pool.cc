@@ -4,18 +4,37 @@
 #include <stdexcept>
 #include <string>
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+
 namespace kestrel::tools {
 namespace {
 
 // How long an idle worker spins before it sleeps: longer than the gap between two operators.
 constexpr std::chrono::microseconds kSpinBeforeSleep{500};
+// How many pause steps the caller waits for the others' last tasks before it yields its core.
+constexpr int kSpinsBeforeYield = 1 << 14;
+
+// A polite busy-wait step: tells the core (and its hyper-thread sibling) that this is a spin.
+inline void CpuRelax() {
+#if defined(__x86_64__) || defined(__i386__)
+  _mm_pause();
+#elif defined(__aarch64__)
+  asm volatile("yield");
+#else
+  std::this_thread::yield();
+#endif
+}
+
+uint64_t ClaimWord(uint32_t generation, int32_t index) {
+  return (uint64_t{generation} << 32) | static_cast<uint32_t>(index);
+}
 
 }  // namespace
 
-ThreadPool::ThreadPool(int32_t threads) {
+ThreadPool::ThreadPool(int32_t threads) : shares_(new Share[threads < 1 ? 1 : threads]) {
   if (threads < 1) throw std::invalid_argument("ThreadPool: threads must be >= 1, got " + std::to_string(threads));
-  next_.assign(static_cast<size_t>(threads), 0);
-  end_.assign(static_cast<size_t>(threads), 0);
   workers_.reserve(static_cast<size_t>(threads - 1));
   for (int32_t slot = 1; slot < threads; ++slot) workers_.emplace_back([this, slot] { WorkerLoop(slot); });
 }
@@ -23,7 +42,7 @@ ThreadPool::ThreadPool(int32_t threads) {
 ThreadPool::~ThreadPool() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    stop_ = true;
+    stop_.store(true);
   }
   wake_.notify_all();
   for (std::thread& worker : workers_) worker.join();
@@ -35,62 +54,96 @@ void ThreadPool::ParallelFor(int32_t count, Task task, void* context) {
     for (int32_t i = 0; i < count; ++i) task(context, i);
     return;
   }
-  uint32_t generation = 0;
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    generation = generation_.load(std::memory_order_relaxed) + 1;
-    task_ = task;
-    context_ = context;
-    const int64_t slots = static_cast<int64_t>(next_.size());
-    for (int64_t s = 0; s < slots; ++s) {
-      next_[size_t(s)] = static_cast<int32_t>(count * s / slots);
-      end_[size_t(s)] = static_cast<int32_t>(count * (s + 1) / slots);
-    }
-    unfinished_.store(count, std::memory_order_relaxed);
-    generation_.store(generation, std::memory_order_release);
+  // The previous job has finished (ParallelFor returned), so no task of it can still be claimed:
+  // the fields can be rewritten. A worker that still holds the old generation fails its claims.
+  const uint32_t generation = generation_.load(std::memory_order_relaxed) + 1;
+  task_.store(task, std::memory_order_relaxed);
+  context_.store(context, std::memory_order_relaxed);
+  unfinished_.store(count, std::memory_order_relaxed);
+  const int64_t slots = thread_count();
+  for (int64_t s = 0; s < slots; ++s) {
+    // The claim word first, then the end (release): a worker that still holds the old generation
+    // and reads the new end (acquire, in Claim) then finds the claim word changed.
+    shares_[s].claim.store(ClaimWord(generation, static_cast<int32_t>(count * s / slots)), std::memory_order_relaxed);
+    shares_[s].end.store(static_cast<int32_t>(count * (s + 1) / slots), std::memory_order_release);
   }
-  wake_.notify_all();
+  generation_.store(generation, std::memory_order_seq_cst);  // publishes everything above
+  if (sleepers_.load(std::memory_order_seq_cst) > 0) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    wake_.notify_all();
+  }
   RunTasks(generation, 0);
-  while (unfinished_.load(std::memory_order_acquire) != 0) std::this_thread::yield();
+  // The others' last tasks: spin briefly, then give the core away (a worker may have lost its).
+  for (int spins = 0; unfinished_.load(std::memory_order_acquire) != 0; ++spins) {
+    if (spins < kSpinsBeforeYield) {
+      CpuRelax();
+    } else {
+      std::this_thread::yield();
+    }
+  }
+}
+
+bool ThreadPool::Claim(uint32_t generation, int32_t slot, int32_t* index) {
+  Share& share = shares_[slot];
+  uint64_t word = share.claim.load(std::memory_order_relaxed);
+  for (;;) {
+    if (static_cast<uint32_t>(word >> 32) != generation) return false;
+    const int32_t next = static_cast<int32_t>(static_cast<uint32_t>(word));
+    // If this is a newer job's end, its claim word was stored before it (see ParallelFor), so
+    // the compare-and-swap below fails.
+    if (next >= share.end.load(std::memory_order_acquire)) return false;
+    if (share.claim.compare_exchange_weak(word, word + 1, std::memory_order_acquire, std::memory_order_relaxed)) {
+      *index = next;
+      return true;
+    }
+  }
 }
 
 void ThreadPool::RunTasks(uint32_t generation, int32_t slot) {
-  const int32_t slots = static_cast<int32_t>(next_.size());
-  for (;;) {
-    Task task = nullptr;
-    void* context = nullptr;
-    int32_t index = -1;
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      // A worker that arrives after its job finished finds a newer generation (or no task left).
-      if (generation_.load(std::memory_order_relaxed) != generation) return;
-      // Its own share first, then the others' in turn.
-      for (int32_t i = 0; i < slots && index < 0; ++i) {
-        const size_t s = static_cast<size_t>((slot + i) % slots);
-        if (next_[s] < end_[s]) index = next_[s]++;
-      }
-      if (index < 0) return;
-      task = task_;
-      context = context_;
+  // Read after the generation was acquired; valid for as long as claims of it succeed.
+  const Task task = task_.load(std::memory_order_relaxed);
+  void* const context = context_.load(std::memory_order_relaxed);
+  const int32_t slots = thread_count();
+  int32_t finished = 0;
+  for (int32_t i = 0; i < slots; ++i) {
+    const int32_t victim = (slot + i) % slots;  // its own share first, then the others' in turn
+    int32_t index = 0;
+    while (Claim(generation, victim, &index)) {
+      task(context, index);
+      ++finished;
     }
-    task(context, index);
-    unfinished_.fetch_sub(1, std::memory_order_acq_rel);
+  }
+  // One update for all of them: every update moves the counter's cache line between cores.
+  if (finished > 0) unfinished_.fetch_sub(finished, std::memory_order_acq_rel);
+}
+
+uint32_t ThreadPool::SpinForJob(uint32_t seen) const {
+  const auto spin_until = std::chrono::steady_clock::now() + kSpinBeforeSleep;
+  for (;;) {
+    for (int i = 0; i < 64; ++i) {
+      const uint32_t generation = generation_.load(std::memory_order_acquire);
+      if (generation != seen) return generation;
+      CpuRelax();
+    }
+    if (stop_.load(std::memory_order_relaxed) || std::chrono::steady_clock::now() >= spin_until) return seen;
   }
 }
 
 void ThreadPool::WorkerLoop(int32_t slot) {
   uint32_t seen = 0;
   for (;;) {
-    const auto spin_until = std::chrono::steady_clock::now() + kSpinBeforeSleep;
-    uint32_t generation = generation_.load(std::memory_order_acquire);
-    while (generation == seen && std::chrono::steady_clock::now() < spin_until) {
-      std::this_thread::yield();
-      generation = generation_.load(std::memory_order_acquire);
-    }
+    uint32_t generation = SpinForJob(seen);
     if (generation == seen) {
       std::unique_lock<std::mutex> lock(mutex_);
-      wake_.wait(lock, [&] { return stop_ || generation_.load(std::memory_order_acquire) != seen; });
-      if (stop_) return;
+      // sleepers_ goes up before the generation is read again (both sequentially consistent),
+      // and ParallelFor stores the generation before it reads sleepers_: one of the two sees the
+      // other, so a job is never published to a sleeper without a notify.
+      sleepers_.fetch_add(1, std::memory_order_seq_cst);
+      wake_.wait(lock, [&] {
+        return stop_.load(std::memory_order_relaxed) || generation_.load(std::memory_order_seq_cst) != seen;
+      });
+      sleepers_.fetch_sub(1, std::memory_order_seq_cst);
+      if (stop_.load(std::memory_order_relaxed)) return;
       generation = generation_.load(std::memory_order_acquire);
     }
     seen = generation;
