@@ -97,30 +97,50 @@ void MaxPoolTask(void* context, int32_t task) {
   const PoolProblem& p = *static_cast<const PoolProblem*>(context);
   const Pool2DParams& params = *p.params;
   const int32_t channels = p.output.channels;
-  ptrdiff_t offsets[kMaxWindowTaps];
   const Range rows = PartOf(p.output.height, p.row_parts, task);
+  const ptrdiff_t row_stride = ptrdiff_t{p.input.width} * p.input.pixel_stride;
+  // The taps' offsets from a window's first pixel depend only on the clipped window's size, which
+  // is the same for every pixel away from the borders: they are recomputed only when it changes.
+  ptrdiff_t offsets[kMaxWindowTaps];
+  int64_t offsets_h = -1, offsets_w = -1;
   for (int64_t oy = rows.begin; oy < rows.end; ++oy) {
     const Window wy = ClippedWindow(oy, params.stride_h, params.pad_top, params.filter_h, p.input.height);
+    const int64_t h = wy.end - wy.begin;
     for (int64_t ox = 0; ox < p.output.width; ++ox) {
       const Window wx = ClippedWindow(ox, params.stride_w, params.pad_left, params.filter_w, p.input.width);
+      const int64_t w = wx.end - wx.begin;
       int8_t* out = p.output.data + (oy * p.output.width + ox) * p.output.pixel_stride;
       // Every window holds at least one input (reference.h): its first pixel starts the maximum
-      // and the others are visited by their offsets from it.
+      // and the others are visited by their offsets from it, at most kMaxWindowTaps per pass.
       const int8_t* first = InputPixel(p.input, wy.begin, wx.begin);
+      const int64_t taps = h * w - 1;
+      if (taps <= kMaxWindowTaps) {
+        if (h != offsets_h || w != offsets_w) {
+          int32_t t = 0;
+          for (int64_t dy = 0; dy < h; ++dy) {
+            for (int64_t dx = dy == 0 ? 1 : 0; dx < w; ++dx) offsets[t++] = dy * row_stride + dx * p.input.pixel_stride;
+          }
+          offsets_h = h;
+          offsets_w = w;
+        }
+        MaxOverWindowChannels<kBytes>(first, first, offsets, static_cast<int32_t>(taps), channels, out);
+        continue;
+      }
+      offsets_h = offsets_w = -1;  // the passes below overwrite the offsets
       const int8_t* start = first;
-      int32_t taps = 0;
+      int32_t pending = 0;
       auto pass = [&] {
-        MaxOverWindowChannels<kBytes>(start, first, offsets, taps, channels, out);
+        MaxOverWindowChannels<kBytes>(start, first, offsets, pending, channels, out);
         start = out;
-        taps = 0;
+        pending = 0;
       };
-      for (int64_t iy = wy.begin; iy < wy.end; ++iy) {
-        for (int64_t ix = iy == wy.begin ? wx.begin + 1 : wx.begin; ix < wx.end; ++ix) {
-          offsets[taps++] = InputPixel(p.input, iy, ix) - first;
-          if (taps == kMaxWindowTaps) pass();
+      for (int64_t dy = 0; dy < h; ++dy) {
+        for (int64_t dx = dy == 0 ? 1 : 0; dx < w; ++dx) {
+          offsets[pending++] = dy * row_stride + dx * p.input.pixel_stride;
+          if (pending == kMaxWindowTaps) pass();
         }
       }
-      if (taps > 0 || start == first) pass();
+      if (pending > 0 || start == first) pass();
     }
   }
 }
