@@ -7,6 +7,7 @@
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -40,6 +41,7 @@ struct Flags {
   std::vector<int> threads = {1, 2};
   int frames = 50;
   int block = 10;
+  int settle_ms = 100;
   int warmup = 5;
   int crosscheck_frames = 3;
   std::string kernels = "auto";
@@ -202,6 +204,9 @@ int Run(const Flags& flags) {
       const int block = std::min(flags.block, flags.frames - r * flags.block);
       for (size_t k = 0; k < peers.size(); ++k) {
         const size_t p = (k + size_t(r)) % peers.size();
+        // ONNX Runtime's, OpenMP's and TBB's idle workers spin for a while after a run: without a
+        // pause they would hold a core during the next peer's block.
+        std::this_thread::sleep_for(std::chrono::milliseconds(flags.settle_ms));
         peers[p]->Time(1);
         const std::vector<double> timed = peers[p]->Time(block);
         ms[p].insert(ms[p].end(), timed.begin(), timed.end());
@@ -303,7 +308,7 @@ int Run(const Flags& flags) {
      << stats.params << " parameters. Input: the first of " << frames.description
      << ", preprocessed by Kestrel; every peer gets that same tensor (float peers its real values). Batch 1, "
      << flags.warmup << " warm-up frames, then " << flags.frames << " timed frames per peer in interleaved blocks of "
-     << flags.block << " (each block after one untimed frame).\n\n";
+     << flags.block << " (each block after a " << flags.settle_ms << " ms pause and one untimed frame).\n\n";
   md << "CPU: " << ReadFirstLine("/proc/cpuinfo", "model name") << ", " << std::thread::hardware_concurrency()
      << " logical CPUs; load average before " << load_before.substr(0, 14) << ", after " << load_after.substr(0, 14)
      << ".\n\n";
@@ -367,6 +372,7 @@ int Run(const Flags& flags) {
                                  {"frames", flags.frames},
                                  {"warmup", flags.warmup},
                                  {"block", flags.block},
+                                 {"settle_ms", flags.settle_ms},
                                  {"cpu", ReadFirstLine("/proc/cpuinfo", "model name")},
                                  {"load_average_before", load_before},
                                  {"load_average_after", load_after},
@@ -395,6 +401,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--block", flags.block, "frames per interleaved block")
       ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  app.add_option("--settle-ms", flags.settle_ms,
+                 "pause before each block, so that the previous peer's spinning idle threads let go of the cores")
+      ->check(CLI::Range(0, 10000))
       ->capture_default_str();
   app.add_option("--warmup", flags.warmup, "untimed frames per peer first")->capture_default_str();
   app.add_option("--crosscheck-frames", flags.crosscheck_frames, "frames for the int8 cross-check")
