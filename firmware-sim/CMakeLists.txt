@@ -11,15 +11,19 @@ set(KESTREL_FW_SIM_FRAME_BYTES 8388608 CACHE STRING
 set(KESTREL_FW_SIM_MAX_FRAMES 65536 CACHE STRING
     "Frames whose latency and error are kept for the percentiles and medians")
 
+# The allocation counter on its own: it replaces the allocator of whatever executable links it
+# (counting only while a run asks it to); the runtime's no-heap test links it too.
+add_library(kestrel_heap_counter STATIC heap_counter.cc)
+target_include_directories(kestrel_heap_counter PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_heap_counter PRIVATE kestrel_warnings kestrel_embedded_flags)
+
 # The simulator as a library, so the tests can check its parts (stream reader, deadline
-# accounting, pose errors) directly. heap_counter.cc replaces the allocator of whatever
-# executable links this library (counting only while a run asks it to).
+# accounting, pose errors) directly.
 add_library(kestrel_fw_sim STATIC
   bitflip_trials.cc
   deadline.cc
   fault_injector.cc
   frame_stream_reader.cc
-  heap_counter.cc
   json_writer.cc
   pose_check.cc
   simulator.cc
@@ -31,7 +35,8 @@ target_compile_definitions(kestrel_fw_sim PRIVATE
   KESTREL_FW_SIM_MODEL_BYTES=${KESTREL_FW_SIM_MODEL_BYTES}
   KESTREL_FW_SIM_FRAME_BYTES=${KESTREL_FW_SIM_FRAME_BYTES}
   KESTREL_FW_SIM_MAX_FRAMES=${KESTREL_FW_SIM_MAX_FRAMES})
-target_link_libraries(kestrel_fw_sim PUBLIC kestrel_runtime PRIVATE kestrel_warnings kestrel_embedded_flags)
+target_link_libraries(kestrel_fw_sim PUBLIC kestrel_runtime kestrel_heap_counter PRIVATE kestrel_warnings
+                                                                                    kestrel_embedded_flags)
 
 add_executable(kestrel-fw-sim main.cc)
 target_link_libraries(kestrel-fw-sim PRIVATE kestrel_fw_sim kestrel_warnings kestrel_embedded_flags)

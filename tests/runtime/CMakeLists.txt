@@ -10,10 +10,10 @@ kestrel_add_gtest(runtime_model_test
   SOURCES crc32_test.cc memory_planner_test.cc model_reverify_test.cc model_verifier_test.cc session_test.cc
   LIBS kestrel_runtime kestrel_test_model
   LABELS runtime)
-# Its own binary: it replaces the allocator to count allocations.
+# Its own binary: the firmware simulator's heap counter replaces its allocator.
 kestrel_add_gtest(runtime_no_heap_test
   SOURCES no_heap_test.cc
-  LIBS kestrel_runtime kestrel_test_model
+  LIBS kestrel_runtime kestrel_test_model kestrel_heap_counter
   LABELS runtime)
 add_test(NAME runtime_nm_check
   COMMAND "${CMAKE_COMMAND}" -DNM=${CMAKE_NM} -DARCHIVE=$<TARGET_FILE:kestrel_runtime>
