@@ -365,6 +365,43 @@ TEST(OptimizedKernelsTest, LstmCell) {
   }
 }
 
+// The element-wise update on every int16 pre-activation value of every gate and every cell state,
+// for every cell format: 65,536 units, each gate row a different permutation of all values.
+TEST(OptimizedKernels, LstmUpdateEqualsReferenceOnEveryValue) {
+  constexpr int32_t kUnits = 65536;
+  auto permuted = [](int32_t u, uint32_t odd, uint32_t offset) {  // a bijection of [0, 2^16)
+    return static_cast<int16_t>(static_cast<uint16_t>(uint32_t(u) * odd + offset));
+  };
+  std::vector<int16_t> pre(4 * size_t(kUnits)), cell(kUnits);
+  for (int32_t u = 0; u < kUnits; ++u) {
+    pre[size_t(u)] = permuted(u, 1, 0);
+    pre[size_t(kUnits + u)] = permuted(u, 7919, 11);
+    pre[size_t(2 * kUnits + u)] = permuted(u, 40503, 1234);
+    pre[size_t(3 * kUnits + u)] = permuted(u, 2654435761u, 99);
+    cell[size_t(u)] = permuted(u, 52859, 4321);
+  }
+  const testing::QuantizedMultiplier hidden = testing::QuantizeMultiplier(127.0 / 1073741824.0);
+  LstmCellParams params;
+  params.units = kUnits;
+  params.hidden_zero_point = 3;
+  params.hidden_multiplier = hidden.multiplier;
+  params.hidden_shift = hidden.shift;
+  for (int32_t bits = kMinCellIntegerBits; bits <= kMaxCellIntegerBits; ++bits) {
+    params.cell_integer_bits = bits;
+    std::vector<int16_t> c_ref = cell;
+    std::vector<int8_t> h_ref(kUnits);
+    ReferenceKernels().lstm_update_units(params, pre.data(), c_ref.data(), h_ref.data());
+    for (const KernelTable* table : OptimizedTables()) {
+      SCOPED_TRACE(table->name);
+      std::vector<int16_t> c_opt = cell;
+      std::vector<int8_t> h_opt(kUnits);
+      table->lstm_update_units(params, pre.data(), c_opt.data(), h_opt.data());
+      ASSERT_EQ(c_ref, c_opt) << "cell_integer_bits " << bits;
+      ASSERT_EQ(h_ref, h_opt) << "cell_integer_bits " << bits;
+    }
+  }
+}
+
 struct PoolShape {
   int32_t in_h, in_w, channels, filter_h, filter_w, stride_h, stride_w, pad_top, pad_left, out_h, out_w;
 };

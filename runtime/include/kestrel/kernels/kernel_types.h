@@ -153,6 +153,9 @@ struct KernelTable {
                                 const int32_t* bias, int32_t* output);
   void (*lstm_cell)(const LstmCellParams& params, const int8_t* x, const LstmWeights& weights, int8_t* h_state,
                     int16_t* c_state, int8_t* h_out);
+  // lstm_cell's element-wise second half on its own (reference::LstmUpdateUnits), so that it can
+  // be tested on every pre-activation value.
+  void (*lstm_update_units)(const LstmCellParams& params, const int16_t* pre, int16_t* c_state, int8_t* h_out);
   void (*pose_output)(const PoseOutputParams& params, const int32_t* position, const int32_t* orientation,
                       int32_t* pose);
 };

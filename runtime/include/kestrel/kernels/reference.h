@@ -27,6 +27,7 @@
 #define KESTREL_KERNELS_REFERENCE_H_
 
 #include <cstdint>
+#include <type_traits>
 
 #include "kestrel/kernels/kernel_types.h"
 
@@ -40,6 +41,31 @@ constexpr int32_t kIntegerArithmeticVersion = 1;
 // template: the kernel instantiates these values (cell state range +-2^cell_integer_bits).
 constexpr int32_t kMinCellIntegerBits = 0;
 constexpr int32_t kMaxCellIntegerBits = 6;
+
+// Calls step(std::integral_constant<int, B>()) for B = cell_integer_bits (the templates above need
+// it at compile time); nothing for a value outside the range, which the verifier rejects.
+template <typename Step>
+void WithCellIntegerBits(int32_t cell_integer_bits, Step&& step) {
+  static_assert(kMinCellIntegerBits == 0 && kMaxCellIntegerBits == 6, "the cases below instantiate 0..6");
+  switch (cell_integer_bits) {
+    case 0:
+      return step(std::integral_constant<int, 0>());
+    case 1:
+      return step(std::integral_constant<int, 1>());
+    case 2:
+      return step(std::integral_constant<int, 2>());
+    case 3:
+      return step(std::integral_constant<int, 3>());
+    case 4:
+      return step(std::integral_constant<int, 4>());
+    case 5:
+      return step(std::integral_constant<int, 5>());
+    case 6:
+      return step(std::integral_constant<int, 6>());
+    default:
+      return;
+  }
+}
 
 // Pose output layout: x, y, z in metres as Q15.16, then w, x, y, z as Q1.30.
 constexpr int32_t kPoseOutputSize = 7;
@@ -64,6 +90,14 @@ void LstmCell(const LstmCellParams& params, const int8_t* x, const LstmWeights& 
 // from pre[4U] (Q3.12, gate rows as in LstmCellParams) the new cell state (into c_state) and
 // hidden values (into h_out) of every unit; h_state is not touched.
 void LstmUpdateUnits(const LstmCellParams& params, const int16_t* pre, int16_t* c_state, int8_t* h_out);
+// The integer steps of one unit's update around its activations, for kernels that compute the
+// activations (gemmlowp's logistic and tanh) several units at a time: the new cell state from the
+// unit's gates i, f, g (Q0.15) and its cell state, and the hidden value from its output gate o
+// (Q0.15) and the tanh of its new cell state (Q0.15). LstmUpdateUnits is these two around the
+// activations.
+int16_t LstmNewCellState(int32_t cell_integer_bits, int16_t input_gate, int16_t forget_gate, int16_t candidate,
+                         int16_t cell_state);
+int8_t LstmHiddenValue(const LstmCellParams& params, int16_t output_gate, int16_t cell_tanh);
 // position: 3 int32, orientation: 4 int32 (w, x, y, z), pose: kPoseOutputSize int32.
 void PoseOutput(const PoseOutputParams& params, const int32_t* position, const int32_t* orientation, int32_t* pose);
 

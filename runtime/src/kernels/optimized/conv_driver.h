@@ -14,9 +14,9 @@
 // is the packed layout's channel sum. Weights that pad the layout are zero, so what the panel
 // holds at those depths never matters. Every term is an integer and int32 addition is exact
 // under the verifier's accumulator bound (|bias| + K * 255 * 128 < 2^31 for the K = KH * KW * I
-// real depths, which also bounds (z + d) * sum[o] and the sum itself), in any order: every ISA, every tile size and every thread split gives the
-// reference's accumulator, and the requantization lanes reproduce MultiplyByQuantizedMultiplier
-// bit for bit.
+// real depths, which also bounds (z + d) * sum[o] and the sum itself), in any order: every ISA, every tile size and
+// every thread split gives the reference's accumulator, and the requantization lanes reproduce
+// MultiplyByQuantizedMultiplier bit for bit.
 //
 // Work: output pixels in tiles of Isa::kTilePixels (row-major over the whole output, so a tile
 // may span rows), output channels in blocks of 16, Isa::kTileBlocks blocks per micro-kernel call.
@@ -35,6 +35,7 @@
 #include <cstdint>
 #include <cstring>
 
+#include "kernels/optimized/lstm_update.h"
 #include "kernels/optimized/parallel.h"
 #include "kestrel/kernels/kernel_types.h"
 #include "kestrel/kernels/packed_layout.h"
@@ -416,8 +417,8 @@ constexpr int32_t kMaxLstmGateRows = 1024;
 
 // One LSTM step (docs/integer-arithmetic.md, "LSTM cell"): the two gate matrix-vector products
 // through the packed-weight path, each requantized per row to Q3.12 (MBQM without a clamp: an
-// int32 output of the whole range), summed and saturated to int16; then the reference's
-// element-wise update of every unit (reference::LstmUpdateUnits), which is scalar fixed point.
+// int32 output of the whole range), summed and saturated to int16; then the element-wise update
+// of every unit (lstm_update.h).
 template <class Isa>
 void LstmCell(const LstmCellParams& params, const int8_t* x, const LstmWeights& weights, int8_t* h_state,
               int16_t* c_state, int8_t* h_out) {
@@ -448,7 +449,7 @@ void LstmCell(const LstmCellParams& params, const int8_t* x, const LstmWeights& 
     const int64_t sum = int64_t{from_input[r]} + from_recurrent[r];
     pre[r] = static_cast<int16_t>(sum < INT16_MIN ? INT16_MIN : (sum > INT16_MAX ? INT16_MAX : sum));
   }
-  reference::LstmUpdateUnits(params, pre, c_state, h_out);
+  LstmUpdateUnits<Isa>(params, pre, c_state, h_out);
   std::memcpy(h_state, h_out, static_cast<size_t>(params.units));
 }
 

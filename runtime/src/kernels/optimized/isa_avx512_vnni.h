@@ -23,6 +23,8 @@
 #include <cstdint>
 #include <cstring>
 
+#include "kernels/optimized/gemmlowp_local.h"
+
 namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
 
@@ -105,6 +107,15 @@ struct Avx512Vnni {
       }
     }
   }
+
+  // --- LSTM update (lstm_update.h): gemmlowp's FixedPoint raw type of 8 int16 lanes (its
+  // SSE4.1 specialisation, which these flags select)
+  using Int16Lanes = gemmlowp::int16x8_m128i;
+  static constexpr int32_t kInt16Lanes = 8;
+  static Int16Lanes LoadInt16Lanes(const int16_t* p) {
+    return gemmlowp::to_int16x8_m128i(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+  }
+  static void StoreInt16Lanes(int16_t* p, Int16Lanes v) { _mm_storeu_si128(reinterpret_cast<__m128i*>(p), v.v); }
 
   // --- requantization lanes (docs/integer-arithmetic.md, "Requantization")
   using Int32Vec = __m512i;

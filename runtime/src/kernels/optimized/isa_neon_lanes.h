@@ -14,6 +14,8 @@
 #include <cstdint>
 #include <cstring>
 
+#include "kernels/optimized/gemmlowp_local.h"
+
 namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
 
@@ -36,6 +38,12 @@ struct NeonLanes {
   static void FillPanel(PanelElement* dst, PanelElement value, int64_t n) {
     std::memset(dst, value, static_cast<size_t>(n));
   }
+
+  // --- LSTM update (lstm_update.h): gemmlowp's FixedPoint raw type of 8 int16 lanes
+  using Int16Lanes = int16x8_t;
+  static constexpr int32_t kInt16Lanes = 8;
+  static Int16Lanes LoadInt16Lanes(const int16_t* p) { return vld1q_s16(p); }
+  static void StoreInt16Lanes(int16_t* p, Int16Lanes v) { vst1q_s16(p, v); }
 
   using Int32Vec = int32x4_t;
   static constexpr int32_t kLanes = 4;

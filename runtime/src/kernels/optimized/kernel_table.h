@@ -36,6 +36,7 @@ constexpr KernelTable MakeKernelTable(const char* name) {
                      &FullyConnectedToInt8<Isa>,
                      &FullyConnectedToInt32<Isa>,
                      &LstmCell<Isa>,
+                     &LstmUpdateUnits<Isa>,
                      &reference::PoseOutput};
 }
 

@@ -13,6 +13,7 @@ const KernelTable& ReferenceKernels() {
       reference::FullyConnectedInt8,
       reference::FullyConnectedInt32,
       reference::LstmCell,
+      reference::LstmUpdateUnits,
       reference::PoseOutput,
   };
   return kTable;

@@ -2,7 +2,6 @@
 // "LSTM cell"): int8 input, weights and hidden state, int16 gates and cell state.
 #include <cstddef>
 #include <cstdint>
-#include <type_traits>
 
 #include "gemmlowp/fixedpoint/fixedpoint.h"
 #include "kestrel/kernels/reference.h"
@@ -43,33 +42,20 @@ int16_t GatePreActivation(const LstmCellParams& params, const int8_t* x, const i
   return SaturateToInt16(int64_t{from_input} + from_recurrent);
 }
 
-int32_t Logistic(int16_t pre) { return gemmlowp::logistic(GateInput::FromRaw(pre)).raw(); }
-int32_t Tanh(int16_t pre) { return gemmlowp::tanh(GateInput::FromRaw(pre)).raw(); }
+int16_t Logistic(int16_t pre) { return gemmlowp::logistic(GateInput::FromRaw(pre)).raw(); }
+int16_t Tanh(int16_t pre) { return gemmlowp::tanh(GateInput::FromRaw(pre)).raw(); }
 
 // The new state of one unit from its four gate pre-activations (Q3.12), for cell state
-// Q(kCellIntegerBits).(15 - kCellIntegerBits):
-//   c' = saturate_int16(RDBPOT(f * c, 15) + RDBPOT(i * g, 15 + kCellIntegerBits))
-//     (f * c has scale 2^-15 * s_c, i * g has 2^-30; both end at s_c = 2^(kCellIntegerBits - 15))
-//   h' = clamp(MBQM(o * tanh(c'), hidden_multiplier, hidden_shift) + hidden_zero_point, -128, 127)
-//     (o * tanh(c') has scale 2^-30; hidden_requant maps it to s_h)
+// Q(kCellIntegerBits).(15 - kCellIntegerBits); the integer steps are LstmNewCellState and
+// LstmHiddenValue (below).
 template <int kCellIntegerBits>
 void UpdateUnit(const LstmCellParams& params, int16_t pre_input, int16_t pre_forget, int16_t pre_candidate,
                 int16_t pre_output, int16_t* c, int8_t* h) {
   using CellState = gemmlowp::FixedPoint<int16_t, kCellIntegerBits>;
-  const int32_t input_gate = Logistic(pre_input);
-  const int32_t forget_gate = Logistic(pre_forget);
-  const int32_t candidate = Tanh(pre_candidate);
-  const int32_t output_gate = Logistic(pre_output);
-
-  const int32_t kept = gemmlowp::RoundingDivideByPOT(forget_gate * *c, kGateFractionBits);
-  const int32_t added = gemmlowp::RoundingDivideByPOT(input_gate * candidate, kGateFractionBits + kCellIntegerBits);
-  const int16_t cell = SaturateToInt16(int64_t{kept} + added);
+  const int16_t cell =
+      LstmNewCellState(kCellIntegerBits, Logistic(pre_input), Logistic(pre_forget), Tanh(pre_candidate), *c);
   *c = cell;
-
-  const int32_t cell_tanh = gemmlowp::tanh(CellState::FromRaw(cell)).raw();
-  *h = static_cast<int8_t>(AddZeroPointAndClamp(
-      MultiplyByQuantizedMultiplier(output_gate * cell_tanh, params.hidden_multiplier, params.hidden_shift),
-      params.hidden_zero_point, INT8_MIN, INT8_MAX));
+  *h = LstmHiddenValue(params, Logistic(pre_output), gemmlowp::tanh(CellState::FromRaw(cell)).raw());
 }
 
 // One step: unit u's gate rows are u (input), U + u (forget), 2U + u (cell candidate) and
@@ -88,32 +74,25 @@ void LstmCellStep(const LstmCellParams& params, const int8_t* x, const LstmWeigh
   for (int32_t u = 0; u < units; ++u) h_state[u] = h_out[u];
 }
 
-// Calls step(std::integral_constant<int, B>()) for B = cell_integer_bits: gemmlowp's tanh of the
-// cell state is a template over it.
-template <typename Step>
-void WithCellIntegerBits(int32_t cell_integer_bits, Step&& step) {
-  static_assert(kMinCellIntegerBits == 0 && kMaxCellIntegerBits == 6, "the cases below instantiate 0..6");
-  switch (cell_integer_bits) {
-    case 0:
-      return step(std::integral_constant<int, 0>());
-    case 1:
-      return step(std::integral_constant<int, 1>());
-    case 2:
-      return step(std::integral_constant<int, 2>());
-    case 3:
-      return step(std::integral_constant<int, 3>());
-    case 4:
-      return step(std::integral_constant<int, 4>());
-    case 5:
-      return step(std::integral_constant<int, 5>());
-    case 6:
-      return step(std::integral_constant<int, 6>());
-    default:
-      return;  // the verifier rejects every other value (reference.h)
-  }
+}  // namespace
+
+//   c' = saturate_int16(RDBPOT(f * c, 15) + RDBPOT(i * g, 15 + cell_integer_bits))
+//     (f * c has scale 2^-15 * s_c, i * g has 2^-30; both end at s_c = 2^(cell_integer_bits - 15))
+int16_t LstmNewCellState(int32_t cell_integer_bits, int16_t input_gate, int16_t forget_gate, int16_t candidate,
+                         int16_t cell_state) {
+  const int32_t kept = gemmlowp::RoundingDivideByPOT(int32_t{forget_gate} * cell_state, kGateFractionBits);
+  const int32_t added =
+      gemmlowp::RoundingDivideByPOT(int32_t{input_gate} * candidate, kGateFractionBits + cell_integer_bits);
+  return SaturateToInt16(int64_t{kept} + added);
 }
 
-}  // namespace
+//   h' = clamp(MBQM(o * tanh(c'), hidden_multiplier, hidden_shift) + hidden_zero_point, -128, 127)
+//     (o * tanh(c') has scale 2^-30; hidden_requant maps it to s_h)
+int8_t LstmHiddenValue(const LstmCellParams& params, int16_t output_gate, int16_t cell_tanh) {
+  return static_cast<int8_t>(AddZeroPointAndClamp(
+      MultiplyByQuantizedMultiplier(int32_t{output_gate} * cell_tanh, params.hidden_multiplier, params.hidden_shift),
+      params.hidden_zero_point, INT8_MIN, INT8_MAX));
+}
 
 void LstmCell(const LstmCellParams& params, const int8_t* x, const LstmWeights& weights, int8_t* h_state,
               int16_t* c_state, int8_t* h_out) {
