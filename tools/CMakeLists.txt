@@ -16,7 +16,7 @@ add_subdirectory(synth)
 add_library(kestrel_demo STATIC demo/demo.cc)
 target_include_directories(kestrel_demo PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_demo PUBLIC nlohmann_json::nlohmann_json
-  PRIVATE kestrel_synth kestrel_export kestrel_train kestrel_eval kestrel_warnings)
+  PRIVATE kestrel_synth kestrel_export kestrel_train kestrel_eval kestrel_atomic_file kestrel_warnings)
 
 add_executable(kestrel
   kestrel/cmd_bench.cc

@@ -15,6 +15,7 @@
 #include "trainer/export/compare.h"
 #include "trainer/export/exporter.h"
 #include "trainer/train/trainer.h"
+#include "trainer/util/atomic_file.h"
 
 namespace kestrel::demo {
 namespace {
@@ -45,12 +46,6 @@ nlohmann::json RunFwSim(const std::filesystem::path& binary, const std::filesyst
   if (status != 0) throw std::runtime_error("demo: kestrel-fw-sim failed (exit status " + std::to_string(status) + ")");
   std::ifstream in(report);
   return nlohmann::json::parse(in);
-}
-
-void WriteText(const std::filesystem::path& path, const std::string& text) {
-  std::ofstream out(path);
-  out << text;
-  if (!out) throw std::runtime_error("demo: cannot write " + path.string());
 }
 
 }  // namespace
@@ -158,8 +153,8 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   summary["plots"] = {(run / "error_curves.png").string(), (run / "trajectory.png").string(),
                       (options.out / "trajectory_int8.png").string()};
   summary["total_seconds"] = SecondsSince(start);
-  WriteText(options.out / "summary.json", summary.dump(2) + "\n");
-  WriteText(options.out / "summary.md", "# Kestrel demo\n\n```\n" + SummaryTable(summary) + "```\n");
+  util::WriteFileAtomically(options.out / "summary.json", summary.dump(2) + "\n");
+  util::WriteFileAtomically(options.out / "summary.md", "# Kestrel demo\n\n```\n" + SummaryTable(summary) + "```\n");
   return summary;
 }
 
