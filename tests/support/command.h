@@ -38,6 +38,14 @@ class ScratchDir {
   std::string File(const std::string& name) const { return (path_ / name).string(); }
   const std::filesystem::path& path() const { return path_; }
 
+  // Writes `text` to path() / relative (creating folders) and returns the full path.
+  std::filesystem::path Write(const std::string& relative, const std::string& text) const {
+    const std::filesystem::path file = path_ / relative;
+    std::filesystem::create_directories(file.parent_path());
+    std::ofstream(file, std::ios::binary) << text;
+    return file;
+  }
+
  private:
   std::filesystem::path path_;
 };

@@ -6,9 +6,8 @@
 
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
-#include <random>
-#include <string>
+
+#include "tests/support/command.h"
 
 namespace kestrel::testing {
 
@@ -22,34 +21,8 @@ inline std::filesystem::path SharedData() {
   return dir;
 }
 
-// A fresh folder under the system's temporary directory, removed with the object.
-class ScratchDir {
- public:
-  ScratchDir() {
-    std::random_device device;
-    path_ = std::filesystem::temp_directory_path() / ("kestrel-test-" + std::to_string(device()));
-    std::filesystem::create_directories(path_);
-  }
-  ~ScratchDir() {
-    std::error_code ignored;
-    std::filesystem::remove_all(path_, ignored);
-  }
-  ScratchDir(const ScratchDir&) = delete;
-  ScratchDir& operator=(const ScratchDir&) = delete;
-
-  const std::filesystem::path& path() const { return path_; }
-
-  // Writes `text` to path() / relative (creating folders) and returns the full path.
-  std::filesystem::path Write(const std::string& relative, const std::string& text) const {
-    const std::filesystem::path file = path_ / relative;
-    std::filesystem::create_directories(file.parent_path());
-    std::ofstream(file, std::ios::binary) << text;
-    return file;
-  }
-
- private:
-  std::filesystem::path path_;
-};
+// Scratch folders named after the running test (tests/support/command.h).
+using test_support::ScratchDir;
 
 }  // namespace kestrel::testing
 
