@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -49,6 +50,13 @@ class ScratchDir {
  private:
   std::filesystem::path path_;
 };
+
+// A path for `name` in the system's temporary directory that no other test process uses: ctest
+// runs the cases of one binary in parallel, each in its own process, and a fixed name there
+// lets one case read what another is writing.
+inline std::string ProcessTempPath(const std::string& name) {
+  return ::testing::TempDir() + "kestrel-" + std::to_string(::getpid()) + "-" + name;
+}
 
 inline std::string ReadText(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

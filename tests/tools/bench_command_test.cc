@@ -13,6 +13,7 @@
 #include "kestrel/kernels/select.h"
 #include "kestrel/model.h"
 #include "kestrel/model_stats.h"
+#include "tests/support/command.h"
 #include "tools/bench/kernel_choice.h"
 #include "tools/bench/timing.h"
 #include "trainer/export/model_file.h"
@@ -45,7 +46,7 @@ std::string TinyModelFile(const std::string& name, exporter::TestHead head) {
   options.head = head;
   options.input_size = 40;
   options.progress = false;
-  const std::string path = testing::TempDir() + name;
+  const std::string path = test_support::ProcessTempPath(name);
   exporter::WriteFileAtomically(path, exporter::GenerateTestModel(options));
   return path;
 }
@@ -162,7 +163,7 @@ TEST(BenchCommand, UnknownKernelsFail) {
 TEST(OnnxCommand, WritesFloatAndQdqFiles) {
   const std::string model_path = TinyModelFile("onnx_cmd.kestrel", exporter::TestHead::kFullyConnected);
   for (const std::string flavour : {"float", "qdq"}) {
-    const std::string out = testing::TempDir() + "onnx_cmd_" + flavour + ".onnx";
+    const std::string out = test_support::ProcessTempPath("onnx_cmd_" + flavour + ".onnx");
     const Result result =
         RunKestrel("onnx --model " + model_path + " --out " + out + (flavour == "qdq" ? " --qdq" : ""));
     ASSERT_EQ(result.exit_code, 0);
@@ -176,7 +177,8 @@ TEST(OnnxCommand, WritesFloatAndQdqFiles) {
     EXPECT_EQ(recorded, flavour);
     EXPECT_EQ(onnx_model.opset_import(0).version(), 13);
   }
-  EXPECT_NE(RunKestrel("onnx --model /nonexistent.kestrel --out " + testing::TempDir() + "x.onnx").exit_code, 0);
+  EXPECT_NE(RunKestrel("onnx --model /nonexistent.kestrel --out " + test_support::ProcessTempPath("x.onnx")).exit_code,
+            0);
 }
 
 }  // namespace

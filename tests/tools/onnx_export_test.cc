@@ -24,6 +24,7 @@
 #include "bench/peers/torch_peer.h"
 #include "kestrel/kernels/reference.h"
 #include "kestrel/model.h"
+#include "tests/support/command.h"
 #include "tools/bench/bench_frames.h"
 #include "trainer/export/input_spec.h"
 #include "trainer/export/model_builder.h"
@@ -51,14 +52,15 @@ TinyModel MakeTinyModel(exporter::TestHead head) {
   options.progress = false;
   TinyModel tiny;
   tiny.bytes = exporter::GenerateTestModel(options);
-  tiny.path = testing::TempDir() + (head == exporter::TestHead::kLstm ? "tiny_lstm.kestrel" : "tiny_fc.kestrel");
+  tiny.path =
+      test_support::ProcessTempPath(head == exporter::TestHead::kLstm ? "tiny_lstm.kestrel" : "tiny_fc.kestrel");
   exporter::WriteFileAtomically(tiny.path, tiny.bytes);
   return tiny;
 }
 
 std::string WriteOnnx(const TinyModel& tiny, OnnxFlavour flavour, const std::string& name,
                       const exporter::OnnxOptions& options = exporter::OnnxOptions()) {
-  const std::string path = testing::TempDir() + name;
+  const std::string path = test_support::ProcessTempPath(name);
   exporter::WriteOnnx(tiny.bytes, flavour, path, options);
   return path;
 }
@@ -253,7 +255,7 @@ TEST(OnnxExport, CeilPoolWhoseLastWindowStartsInThePaddingKeepsKestrelsShape) {
   builder.SetOutputTensor(pose);
   TinyModel edge;
   edge.bytes = builder.Finish();
-  edge.path = testing::TempDir() + "ceil_edge.kestrel";
+  edge.path = test_support::ProcessTempPath("ceil_edge.kestrel");
   exporter::WriteFileAtomically(edge.path, edge.bytes);
 
   for (const OnnxFlavour flavour : {OnnxFlavour::kFloat, OnnxFlavour::kQdq}) {
@@ -300,7 +302,8 @@ TEST_P(OnnxExportTest, QdqOnnxRunsInOnnxRuntime) {
   peers::KestrelPeer kestrel(tiny.path, kernels::KernelChoice::kAuto, 1, q);
   const Model& model = kestrel.model();
   const peers::PeerInput input = peers::MakePeerInput(model, q);
-  const std::string work = testing::TempDir();
+  const std::string work = test_support::ProcessTempPath("ort/");
+  std::filesystem::create_directories(work);
   peers::NodeProcess node("node", SourceDir() + "/bench/peers/ort_server.js");
 
   exporter::OnnxOptions uint8;
