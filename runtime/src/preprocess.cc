@@ -3,6 +3,8 @@
 #include <cinttypes>
 #include <cstdint>
 
+#include "kernels/optimized/parallel.h"
+
 namespace kestrel {
 namespace {
 
@@ -141,10 +143,9 @@ struct ResampleJob {
 
 // Output columns whose taps a task computes at a time (on the stack), for all its rows.
 constexpr int32_t kColumnChunk = 256;
-// Below this many output values a frame is resampled on the calling thread.
+// Below this many output values a frame is resampled on the calling thread (a value costs about
+// as much as 50 multiply-adds, kernels::optimized::kMinParallelWork's unit).
 constexpr int64_t kMinParallelValues = int64_t{1} << 15;
-// Row tasks per thread: a thread held up elsewhere does not hold the frame up.
-constexpr int32_t kTasksPerThread = 4;
 
 // Output rows of task `part` (steps 2 to 4 of preprocess.h), for kChannels output channels.
 template <bool kLuma, int kChannels>
@@ -153,8 +154,7 @@ void ResampleTask(void* context, int32_t part) {
   const Frame& frame = *job.frame;
   const InputTransform& transform = *job.transform;
   const int64_t bpp = BytesPerPixel(frame.format);
-  const int32_t y_begin = static_cast<int32_t>(int64_t{transform.height} * part / job.row_parts);
-  const int32_t y_end = static_cast<int32_t>(int64_t{transform.height} * (part + 1) / job.row_parts);
+  const kernels::optimized::Range rows = kernels::optimized::PartOf(transform.height, job.row_parts, part);
   int64_t multiplier[kChannels], offset[kChannels];
   for (int c = 0; c < kChannels; ++c) {
     multiplier[c] = transform.pixel_multiplier_q16[c];
@@ -166,7 +166,7 @@ void ResampleTask(void* context, int32_t part) {
     for (int32_t i = 0; i < x_count; ++i) {
       columns[i] = ComputeTap(x_begin + i, job.crop_x, frame.width, job.resized_width);
     }
-    for (int32_t y = y_begin; y < y_end; ++y) {
+    for (int32_t y = int32_t(rows.begin); y < int32_t(rows.end); ++y) {
       const Tap ty = ComputeTap(y, job.crop_y, frame.height, job.resized_height);
       const uint8_t* row0 = frame.pixels + size_t(ty.first) * size_t(frame.stride_bytes);
       const uint8_t* row1 = frame.pixels + size_t(ty.second) * size_t(frame.stride_bytes);
@@ -266,13 +266,11 @@ Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffse
   const bool luma = transform.order == ChannelOrder::kGray && frame.format != PixelFormat::kGray8;
   const WorkerPool::Task task =
       luma ? &ResampleTask<true, 1> : (channels == 3 ? &ResampleTask<false, 3> : &ResampleTask<false, 1>);
-  if (workers == nullptr || workers->thread_count() < 2 || values < kMinParallelValues) {
-    task(&job, 0);
-  } else {
-    const int32_t wanted = workers->thread_count() * kTasksPerThread;
+  if (workers != nullptr && workers->thread_count() > 1 && values >= kMinParallelValues) {
+    const int32_t wanted = workers->thread_count() * kernels::optimized::kTasksPerThread;
     job.row_parts = transform.height < wanted ? transform.height : wanted;
-    workers->ParallelFor(job.row_parts, task, &job);
   }
+  kernels::optimized::RunTasks(workers, job.row_parts, task, &job);
   return Status::Ok();
 }
 

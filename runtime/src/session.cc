@@ -51,7 +51,6 @@ Status Session::Init(const Model& model, const SessionOptions& options, uint8_t*
   KESTREL_RETURN_IF_ERROR(plan_.Create(model, PlanOptionsFor(model, options), arena, arena_size));
   kernels_ = table;
   interpreter_.Init(model, plan_, *table, options.workers);
-  workers_ = options.workers;
   transform_ = ModelInputTransform(model);
   head_mode_ = options.head_mode;
   model_ = &model;
@@ -80,7 +79,7 @@ Status Session::Push(const Frame& frame, Pose* pose) {
   const int32_t input = model_->input_tensor();
   KESTREL_RETURN_IF_ERROR(Preprocess(frame, transform_, CropOffset(),
                                      reinterpret_cast<int8_t*>(plan_.tensor_data(input)),
-                                     TensorBytes(model_->tensor(input)), workers_));
+                                     TensorBytes(model_->tensor(input)), interpreter_.workers()));
   RunNetwork(pose);
   return Status::Ok();
 }

@@ -22,6 +22,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <sstream>
 #include <thread>
@@ -180,6 +181,34 @@ TEST(ShardedLoaderTest, PartsOfAllShardsAreExactlyTheWholeBatches) {
 
 int FreePort();
 
+// Runs body(group, rank) for every rank on a thread of its own, each with a started group member
+// on the CPU and a barrier after the body; returns what each rank threw ("" when it did not).
+std::vector<std::string> RunRanksInThreads(int world_size, double timeout_s,
+                                           const std::function<void(TrainingGroup&, int)>& body) {
+  const int port = FreePort();
+  std::vector<std::string> failures(static_cast<size_t>(world_size));
+  std::vector<std::thread> ranks;
+  for (int r = 0; r < world_size; ++r) {
+    ranks.emplace_back([&, r] {
+      try {
+        DistributedSettings settings;
+        settings.world_size = world_size;
+        settings.rank = r;
+        settings.master_port = port;
+        settings.timeout_s = timeout_s;
+        TrainingGroup group(settings);
+        group.Start(torch::kCPU);
+        body(group, r);
+        group.Barrier();
+      } catch (const std::exception& e) {
+        failures[size_t(r)] = e.what();
+      }
+    });
+  }
+  for (std::thread& t : ranks) t.join();
+  return failures;
+}
+
 class SynchronisedBatchNormTest : public ::testing::TestWithParam<int> {};
 
 TEST_P(SynchronisedBatchNormTest, RanksOnPartsMatchBatchNorm2dOnTheWholeBatch) {
@@ -205,34 +234,16 @@ TEST_P(SynchronisedBatchNormTest, RanksOnPartsMatchBatchNorm2dOnTheWholeBatch) {
   }
   constexpr int kSteps = 3;  // the running statistics follow over several batches
   std::vector<std::vector<torch::Tensor>> outputs(world_size), input_grads(world_size);
-  const int port = FreePort();
-  std::vector<std::string> failures(world_size);
-  std::vector<std::thread> ranks;
-  for (int r = 0; r < world_size; ++r) {
-    ranks.emplace_back([&, r] {
-      try {
-        DistributedSettings settings;
-        settings.world_size = world_size;
-        settings.rank = r;
-        settings.master_port = port;
-        settings.timeout_s = 30;
-        TrainingGroup group(settings);
-        group.Start(torch::kCPU);
-        UseSynchronisedBatchNorm(*parts[r], group);
-        for (int step = 0; step < kSteps; ++step) {
-          torch::Tensor x = input.slice(0, bounds[r], bounds[r + 1]).clone().requires_grad_(true);
-          const torch::Tensor y = parts[r]->forward(x);
-          (y * upstream.slice(0, bounds[r], bounds[r + 1])).sum().backward();
-          outputs[r].push_back(y.detach());
-          input_grads[r].push_back(x.grad().clone());
-        }
-        group.Barrier();
-      } catch (const std::exception& e) {
-        failures[r] = e.what();
-      }
-    });
-  }
-  for (std::thread& t : ranks) t.join();
+  const std::vector<std::string> failures = RunRanksInThreads(world_size, 30, [&](TrainingGroup& group, int r) {
+    UseSynchronisedBatchNorm(*parts[r], group);
+    for (int step = 0; step < kSteps; ++step) {
+      torch::Tensor x = input.slice(0, bounds[r], bounds[r + 1]).clone().requires_grad_(true);
+      const torch::Tensor y = parts[r]->forward(x);
+      (y * upstream.slice(0, bounds[r], bounds[r + 1])).sum().backward();
+      outputs[r].push_back(y.detach());
+      input_grads[r].push_back(x.grad().clone());
+    }
+  });
   for (int r = 0; r < world_size; ++r) ASSERT_EQ(failures[r], "") << "rank " << r;
 
   for (int step = 0; step < kSteps; ++step) {
@@ -304,40 +315,22 @@ TEST(DataParallelNetworkTest, TwoRanksOnPartsGiveTheWholeBatchsGradient) {
 
   std::vector<model::PoseNet> parts = {make(), make()};
   std::vector<PoseLoss> part_losses = {PoseLoss(LossOptions(config)), PoseLoss(LossOptions(config))};
-  const int port = FreePort();
-  std::vector<std::string> failures(2);
-  std::vector<std::thread> ranks;
-  for (int r = 0; r < 2; ++r) {
-    ranks.emplace_back([&, r] {
-      try {
-        DistributedSettings settings;
-        settings.world_size = 2;
-        settings.rank = r;
-        settings.master_port = port;
-        settings.timeout_s = 60;
-        TrainingGroup group(settings);
-        group.Start(torch::kCPU);
-        UseSynchronisedBatchNorm(*parts[r], group);
-        parts[r]->train();
-        const int64_t b = bounds[r + 1] - bounds[r];
-        const torch::Tensor part_loss =
-            NetworkLoss(part_losses[r], parts[r]->forward(frames.slice(0, bounds[r], bounds[r + 1])),
-                        positions.slice(0, bounds[r], bounds[r + 1]), orientations.slice(0, bounds[r], bounds[r + 1]),
-                        false, 0)
-                .total *
-            (static_cast<double>(b) / n);
-        part_loss.backward();
-        std::vector<torch::Tensor> parameters = parts[r]->parameters();
-        for (const torch::Tensor& p : part_losses[r]->parameters()) parameters.push_back(p);
-        const double loss_sum = SumGradients(group, parameters, part_loss.item<double>());
-        EXPECT_NEAR(loss_sum, whole_loss_value, 1e-5 * std::abs(whole_loss_value));
-        group.Barrier();
-      } catch (const std::exception& e) {
-        failures[r] = e.what();
-      }
-    });
-  }
-  for (std::thread& t : ranks) t.join();
+  const std::vector<std::string> failures = RunRanksInThreads(2, 60, [&](TrainingGroup& group, int r) {
+    UseSynchronisedBatchNorm(*parts[r], group);
+    parts[r]->train();
+    const int64_t b = bounds[r + 1] - bounds[r];
+    const torch::Tensor part_loss =
+        NetworkLoss(part_losses[r], parts[r]->forward(frames.slice(0, bounds[r], bounds[r + 1])),
+                    positions.slice(0, bounds[r], bounds[r + 1]), orientations.slice(0, bounds[r], bounds[r + 1]),
+                    false, 0)
+            .total *
+        (static_cast<double>(b) / n);
+    part_loss.backward();
+    std::vector<torch::Tensor> parameters = parts[r]->parameters();
+    for (const torch::Tensor& p : part_losses[r]->parameters()) parameters.push_back(p);
+    const double loss_sum = SumGradients(group, parameters, part_loss.item<double>());
+    EXPECT_NEAR(loss_sum, whole_loss_value, 1e-5 * std::abs(whole_loss_value));
+  });
   for (int r = 0; r < 2; ++r) ASSERT_EQ(failures[r], "") << "rank " << r;
   for (const auto& p : whole->named_parameters()) {
     for (int r = 0; r < 2; ++r) {

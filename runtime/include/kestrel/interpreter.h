@@ -33,6 +33,7 @@ class Interpreter {
   void Init(const Model& model, const MemoryPlan& plan, const kernels::KernelTable& kernels,
             WorkerPool* workers = nullptr);
   void set_observer(const OperatorObserver& observer) { observer_ = observer; }
+  WorkerPool* workers() const { return workers_; }
 
   void RunStage(Stage stage) const;
 

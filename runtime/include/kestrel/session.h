@@ -87,7 +87,6 @@ class Session {
   MemoryPlan plan_;
   Interpreter interpreter_;
   InputTransform transform_;
-  WorkerPool* workers_ = nullptr;  // also preprocesses camera frames
   HeadMode head_mode_ = HeadMode::kSlidingWindow;
   int32_t window_next_ = 0;  // ring slot the next feature goes to
   int32_t window_count_ = 0;

@@ -92,6 +92,16 @@ inline void MaxOverWindowChannels(const int8_t* start, const int8_t* base, const
 // passes, each starting from the maximum so far.
 constexpr int32_t kMaxWindowTaps = 256;
 
+// Offsets from a window's first pixel of its taps [first, first + n), taps numbered row by row
+// (tap 0 is the first pixel itself) in a window w pixels wide.
+inline void TapOffsets(int64_t first, int64_t n, int64_t w, ptrdiff_t row_stride, ptrdiff_t pixel_stride,
+                       ptrdiff_t* offsets) {
+  for (int64_t t = 0; t < n; ++t) {
+    const int64_t tap = first + t;
+    offsets[t] = (tap / w) * row_stride + (tap % w) * pixel_stride;
+  }
+}
+
 template <int kBytes>
 void MaxPoolTask(void* context, int32_t task) {
   const PoolProblem& p = *static_cast<const PoolProblem*>(context);
@@ -99,10 +109,10 @@ void MaxPoolTask(void* context, int32_t task) {
   const int32_t channels = p.output.channels;
   const Range rows = PartOf(p.output.height, p.row_parts, task);
   const ptrdiff_t row_stride = ptrdiff_t{p.input.width} * p.input.pixel_stride;
-  // The taps' offsets from a window's first pixel depend only on the clipped window's size, which
-  // is the same for every pixel away from the borders: they are recomputed only when it changes.
+  // The taps' offsets depend only on the clipped window's size, the same for every pixel away
+  // from the borders: when one pass covers the window they are kept for the next pixel.
   ptrdiff_t offsets[kMaxWindowTaps];
-  int64_t offsets_h = -1, offsets_w = -1;
+  int64_t kept_h = -1, kept_w = -1;
   for (int64_t oy = rows.begin; oy < rows.end; ++oy) {
     const Window wy = ClippedWindow(oy, params.stride_h, params.pad_top, params.filter_h, p.input.height);
     const int64_t h = wy.end - wy.begin;
@@ -111,36 +121,22 @@ void MaxPoolTask(void* context, int32_t task) {
       const int64_t w = wx.end - wx.begin;
       int8_t* out = p.output.data + (oy * p.output.width + ox) * p.output.pixel_stride;
       // Every window holds at least one input (reference.h): its first pixel starts the maximum
-      // and the others are visited by their offsets from it, at most kMaxWindowTaps per pass.
+      // and the other taps follow, at most kMaxWindowTaps per pass, each pass starting from the
+      // maximum so far.
       const int8_t* first = InputPixel(p.input, wy.begin, wx.begin);
       const int64_t taps = h * w - 1;
-      if (taps <= kMaxWindowTaps) {
-        if (h != offsets_h || w != offsets_w) {
-          int32_t t = 0;
-          for (int64_t dy = 0; dy < h; ++dy) {
-            for (int64_t dx = dy == 0 ? 1 : 0; dx < w; ++dx) offsets[t++] = dy * row_stride + dx * p.input.pixel_stride;
-          }
-          offsets_h = h;
-          offsets_w = w;
+      const bool one_pass = taps <= kMaxWindowTaps;
+      for (int64_t done = 0;;) {
+        const int64_t n = taps - done < kMaxWindowTaps ? taps - done : kMaxWindowTaps;
+        if (!one_pass || h != kept_h || w != kept_w) {
+          TapOffsets(done + 1, n, w, row_stride, p.input.pixel_stride, offsets);
         }
-        MaxOverWindowChannels<kBytes>(first, first, offsets, static_cast<int32_t>(taps), channels, out);
-        continue;
+        MaxOverWindowChannels<kBytes>(done == 0 ? first : out, first, offsets, static_cast<int32_t>(n), channels, out);
+        done += n;
+        if (done >= taps) break;
       }
-      offsets_h = offsets_w = -1;  // the passes below overwrite the offsets
-      const int8_t* start = first;
-      int32_t pending = 0;
-      auto pass = [&] {
-        MaxOverWindowChannels<kBytes>(start, first, offsets, pending, channels, out);
-        start = out;
-        pending = 0;
-      };
-      for (int64_t dy = 0; dy < h; ++dy) {
-        for (int64_t dx = dy == 0 ? 1 : 0; dx < w; ++dx) {
-          offsets[pending++] = dy * row_stride + dx * p.input.pixel_stride;
-          if (pending == kMaxWindowTaps) pass();
-        }
-      }
-      if (pending > 0 || start == first) pass();
+      kept_h = one_pass ? h : -1;
+      kept_w = one_pass ? w : -1;
     }
   }
 }
