@@ -232,6 +232,11 @@ TEST(OptimizedKernelsTest, Conv2DNetworkShapesAndDeepChunks) {
       {6, 5, 300, 40, 3, 3, 1, 1, 1, 1, 1, 1},    // depth 2700: two chunks
       {3, 4, 4100, 33, 1, 1, 1, 1, 0, 0, 0, 0},   // depth 4100: three chunks within one tap
       {9, 9, 230, 20, 3, 3, 2, 2, 1, 0, 1, 0},    // chunk boundaries inside kernel rows
+      // The direct path's band (conv_driver.h) refilled several times per task: 7x7/2 at 150
+      // output columns; and rows so long that AVX-512's band holds one output row's fields and
+      // AVX2's (int16) none, which falls back to the panel.
+      {60, 300, 3, 20, 7, 7, 2, 2, 3, 3, 3, 3},
+      {5, 2200, 3, 16, 3, 3, 1, 1, 1, 1, 1, 1},
   };
   for (const ConvShape& s : shapes) {
     CheckConv(s, random, false, &pool);

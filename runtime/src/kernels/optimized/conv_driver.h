@@ -22,8 +22,11 @@
 // may span rows), output channels in blocks of 16, Isa::kTileBlocks blocks per micro-kernel call.
 // For each pixel tile the receptive fields are copied into a panel on the stack (im2col: one row
 // of Isa::kPanelStride elements per pixel, converted to the ISA's panel type); depths beyond
-// kPanelDepth are processed in chunks, refilling the panel. Tasks are contiguous ranges of pixel
-// tiles crossed with ranges of channel tiles, so they write disjoint outputs.
+// kPanelDepth are processed in chunks, refilling the panel. Where the kernel rows are short (the
+// 7x7 stem on 3 channels: 21 values), the direct path instead converts whole input rows once
+// into a band on the stack and the micro-kernel reads the receptive fields there in place
+// (panel_runs.h). Tasks are contiguous ranges of pixel tiles crossed with ranges of channel
+// tiles, so they write disjoint outputs.
 //
 // Everything here and in the isa_*.h headers sits in an anonymous namespace: the same inline
 // function compiled with -mavx512f in one file and without it in another must not be merged by
@@ -36,6 +39,7 @@
 #include <cstring>
 
 #include "kernels/optimized/lstm_update.h"
+#include "kernels/optimized/panel_runs.h"
 #include "kernels/optimized/parallel.h"
 #include "kestrel/kernels/kernel_types.h"
 #include "kestrel/kernels/packed_layout.h"
@@ -47,6 +51,15 @@ namespace {  // internal linkage: every ISA translation unit keeps its own copy 
 // Depth values per panel row and chunk: a multiple of 16, so chunks start on whole groups of 4
 // groups (what NEON's by-element dot product steps through).
 constexpr int64_t kPanelDepth = 2048;
+
+// The direct path (DirectConvTask) is taken where an im2col copy would move only short runs:
+// kernel rows of at most kDirectMaxRowValues values. Measured on GoogLeNet's layers
+// (kestrel_kernel_bench, AVX-512): the stem (21 values a row, copied 7 times for every pixel)
+// 0.57 -> 0.42 ms, the 5x5 branches (80-240) 10% faster, conv3 (192) even; the 3x3 layers on
+// 96-208 channels at 14x14 and 7x7 were 15-20% slower from the band (the panel keeps their
+// reads in fewer cache lines). Its band of input rows lives on the task's stack.
+constexpr int64_t kDirectMaxRowValues = 256;
+constexpr size_t kDirectBandBytes = 24 * 1024;
 
 // One conv (or FC) call, as the tasks see it.
 struct ConvProblem {
@@ -79,6 +92,12 @@ struct ConvProblem {
   int64_t channel_tiles = 0;
   int64_t chunks = 0;
   int32_t pixel_parts = 1, channel_parts = 1;
+  // The direct path (ChooseDirect): tiles per output row, band row length in panel elements,
+  // output rows per band.
+  bool direct = false;
+  int64_t row_tiles = 0;
+  int64_t band_row = 0;
+  int64_t band_out_rows = 0;
 };
 
 // Per block of 16 output channels: the folded bias and the lanes' requantization pairs.
@@ -221,55 +240,101 @@ void FillPanelRow(const ConvProblem& p, int64_t oy, int64_t ox, int64_t k_begin,
 }
 
 // Micro-kernel selection: Isa::MultiplyAccumulate<M, N> for 1 <= M <= kTileBlocks blocks and
-// 1 <= N <= kTilePixels pixels.
-template <class Isa>
-using MacFunction = void (*)(const typename Isa::PanelElement* panel, int32_t groups, const int8_t* weights,
+// 1 <= N <= kTilePixels pixels, reading a panel (FixedStride) or a band (ptrdiff_t).
+template <class Isa, typename PixelStride>
+using MacFunction = void (*)(const PanelRuns<typename Isa::PanelElement, PixelStride>& source, const int8_t* weights,
                              ptrdiff_t block_bytes, int32_t* acc, bool accumulate);
 
-template <class Isa, int M, int N = Isa::kTilePixels>
+template <class Isa, typename PixelStride, int M, int N = Isa::kTilePixels>
 struct MacForPixels {
-  static MacFunction<Isa> Get(int32_t n) {
-    return n == N ? &Isa::template MultiplyAccumulate<M, N> : MacForPixels<Isa, M, N - 1>::Get(n);
+  static MacFunction<Isa, PixelStride> Get(int32_t n) {
+    return n == N ? &Isa::template MultiplyAccumulate<M, N, PixelStride>
+                  : MacForPixels<Isa, PixelStride, M, N - 1>::Get(n);
   }
 };
-template <class Isa, int M>
-struct MacForPixels<Isa, M, 0> {
-  static MacFunction<Isa> Get(int32_t) { return nullptr; }
+template <class Isa, typename PixelStride, int M>
+struct MacForPixels<Isa, PixelStride, M, 0> {
+  static MacFunction<Isa, PixelStride> Get(int32_t) { return nullptr; }
 };
-template <class Isa, int M = Isa::kTileBlocks>
+template <class Isa, typename PixelStride, int M = Isa::kTileBlocks>
 struct MacForTile {
-  static MacFunction<Isa> Get(int32_t m, int32_t n) {
-    return m == M ? MacForPixels<Isa, M>::Get(n) : MacForTile<Isa, M - 1>::Get(m, n);
+  static MacFunction<Isa, PixelStride> Get(int32_t m, int32_t n) {
+    return m == M ? MacForPixels<Isa, PixelStride, M>::Get(n) : MacForTile<Isa, PixelStride, M - 1>::Get(m, n);
   }
 };
-template <class Isa>
-struct MacForTile<Isa, 0> {
-  static MacFunction<Isa> Get(int32_t, int32_t) { return nullptr; }
+template <class Isa, typename PixelStride>
+struct MacForTile<Isa, PixelStride, 0> {
+  static MacFunction<Isa, PixelStride> Get(int32_t, int32_t) { return nullptr; }
 };
 
 // Channel tiles per task at most (RunConv splits the channels further when there are more), so
 // that the task's block constants fit a stack array.
 constexpr int64_t kMaxTaskChannelTiles = 16;
 
-template <class Isa, typename Out>
-void ConvTask(void* context, int32_t task) {
-  const ConvProblem& p = *static_cast<const ConvProblem*>(context);
+// A task's share: pixel tiles crossed with channel tiles, and the block constants of its channels.
+struct TaskWork {
+  Range tiles;
+  Range channel_tiles;
+  int64_t first_block;
+};
+
+template <class Isa>
+TaskWork StartTask(const ConvProblem& p, int32_t task, BlockConstants* constants) {
+  constexpr int64_t kM = Isa::kTileBlocks;
+  TaskWork work;
+  work.tiles = PartOf(p.pixel_tiles, p.pixel_parts, task / p.channel_parts);
+  work.channel_tiles = PartOf(p.channel_tiles, p.channel_parts, task % p.channel_parts);
+  work.first_block = work.channel_tiles.begin * kM;
+  const int64_t end_block =
+      work.channel_tiles.end * kM < p.layout.blocks ? work.channel_tiles.end * kM : p.layout.blocks;
+  for (int64_t b = work.first_block; b < end_block; ++b) {
+    ComputeBlockConstants(p, b, Isa::kZeroPointOffset, &constants[b - work.first_block]);
+  }
+  return work;
+}
+
+// The task's channel tiles for the n pixels of one tile (outputs at pixel_out) whose depth
+// values `source` points at: the micro-kernel over the depth chunks (refill(chunk) loads chunk
+// into the source first when there are several), then the output stage of each block.
+template <class Isa, typename Out, typename PixelStride, typename Refill>
+void RunTile(const ConvProblem& p, const TaskWork& work, const BlockConstants* constants,
+             const PanelRuns<typename Isa::PanelElement, PixelStride>& source, int32_t n, Out* const* pixel_out,
+             int32_t* acc, Refill&& refill) {
   constexpr int32_t kN = Isa::kTilePixels;
   constexpr int32_t kM = Isa::kTileBlocks;
+  for (int64_t ct = work.channel_tiles.begin; ct < work.channel_tiles.end; ++ct) {
+    const int64_t block = ct * kM;
+    const int32_t m = static_cast<int32_t>(p.layout.blocks - block < kM ? p.layout.blocks - block : kM);
+    const MacFunction<Isa, PixelStride> mac = MacForTile<Isa, PixelStride>::Get(m, n);
+    const int8_t* weights = p.weights + block * p.layout.block_bytes;
+    for (int64_t chunk = 0; chunk < p.chunks; ++chunk) {
+      if (p.chunks > 1) refill(chunk);
+      mac(source, weights + chunk * (kPanelDepth / kPackedGroupDepth) * kPackedGroupBytes, p.layout.block_bytes, acc,
+          chunk > 0);
+    }
+    for (int32_t b = 0; b < m; ++b) {
+      Out* block_out[kN];
+      for (int32_t i = 0; i < n; ++i) block_out[i] = pixel_out[i] + (block + b) * kPackedBlockChannels;
+      StoreBlock<Isa>(p, acc + b * n * kPackedBlockChannels, n, block_out, constants[block + b - work.first_block]);
+    }
+  }
+}
+
+// The im2col path: tiles of kTilePixels consecutive output pixels (row-major over the whole
+// output), their receptive fields copied into a panel on the stack.
+template <class Isa, typename Out>
+void PanelConvTask(void* context, int32_t task) {
+  const ConvProblem& p = *static_cast<const ConvProblem*>(context);
+  constexpr int32_t kN = Isa::kTilePixels;
   constexpr int64_t kStride = Isa::kPanelStride;
   alignas(64) typename Isa::PanelElement panel[kN * kStride];
-  alignas(64) int32_t acc[kM * kN * kPackedBlockChannels];
-  BlockConstants constants[kMaxTaskChannelTiles * kM];
-
-  const Range tiles = PartOf(p.pixel_tiles, p.pixel_parts, task / p.channel_parts);
-  const Range channel_tiles = PartOf(p.channel_tiles, p.channel_parts, task % p.channel_parts);
-  const int64_t first_block = channel_tiles.begin * kM;
-  const int64_t end_block = channel_tiles.end * kM < p.layout.blocks ? channel_tiles.end * kM : p.layout.blocks;
-  for (int64_t b = first_block; b < end_block; ++b) {
-    ComputeBlockConstants(p, b, Isa::kZeroPointOffset, &constants[b - first_block]);
-  }
+  alignas(64) int32_t acc[Isa::kTileBlocks * kN * kPackedBlockChannels];
+  BlockConstants constants[kMaxTaskChannelTiles * Isa::kTileBlocks];
+  const TaskWork work = StartTask<Isa>(p, task, constants);
+  PanelRuns<typename Isa::PanelElement, FixedStride<kStride>> source;
+  source.data = panel;
   const int64_t depth = p.layout.depth;
-  for (int64_t tile = tiles.begin; tile < tiles.end; ++tile) {
+  for (int64_t tile = work.tiles.begin; tile < work.tiles.end; ++tile) {
     const int64_t first = tile * kN;
     const int32_t n = static_cast<int32_t>(p.pixels - first < kN ? p.pixels - first : kN);
     int64_t oy[kN], ox[kN];
@@ -283,25 +348,71 @@ void ConvTask(void* context, int32_t task) {
       const int64_t k_begin = chunk * kPanelDepth;
       const int64_t k_end = depth - k_begin < kPanelDepth ? depth : k_begin + kPanelDepth;
       for (int32_t i = 0; i < n; ++i) FillPanelRow<Isa>(p, oy[i], ox[i], k_begin, k_end, panel + i * kStride);
-      return static_cast<int32_t>((k_end - k_begin) / kPackedGroupDepth);
+      source.run_groups = static_cast<int32_t>((k_end - k_begin) / kPackedGroupDepth);
     };
-    int32_t groups = p.chunks == 1 ? fill(0) : 0;
-    for (int64_t ct = channel_tiles.begin; ct < channel_tiles.end; ++ct) {
-      const int64_t block = ct * kM;
-      const int32_t m = static_cast<int32_t>(p.layout.blocks - block < kM ? p.layout.blocks - block : kM);
-      const MacFunction<Isa> mac = MacForTile<Isa>::Get(m, n);
-      const int8_t* weights = p.weights + block * p.layout.block_bytes;
-      for (int64_t chunk = 0; chunk < p.chunks; ++chunk) {
-        if (p.chunks > 1) groups = fill(chunk);
-        mac(panel, groups, weights + chunk * (kPanelDepth / kPackedGroupDepth) * kPackedGroupBytes,
-            p.layout.block_bytes, acc, chunk > 0);
-      }
-      for (int32_t b = 0; b < m; ++b) {
-        Out* block_out[kN];
-        for (int32_t i = 0; i < n; ++i) block_out[i] = pixel_out[i] + (block + b) * kPackedBlockChannels;
-        StoreBlock<Isa>(p, acc + b * n * kPackedBlockChannels, n, block_out, constants[block + b - first_block]);
-      }
+    if (p.chunks == 1) fill(0);
+    RunTile<Isa>(p, work, constants, source, n, pixel_out, acc, fill);
+  }
+}
+
+// The direct path (ConvProblem::direct): the micro-kernel reads the receptive fields in place
+// from a band of whole input rows, converted to the panel type once, with the padding written
+// out (pad_left columns on the left; rows and columns outside the input hold the zero point).
+// Kernel row ky of output pixel (oy, ox) is the run at band row (oy - first) * stride_h + ky,
+// element ox * stride_w * I: its KW * I values and then R - KW * I more, which meet zero
+// weights. Tiles are kTilePixels pixels of one output row, so that a tile's pixels are one
+// stride apart.
+template <class Isa>
+void FillBand(const ConvProblem& p, int64_t first_row, int64_t end_row, typename Isa::PanelElement* band) {
+  using Element = typename Isa::PanelElement;
+  const Element pad = Isa::ToPanel(static_cast<int8_t>(p.input_zero_point));
+  const int64_t rows = (end_row - 1 - first_row) * p.stride_h + p.kernel_h;
+  const int64_t row_in_c = int64_t{p.in_w} * p.in_c;
+  const int64_t left_pad = int64_t{p.pad_left} * p.in_c < p.band_row ? int64_t{p.pad_left} * p.in_c : p.band_row;
+  const int64_t inside = row_in_c < p.band_row - left_pad ? row_in_c : p.band_row - left_pad;
+  for (int64_t j = 0; j < rows; ++j, band += p.band_row) {
+    const int64_t iy = first_row * p.stride_h - p.pad_top + j;
+    if (iy < 0 || iy >= p.in_h) {
+      Isa::FillPanel(band, pad, p.band_row);
+      continue;
     }
+    Isa::FillPanel(band, pad, left_pad);
+    Isa::CopyToPanel(band + left_pad, p.input + iy * row_in_c, inside);
+    Isa::FillPanel(band + left_pad + inside, pad, p.band_row - left_pad - inside);
+  }
+}
+
+template <class Isa, typename Out>
+void DirectConvTask(void* context, int32_t task) {
+  const ConvProblem& p = *static_cast<const ConvProblem*>(context);
+  constexpr int32_t kN = Isa::kTilePixels;
+  alignas(64) typename Isa::PanelElement band[kDirectBandBytes / sizeof(typename Isa::PanelElement)];
+  alignas(64) int32_t acc[Isa::kTileBlocks * kN * kPackedBlockChannels];
+  BlockConstants constants[kMaxTaskChannelTiles * Isa::kTileBlocks];
+  const TaskWork work = StartTask<Isa>(p, task, constants);
+  if (work.tiles.begin >= work.tiles.end) return;
+  PanelRuns<typename Isa::PanelElement, ptrdiff_t> source;
+  source.pixel_stride = ptrdiff_t{p.stride_w} * p.in_c;
+  source.runs = p.kernel_h;
+  source.run_groups = static_cast<int32_t>(p.layout.row_depth / kPackedGroupDepth);
+  source.run_stride = p.band_row;
+  const int64_t last_row = (work.tiles.end - 1) / p.row_tiles;
+  int64_t band_first = 0, band_end = 0;  // the output rows whose fields the band holds
+  for (int64_t tile = work.tiles.begin; tile < work.tiles.end; ++tile) {
+    const int64_t oy = tile / p.row_tiles;
+    const int64_t ox = (tile - oy * p.row_tiles) * kN;
+    const int32_t n = static_cast<int32_t>(p.out_w - ox < kN ? p.out_w - ox : kN);
+    if (oy >= band_end) {
+      band_first = oy;
+      band_end = oy + p.band_out_rows <= last_row + 1 ? oy + p.band_out_rows : last_row + 1;
+      FillBand<Isa>(p, band_first, band_end, band);
+    }
+    Out* pixel_out[kN];
+    for (int32_t i = 0; i < n; ++i) {
+      pixel_out[i] = static_cast<Out*>(p.output) + (oy * p.out_w + ox + i) * p.out_pixel_stride;
+    }
+    source.data = band + (oy - band_first) * p.stride_h * p.band_row + ox * source.pixel_stride;
+    RunTile<Isa>(p, work, constants, source, n, pixel_out, acc, [](int64_t) {});
   }
 }
 
@@ -313,13 +424,41 @@ inline void ClampBounds(const Requantization& r, int32_t* low, int32_t* high) {
   *high = static_cast<int32_t>(hi < INT32_MIN ? INT32_MIN : (hi > INT32_MAX ? INT32_MAX : hi));
 }
 
+// Sets p.direct (and the band geometry) where the direct path applies: one depth chunk, a dense
+// input, several kernel rows of few values, kernel rows a whole number of the micro-kernel's
+// group steps, and the fields of one output row fitting the band.
+template <class Isa>
+void ChooseDirect(ConvProblem& p) {
+  p.direct = false;
+  const int64_t run_groups = p.layout.row_depth / kPackedGroupDepth;
+  if (p.chunks != 1 || !p.dense_input || p.kernel_h < 2 || p.row_values > kDirectMaxRowValues ||
+      run_groups % Isa::kGroupStep != 0) {
+    return;
+  }
+  // Row length: the last pixel's run starts at (out_w - 1) * stride_w * I and reads R elements;
+  // rounded up to 64 bytes so that rows start on cache lines.
+  constexpr int64_t kRowAlign = 64 / sizeof(typename Isa::PanelElement);
+  const int64_t needed = (int64_t{p.out_w} - 1) * p.stride_w * p.in_c + p.layout.row_depth;
+  p.band_row = (needed + kRowAlign - 1) / kRowAlign * kRowAlign;
+  const int64_t band_rows = static_cast<int64_t>(kDirectBandBytes / sizeof(typename Isa::PanelElement)) / p.band_row;
+  if (band_rows < p.kernel_h) return;
+  p.band_out_rows = 1 + (band_rows - p.kernel_h) / p.stride_h;
+  p.direct = true;
+}
+
 // Splits the work over the caller's threads and runs it.
 template <class Isa, typename Out>
 void RunConv(ConvProblem& p, WorkerPool* workers) {
   p.pixels = int64_t{p.out_h} * p.out_w;
-  p.pixel_tiles = (p.pixels + Isa::kTilePixels - 1) / Isa::kTilePixels;
   p.channel_tiles = (p.layout.blocks + Isa::kTileBlocks - 1) / Isa::kTileBlocks;
   p.chunks = (p.layout.depth + kPanelDepth - 1) / kPanelDepth;
+  ChooseDirect<Isa>(p);
+  if (p.direct) {
+    p.row_tiles = (p.out_w + Isa::kTilePixels - 1) / Isa::kTilePixels;
+    p.pixel_tiles = p.out_h * p.row_tiles;
+  } else {
+    p.pixel_tiles = (p.pixels + Isa::kTilePixels - 1) / Isa::kTilePixels;
+  }
   ClampBounds(*p.requant, &p.clamp_low, &p.clamp_high);
   const int32_t threads = ThreadCount(workers, p.pixels * p.out_c * p.layout.depth);
   const int64_t wanted = int64_t{threads} * kTasksPerThread;
@@ -330,7 +469,8 @@ void RunConv(ConvProblem& p, WorkerPool* workers) {
   if (threads == 1) p.pixel_parts = 1, channel_parts = 1;
   const int64_t fewest_channel_parts = (p.channel_tiles + kMaxTaskChannelTiles - 1) / kMaxTaskChannelTiles;
   p.channel_parts = static_cast<int32_t>(channel_parts > fewest_channel_parts ? channel_parts : fewest_channel_parts);
-  RunTasks(workers, p.pixel_parts * p.channel_parts, &ConvTask<Isa, Out>, &p);
+  RunTasks(workers, p.pixel_parts * p.channel_parts, p.direct ? &DirectConvTask<Isa, Out> : &PanelConvTask<Isa, Out>,
+           &p);
 }
 
 template <class Isa>

@@ -17,6 +17,7 @@
 #include <cstring>
 
 #include "kernels/optimized/gemmlowp_local.h"
+#include "kernels/optimized/panel_runs.h"
 
 namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
@@ -30,6 +31,7 @@ struct Avx2 {
   static constexpr int32_t kZeroPointOffset = 0;
   static constexpr int32_t kTileBlocks = 1;
   static constexpr int32_t kTilePixels = 2;
+  static constexpr int32_t kGroupStep = 1;            // groups per step of MultiplyAccumulate's loop
   static constexpr int64_t kPanelStride = 2048 + 32;  // elements; one cache line of slack
 
   static PanelElement ToPanel(int8_t x) { return x; }
@@ -58,10 +60,11 @@ struct Avx2 {
     for (; i < n; ++i) dst[i] = value;
   }
 
-  // acc[(m * N + n) * 16 + lane] = (accumulate ? acc : 0) + sum over g < groups, j < 4 of
-  //   panel[n * kPanelStride + 4 g + j] * weights[m * block_bytes + (g * 16 + lane) * 4 + j]
-  template <int M, int N>
-  static void MultiplyAccumulate(const PanelElement* panel, int32_t groups, const int8_t* weights,
+  // acc[(m * N + n) * 16 + lane] = (accumulate ? acc : 0) + sum over the depths k of
+  //   x[n][k] * weights[m * block_bytes + (k / 4 * 16 + lane) * 4 + k % 4]
+  // with pixel n's depth values x[n][k] where `source` says (panel_runs.h).
+  template <int M, int N, typename PixelStride>
+  static void MultiplyAccumulate(const PanelRuns<PanelElement, PixelStride>& source, const int8_t* weights,
                                  ptrdiff_t block_bytes, int32_t* acc, bool accumulate) {
     static_assert(M == 1, "one block per tile");
     (void)block_bytes;
@@ -72,22 +75,26 @@ struct Avx2 {
 #pragma GCC unroll 4
       for (int n = 0; n < N; ++n) sum[q][n] = _mm256_setzero_si256();
     }
-    for (int32_t g = 0; g < groups; ++g) {
-      __m256i x[N];
+    const PanelElement* run = source.data;
+    for (int32_t r = 0; r < source.runs; ++r, run += source.run_stride) {
+      const PanelElement* panel = run;
+      for (int32_t g = 0; g < source.run_groups; ++g) {
+        __m256i x[N];
 #pragma GCC unroll 4
-      for (int n = 0; n < N; ++n) {
-        int64_t four;  // depths 4g..4g+3 of pixel n as int16, repeated over the register
-        std::memcpy(&four, panel + n * kPanelStride, sizeof(four));
-        x[n] = _mm256_set1_epi64x(four);
+        for (int n = 0; n < N; ++n) {
+          int64_t four;  // depths 4g..4g+3 of pixel n as int16, repeated over the register
+          std::memcpy(&four, panel + n * source.pixel_stride, sizeof(four));
+          x[n] = _mm256_set1_epi64x(four);
+        }
+#pragma GCC unroll 4
+        for (int q = 0; q < 4; ++q) {
+          const __m256i w = _mm256_cvtepi8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(weights + q * 16)));
+#pragma GCC unroll 4
+          for (int n = 0; n < N; ++n) sum[q][n] = _mm256_add_epi32(sum[q][n], _mm256_madd_epi16(w, x[n]));
+        }
+        weights += 64;
+        panel += 4;
       }
-#pragma GCC unroll 4
-      for (int q = 0; q < 4; ++q) {
-        const __m256i w = _mm256_cvtepi8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(weights + q * 16)));
-#pragma GCC unroll 4
-        for (int n = 0; n < N; ++n) sum[q][n] = _mm256_add_epi32(sum[q][n], _mm256_madd_epi16(w, x[n]));
-      }
-      weights += 64;
-      panel += 4;
     }
 #pragma GCC unroll 4
     for (int n = 0; n < N; ++n) {

@@ -24,6 +24,7 @@
 #include <cstring>
 
 #include "kernels/optimized/gemmlowp_local.h"
+#include "kernels/optimized/panel_runs.h"
 
 namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
@@ -36,6 +37,7 @@ struct Avx512Vnni {
   static constexpr int32_t kZeroPointOffset = 128;
   static constexpr int32_t kTileBlocks = 4;
   static constexpr int32_t kTilePixels = 6;
+  static constexpr int32_t kGroupStep = 1;  // groups per step of MultiplyAccumulate's loop
   // 2048 depth values plus one cache line, so that the 6 rows do not all map to the same L1 sets.
   static constexpr int64_t kPanelStride = 2048 + 192 + 16;
 
@@ -71,10 +73,11 @@ struct Avx512Vnni {
     if (i < n) _mm512_mask_storeu_epi8(dst + i, FirstBytes(n - i), v);
   }
 
-  // acc[(m * N + n) * 16 + lane] = (accumulate ? acc : 0) + sum over g < groups, j < 4 of
-  //   panel[n * kPanelStride + 4 g + j] * weights[m * block_bytes + (g * 16 + lane) * 4 + j]
-  template <int M, int N>
-  static void MultiplyAccumulate(const PanelElement* panel, int32_t groups, const int8_t* weights,
+  // acc[(m * N + n) * 16 + lane] = (accumulate ? acc : 0) + sum over the depths k of
+  //   x[n][k] * weights[m * block_bytes + (k / 4 * 16 + lane) * 4 + k % 4]
+  // with pixel n's depth values x[n][k] where `source` says (panel_runs.h).
+  template <int M, int N, typename PixelStride>
+  static void MultiplyAccumulate(const PanelRuns<PanelElement, PixelStride>& source, const int8_t* weights,
                                  ptrdiff_t block_bytes, int32_t* acc, bool accumulate) {
     __m512i sum[M][N];
 #pragma GCC unroll 4
@@ -82,20 +85,24 @@ struct Avx512Vnni {
 #pragma GCC unroll 8
       for (int n = 0; n < N; ++n) sum[m][n] = _mm512_setzero_si512();
     }
-    for (int32_t g = 0; g < groups; ++g) {
-      __m512i w[M];
+    const PanelElement* run = source.data;
+    for (int32_t r = 0; r < source.runs; ++r, run += source.run_stride) {
+      const PanelElement* panel = run;
+      for (int32_t g = 0; g < source.run_groups; ++g) {
+        __m512i w[M];
 #pragma GCC unroll 4
-      for (int m = 0; m < M; ++m) w[m] = _mm512_loadu_si512(weights + m * block_bytes);
+        for (int m = 0; m < M; ++m) w[m] = _mm512_loadu_si512(weights + m * block_bytes);
 #pragma GCC unroll 8
-      for (int n = 0; n < N; ++n) {
-        int32_t four;
-        std::memcpy(&four, panel + n * kPanelStride, sizeof(four));
-        const __m512i x = _mm512_set1_epi32(four);
+        for (int n = 0; n < N; ++n) {
+          int32_t four;
+          std::memcpy(&four, panel + n * source.pixel_stride, sizeof(four));
+          const __m512i x = _mm512_set1_epi32(four);
 #pragma GCC unroll 4
-        for (int m = 0; m < M; ++m) sum[m][n] = _mm512_dpbusd_epi32(sum[m][n], x, w[m]);
+          for (int m = 0; m < M; ++m) sum[m][n] = _mm512_dpbusd_epi32(sum[m][n], x, w[m]);
+        }
+        weights += 64;
+        panel += 4;
       }
-      weights += 64;
-      panel += 4;
     }
 #pragma GCC unroll 4
     for (int m = 0; m < M; ++m) {
@@ -182,7 +189,14 @@ struct Avx512Vnni {
   }
 
   static void Store(int8_t* dst, __m512i v, int32_t lanes) {
-    _mm_mask_storeu_epi8(dst, static_cast<__mmask16>((uint32_t{1} << lanes) - 1), _mm512_cvtepi32_epi8(v));
+    // vpmovdb into a register, then a plain store where all lanes go: vpmovdb's masked store
+    // form is much slower (stem 0.50 -> 0.44 ms).
+    const __m128i bytes = _mm512_cvtepi32_epi8(v);
+    if (lanes == kLanes) {
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(dst), bytes);
+    } else {
+      _mm_mask_storeu_epi8(dst, static_cast<__mmask16>((uint32_t{1} << lanes) - 1), bytes);
+    }
   }
   static void Store(int32_t* dst, __m512i v, int32_t lanes) {
     _mm512_mask_storeu_epi32(dst, static_cast<__mmask16>((uint32_t{1} << lanes) - 1), v);

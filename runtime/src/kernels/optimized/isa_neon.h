@@ -23,9 +23,11 @@ struct Neon : NeonLanes {
   // quarters, 2 broadcasts and the products in the 32 registers.
   static constexpr int32_t kTileBlocks = 1;
   static constexpr int32_t kTilePixels = 2;
+  static constexpr int32_t kGroupStep = 1;  // groups per step of MultiplyAccumulate's loop
 
-  template <int M, int N>
-  static void MultiplyAccumulate(const PanelElement* panel, int32_t groups, const int8_t* weights,
+  // acc as in isa_avx512_vnni.h's MultiplyAccumulate, from the depth values `source` points at.
+  template <int M, int N, typename PixelStride>
+  static void MultiplyAccumulate(const PanelRuns<PanelElement, PixelStride>& source, const int8_t* weights,
                                  ptrdiff_t block_bytes, int32_t* acc, bool accumulate) {
     static_assert(M == 1, "one block per tile");
     (void)block_bytes;
@@ -36,25 +38,29 @@ struct Neon : NeonLanes {
 #pragma GCC unroll 4
       for (int n = 0; n < N; ++n) sum[h][n] = vdupq_n_s32(0);
     }
-    for (int32_t g = 0; g < groups; ++g) {
-      int8x8_t x[N];
-#pragma GCC unroll 4
-      for (int n = 0; n < N; ++n) {
-        int32_t four;
-        std::memcpy(&four, panel + n * kPanelStride, sizeof(four));
-        x[n] = vreinterpret_s8_s32(vdup_n_s32(four));
-      }
-#pragma GCC unroll 4
-      for (int q = 0; q < 4; ++q) {
-        const int8x16_t w = vld1q_s8(weights + q * 16);
+    const PanelElement* run = source.data;
+    for (int32_t r = 0; r < source.runs; ++r, run += source.run_stride) {
+      const PanelElement* panel = run;
+      for (int32_t g = 0; g < source.run_groups; ++g) {
+        int8x8_t x[N];
 #pragma GCC unroll 4
         for (int n = 0; n < N; ++n) {
-          sum[2 * q][n] = vpadalq_s16(sum[2 * q][n], vmull_s8(vget_low_s8(w), x[n]));
-          sum[2 * q + 1][n] = vpadalq_s16(sum[2 * q + 1][n], vmull_s8(vget_high_s8(w), x[n]));
+          int32_t four;
+          std::memcpy(&four, panel + n * source.pixel_stride, sizeof(four));
+          x[n] = vreinterpret_s8_s32(vdup_n_s32(four));
         }
+#pragma GCC unroll 4
+        for (int q = 0; q < 4; ++q) {
+          const int8x16_t w = vld1q_s8(weights + q * 16);
+#pragma GCC unroll 4
+          for (int n = 0; n < N; ++n) {
+            sum[2 * q][n] = vpadalq_s16(sum[2 * q][n], vmull_s8(vget_low_s8(w), x[n]));
+            sum[2 * q + 1][n] = vpadalq_s16(sum[2 * q + 1][n], vmull_s8(vget_high_s8(w), x[n]));
+          }
+        }
+        weights += 64;
+        panel += 4;
       }
-      weights += 64;
-      panel += 4;
     }
 #pragma GCC unroll 4
     for (int n = 0; n < N; ++n) {

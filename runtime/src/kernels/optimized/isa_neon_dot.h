@@ -22,11 +22,13 @@ struct NeonDot : NeonLanes {
   static constexpr int32_t kTileBlocks = 1;
   static constexpr int32_t kTilePixels = 4;
 
-  // Steps 4 groups at a time: `groups` is rounded up to a multiple of 4, which reads only zero
-  // weights (BLOCKED_16X4 pads every block to a multiple of 4 groups) against the zeros
-  // FillPanelRow leaves after the depths it fills.
-  template <int M, int N>
-  static void MultiplyAccumulate(const PanelElement* panel, int32_t groups, const int8_t* weights,
+  // Steps 4 groups at a time (kGroupStep): a panel's run_groups is rounded up to a multiple of 4,
+  // which reads only zero weights (BLOCKED_16X4 pads every block to a multiple of 4 groups)
+  // against the zeros FillPanelRow leaves after the depths it fills; the driver's direct path
+  // runs only where every run is a multiple of 4 groups. Otherwise acc as in isa_avx512_vnni.h.
+  static constexpr int32_t kGroupStep = 4;
+  template <int M, int N, typename PixelStride>
+  static void MultiplyAccumulate(const PanelRuns<PanelElement, PixelStride>& source, const int8_t* weights,
                                  ptrdiff_t block_bytes, int32_t* acc, bool accumulate) {
     static_assert(M == 1, "one block per tile");
     (void)block_bytes;
@@ -36,23 +38,27 @@ struct NeonDot : NeonLanes {
 #pragma GCC unroll 4
       for (int n = 0; n < N; ++n) sum[q][n] = vdupq_n_s32(0);
     }
-    for (int32_t g = 0; g < groups; g += 4) {
-      int8x16_t x[N];
+    const PanelElement* run = source.data;
+    for (int32_t r = 0; r < source.runs; ++r, run += source.run_stride) {
+      const PanelElement* panel = run;
+      for (int32_t g = 0; g < source.run_groups; g += 4) {
+        int8x16_t x[N];
 #pragma GCC unroll 4
-      for (int n = 0; n < N; ++n) x[n] = vld1q_s8(panel + n * kPanelStride);
-        // The lane argument of vdotq_laneq_s32 must be a constant: the 4 groups are spelled out.
+        for (int n = 0; n < N; ++n) x[n] = vld1q_s8(panel + n * source.pixel_stride);
+          // The lane argument of vdotq_laneq_s32 must be a constant: the 4 groups are spelled out.
 #define KESTREL_DOT_GROUP(lane)                                                                                \
   _Pragma("GCC unroll 4") for (int q = 0; q < 4; ++q) {                                                        \
     const int8x16_t w = vld1q_s8(weights + (lane)*64 + q * 16);                                                \
     _Pragma("GCC unroll 4") for (int n = 0; n < N; ++n) sum[q][n] = vdotq_laneq_s32(sum[q][n], w, x[n], lane); \
   }
-      KESTREL_DOT_GROUP(0)
-      KESTREL_DOT_GROUP(1)
-      KESTREL_DOT_GROUP(2)
-      KESTREL_DOT_GROUP(3)
+        KESTREL_DOT_GROUP(0)
+        KESTREL_DOT_GROUP(1)
+        KESTREL_DOT_GROUP(2)
+        KESTREL_DOT_GROUP(3)
 #undef KESTREL_DOT_GROUP
-      weights += 4 * 64;
-      panel += 16;
+        weights += 4 * 64;
+        panel += 16;
+      }
     }
 #pragma GCC unroll 4
     for (int n = 0; n < N; ++n) {

@@ -15,6 +15,7 @@
 #include <cstring>
 
 #include "kernels/optimized/gemmlowp_local.h"
+#include "kernels/optimized/panel_runs.h"
 
 namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
