@@ -29,6 +29,7 @@
 #include "tools/bench/bench_frames.h"
 #include "tools/bench/kernel_choice.h"
 #include "tools/bench/timing.h"
+#include "trainer/data/bgr_frame.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/onnx_export.h"
 #include "trainer/util/progress.h"
@@ -142,7 +143,7 @@ int Run(const Flags& flags) {
   const bench::BenchFrames frames = bench::LoadBenchFrames(flags.images, std::max(flags.crosscheck_frames, 1));
   const kernels::KernelChoice kernel_choice = bench::ChooseKernels(flags.kernels);
   std::vector<std::vector<int8_t>> inputs;
-  for (const cv::Mat& image : frames.images) inputs.push_back(KestrelInputTensor(flags.model, bench::ToFrame(image)));
+  for (const cv::Mat& image : frames.images) inputs.push_back(KestrelInputTensor(flags.model, data::BgrFrame(image)));
 
   KestrelPeer kestrel(flags.model, kernel_choice, 1, inputs[0]);
   const Model& model = kestrel.model();

@@ -14,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "tests/trainer/test_data.h"
+#include "trainer/data/bgr_frame.h"
 
 namespace kestrel::data {
 namespace {
@@ -40,13 +41,7 @@ std::vector<Batch> WholeEpoch(BatchLoader& loader, int64_t epoch) {
 // Preprocess run directly on the decoded image: what the runtime computes onboard.
 std::vector<int8_t> RuntimeInput(const fs::path& image, const InputConfig& config, CropOffset crop) {
   const cv::Mat bgr = cv::imread(image.string(), cv::IMREAD_COLOR);
-  Frame frame;
-  frame.pixels = bgr.data;
-  frame.width = bgr.cols;
-  frame.height = bgr.rows;
-  frame.stride_bytes = int32_t(bgr.step[0]);
-  frame.size_bytes = bgr.step[0] * size_t(bgr.rows);
-  frame.format = PixelFormat::kBgr888;
+  const Frame frame = BgrFrame(bgr);
   std::vector<int8_t> out(size_t(config.width) * size_t(config.height) * size_t(config.Channels()));
   EXPECT_TRUE(Preprocess(frame, MakeInputTransform(config), crop, out.data(), out.size()).ok());
   return out;

@@ -12,6 +12,7 @@
 
 #include "kestrel/model.h"
 #include "kestrel/session.h"
+#include "trainer/data/bgr_frame.h"
 #include "trainer/export/model_file.h"
 
 namespace kestrel::exporter {
@@ -53,13 +54,7 @@ TEST(TestModel, GoogLeNetActivationsUseTheInt8RangeOnARealFrame) {
   const cv::Mat image =
       cv::imread(std::string(data) + "/7scenes-redkitchen/seq-02/frame-000010.color.jpg", cv::IMREAD_COLOR);
   ASSERT_FALSE(image.empty());
-  Frame frame;
-  frame.pixels = image.data;
-  frame.width = image.cols;
-  frame.height = image.rows;
-  frame.stride_bytes = static_cast<int32_t>(image.step[0]);
-  frame.size_bytes = image.step[0] * size_t(image.rows);
-  frame.format = PixelFormat::kBgr888;
+  const Frame frame = data::BgrFrame(image);
 
   AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
   MemoryReport need;

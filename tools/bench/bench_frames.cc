@@ -89,15 +89,4 @@ BenchFrames LoadBenchFrames(const std::string& dir, int count) {
   return frames;
 }
 
-Frame ToFrame(const cv::Mat& bgr) {
-  Frame frame;
-  frame.pixels = bgr.data;
-  frame.width = bgr.cols;
-  frame.height = bgr.rows;
-  frame.stride_bytes = static_cast<int32_t>(bgr.step[0]);
-  frame.size_bytes = bgr.step[0] * size_t(bgr.rows);
-  frame.format = PixelFormat::kBgr888;
-  return frame;
-}
-
 }  // namespace kestrel::bench

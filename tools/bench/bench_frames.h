@@ -6,8 +6,6 @@
 #include <string>
 #include <vector>
 
-#include "kestrel/preprocess.h"
-
 namespace kestrel::bench {
 
 struct BenchFrames {
@@ -21,9 +19,6 @@ struct BenchFrames {
 // colour gradients, a moving textured square and sensor-like noise). Throws std::runtime_error
 // when `dir` is given but holds no readable image.
 BenchFrames LoadBenchFrames(const std::string& dir, int count);
-
-// The runtime's view of a BGR image.
-Frame ToFrame(const cv::Mat& bgr);
 
 }  // namespace kestrel::bench
 

@@ -22,6 +22,7 @@
 #include "tools/bench/timing.h"
 #include "tools/kestrel/commands.h"
 #include "tools/kestrel/session_flags.h"
+#include "trainer/data/bgr_frame.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::tools {
@@ -110,7 +111,7 @@ int Bench(const BenchFlags& flags) {
   Pose pose;
   for (int f = 0; f < flags.warmup + flags.frames; ++f) {
     if (f == flags.warmup) clock.Reset();
-    const Frame frame = bench::ToFrame(frames.images[size_t(f) % frames.images.size()]);
+    const Frame frame = data::BgrFrame(frames.images[size_t(f) % frames.images.size()]);
     const double start = bench::NowMs();
     clock.StartFrame(start);
     bench::CheckStatus(session.Push(frame, &pose), "push");

@@ -16,6 +16,7 @@
 #include "kestrel/session.h"
 #include "tools/kestrel/commands.h"
 #include "tools/kestrel/session_flags.h"
+#include "trainer/data/bgr_frame.h"
 #include "trainer/export/model_file.h"
 
 namespace kestrel::tools {
@@ -52,13 +53,7 @@ int Run(const RunFlags& flags) {
   for (const std::string& path : flags.images) {
     const cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
     if (image.empty()) throw std::runtime_error("cannot read image '" + path + "'");
-    Frame frame;
-    frame.pixels = image.data;
-    frame.width = image.cols;
-    frame.height = image.rows;
-    frame.stride_bytes = static_cast<int32_t>(image.step[0]);
-    frame.size_bytes = image.step[0] * size_t(image.rows);
-    frame.format = PixelFormat::kBgr888;
+    const Frame frame = data::BgrFrame(image);
     Pose pose;
     const auto start = std::chrono::steady_clock::now();
     Check(session.Push(frame, &pose), path);

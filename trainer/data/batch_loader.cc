@@ -1,4 +1,5 @@
 #include "trainer/data/batch_loader.h"
+#include "trainer/data/bgr_frame.h"
 
 #include <chrono>
 #include <cmath>
@@ -301,13 +302,7 @@ class BatchLoader::Impl {
                      cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
       source = &rotated;
     }
-    Frame frame;
-    frame.pixels = source->data;
-    frame.width = source->cols;
-    frame.height = source->rows;
-    frame.stride_bytes = int32_t(source->step[0]);
-    frame.size_bytes = source->step[0] * size_t(source->rows);
-    frame.format = PixelFormat::kBgr888;
+    const Frame frame = BgrFrame(*source);
     CropOffset crop;
     if (transform_.mode == ResizeMode::kCenterCrop) {
       int32_t resized_width = 0;
