@@ -469,19 +469,11 @@ ReportFiles ReportWriter::Write() {
   Timings(md);
   Commands(md);
   for (const RunRecord& r : in_.result.runs) {
-    json jr = {{"name", r.name},
-               {"variant", r.variant.Name()},
-               {"description", r.variant.Description()},
-               {"seed", r.seed},
-               {"outcome", r.outcome},
-               {"state", r.state},
-               {"epochs", r.epochs},
-               {"global_step", r.global_step},
-               {"train_seconds", r.train_seconds},
-               {"wall_seconds", r.wall_seconds},
-               {"images_per_second", r.images_per_second},
-               {"train_command", r.train_command}};
-    if (r.outcome == "finished") jr["test"] = eval::ToJson(r.test);
+    json jr = RunOutcomeJson(r);
+    jr["name"] = r.name;
+    jr["variant"] = r.variant.Name();
+    jr["description"] = r.variant.Description();
+    jr["state"] = r.state;
     for (const train::LogRow& row : r.log) {
       jr["curve"].push_back({{"epoch", row.epoch},
                              {"train_median_position_m", row.train_position_m},

@@ -79,17 +79,9 @@ eval::ErrorSummary SummaryFromJson(const json& j) {
 }
 
 json RecordJson(const RunRecord& r) {
-  json j = {{"name", r.name},
-            {"variant", VariantJson(r.variant)},
-            {"seed", r.seed},
-            {"outcome", r.outcome},
-            {"epochs", r.epochs},
-            {"global_step", r.global_step},
-            {"train_seconds", r.train_seconds},
-            {"wall_seconds", r.wall_seconds},
-            {"images_per_second", r.images_per_second},
-            {"train_command", r.train_command}};
-  if (r.outcome == "finished") j["test"] = eval::ToJson(r.test);
+  json j = RunOutcomeJson(r);
+  j["name"] = r.name;
+  j["variant"] = VariantJson(r.variant);
   return j;
 }
 
@@ -494,6 +486,19 @@ ExperimentResult Runner::Run() {
 }
 
 }  // namespace
+
+json RunOutcomeJson(const RunRecord& r) {
+  json j = {{"seed", r.seed},
+            {"outcome", r.outcome},
+            {"epochs", r.epochs},
+            {"global_step", r.global_step},
+            {"train_seconds", r.train_seconds},
+            {"wall_seconds", r.wall_seconds},
+            {"images_per_second", r.images_per_second},
+            {"train_command", r.train_command}};
+  if (r.outcome == "finished") j["test"] = eval::ToJson(r.test);
+  return j;
+}
 
 ExperimentResult RunExperiments(const ExperimentOptions& options) { return Runner(options).Run(); }
 

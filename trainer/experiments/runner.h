@@ -62,6 +62,11 @@ struct RunRecord {
   std::vector<train::LogRow> log;
 };
 
+// The fields of a run that experiment.json and report.json both hold: seed, outcome, epochs,
+// global_step, train_seconds, wall_seconds, images_per_second, train_command and, for a
+// finished run, the test errors. Each file adds how it names the run and its variant.
+nlohmann::json RunOutcomeJson(const RunRecord& r);
+
 struct ExperimentResult {
   std::vector<RunRecord> runs;              // in the order they were planned
   std::map<std::string, int> best_lengths;  // table id -> the LSTM length that did best
