@@ -5,11 +5,9 @@
 #define KESTREL_TESTS_FIRMWARE_SIM_FW_SIM_TEST_SUPPORT_H_
 
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include <cmath>
 #include <cstdint>
-#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -20,29 +18,14 @@
 #include <string>
 #include <vector>
 
+#include "tests/support/command.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/test_model.h"
 
 namespace kestrel::fwsim::testing {
 
-// A scratch directory removed at the end of the test.
-class ScratchDir {
- public:
-  ScratchDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = std::filesystem::temp_directory_path() / ("kestrel-fw-sim-" + std::string(info->test_suite_name()) + "-" +
-                                                      info->name() + "-" + std::to_string(std::random_device()()));
-    std::filesystem::create_directories(path_);
-  }
-  ~ScratchDir() {
-    std::error_code ignored;
-    std::filesystem::remove_all(path_, ignored);
-  }
-  std::string File(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  std::filesystem::path path_;
-};
+using test_support::CommandResult;
+using test_support::ScratchDir;
 
 // The fields of a version 1 stream (docs/frame-stream.md), each settable to a wrong value.
 struct StreamSpec {
@@ -155,33 +138,10 @@ inline std::vector<uint8_t> WriteTinyModel(const std::string& path, exporter::Te
   return bytes;
 }
 
-struct RunResult {
-  int exit_code = -1;
-  std::string out;
-  std::string err;
-  nlohmann::json json() const { return nlohmann::json::parse(out); }
-};
-
-inline std::string ReadText(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 // Runs kestrel-fw-sim (under the cross-compiling emulator, if any) with `args`.
-inline RunResult RunFwSim(const ScratchDir& dir, const std::string& args) {
-  static int runs = 0;
-  const std::string tag = std::to_string(runs++);
-  const std::string out = dir.File("stdout" + tag), err = dir.File("stderr" + tag);
-  const std::string command =
-      std::string(KESTREL_FW_SIM_EMULATOR) + " " + KESTREL_FW_SIM_EXECUTABLE + " " + args + " > " + out + " 2> " + err;
-  const int status = std::system(command.c_str());
-  RunResult result;
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  result.out = ReadText(out);
-  result.err = ReadText(err);
-  return result;
+inline CommandResult RunFwSim(const ScratchDir& dir, const std::string& args) {
+  return test_support::RunCommand(dir,
+                                  std::string(KESTREL_FW_SIM_EMULATOR) + " " + KESTREL_FW_SIM_EXECUTABLE + " " + args);
 }
 
 // The CSV kestrel-fw-sim writes, as rows of named columns.

@@ -3,7 +3,6 @@
 // runtime-only one).
 #include <gtest/gtest.h>
 
-#include <cstdlib>
 #include <string>
 
 #include "fw_sim_test_support.h"
@@ -14,24 +13,16 @@ namespace {
 using testing::RunFwSim;
 using testing::ScratchDir;
 
-std::string Kestrel() {
-  const char* bin = std::getenv("KESTREL_BIN_DIR");
-  return std::string(bin != nullptr ? bin : ".") + "/kestrel";
-}
-
 TEST(FwSimOnSynth, TinyModelOnARenderedFlight) {
   ScratchDir dir;
   const std::string model = dir.File("tiny.kestrel"), stream = dir.File("test.kstream");
-  const std::string quiet = "KESTREL_QUIET=1 ";
-  ASSERT_EQ(
-      std::system((quiet + Kestrel() + " testmodel --arch tiny --head lstm --input 48 --out " + model + " > /dev/null")
-                      .c_str()),
-      0);
-  ASSERT_EQ(
-      std::system((quiet + Kestrel() + " synth --out " + dir.File("scene") +
-                   " --seed 3 --width 64 --height 48 --max-frames 12 --threads 1 --stream " + stream + " > /dev/null")
-                      .c_str()),
-      0);
+  const auto made = test_support::RunKestrel(dir, "testmodel --arch tiny --head lstm --input 48 --out " + model);
+  ASSERT_EQ(made.exit_code, 0) << made.err;
+  const auto rendered = test_support::RunKestrel(dir, "synth --out " + dir.File("scene") +
+                                                          " --seed 3 --width 64 --height 48 --max-frames 12 --threads 1"
+                                                          " --stream " +
+                                                          stream);
+  ASSERT_EQ(rendered.exit_code, 0) << rendered.err;
   const auto run = RunFwSim(dir, "--model " + model + " --stream " + stream + " --json");
   ASSERT_EQ(run.exit_code, 0) << run.err;
   const auto j = run.json();

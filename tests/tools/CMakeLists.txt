@@ -17,10 +17,6 @@ kestrel_add_gtest(tools_bench_test
        nlohmann_json::nlohmann_json
   LABELS tools)
 add_dependencies(tools_bench_test kestrel)
-# (gtest_discover_tests passes only the first ENVIRONMENT entry of kestrel_add_gtest through, so
-# the paths these tests need are compiled in as the fallback for KESTREL_BIN_DIR / KESTREL_SOURCE_DIR.)
-target_compile_definitions(tools_bench_test PRIVATE KESTREL_DEFAULT_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
-  KESTREL_DEFAULT_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 kestrel_add_gtest(tools_thread_pool_test
   SOURCES thread_pool_test.cc
   LIBS kestrel_thread_pool

@@ -3,8 +3,6 @@
 #include <gtest/gtest.h>
 #include <onnx/onnx_pb.h>
 
-#include <array>
-#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -22,22 +20,13 @@
 namespace kestrel {
 namespace {
 
-struct Result {
-  int exit_code;
-  std::string output;  // stdout
-};
+using test_support::CommandResult;
+using test_support::ScratchDir;
 
-Result RunKestrel(const std::string& arguments) {
-  const char* bin = std::getenv("KESTREL_BIN_DIR");
-  const std::string command = "KESTREL_QUIET=1 " + std::string(bin != nullptr ? bin : KESTREL_DEFAULT_BIN_DIR) +
-                              "/kestrel " + arguments + " 2>/dev/null";
-  FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) return {-1, ""};
-  std::string output;
-  std::array<char, 4096> buffer;
-  while (std::fgets(buffer.data(), int(buffer.size()), pipe) != nullptr) output += buffer.data();
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
+// `kestrel ARGS` (test_support::RunKestrel) with its scratch directory for the captured output.
+CommandResult RunKestrel(const std::string& arguments) {
+  const ScratchDir dir;
+  return test_support::RunKestrel(dir, arguments);
 }
 
 std::string TinyModelFile(const std::string& name, exporter::TestHead head) {
@@ -71,9 +60,9 @@ TEST(TimingSummary, MedianP99MeanMinMax) {
 
 TEST(BenchCommand, JsonHasTheKeysAndConsistentOperatorTimes) {
   const std::string model_path = TinyModelFile("bench_lstm.kestrel", exporter::TestHead::kLstm);
-  const Result result = RunKestrel("bench --model " + model_path + " --frames 4 --warmup 1 --json");
-  ASSERT_EQ(result.exit_code, 0) << result.output;
-  const nlohmann::json j = nlohmann::json::parse(result.output);
+  const CommandResult result = RunKestrel("bench --model " + model_path + " --frames 4 --warmup 1 --json");
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  const nlohmann::json j = nlohmann::json::parse(result.out);
   for (const char* key : {"model",
                           "kernels",
                           "threads",
@@ -134,9 +123,10 @@ TEST(BenchCommand, JsonHasTheKeysAndConsistentOperatorTimes) {
 
 TEST(BenchCommand, CarriedStateRunsTheCellsOncePerFrame) {
   const std::string model_path = TinyModelFile("bench_carried.kestrel", exporter::TestHead::kLstm);
-  const Result result = RunKestrel("bench --model " + model_path + " --frames 2 --warmup 0 --mode carried --json");
+  const CommandResult result =
+      RunKestrel("bench --model " + model_path + " --frames 2 --warmup 0 --mode carried --json");
   ASSERT_EQ(result.exit_code, 0);
-  const nlohmann::json j = nlohmann::json::parse(result.output);
+  const nlohmann::json j = nlohmann::json::parse(result.out);
   const exporter::AlignedBytes bytes = exporter::ReadFileAligned(model_path);
   Model model;
   ASSERT_TRUE(model.Load(bytes.data(), bytes.size()).ok());
@@ -146,10 +136,10 @@ TEST(BenchCommand, CarriedStateRunsTheCellsOncePerFrame) {
 TEST(BenchCommand, RunsEveryTableOnTwoThreads) {
   const std::string model_path = TinyModelFile("bench_threads.kestrel", exporter::TestHead::kFullyConnected);
   for (const kernels::KernelTable* table : bench::AvailableKernelTables()) {
-    const Result result = RunKestrel("bench --model " + model_path + " --frames 2 --warmup 0 --threads 2 --kernels " +
-                                     table->name + " --json");
+    const CommandResult result = RunKestrel("bench --model " + model_path +
+                                            " --frames 2 --warmup 0 --threads 2 --kernels " + table->name + " --json");
     ASSERT_EQ(result.exit_code, 0) << table->name;
-    const nlohmann::json j = nlohmann::json::parse(result.output);
+    const nlohmann::json j = nlohmann::json::parse(result.out);
     EXPECT_EQ(j["kernels"], table->name);
     EXPECT_EQ(j["threads"], 2);
   }
@@ -164,7 +154,7 @@ TEST(OnnxCommand, WritesFloatAndQdqFiles) {
   const std::string model_path = TinyModelFile("onnx_cmd.kestrel", exporter::TestHead::kFullyConnected);
   for (const std::string flavour : {"float", "qdq"}) {
     const std::string out = test_support::ProcessTempPath("onnx_cmd_" + flavour + ".onnx");
-    const Result result =
+    const CommandResult result =
         RunKestrel("onnx --model " + model_path + " --out " + out + (flavour == "qdq" ? " --qdq" : ""));
     ASSERT_EQ(result.exit_code, 0);
     onnx::ModelProto onnx_model;

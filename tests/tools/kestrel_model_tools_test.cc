@@ -3,59 +3,35 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstdio>
 #include <cstdlib>
 #include <fstream>
-#include <iterator>
 #include <nlohmann/json.hpp>
 #include <string>
-#include <vector>
 
 #include "kestrel/schema/kestrel_model_generated.h"
+#include "tests/support/command.h"
 
+namespace kestrel {
 namespace {
 
-struct CommandResult {
-  int exit_code;
-  std::string out;
-  std::string err;
-};
+using test_support::CommandResult;
+using test_support::ReadText;
+using test_support::RunKestrel;
+using test_support::ScratchDir;
 
-std::string TempPath(const std::string& name) {
-  const char* dir = std::getenv("TMPDIR");
-  return std::string(dir != nullptr ? dir : "/tmp") + "/kestrel_tools_test_" + std::to_string(::getpid()) + "_" + name;
-}
-
-std::string ReadText(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
-
-// Runs `kestrel ARGS` from the build's bin directory.
-CommandResult Kestrel(const std::string& args) {
-  const char* bin = std::getenv("KESTREL_BIN_DIR");
-  EXPECT_NE(bin, nullptr) << "KESTREL_BIN_DIR is not set (run through ctest)";
-  const std::string out = TempPath("stdout"), err = TempPath("stderr");
-  const std::string command =
-      "KESTREL_QUIET=1 '" + std::string(bin ? bin : ".") + "/kestrel' " + args + " >'" + out + "' 2>'" + err + "'";
-  const int status = std::system(command.c_str());
-  CommandResult result{WIFEXITED(status) ? WEXITSTATUS(status) : -1, ReadText(out), ReadText(err)};
-  std::remove(out.c_str());
-  std::remove(err.c_str());
-  return result;
-}
-
-nlohmann::json InspectJson(const std::string& model, int expected_exit = 0) {
-  const CommandResult r = Kestrel("inspect --json '" + model + "'");
+nlohmann::json InspectJson(const ScratchDir& dir, const std::string& model, int expected_exit = 0) {
+  const CommandResult r = RunKestrel(dir, "inspect --json '" + model + "'");
   EXPECT_EQ(r.exit_code, expected_exit) << r.err;
   return nlohmann::json::parse(r.out);
 }
 
 TEST(KestrelInspect, FullGoogLeNetWithLstmHead) {
-  const std::string model = TempPath("googlenet_lstm.kestrel");
-  const CommandResult made = Kestrel("testmodel --arch googlenet --head lstm --input 224 --out '" + model + "'");
+  const ScratchDir dir;
+  const std::string model = dir.File("googlenet_lstm.kestrel");
+  const CommandResult made =
+      RunKestrel(dir, "testmodel --arch googlenet --head lstm --input 224 --out '" + model + "'");
   ASSERT_EQ(made.exit_code, 0) << made.err;
-  const nlohmann::json j = InspectJson(model);
+  const nlohmann::json j = InspectJson(dir, model);
   const double macs = j.at("macs").get<double>();
   EXPECT_NEAR(macs, 1.50e9, 0.01 * 1.50e9);
   const double arena = j.at("arena_bytes").get<double>();
@@ -70,46 +46,47 @@ TEST(KestrelInspect, FullGoogLeNetWithLstmHead) {
   int cells = 0;
   for (const auto& op : j.at("ops")) cells += op.at("type") == "LstmCell" ? 1 : 0;
   EXPECT_EQ(cells, 2);
-  std::remove(model.c_str());
 }
 
 TEST(KestrelInspect, BrokenFilesFail) {
-  const std::string model = TempPath("tiny.kestrel");
-  ASSERT_EQ(Kestrel("testmodel --arch tiny --head fc --input 32 --fc-units 32 --out '" + model + "'").exit_code, 0);
+  const ScratchDir dir;
+  const std::string model = dir.File("tiny.kestrel");
+  ASSERT_EQ(RunKestrel(dir, "testmodel --arch tiny --head fc --input 32 --fc-units 32 --out '" + model + "'").exit_code,
+            0);
   std::string bytes = ReadText(model);
 
-  const std::string truncated = TempPath("truncated.kestrel");
+  const std::string truncated = dir.File("truncated.kestrel");
   std::ofstream(truncated, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
-  const CommandResult cut = Kestrel("inspect '" + truncated + "'");
+  const CommandResult cut = RunKestrel(dir, "inspect '" + truncated + "'");
   EXPECT_NE(cut.exit_code, 0);
   EXPECT_NE(cut.err.find("invalid model"), std::string::npos) << cut.err;
 
   // One weight byte changed: the file still verifies, the CRC says it is damaged.
-  const nlohmann::json good = InspectJson(model);
+  const nlohmann::json good = InspectJson(dir, model);
   EXPECT_TRUE(good.at("crc_ok").get<bool>());
-  const auto* weights = kestrel::fb::GetModel(bytes.data())->buffers()->Get(1)->data();
+  const auto* weights = fb::GetModel(bytes.data())->buffers()->Get(1)->data();
   const size_t weights_at = size_t(weights->data() - reinterpret_cast<const uint8_t*>(bytes.data()));
   bytes[weights_at] = static_cast<char>(bytes[weights_at] ^ 0x01);
-  const std::string corrupt = TempPath("corrupt.kestrel");
+  const std::string corrupt = dir.File("corrupt.kestrel");
   std::ofstream(corrupt, std::ios::binary) << bytes;
-  const nlohmann::json bad = InspectJson(corrupt, 2);
+  const nlohmann::json bad = InspectJson(dir, corrupt, 2);
   EXPECT_FALSE(bad.at("crc_ok").get<bool>());
-  const CommandResult run = Kestrel("run '" + corrupt + "' /nonexistent.png");
+  const CommandResult run = RunKestrel(dir, "run '" + corrupt + "' /nonexistent.png");
   EXPECT_NE(run.exit_code, 0);
   EXPECT_NE(run.err.find("corrupt weights"), std::string::npos) << run.err;
-  for (const auto& path : {model, truncated, corrupt}) std::remove(path.c_str());
 }
 
 TEST(KestrelRun, PosesOnRealFrames) {
+  const ScratchDir dir;
   const char* data = std::getenv("KESTREL_SHARED_DATA");
   ASSERT_NE(data, nullptr);
   const std::string frames = std::string(data) + "/7scenes-redkitchen/seq-01/";
   std::string images;
   for (int i = 0; i < 3; ++i) images += " '" + frames + "frame-00000" + std::to_string(i) + ".color.jpg'";
-  const std::string model = TempPath("tiny_lstm.kestrel");
-  ASSERT_EQ(Kestrel("testmodel --arch tiny --head lstm --input 64 --out '" + model + "'").exit_code, 0);
+  const std::string model = dir.File("tiny_lstm.kestrel");
+  ASSERT_EQ(RunKestrel(dir, "testmodel --arch tiny --head lstm --input 64 --out '" + model + "'").exit_code, 0);
 
-  const CommandResult window = Kestrel("run --json '" + model + "'" + images);
+  const CommandResult window = RunKestrel(dir, "run --json '" + model + "'" + images);
   ASSERT_EQ(window.exit_code, 0) << window.err;
   const nlohmann::json w = nlohmann::json::parse(window.out);
   ASSERT_EQ(w.at("poses").size(), 3u);
@@ -118,12 +95,12 @@ TEST(KestrelRun, PosesOnRealFrames) {
     for (const double q : pose.at("orientation")) norm += q * q;
     EXPECT_NEAR(std::sqrt(norm), 1.0, 1e-5);
   }
-  const CommandResult carried = Kestrel("run --json --mode carried '" + model + "'" + images);
+  const CommandResult carried = RunKestrel(dir, "run --json --mode carried '" + model + "'" + images);
   ASSERT_EQ(carried.exit_code, 0) << carried.err;
   const nlohmann::json c = nlohmann::json::parse(carried.out);
   // Both start from zero state on the first frame; the window (5) is not full within 3 frames.
   for (size_t i = 0; i < 3; ++i) EXPECT_EQ(w["poses"][i]["raw"], c["poses"][i]["raw"]) << "frame " << i;
-  std::remove(model.c_str());
 }
 
 }  // namespace
+}  // namespace kestrel

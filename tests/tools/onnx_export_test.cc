@@ -285,7 +285,8 @@ TEST(OnnxExport, CeilPoolWhoseLastWindowStartsInThePaddingKeepsKestrelsShape) {
 
 std::string SourceDir() {
   const char* source = std::getenv("KESTREL_SOURCE_DIR");
-  return source != nullptr ? source : KESTREL_DEFAULT_SOURCE_DIR;
+  EXPECT_NE(source, nullptr) << "KESTREL_SOURCE_DIR is not set (run the test through ctest)";
+  return source != nullptr ? source : ".";
 }
 
 bool OnnxRuntimeInstalled() {
