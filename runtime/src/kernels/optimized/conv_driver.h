@@ -95,6 +95,9 @@ struct ConvProblem {
   // The direct path (ChooseDirect): tiles per output row, band row length in panel elements,
   // output rows per band.
   bool direct = false;
+  // A 1 x 1 convolution with stride 1 and no padding on a dense input in one depth chunk: output
+  // pixel q's receptive field is input pixel q's I channels (FillPointwisePanelRow).
+  bool pointwise = false;
   int64_t row_tiles = 0;
   int64_t band_row = 0;
   int64_t band_out_rows = 0;
@@ -239,6 +242,25 @@ void FillPanelRow(const ConvProblem& p, int64_t oy, int64_t ox, int64_t k_begin,
   Isa::FillPanel(out + filled, typename Isa::PanelElement{0}, padded - filled);
 }
 
+// FillPanelRow for a pointwise problem (ConvProblem::pointwise): pixel q's channels, in whole
+// vectors where the input goes on far enough (running into zero weights), then zeros up to the
+// next multiple of 16.
+template <class Isa>
+void FillPointwisePanelRow(const ConvProblem& p, int64_t pixel, typename Isa::PanelElement* out) {
+  const int64_t in_c = p.in_c;
+  const int64_t rounded = (in_c + Isa::kCopyGranule - 1) / Isa::kCopyGranule * Isa::kCopyGranule;
+  const int64_t padded = (p.layout.depth + 15) / 16 * 16;
+  const int8_t* channels = p.input + pixel * in_c;
+  int64_t written = in_c;
+  if (pixel * in_c + rounded <= p.pixels * in_c && rounded <= Isa::kPanelStride) {
+    Isa::CopyToPanelRounded(out, channels, in_c);
+    written = rounded;
+  } else {
+    Isa::CopyToPanel(out, channels, in_c);
+  }
+  if (padded > written) Isa::FillPanel(out + written, typename Isa::PanelElement{0}, padded - written);
+}
+
 // Micro-kernel selection: Isa::MultiplyAccumulate<M, N> for 1 <= M <= kTileBlocks blocks and
 // 1 <= N <= kTilePixels pixels, reading a panel (FixedStride) or a band (ptrdiff_t).
 template <class Isa, typename PixelStride>
@@ -347,7 +369,11 @@ void PanelConvTask(void* context, int32_t task) {
     auto fill = [&](int64_t chunk) {
       const int64_t k_begin = chunk * kPanelDepth;
       const int64_t k_end = depth - k_begin < kPanelDepth ? depth : k_begin + kPanelDepth;
-      for (int32_t i = 0; i < n; ++i) FillPanelRow<Isa>(p, oy[i], ox[i], k_begin, k_end, panel + i * kStride);
+      if (p.pointwise) {
+        for (int32_t i = 0; i < n; ++i) FillPointwisePanelRow<Isa>(p, first + i, panel + i * kStride);
+      } else {
+        for (int32_t i = 0; i < n; ++i) FillPanelRow<Isa>(p, oy[i], ox[i], k_begin, k_end, panel + i * kStride);
+      }
       source.run_groups = static_cast<int32_t>((k_end - k_begin) / kPackedGroupDepth);
     };
     if (p.chunks == 1) fill(0);
@@ -453,6 +479,8 @@ void RunConv(ConvProblem& p, WorkerPool* workers) {
   p.channel_tiles = (p.layout.blocks + Isa::kTileBlocks - 1) / Isa::kTileBlocks;
   p.chunks = (p.layout.depth + kPanelDepth - 1) / kPanelDepth;
   ChooseDirect<Isa>(p);
+  p.pointwise = p.kernel_h == 1 && p.kernel_w == 1 && p.stride_h == 1 && p.stride_w == 1 && p.pad_top == 0 &&
+                p.pad_left == 0 && p.dense_input && p.chunks == 1 && p.in_h == p.out_h && p.in_w == p.out_w;
   if (p.direct) {
     p.row_tiles = (p.out_w + Isa::kTilePixels - 1) / Isa::kTilePixels;
     p.pixel_tiles = p.out_h * p.row_tiles;
