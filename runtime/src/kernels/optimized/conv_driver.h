@@ -130,9 +130,10 @@ inline void ComputeBlockConstants(const ConvProblem& p, int64_t block, int32_t z
 }
 
 // Output stage of one block for the n pixels of a tile: acc[n][16] + bias, requantized, stored
-// to out[n] (each pointing at the block's first channel of its pixel).
+// to out + i * p.out_pixel_stride (out: the block's first channel of the tile's first pixel; a
+// tile's pixels are consecutive output pixels).
 template <class Isa, typename Out>
-void StoreBlock(const ConvProblem& p, const int32_t* acc, int32_t n, Out* const* out, const BlockConstants& c) {
+void StoreBlock(const ConvProblem& p, const int32_t* acc, int32_t n, Out* out, const BlockConstants& c) {
   for (int32_t v = 0; v < c.count; v += Isa::kLanes) {
     const int32_t lanes = c.count - v < Isa::kLanes ? c.count - v : Isa::kLanes;
     const typename Isa::RequantLanes q =
@@ -140,7 +141,7 @@ void StoreBlock(const ConvProblem& p, const int32_t* acc, int32_t n, Out* const*
     const typename Isa::Int32Vec bias = Isa::Load(c.bias + v);
     for (int32_t i = 0; i < n; ++i) {
       const typename Isa::Int32Vec x = Isa::Add(Isa::Load(acc + i * kPackedBlockChannels + v), bias);
-      Isa::Store(out[i] + v, Isa::Requantize(x, q), lanes);
+      Isa::Store(out + i * p.out_pixel_stride + v, Isa::Requantize(x, q), lanes);
     }
   }
 }
@@ -315,14 +316,13 @@ TaskWork StartTask(const ConvProblem& p, int32_t task, BlockConstants* constants
   return work;
 }
 
-// The task's channel tiles for the n pixels of one tile (outputs at pixel_out) whose depth
+// The task's channel tiles for the n pixels of one tile (outputs from tile_out on) whose depth
 // values `source` points at: the micro-kernel over the depth chunks (refill(chunk) loads chunk
 // into the source first when there are several), then the output stage of each block.
 template <class Isa, typename Out, typename PixelStride, typename Refill>
 void RunTile(const ConvProblem& p, const TaskWork& work, const BlockConstants* constants,
-             const PanelRuns<typename Isa::PanelElement, PixelStride>& source, int32_t n, Out* const* pixel_out,
-             int32_t* acc, Refill&& refill) {
-  constexpr int32_t kN = Isa::kTilePixels;
+             const PanelRuns<typename Isa::PanelElement, PixelStride>& source, int32_t n, Out* tile_out, int32_t* acc,
+             Refill&& refill) {
   constexpr int32_t kM = Isa::kTileBlocks;
   for (int64_t ct = work.channel_tiles.begin; ct < work.channel_tiles.end; ++ct) {
     const int64_t block = ct * kM;
@@ -335,9 +335,8 @@ void RunTile(const ConvProblem& p, const TaskWork& work, const BlockConstants* c
           chunk > 0);
     }
     for (int32_t b = 0; b < m; ++b) {
-      Out* block_out[kN];
-      for (int32_t i = 0; i < n; ++i) block_out[i] = pixel_out[i] + (block + b) * kPackedBlockChannels;
-      StoreBlock<Isa>(p, acc + b * n * kPackedBlockChannels, n, block_out, constants[block + b - work.first_block]);
+      StoreBlock<Isa>(p, acc + b * n * kPackedBlockChannels, n, tile_out + (block + b) * kPackedBlockChannels,
+                      constants[block + b - work.first_block]);
     }
   }
 }
@@ -360,12 +359,11 @@ void PanelConvTask(void* context, int32_t task) {
     const int64_t first = tile * kN;
     const int32_t n = static_cast<int32_t>(p.pixels - first < kN ? p.pixels - first : kN);
     int64_t oy[kN], ox[kN];
-    Out* pixel_out[kN];
     for (int32_t i = 0; i < n; ++i) {
       oy[i] = (first + i) / p.out_w;
       ox[i] = (first + i) - oy[i] * p.out_w;
-      pixel_out[i] = static_cast<Out*>(p.output) + (oy[i] * p.out_w + ox[i]) * p.out_pixel_stride;
     }
+    Out* tile_out = static_cast<Out*>(p.output) + first * p.out_pixel_stride;
     auto fill = [&](int64_t chunk) {
       const int64_t k_begin = chunk * kPanelDepth;
       const int64_t k_end = depth - k_begin < kPanelDepth ? depth : k_begin + kPanelDepth;
@@ -377,7 +375,7 @@ void PanelConvTask(void* context, int32_t task) {
       source.run_groups = static_cast<int32_t>((k_end - k_begin) / kPackedGroupDepth);
     };
     if (p.chunks == 1) fill(0);
-    RunTile<Isa>(p, work, constants, source, n, pixel_out, acc, fill);
+    RunTile<Isa>(p, work, constants, source, n, tile_out, acc, fill);
   }
 }
 
@@ -433,12 +431,9 @@ void DirectConvTask(void* context, int32_t task) {
       band_end = oy + p.band_out_rows <= last_row + 1 ? oy + p.band_out_rows : last_row + 1;
       FillBand<Isa>(p, band_first, band_end, band);
     }
-    Out* pixel_out[kN];
-    for (int32_t i = 0; i < n; ++i) {
-      pixel_out[i] = static_cast<Out*>(p.output) + (oy * p.out_w + ox + i) * p.out_pixel_stride;
-    }
+    Out* tile_out = static_cast<Out*>(p.output) + (oy * p.out_w + ox) * p.out_pixel_stride;
     source.data = band + (oy - band_first) * p.stride_h * p.band_row + ox * source.pixel_stride;
-    RunTile<Isa>(p, work, constants, source, n, pixel_out, acc, [](int64_t) {});
+    RunTile<Isa>(p, work, constants, source, n, tile_out, acc, [](int64_t) {});
   }
 }
 
