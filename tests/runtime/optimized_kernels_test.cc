@@ -446,6 +446,10 @@ TEST(OptimizedKernelsTest, Pools) {
     PoolShape s = RandomPoolShape(random);
     if (i < 4) s = PoolShape{1 + i, 7, 1024, 7, 7, 1, 1, 0, 0, 1, 1};              // the global average pool, clipped
     if (i >= 4 && i < 7) s = PoolShape{23, 21, 66 + i, 17, 19, 3, 2, 2, 3, 3, 3};  // windows of > 256 pixels
+    // The max pool's row buffer (pool_driver.h) in column ranges (a row of 400 x 60 bytes) and in
+    // channel chunks (7 columns of 3000 channels).
+    if (i == 7) s = PoolShape{5, 400, 60, 3, 3, 1, 1, 1, 1, 5, 400};
+    if (i == 8) s = PoolShape{4, 9, 3000, 3, 7, 2, 2, 1, 3, 2, 3};
     if (s.out_h < 1 || s.out_w < 1) continue;
     SCOPED_TRACE("case " + std::to_string(i));
     StridedTensor input = testing::RandomLayoutTensor(s.in_h, s.in_w, s.channels, random);

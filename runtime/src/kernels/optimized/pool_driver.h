@@ -11,6 +11,7 @@
 
 #include "kernels/optimized/parallel.h"
 #include "kestrel/kernels/kernel_types.h"
+#include "kestrel/kernels/reference.h"
 
 namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
@@ -38,8 +39,7 @@ inline const int8_t* InputPixel(const ConstInt8View& v, int64_t y, int64_t x) {
 }
 
 // The max pool works on GCC vector types of the ISA's register width (kBytes = 64 for AVX-512,
-// 32 for AVX2, 16 for NEON): the running maximum of a channel step stays in a register across
-// the whole window.
+// 32 for AVX2, 16 for NEON): the running maximum of a channel step stays in a register.
 template <int kBytes>
 struct ByteVector;
 template <>
@@ -55,88 +55,86 @@ struct ByteVector<16> {
   typedef int8_t Type __attribute__((vector_size(16)));
 };
 
-// out[i] = max(start[i], base[offsets[t] + i] for t < taps) for the kBytes channels; `start`
-// may be `out`.
+// out[i] = max over r < runs of first[r * stride + i], for the kBytes values i.
 template <int kBytes>
-inline void MaxOverWindow(const int8_t* start, const int8_t* base, const ptrdiff_t* offsets, int32_t taps,
-                          int8_t* out) {
+inline void MaxOfRunsStep(const int8_t* first, ptrdiff_t stride, int64_t runs, int8_t* out) {
   using Bytes = typename ByteVector<kBytes>::Type;
   Bytes largest;
-  std::memcpy(&largest, start, kBytes);
-  for (int32_t t = 0; t < taps; ++t) {
+  std::memcpy(&largest, first, kBytes);
+  for (int64_t r = 1; r < runs; ++r) {
     Bytes x;
-    std::memcpy(&x, base + offsets[t], kBytes);
+    std::memcpy(&x, first + r * stride, kBytes);
     largest = x > largest ? x : largest;
   }
   std::memcpy(out, &largest, kBytes);
 }
 
-// The same for n channels: register-wide steps, then 16 bytes, then single bytes.
+// The same for n values: register-wide steps, then 16 bytes, then single bytes.
 template <int kBytes>
-inline void MaxOverWindowChannels(const int8_t* start, const int8_t* base, const ptrdiff_t* offsets, int32_t taps,
-                                  int32_t n, int8_t* out) {
-  int32_t c = 0;
-  for (; c + kBytes <= n; c += kBytes) MaxOverWindow<kBytes>(start + c, base + c, offsets, taps, out + c);
-  for (; c + 16 <= n; c += 16) MaxOverWindow<16>(start + c, base + c, offsets, taps, out + c);
-  for (; c < n; ++c) {
-    int8_t largest = start[c];
-    for (int32_t t = 0; t < taps; ++t) {
-      const int8_t v = base[offsets[t] + c];
-      largest = v > largest ? v : largest;
-    }
-    out[c] = largest;
+inline void MaxOfRuns(const int8_t* first, ptrdiff_t stride, int64_t runs, int64_t n, int8_t* out) {
+  int64_t i = 0;
+  for (; i + kBytes <= n; i += kBytes) MaxOfRunsStep<kBytes>(first + i, stride, runs, out + i);
+  for (; i + 16 <= n; i += 16) MaxOfRunsStep<16>(first + i, stride, runs, out + i);
+  for (; i < n; ++i) {
+    int8_t largest = first[i];
+    for (int64_t r = 1; r < runs; ++r) largest = first[r * stride + i] > largest ? first[r * stride + i] : largest;
+    out[i] = largest;
   }
 }
 
-// Window pixels visited per pass (their offsets live on the stack); larger windows take several
-// passes, each starting from the maximum so far.
-constexpr int32_t kMaxWindowTaps = 256;
-
-// Offsets from a window's first pixel of its taps [first, first + n), taps numbered row by row
-// (tap 0 is the first pixel itself) in a window w pixels wide.
-inline void TapOffsets(int64_t first, int64_t n, int64_t w, ptrdiff_t row_stride, ptrdiff_t pixel_stride,
-                       ptrdiff_t* offsets) {
-  for (int64_t t = 0; t < n; ++t) {
-    const int64_t tap = first + t;
-    offsets[t] = (tap / w) * row_stride + (tap % w) * pixel_stride;
-  }
-}
+// The max pool runs separably (the maximum is exact in any order): for each output row, the
+// maxima over its window rows of every input column it needs go into a buffer on the stack,
+// then each output pixel takes the maximum over its window columns there. Each input value is
+// read once per output row instead of once per window that holds it, and the loops run over
+// whole rows (one run of W * C bytes for a dense input) instead of per window tap. Rows too wide
+// for the buffer go in column ranges, channels in chunks of up to kMaxPoolBufferBytes /
+// filter_w, so that one window's columns always fit.
+constexpr int64_t kMaxPoolBufferBytes = 16 * 1024;
 
 template <int kBytes>
 void MaxPoolTask(void* context, int32_t task) {
   const PoolProblem& p = *static_cast<const PoolProblem*>(context);
   const Pool2DParams& params = *p.params;
-  const int32_t channels = p.output.channels;
-  const Range rows = PartOf(p.output.height, p.row_parts, task);
+  const int64_t channels = p.output.channels;
+  const int64_t chunk =
+      channels < kMaxPoolBufferBytes / params.filter_w ? channels : kMaxPoolBufferBytes / params.filter_w;
+  const bool dense = p.input.pixel_stride == channels && chunk == channels;
   const ptrdiff_t row_stride = ptrdiff_t{p.input.width} * p.input.pixel_stride;
-  // The taps' offsets depend only on the clipped window's size, the same for every pixel away
-  // from the borders: when one pass covers the window they are kept for the next pixel.
-  ptrdiff_t offsets[kMaxWindowTaps];
-  int64_t kept_h = -1, kept_w = -1;
+  alignas(64) int8_t columns[kMaxPoolBufferBytes];
+  const Range rows = PartOf(p.output.height, p.row_parts, task);
   for (int64_t oy = rows.begin; oy < rows.end; ++oy) {
     const Window wy = ClippedWindow(oy, params.stride_h, params.pad_top, params.filter_h, p.input.height);
     const int64_t h = wy.end - wy.begin;
-    for (int64_t ox = 0; ox < p.output.width; ++ox) {
-      const Window wx = ClippedWindow(ox, params.stride_w, params.pad_left, params.filter_w, p.input.width);
-      const int64_t w = wx.end - wx.begin;
-      int8_t* out = p.output.data + (oy * p.output.width + ox) * p.output.pixel_stride;
-      // Every window holds at least one input (reference.h): its first pixel starts the maximum
-      // and the other taps follow, at most kMaxWindowTaps per pass, each pass starting from the
-      // maximum so far.
-      const int8_t* first = InputPixel(p.input, wy.begin, wx.begin);
-      const int64_t taps = h * w - 1;
-      const bool one_pass = taps <= kMaxWindowTaps;
-      for (int64_t done = 0;;) {
-        const int64_t n = taps - done < kMaxWindowTaps ? taps - done : kMaxWindowTaps;
-        if (!one_pass || h != kept_h || w != kept_w) {
-          TapOffsets(done + 1, n, w, row_stride, p.input.pixel_stride, offsets);
+    for (int64_t c0 = 0; c0 < channels; c0 += chunk) {
+      const int64_t n = channels - c0 < chunk ? channels - c0 : chunk;
+      for (int64_t ox_begin = 0; ox_begin < p.output.width;) {
+        // Output columns [ox_begin, ox_end), whose windows span input columns [x_begin, x_end).
+        const int64_t x_begin =
+            ClippedWindow(ox_begin, params.stride_w, params.pad_left, params.filter_w, p.input.width).begin;
+        int64_t x_end = ClippedWindow(ox_begin, params.stride_w, params.pad_left, params.filter_w, p.input.width).end;
+        int64_t ox_end = ox_begin + 1;
+        for (; ox_end < p.output.width; ++ox_end) {
+          const int64_t end =
+              ClippedWindow(ox_end, params.stride_w, params.pad_left, params.filter_w, p.input.width).end;
+          if ((end - x_begin) * n > kMaxPoolBufferBytes) break;
+          x_end = end;
         }
-        MaxOverWindowChannels<kBytes>(done == 0 ? first : out, first, offsets, static_cast<int32_t>(n), channels, out);
-        done += n;
-        if (done >= taps) break;
+        const int8_t* first_row = InputPixel(p.input, wy.begin, x_begin) + c0;
+        if (dense) {
+          MaxOfRuns<kBytes>(first_row, row_stride, h, (x_end - x_begin) * channels, columns);
+        } else {
+          for (int64_t x = x_begin; x < x_end; ++x) {
+            MaxOfRuns<kBytes>(first_row + (x - x_begin) * p.input.pixel_stride, row_stride, h, n,
+                              columns + (x - x_begin) * n);
+          }
+        }
+        for (int64_t ox = ox_begin; ox < ox_end; ++ox) {
+          const Window wx = ClippedWindow(ox, params.stride_w, params.pad_left, params.filter_w, p.input.width);
+          int8_t* out = p.output.data + (oy * p.output.width + ox) * p.output.pixel_stride + c0;
+          MaxOfRuns<kBytes>(columns + (wx.begin - x_begin) * n, n, wx.end - wx.begin, n, out);
+        }
+        ox_begin = ox_end;
       }
-      kept_h = one_pass ? h : -1;
-      kept_w = one_pass ? w : -1;
     }
   }
 }
@@ -199,6 +197,10 @@ inline void RunPool(const Pool2DParams& params, const ConstInt8View& input, cons
 
 template <class Isa>
 void MaxPool2D(const Pool2DParams& params, const ConstInt8View& input, const Int8View& output) {
+  if (params.filter_w > kMaxPoolBufferBytes) {  // one window's columns would not fit the buffer
+    reference::MaxPool2D(params, input, output);
+    return;
+  }
   RunPool(params, input, output, &MaxPoolTask<Isa::kVectorBytes>);
 }
 
