@@ -109,9 +109,9 @@ void MaxPoolTask(void* context, int32_t task) {
       const int64_t n = channels - c0 < chunk ? channels - c0 : chunk;
       for (int64_t ox_begin = 0; ox_begin < p.output.width;) {
         // Output columns [ox_begin, ox_end), whose windows span input columns [x_begin, x_end).
-        const int64_t x_begin =
-            ClippedWindow(ox_begin, params.stride_w, params.pad_left, params.filter_w, p.input.width).begin;
-        int64_t x_end = ClippedWindow(ox_begin, params.stride_w, params.pad_left, params.filter_w, p.input.width).end;
+        const Window first = ClippedWindow(ox_begin, params.stride_w, params.pad_left, params.filter_w, p.input.width);
+        const int64_t x_begin = first.begin;
+        int64_t x_end = first.end;
         int64_t ox_end = ox_begin + 1;
         for (; ox_end < p.output.width; ++ox_end) {
           const int64_t end =
