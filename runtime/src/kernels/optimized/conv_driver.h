@@ -358,19 +358,17 @@ void PanelConvTask(void* context, int32_t task) {
   for (int64_t tile = work.tiles.begin; tile < work.tiles.end; ++tile) {
     const int64_t first = tile * kN;
     const int32_t n = static_cast<int32_t>(p.pixels - first < kN ? p.pixels - first : kN);
-    int64_t oy[kN], ox[kN];
-    for (int32_t i = 0; i < n; ++i) {
-      oy[i] = (first + i) / p.out_w;
-      ox[i] = (first + i) - oy[i] * p.out_w;
-    }
     Out* tile_out = static_cast<Out*>(p.output) + first * p.out_pixel_stride;
     auto fill = [&](int64_t chunk) {
       const int64_t k_begin = chunk * kPanelDepth;
       const int64_t k_end = depth - k_begin < kPanelDepth ? depth : k_begin + kPanelDepth;
-      if (p.pointwise) {
-        for (int32_t i = 0; i < n; ++i) FillPointwisePanelRow<Isa>(p, first + i, panel + i * kStride);
-      } else {
-        for (int32_t i = 0; i < n; ++i) FillPanelRow<Isa>(p, oy[i], ox[i], k_begin, k_end, panel + i * kStride);
+      for (int32_t i = 0; i < n; ++i) {
+        const int64_t pixel = first + i;
+        if (p.pointwise) {
+          FillPointwisePanelRow<Isa>(p, pixel, panel + i * kStride);
+        } else {
+          FillPanelRow<Isa>(p, pixel / p.out_w, pixel % p.out_w, k_begin, k_end, panel + i * kStride);
+        }
       }
       source.run_groups = static_cast<int32_t>((k_end - k_begin) / kPackedGroupDepth);
     };
