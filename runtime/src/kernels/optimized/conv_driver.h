@@ -37,6 +37,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <type_traits>
 
 #include "kernels/optimized/lstm_update.h"
 #include "kernels/optimized/panel_runs.h"
@@ -131,18 +132,30 @@ inline void ComputeBlockConstants(const ConvProblem& p, int64_t block, int32_t z
 
 // Output stage of one block for the n pixels of a tile: acc[n][16] + bias, requantized, stored
 // to out + i * p.out_pixel_stride (out: the block's first channel of the tile's first pixel; a
-// tile's pixels are consecutive output pixels).
+// tile's pixels are consecutive output pixels). ISAs with Isa::kOneRounding requantize the lanes
+// that allow it in one rounding (the same values, fewer instructions).
 template <class Isa, typename Out>
 void StoreBlock(const ConvProblem& p, const int32_t* acc, int32_t n, Out* out, const BlockConstants& c) {
+  using Vec = typename Isa::Int32Vec;
   for (int32_t v = 0; v < c.count; v += Isa::kLanes) {
     const int32_t lanes = c.count - v < Isa::kLanes ? c.count - v : Isa::kLanes;
     const typename Isa::RequantLanes q =
-        Isa::PrepareRequant(c.multiplier + v, c.shift + v, p.requant->output_zero_point, p.clamp_low, p.clamp_high);
-    const typename Isa::Int32Vec bias = Isa::Load(c.bias + v);
-    for (int32_t i = 0; i < n; ++i) {
-      const typename Isa::Int32Vec x = Isa::Add(Isa::Load(acc + i * kPackedBlockChannels + v), bias);
-      Isa::Store(out + i * p.out_pixel_stride + v, Isa::Requantize(x, q), lanes);
+        Isa::PrepareRequant(c.multiplier + v, c.shift + v, p.requant->output_zero_point, p.clamp_low, p.clamp_high,
+                            std::is_same<Out, int8_t>::value);
+    const Vec bias = Isa::Load(c.bias + v);
+    auto store_pixels = [&](auto requantize) {
+      for (int32_t i = 0; i < n; ++i) {
+        const Vec x = Isa::Add(Isa::Load(acc + i * kPackedBlockChannels + v), bias);
+        Isa::Store(out + i * p.out_pixel_stride + v, requantize(x), lanes);
+      }
+    };
+    if constexpr (Isa::kOneRounding) {
+      if (q.one_rounding) {
+        store_pixels([&q](Vec x) { return Isa::RequantizeOnce(x, q); });
+        continue;
+      }
     }
+    store_pixels([&q](Vec x) { return Isa::Requantize(x, q); });
   }
 }
 

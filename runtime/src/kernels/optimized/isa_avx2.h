@@ -123,6 +123,7 @@ struct Avx2 {
   using Int32Vec = __m256i;
   static constexpr int32_t kLanes = 8;
 
+  static constexpr bool kOneRounding = false;
   struct RequantLanes {
     __m256i multiplier, multiplier_odd, left, right, remainder_mask, remainder_half, zero_point, low, high;
     bool any_left;
@@ -133,7 +134,7 @@ struct Avx2 {
   static __m256i Add(__m256i a, __m256i b) { return _mm256_add_epi32(a, b); }
 
   static RequantLanes PrepareRequant(const int32_t* multiplier, const int32_t* shift, int32_t zero_point, int32_t low,
-                                     int32_t high) {
+                                     int32_t high, bool /*int8_store*/) {
     RequantLanes q;
     const __m256i zero = _mm256_setzero_si256();
     const __m256i one = _mm256_set1_epi32(1);

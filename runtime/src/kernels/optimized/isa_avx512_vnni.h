@@ -129,21 +129,56 @@ struct Avx512Vnni {
   static constexpr int32_t kLanes = 16;
 
   struct RequantLanes {
-    __m512i multiplier, left, right, remainder_mask, remainder_half, zero_point, low, high;
+    // The general form: left, right and the remainder lanes, and the clamp bounds relative to the
+    // zero point (see Requantize).
+    __m512i multiplier, multiplier_odd, left, right, remainder_mask, remainder_half, zero_point, low, high;
     bool any_left;            // some lane shifts left (else the saturating shift is skipped)
     bool any_min_multiplier;  // some multiplier is INT32_MIN (the one SRDHM overflow)
+    // The one-rounding form (RequantizeOnce) where it applies: low and high are then the output
+    // bounds themselves, and `clamp` says whether the int8 store's saturation does not already
+    // apply them.
+    bool one_rounding;
+    bool clamp;
+    __m512i offset_even, offset_odd, shift_even, shift_odd;
   };
 
   static __m512i Load(const int32_t* p) { return _mm512_loadu_si512(p); }
   static __m512i Add(__m512i a, __m512i b) { return _mm512_add_epi32(a, b); }
 
+  // Right shifts up to this one take the one-rounding form (its int64 sum cannot overflow).
+  static constexpr int32_t kMaxOneRoundingRight = 23;
+  static constexpr bool kOneRounding = true;
+
+  // int8_store: the result goes to Store(int8_t*), which saturates to [-128, 127].
   static RequantLanes PrepareRequant(const int32_t* multiplier, const int32_t* shift, int32_t zero_point, int32_t low,
-                                     int32_t high) {
+                                     int32_t high, bool int8_store) {
     RequantLanes q;
     const __m512i zero = _mm512_setzero_si512();
-    const __m512i one = _mm512_set1_epi32(1);
     const __m512i s = _mm512_loadu_si512(shift);
     q.multiplier = _mm512_loadu_si512(multiplier);
+    q.multiplier_odd = _mm512_srli_epi64(q.multiplier, 32);
+    // -23 <= s <= -1 exactly when s + 23, as unsigned, is at most 22.
+    q.one_rounding = int8_store && _mm512_cmple_epu32_mask(_mm512_add_epi32(s, _mm512_set1_epi32(kMaxOneRoundingRight)),
+                                                           _mm512_set1_epi32(kMaxOneRoundingRight - 1)) == 0xFFFF;
+    if (q.one_rounding) {
+      // right = -s, as the 64-bit lanes of the even and of the odd int32 lanes.
+      const __m512i right = _mm512_sub_epi32(zero, s);
+      const __m512i right_even = _mm512_and_si512(right, _mm512_set1_epi64(0xFFFFFFFF));
+      const __m512i right_odd = _mm512_srli_epi64(right, 32);
+      // offset = 2^30 + (1 + 2 zp) 2^(30 + right) (RequantizeOnce)
+      const __m512i scaled = _mm512_set1_epi64((1 + 2 * int64_t{zero_point}) * (int64_t{1} << 30));
+      const __m512i nudge = _mm512_set1_epi64(int64_t{1} << 30);
+      q.offset_even = _mm512_add_epi64(_mm512_sllv_epi64(scaled, right_even), nudge);
+      q.offset_odd = _mm512_add_epi64(_mm512_sllv_epi64(scaled, right_odd), nudge);
+      q.shift_even = _mm512_add_epi64(right_even, _mm512_set1_epi64(31));
+      q.shift_odd = _mm512_sub_epi64(right_odd, _mm512_set1_epi64(1));
+      // An int8 output's bounds lie in [-128, 127]: the sums do not overflow.
+      q.low = _mm512_set1_epi32(low + zero_point);
+      q.high = _mm512_set1_epi32(high + zero_point);
+      q.clamp = low + zero_point > -128 || high + zero_point < 127;
+      return q;
+    }
+    const __m512i one = _mm512_set1_epi32(1);
     q.left = _mm512_max_epi32(s, zero);
     q.right = _mm512_max_epi32(_mm512_sub_epi32(zero, s), zero);
     q.remainder_mask = _mm512_sub_epi32(_mm512_sllv_epi32(one, q.right), one);  // 2^right - 1
@@ -154,6 +189,32 @@ struct Avx512Vnni {
     q.any_left = _mm512_cmpgt_epi32_mask(q.left, zero) != 0;
     q.any_min_multiplier = _mm512_cmpeq_epi32_mask(q.multiplier, _mm512_set1_epi32(INT32_MIN)) != 0;
     return q;
+  }
+
+  // The same value as the general form below, with one rounding instead of two, for right shifts
+  // e of 1..23. SRDHM gives h = floor((P + 2^30) / 2^31), P = x * multiplier in int64; RDBPOT
+  // then gives r = floor((h + 2^(e-1) - [h < 0]) / 2^e) (ties away from zero). As
+  // floor((floor(a / b) + c) / d) = floor((a + c b) / (b d)) for integers a, c and b, d > 0,
+  //   r + zp = floor((P + 2^30 + (1 + 2 zp) 2^(30+e) - [h < 0] 2^31) / 2^(31+e)),
+  // one int64 sum and one arithmetic shift. [h < 0] is [P < -2^30]; the code takes [P < 0], which
+  // differs only where -2^30 <= P < 0: there h = 0, r = 0, and the numerator lies in
+  // [zp 2^(31+e), (zp + 1) 2^(31+e)) as e >= 1, so the result is zp either way. |P| <= 2^62 and
+  // |offset| < 2^61 + 2^31 for e <= 23: no overflow. (x = multiplier = INT32_MIN, where SRDHM
+  // saturates to 2^31 - 1 and P / 2^31 is 2^31, rounds to 2^(31-e) both ways.) The odd lanes shift
+  // by e - 1 only, which leaves floor(V / 2^(31+e)) in their 64-bit lane's upper half.
+  static __m512i RequantizeOnce(__m512i x, const RequantLanes& q) {
+    const __m512i zero = _mm512_setzero_si512();
+    const __m512i bit31 = _mm512_set1_epi64(int64_t{1} << 31);
+    const __m512i even = _mm512_mul_epi32(x, q.multiplier);
+    const __m512i odd = _mm512_mul_epi32(_mm512_srli_epi64(x, 32), q.multiplier_odd);
+    __m512i sum_even = _mm512_add_epi64(even, q.offset_even);
+    __m512i sum_odd = _mm512_add_epi64(odd, q.offset_odd);
+    sum_even = _mm512_mask_sub_epi64(sum_even, _mm512_cmplt_epi64_mask(even, zero), sum_even, bit31);
+    sum_odd = _mm512_mask_sub_epi64(sum_odd, _mm512_cmplt_epi64_mask(odd, zero), sum_odd, bit31);
+    __m512i result = _mm512_mask_blend_epi32(0xAAAA, _mm512_srav_epi64(sum_even, q.shift_even),
+                                             _mm512_srav_epi64(sum_odd, q.shift_odd));
+    if (q.clamp) result = _mm512_min_epi32(_mm512_max_epi32(result, q.low), q.high);
+    return result;
   }
 
   // clamp(RDBPOT(SRDHM(saturate(x * 2^left), multiplier), right), low, high) + zero_point
@@ -170,8 +231,7 @@ struct Avx512Vnni {
     // lanes: bits 31..62 of each sum, moved into the lane's 32 bits.
     const __m512i nudge = _mm512_set1_epi64(int64_t{1} << 30);
     const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(x, q.multiplier), nudge);
-    const __m512i odd =
-        _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(x, 32), _mm512_srli_epi64(q.multiplier, 32)), nudge);
+    const __m512i odd = _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(x, 32), q.multiplier_odd), nudge);
     __m512i high = _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 31), _mm512_slli_epi64(odd, 1));
     if (q.any_min_multiplier) {
       const __m512i min = _mm512_set1_epi32(INT32_MIN);
@@ -189,9 +249,9 @@ struct Avx512Vnni {
   }
 
   static void Store(int8_t* dst, __m512i v, int32_t lanes) {
-    // vpmovdb into a register, then a plain store where all lanes go: vpmovdb's masked store
-    // form is much slower (stem 0.50 -> 0.44 ms).
-    const __m128i bytes = _mm512_cvtepi32_epi8(v);
+    // Saturating (RequantizeOnce may leave the clamp to it), into a register, then a plain store
+    // where all lanes go: vpmovsdb's masked store form is much slower (stem 0.50 -> 0.44 ms).
+    const __m128i bytes = _mm512_cvtsepi32_epi8(v);
     if (lanes == kLanes) {
       _mm_storeu_si128(reinterpret_cast<__m128i*>(dst), bytes);
     } else {

@@ -49,6 +49,7 @@ struct NeonLanes {
   using Int32Vec = int32x4_t;
   static constexpr int32_t kLanes = 4;
 
+  static constexpr bool kOneRounding = false;
   struct RequantLanes {
     int32x4_t multiplier, left, negated_right, zero_point, low, high;
   };
@@ -57,7 +58,7 @@ struct NeonLanes {
   static int32x4_t Add(int32x4_t a, int32x4_t b) { return vaddq_s32(a, b); }
 
   static RequantLanes PrepareRequant(const int32_t* multiplier, const int32_t* shift, int32_t zero_point, int32_t low,
-                                     int32_t high) {
+                                     int32_t high, bool /*int8_store*/) {
     RequantLanes q;
     const int32x4_t s = vld1q_s32(shift);
     const int32x4_t zero = vdupq_n_s32(0);
