@@ -20,16 +20,20 @@ add_executable(kestrel_peers peers/main.cc)
 target_include_directories(kestrel_peers PRIVATE "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(kestrel_peers PRIVATE KESTREL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_peers PRIVATE kestrel_peer_runners CLI11::CLI11 kestrel_onnx_export kestrel_progress
-  onnx_proto kestrel_warnings)
+  kestrel_int8_peak onnx_proto kestrel_warnings)
 
-# kestrel_kernel_bench: per-kernel throughput on GoogLeNet's layer shapes
-# against the measured int8 peak (bench/int8_peak.cc, compiled with the VNNI flags on x86-64 and
-# run only where the CPU has them).
-add_executable(kestrel_kernel_bench kernel_bench.cc int8_peak.cc)
+# kestrel_int8_peak: the machine's int8 multiply-add peak (int8_peak.cc, compiled with the VNNI
+# flags on x86-64 and run only where the CPU has them), for the two benchmarks below.
+add_library(kestrel_int8_peak STATIC int8_peak.cc)
+target_include_directories(kestrel_int8_peak PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_int8_peak PRIVATE kestrel_warnings)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  target_compile_options(kestrel_int8_peak PRIVATE -mavx512f -mavx512vnni)
+endif()
+
+# kestrel_kernel_bench: per-kernel throughput on GoogLeNet's layer shapes against that peak.
+add_executable(kestrel_kernel_bench kernel_bench.cc)
 target_include_directories(kestrel_kernel_bench PRIVATE "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_kernel_bench PRIVATE
-  kestrel_runtime kestrel_thread_pool kestrel_model_spec kestrel_progress
+  kestrel_runtime kestrel_thread_pool kestrel_model_spec kestrel_progress kestrel_int8_peak
   CLI11::CLI11 nlohmann_json::nlohmann_json kestrel_warnings)
-if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
-  set_source_files_properties(int8_peak.cc PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx512vnni")
-endif()

@@ -2,7 +2,9 @@
 // QDQ and float), OpenCV dnn (float, and int8 where it reads the QDQ file) and libtorch (float),
 // at the same thread counts, in interleaved blocks of frames; one table out (markdown and JSON),
 // plus the float parity of the float peers and the int8 cross-check of ONNX Runtime against
-// Kestrel. bench/run_peers.sh prepares and calls it; docs/benchmark.md explains the table.
+// Kestrel. Each round also measures the machine's int8 multiply-add peak at that thread count
+// (bench/int8_peak.h), so that every row's share of the peak is a ratio of two figures taken
+// side by side. bench/run_peers.sh prepares and calls it; docs/benchmark.md explains the table.
 #include <onnx/onnx_pb.h>
 
 #include <CLI/CLI.hpp>
@@ -21,6 +23,7 @@
 #include <thread>
 #include <vector>
 
+#include "bench/int8_peak.h"
 #include "bench/peers/kestrel_peer.h"
 #include "bench/peers/opencv_peer.h"
 #include "bench/peers/ort_peer.h"
@@ -93,6 +96,12 @@ std::pair<double, double> PoseError(const Tensor& a, const Tensor& b) {
   return {std::sqrt(position), 2.0 * std::acos(std::clamp(std::abs(dot), 0.0, 1.0)) * 180.0 / M_PI};
 }
 
+// The int8 peak measured after each round of blocks: kPeakRepeats runs of kPeakSeconds (their
+// median), long enough for a steady clock, short beside a round; the report takes the highest
+// round.
+constexpr double kPeakSeconds = 0.02;
+constexpr int kPeakRepeats = 3;
+
 struct Row {
   std::string peer;
   std::string details;
@@ -154,6 +163,8 @@ int Run(const Flags& flags) {
   std::vector<Row> rows;
   nlohmann::json parity = nlohmann::json::array();
   std::map<std::string, int> ort_ops;
+  std::string peak_instruction;
+  std::map<int, std::vector<double>> peaks;  // per thread count, one per round
   for (const int threads : flags.threads) {
     cv::setNumThreads(threads);
     SetTorchThreads(threads);
@@ -211,6 +222,12 @@ int Run(const Flags& flags) {
         peers[p]->Time(1);
         const std::vector<double> timed = peers[p]->Time(block);
         ms[p].insert(ms[p].end(), timed.begin(), timed.end());
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(flags.settle_ms));
+      const bench::PeakResult peak = bench::MeasureVnniPeak(threads, kPeakSeconds, kPeakRepeats);
+      if (!peak.instruction.empty()) {
+        peak_instruction = peak.instruction;
+        peaks[threads].push_back(peak.gmacs_per_second);
       }
       if (util::Progress::Enabled()) progress.Update(r + 1);
     }
@@ -298,9 +315,23 @@ int Run(const Flags& flags) {
                        {"max_ms", s.max_ms},
                        {"gmacs_per_s", double(stats.macs) / (s.median_ms * 1e6)}});
   }
-  std::map<int, double> ort_int8;
-  for (const auto& r : results) {
-    if (r["peer"] == "ONNX Runtime int8 (QDQ)" && r.contains("median_ms")) ort_int8[r["threads"]] = r["median_ms"];
+  // The highest of the rounds: a measurement that met other work can only come out low (the
+  // other peers' idle threads, this machine's other tenants), so the share against it is the
+  // conservative one.
+  std::map<int, double> peak_gmacs;
+  nlohmann::json peak_json = {{"instruction", peak_instruction}, {"seconds_per_measurement", kPeakSeconds}};
+  for (const auto& [threads, rates] : peaks) {
+    peak_gmacs[threads] = *std::max_element(rates.begin(), rates.end());
+    peak_json["gmacs_per_s"][std::to_string(threads)] = peak_gmacs[threads];
+    peak_json["rounds"][std::to_string(threads)] = rates;
+  }
+  std::map<int, double> ort_int8, kestrel_ms;
+  for (auto& r : results) {
+    if (!r.contains("median_ms")) continue;
+    if (r["peer"] == "ONNX Runtime int8 (QDQ)") ort_int8[r["threads"]] = r["median_ms"];
+    if (r["peer"] == "Kestrel int8") kestrel_ms[r["threads"]] = r["median_ms"];
+    const auto peak = peak_gmacs.find(r["threads"].get<int>());
+    if (peak != peak_gmacs.end()) r["share_of_peak"] = r["gmacs_per_s"].get<double>() / peak->second;
   }
 
   std::ostringstream md;
@@ -313,11 +344,11 @@ int Run(const Flags& flags) {
   md << "CPU: " << ReadFirstLine("/proc/cpuinfo", "model name") << ", " << std::thread::hardware_concurrency()
      << " logical CPUs; load average before " << load_before.substr(0, 14) << ", after " << load_after.substr(0, 14)
      << ".\n\n";
-  md << "| runtime | threads | median ms | p99 ms | mean ms | G MAC/s | x ORT int8 | what runs |\n";
-  md << "|---|---:|---:|---:|---:|---:|---:|---|\n";
+  md << "| runtime | threads | median ms | p99 ms | mean ms | G MAC/s | % of int8 peak | x ORT int8 | what runs |\n";
+  md << "|---|---:|---:|---:|---:|---:|---:|---:|---|\n";
   for (const auto& r : results) {
     if (r.contains("error")) {
-      md << "| " << r["peer"].get<std::string>() << " | " << r["threads"].get<int>() << " | - | - | - | - | - | "
+      md << "| " << r["peer"].get<std::string>() << " | " << r["threads"].get<int>() << " | - | - | - | - | - | - | "
          << "cannot run: " << r["error"].get<std::string>() << " |\n";
       continue;
     }
@@ -325,8 +356,28 @@ int Run(const Flags& flags) {
     const auto ort = ort_int8.find(r["threads"].get<int>());
     md << "| " << r["peer"].get<std::string>() << " | " << r["threads"].get<int>() << " | " << Fixed(median, 2) << " | "
        << Fixed(r["p99_ms"], 2) << " | " << Fixed(r["mean_ms"], 2) << " | " << Fixed(r["gmacs_per_s"], 1) << " | "
+       << (r.contains("share_of_peak") ? Fixed(100.0 * r["share_of_peak"].get<double>(), 1) : "-") << " | "
        << (ort != ort_int8.end() ? Fixed(median / ort->second, 2) : "-") << " | " << r["details"].get<std::string>()
        << " |\n";
+  }
+  if (!peak_gmacs.empty()) {
+    md << "\nint8 multiply-add peak (" << peak_instruction << ", the median of " << kPeakRepeats << " runs of "
+       << Fixed(kPeakSeconds * 1e3, 0) << " ms after each round of blocks, the highest of the rounds):";
+    for (const auto& [threads, gmacs] : peak_gmacs) md << " " << threads << " thread(s) " << Fixed(gmacs, 1) << " G/s,";
+    md.seekp(-1, std::ios_base::cur);
+    md << ".\n";
+  }
+  nlohmann::json scaling = nlohmann::json::object();
+  if (kestrel_ms.size() > 1) {
+    const auto first = kestrel_ms.begin();
+    md << "\nKestrel int8 against " << first->first << " thread(s):";
+    for (const auto& [threads, ms] : kestrel_ms) {
+      if (threads == first->first) continue;
+      scaling[std::to_string(threads)] = first->second / ms;
+      md << " " << threads << " threads " << Fixed(first->second / ms, 2) << " x faster,";
+    }
+    md.seekp(-1, std::ios_base::cur);
+    md << ".\n";
   }
   if (!ort_ops.empty()) {
     md << "\nONNX Runtime int8 ran (its optimized graph):";
@@ -378,6 +429,8 @@ int Run(const Flags& flags) {
                                  {"load_average_before", load_before},
                                  {"load_average_after", load_after},
                                  {"results", results},
+                                 {"int8_peak", peak_json},
+                                 {"kestrel_speedup_over_first_thread_count", scaling},
                                  {"ort_int8_operators", ort_ops},
                                  {"parity", parity},
                                  {"crosscheck_frames", inputs.size()},
