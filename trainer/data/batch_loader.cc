@@ -1,5 +1,4 @@
 #include "trainer/data/batch_loader.h"
-#include "trainer/data/bgr_frame.h"
 
 #include <chrono>
 #include <cmath>
@@ -13,6 +12,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "trainer/data/bgr_frame.h"
 
 namespace kestrel::data {
 namespace {
