@@ -61,7 +61,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_link_libraries(kestrel_geometry PUBLIC Eigen3::Eigen PRIVATE kestrel_warnings)
 
   # Dataset loaders, input configuration, batch loader (OpenCV + runtime preprocessing).
-  add_library(kestrel_data STATIC data/dataset.cc data/batch_loader.cc)
+  add_library(kestrel_data STATIC data/dataset.cc data/batch_loader.cc data/validation_split.cc)
   target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_data
     PUBLIC kestrel_geometry kestrel_input_config kestrel_runtime
@@ -85,7 +85,8 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_precompile_headers(kestrel_model PRIVATE <torch/torch.h>)
 
   # The training configuration and its JSON (no libtorch: the exporter and the tools read it too).
-  add_library(kestrel_train_config STATIC train/train_config.cc train/distributed_settings.cc)
+  add_library(kestrel_train_config STATIC train/train_config.cc train/distributed_settings.cc train/lr_schedule.cc
+    train/presets.cc train/checkpoint_files.cc)
   target_include_directories(kestrel_train_config PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_train_config
     PUBLIC kestrel_data kestrel_model_spec nlohmann_json::nlohmann_json PRIVATE kestrel_warnings)

@@ -20,6 +20,7 @@
 #include "trainer/train/checkpoint.h"
 #include "trainer/train/engine.h"
 #include "trainer/train/predictor.h"
+#include "trainer/train/run_log.h"
 #include "trainer/train/trainer.h"
 
 namespace kestrel::train {
@@ -217,6 +218,10 @@ TEST(ResumeTest, ResumedRunEqualsUninterruptedRun) {
   config.epochs = 3;  // 14 windows x 2 (rotated copies) = 4 steps per epoch
   config.eval_every_epochs = 0;
   config.max_steps = 7;
+  // The schedule and the clipping are functions of the step: a resume sets the same rates.
+  config.lr_schedule = LrSchedule::kCosine;
+  config.lr_warmup_steps = 2;
+  config.grad_clip_norm = 1.0;
 
   const fs::path straight = TempDir("straight");
   ASSERT_EQ(Train(config, straight).outcome, TrainResult::Outcome::kReachedMaxSteps);
@@ -298,6 +303,85 @@ TEST(EvaluateTest, WritesFramesSummaryAndPlots) {
   for (const char* key : {"frames", "median_position_m", "median_orientation_deg", "mean_position_m",
                           "mean_orientation_deg", "within_025m_2deg", "within_05m_5deg", "within_5m_10deg"}) {
     EXPECT_TRUE(summary.contains(key)) << key;
+  }
+}
+
+// A run with a validation split keeps best.pt (the lowest validation score, never the test
+// split's), stops when the score stops improving, and eval / a resume follow it.
+TEST(ValidationTest, BestCheckpointIsTheLowestValidationScoreAndPatienceStopsTheRun) {
+  TrainConfig config = SmallConfig();
+  config.val_fraction = 0.25;  // the last 4 of the 16 frames
+  config.epochs = 12;
+  config.learning_rate = 3e-3;
+  config.early_stop_patience = 2;
+  const fs::path run = TempDir("validation");
+  const TrainResult result = Train(config, run);
+  // With this seed the score is best at epoch 3 and worse at 4 and 5 (one thread: repeatable).
+  ASSERT_EQ(result.outcome, TrainResult::Outcome::kStoppedEarly) << result.message;
+  ASSERT_TRUE(result.best.has_value());
+  ASSERT_TRUE(fs::exists(run / "best.pt"));
+
+  const auto rows = ReadLog(run);
+  ASSERT_GE(rows.size(), 2u);
+  EXPECT_TRUE(std::isfinite(rows.front().at("val_score")));  // the untrained network, for reference
+  size_t best = 1;
+  for (size_t i = 1; i < rows.size(); ++i) {
+    ASSERT_TRUE(std::isfinite(rows[i].at("val_score"))) << "epoch " << i;
+    EXPECT_TRUE(std::isfinite(rows[i].at("learning_rate"))) << "epoch " << i;
+    if (rows[i].at("val_score") < rows[best].at("val_score")) best = i;
+  }
+  EXPECT_EQ(result.best->epoch, static_cast<int64_t>(best));
+  const size_t last = rows.size() - 1;
+  EXPECT_EQ(last - best, 2u) << "patience 2 stops two evaluations after the best";
+  EXPECT_LT(last, 12u);
+  EXPECT_NE(result.message.find("stopped early"), std::string::npos) << result.message;
+
+  // 12 training frames, 4 validation frames: the training epochs saw only the 12.
+  EvalOptions options;
+  options.run_dir = run;
+  options.threads = 1;
+  const EvalResult best_eval = Evaluate(options);
+  EXPECT_EQ(best_eval.checkpoint_file.filename(), "best.pt");
+  EXPECT_EQ(best_eval.epochs_trained, result.best->epoch);
+  EXPECT_NEAR(best_eval.summary.median_position_m, rows[best].at("test_median_position_m"), 1e-5);
+  options.checkpoint = CheckpointChoice::kLast;
+  const EvalResult last_eval = Evaluate(options);
+  EXPECT_EQ(last_eval.checkpoint_file.filename(), "checkpoint.pt");
+  EXPECT_NEAR(last_eval.summary.median_position_m, rows[last].at("test_median_position_m"), 1e-5);
+
+  // A resumed run that had stopped stays stopped, with the same best.
+  const TrainResult resumed = Resume(run, {{"epochs", 14}});
+  EXPECT_EQ(resumed.outcome, TrainResult::Outcome::kStoppedEarly) << resumed.message;
+  EXPECT_EQ(resumed.global_step, result.global_step);
+  ASSERT_TRUE(resumed.best.has_value());
+  EXPECT_EQ(resumed.best->epoch, result.best->epoch);
+}
+
+TEST(RunLogTest, ReadsAnOlderLogWithoutTheValidationColumns) {
+  const fs::path dir = TempDir("old_log");
+  {
+    std::ofstream old(dir / "log.csv");
+    old << "epoch,global_step,train_loss,train_median_position_m,train_median_orientation_deg,"
+           "test_median_position_m,test_median_orientation_deg,test_mean_position_m,test_mean_orientation_deg,"
+           "seconds,images_per_second,data_wait_share,sx,sq\n"
+        << "0,0,,,,0.79,108.6,0.8,110,,,,,\n"
+        << "1,112,1.5,0.316,20,0.523,12.6,0.6,13,120,30,0.01,-0.1,-3\n";
+  }
+  const std::vector<LogRow> rows = ReadRunLog(dir / "log.csv");
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_DOUBLE_EQ(rows[1].test_position_m, 0.523);
+  EXPECT_DOUBLE_EQ(rows[1].sq, -3);
+  EXPECT_TRUE(std::isnan(rows[1].val_score));
+  EXPECT_TRUE(std::isnan(rows[1].learning_rate));
+  {
+    std::ofstream bad(dir / "log.csv");
+    bad << "epoch,global_step,train_loss,colour\n1,2,3,4\n";
+  }
+  try {
+    ReadRunLog(dir / "log.csv");
+    FAIL() << "an unknown column was accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown column 'colour'"), std::string::npos) << e.what();
   }
 }
 

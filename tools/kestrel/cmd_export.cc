@@ -23,6 +23,7 @@ struct ExportArgs {
   std::string onnx_float;
   std::string onnx_qdq;
   exporter::ExportOptions options;
+  std::string checkpoint = "best";
   bool json_output = false;
 };
 
@@ -42,6 +43,7 @@ void WriteOnnxCopies(const ExportArgs& args, nlohmann::json* j) {
 void RunExport(ExportArgs& args) {
   args.options.calibration = exporter::ParseCalibrationMethod(args.calibration);
   args.options.progress = !args.json_output;
+  args.options.checkpoint = train::ParseCheckpointChoice(args.checkpoint);
   const exporter::ExportReport report =
       exporter::ExportRun(args.run_dir, args.calibration_data, args.options, args.out);
   nlohmann::json onnx;
@@ -50,6 +52,7 @@ void RunExport(ExportArgs& args) {
     nlohmann::json j = onnx;
     j["model"] = report.model_file.string();
     j["model_bytes"] = report.model_bytes;
+    j["checkpoint"] = report.checkpoint_file.string();
     j["golden"] = report.golden_file.string();
     j["golden_frames"] = report.golden_frames;
     j["calibration_method"] = args.calibration;
@@ -74,8 +77,8 @@ void RunExport(ExportArgs& args) {
     std::printf("%-40s %10.4f %10.4f %10.4f %10.4f %10.6f %5d\n", p.name.c_str(), p.observed_min, p.observed_max, p.lo,
                 p.hi, p.scale, p.zero_point);
   }
-  std::printf("wrote %s (%zu bytes), calibrated on %d frames (%s)\n", report.model_file.c_str(), report.model_bytes,
-              report.calibration_frames, args.calibration.c_str());
+  std::printf("wrote %s (%zu bytes) from %s, calibrated on %d frames (%s)\n", report.model_file.c_str(),
+              report.model_bytes, report.checkpoint_file.c_str(), report.calibration_frames, args.calibration.c_str());
   if (!report.golden_file.empty()) {
     std::printf("wrote %s: %d golden frames, the runtime matches them bit for bit\n", report.golden_file.c_str(),
                 report.golden_frames);
@@ -94,7 +97,11 @@ void AddExportCommand(CLI::App& app) {
       "export",
       "Quantize a trained run into an int8 Kestrel model: BatchNorm folded, per-channel int8 weights, activation "
       "ranges calibrated on real frames, golden vectors beside the model (MODEL.golden)");
-  cmd->add_option("--checkpoint", args->run_dir, "Run directory (holds checkpoint.pt)")->required();
+  cmd->add_option("--checkpoint", args->run_dir, "Run directory (holds checkpoint.pt, and best.pt)")->required();
+  cmd->add_option("--use", args->checkpoint,
+                  "best: best.pt (lowest validation score) where the run has one, else checkpoint.pt; last: "
+                  "checkpoint.pt")
+      ->capture_default_str();
   cmd->add_option("--calib-data", args->calibration_data, "Dataset whose train split calibrates the ranges")
       ->required();
   cmd->add_option("--out", args->out, "Model file to write (atomically)")->required();

@@ -1,7 +1,8 @@
 // kestrel train: trains PoseNet / the LSTM variant on a dataset folder (trainer/train/trainer.h).
 //
-// The configuration is TrainConfig's defaults, then --config FILE.json, then the flags; each
-// flag sets one key of train_config.h, so a config file and the flags say the same things.
+// The configuration is TrainConfig's defaults, then --preset NAME (presets.h), then --config
+// FILE.json, then the flags; each flag sets one key of train_config.h, so a config file and the
+// flags say the same things.
 // --world-size / --rank / --master (or torch's WORLD_SIZE, RANK, MASTER_ADDR, MASTER_PORT) make
 // the process one rank of a data-parallel group (docs/distributed.md).
 #include <cstdio>
@@ -13,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tools/kestrel/commands.h"
+#include "trainer/train/presets.h"
 #include "trainer/train/trainer.h"
 
 namespace kestrel::tools {
@@ -22,6 +24,7 @@ using nlohmann::json;
 
 struct TrainArgs {
   std::string config_file;
+  std::string preset;
   std::string out;
   std::string resume;
   bool json_output = false;
@@ -29,9 +32,22 @@ struct TrainArgs {
   train::DistributedFlags distributed;
 };
 
+const char* OutcomeName(train::TrainResult::Outcome outcome) {
+  switch (outcome) {
+    case train::TrainResult::Outcome::kFinished:
+      return "finished";
+    case train::TrainResult::Outcome::kReachedMaxSteps:
+      return "reached_max_steps";
+    case train::TrainResult::Outcome::kNonFiniteLoss:
+      return "non_finite_loss";
+    case train::TrainResult::Outcome::kStoppedEarly:
+      return "stopped_early";
+  }
+  return "?";
+}
+
 json ResultJson(const train::TrainResult& r) {
-  static const char* kOutcomes[] = {"finished", "reached_max_steps", "non_finite_loss"};
-  json j = {{"outcome", kOutcomes[static_cast<int>(r.outcome)]},
+  json j = {{"outcome", OutcomeName(r.outcome)},
             {"message", r.message},
             {"epochs_done", r.epochs_done},
             {"global_step", r.global_step},
@@ -39,7 +55,17 @@ json ResultJson(const train::TrainResult& r) {
             {"data_wait_share", r.data_wait_share},
             {"skipped_items", r.skipped_items}};
   if (r.train) j["train"] = eval::ToJson(*r.train);
+  if (r.validation) j["validation"] = eval::ToJson(*r.validation);
   if (r.test) j["test"] = eval::ToJson(*r.test);
+  if (r.best) {
+    j["best"] = {{"epoch", r.best->epoch},
+                 {"global_step", r.best->global_step},
+                 {"val_median_position_m", r.best->val_position_m},
+                 {"val_median_orientation_deg", r.best->val_orientation_deg},
+                 {"val_score", r.best->val_score},
+                 {"test_median_position_m", r.best->test_position_m},
+                 {"test_median_orientation_deg", r.best->test_orientation_deg}};
+  }
   return j;
 }
 
@@ -64,13 +90,16 @@ void RunTrain(const TrainArgs& args) {
   if (distributed.rank > 0) setenv("KESTREL_QUIET", "1", /*overwrite=*/1);
   train::TrainResult result;
   if (!args.resume.empty()) {
-    if (!args.out.empty() || !args.config_file.empty()) {
-      throw std::invalid_argument("--resume continues a run as configured: no --out or --config with it");
+    if (!args.out.empty() || !args.config_file.empty() || !args.preset.empty()) {
+      throw std::invalid_argument("--resume continues a run as configured: no --out, --config or --preset with it");
     }
     result = train::Resume(args.resume, args.flags, distributed);
   } else {
     if (args.out.empty() && distributed.rank == 0) throw std::invalid_argument("give the run directory: --out RUN_DIR");
     train::TrainConfig config;
+    if (!args.preset.empty()) {
+      config = train::ApplyJson(config, train::PresetSettings(args.preset), "preset '" + args.preset + "'");
+    }
     if (!args.config_file.empty()) {
       std::ifstream in(args.config_file);
       if (!in) throw std::runtime_error("cannot read " + args.config_file);
@@ -101,6 +130,10 @@ void AddTrainCommand(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("train", "Train a pose network on a dataset folder");
   TrainArgs* a = args.get();
   cmd->add_option("--out", a->out, "Run directory for config, checkpoints, log and plots");
+  std::string presets = "Named settings under --config and the flags:";
+  for (const std::string& name : train::PresetNames())
+    presets += " '" + name + "': " + train::PresetSummary(name) + ".";
+  cmd->add_option("--preset", a->preset, presets);
   cmd->add_option("--config", a->config_file, "JSON file of training settings (keys as in config.json)");
   cmd->add_option("--resume", a->resume, "Continue the run in this directory exactly where it stopped");
   cmd->add_flag("--json", a->json_output, "Print the result as JSON");
@@ -140,6 +173,15 @@ void AddTrainCommand(CLI::App& app) {
   KeyOption<double>(cmd, a, "--augment-rotation", "augment_rotation_deg",
                     "Add every training image rotated by U(-DEG, DEG) each epoch (paper: 20; 0 off)");
   KeyOption<int>(cmd, a, "--workers", "workers", "Loader threads");
+  KeyOption<std::string>(cmd, a, "--crop-train", "crop_train",
+                         "Crop mode's training crops: random (default) or centre (the paper's Table 1)");
+  KeyOption<double>(cmd, a, "--val-fraction", "val_fraction",
+                    "Hold out the last F of each training recording as a validation split: picks best.pt (0: none)");
+  KeyOption<std::vector<std::string>>(cmd, a, "--val-recordings", "val_recordings",
+                                      "Training recordings that are validation frames only (comma separated)")
+      ->delimiter(',');
+  KeyOption<int>(cmd, a, "--early-stop", "early_stop_patience",
+                 "Stop after N evaluations without a better validation score (0: never)");
   // Model.
   KeyOption<double>(cmd, a, "--width", "width_multiplier", "GoogLeNet width multiplier (1 = the real network)");
   KeyOption<std::string>(cmd, a, "--head", "head", "fc (PoseNet) or lstm (two LSTM cells)");
@@ -165,12 +207,20 @@ void AddTrainCommand(CLI::App& app) {
   KeyOption<double>(cmd, a, "--adam-beta2", "adam_beta2", "Adam beta2 (0.999)");
   KeyOption<double>(cmd, a, "--adam-eps", "adam_eps", "Adam epsilon (1e-8)");
   KeyOption<double>(cmd, a, "--weight-decay", "weight_decay", "Adam weight decay (0)");
+  KeyOption<std::string>(cmd, a, "--lr-schedule", "lr_schedule",
+                         "constant, cosine (down to --lr-final-ratio) or step (x --lr-step-gamma every "
+                         "--lr-step-epochs)");
+  KeyOption<int64_t>(cmd, a, "--lr-warmup", "lr_warmup_steps", "Steps of linear learning-rate warm-up (0)");
+  KeyOption<double>(cmd, a, "--lr-final-ratio", "lr_final_ratio", "cosine: last step's rate over --lr (0.01)");
+  KeyOption<int>(cmd, a, "--lr-step-epochs", "lr_step_epochs", "step: epochs between decays (10)");
+  KeyOption<double>(cmd, a, "--lr-step-gamma", "lr_step_gamma", "step: factor of each decay (0.1)");
+  KeyOption<double>(cmd, a, "--grad-clip", "grad_clip_norm", "Clip gradients to this global L2 norm (0: off)");
   KeyOption<uint64_t>(cmd, a, "--seed", "seed", "Seed of weights, batch order and augmentation");
   KeyFlag(cmd, a, "--deterministic", "deterministic", true, "Deterministic kernels only");
   KeyOption<int64_t>(cmd, a, "--max-steps", "max_steps", "Stop after this many optimiser steps in all");
   KeyOption<int>(cmd, a, "--checkpoint-every", "checkpoint_every_steps",
                  "Also checkpoint every N steps (default: at the end of each epoch)");
-  KeyOption<int>(cmd, a, "--eval-every", "eval_every_epochs", "Test errors every N epochs (0: never)");
+  KeyOption<int>(cmd, a, "--eval-every", "eval_every_epochs", "Validation and test errors every N epochs (0: never)");
   // Engine and initialisation.
   KeyOption<int>(cmd, a, "--threads", "threads", "libtorch threads (default: every core)");
   KeyOption<std::string>(cmd, a, "--device", "device", "cpu, cuda or cuda:N");

@@ -94,6 +94,12 @@ std::vector<FrameError> ComputeFrameErrors(const std::vector<geometry::CameraPos
   return errors;
 }
 
+double SelectionScore(const ErrorSummary& errors, const ErrorSummary& reference) {
+  constexpr double kFloor = 1e-9;
+  return errors.median_position_m / std::max(reference.median_position_m, kFloor) +
+         errors.median_orientation_deg / std::max(reference.median_orientation_deg, kFloor);
+}
+
 ErrorSummary Summarize(const std::vector<FrameError>& errors) {
   if (errors.empty()) throw std::invalid_argument("errors: no frames to summarise");
   std::vector<double> position;

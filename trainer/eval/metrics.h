@@ -61,6 +61,13 @@ struct ThumbnailOptions {
 std::vector<geometry::CameraPose> NearestThumbnailBaseline(const data::Dataset& train, const data::Dataset& test,
                                                            const ThumbnailOptions& options = {});
 
+// How checkpoints are ranked on a validation split (lower is better): the median position error
+// over the reference's plus the median orientation error over the reference's, the reference
+// being the mean-pose baseline on the same frames. Each quantity counts by how much of the
+// no-learning error is left, so neither unit (metres, degrees) nor the scene's size weighs in.
+// A reference median below 1e-9 counts as 1e-9.
+double SelectionScore(const ErrorSummary& errors, const ErrorSummary& reference);
+
 // One row per frame: recording, frame_number, image, true and predicted centre and q_wc
 // (w, x, y, z), position_error_m, orientation_error_deg. Throws when sizes differ or the file
 // cannot be written.

@@ -177,12 +177,10 @@ void Save(const cv::Mat& canvas, const std::filesystem::path& png) {
   util::WriteFileAtomically(png, encoded.data(), encoded.size());
 }
 
-Range ZeroToMax(const std::vector<double>& a, const std::vector<double>& b) {
+Range ZeroToMax(const std::vector<double>& values) {
   double high = 0;
-  for (const std::vector<double>* values : {&a, &b}) {
-    for (double v : *values) {
-      if (std::isfinite(v)) high = std::max(high, v);
-    }
+  for (double v : values) {
+    if (std::isfinite(v)) high = std::max(high, v);
   }
   return Range{0, high > 0 ? high * 1.08 : 1};
 }
@@ -193,27 +191,43 @@ void PlotErrorCurves(const std::vector<EpochErrors>& epochs, const std::filesyst
                      const std::string& title) {
   if (epochs.empty()) throw std::invalid_argument("error curves: no epochs");
   std::vector<double> x;
-  std::vector<double> train_position, test_position, train_orientation, test_orientation;
+  // Per split: position and orientation medians per epoch.
+  struct Curve {
+    const char* label;
+    cv::Scalar colour;
+    std::vector<double> position, orientation;
+  };
+  std::vector<Curve> curves = {{"train", kBlue, {}, {}}, {"validation", kGreen, {}, {}}, {"test", kOrange, {}, {}}};
   for (const EpochErrors& e : epochs) {
     x.push_back(e.epoch);
-    train_position.push_back(e.train_position_m);
-    test_position.push_back(e.test_position_m);
-    train_orientation.push_back(e.train_orientation_deg);
-    test_orientation.push_back(e.test_orientation_deg);
+    curves[0].position.push_back(e.train_position_m);
+    curves[0].orientation.push_back(e.train_orientation_deg);
+    curves[1].position.push_back(e.val_position_m);
+    curves[1].orientation.push_back(e.val_orientation_deg);
+    curves[2].position.push_back(e.test_position_m);
+    curves[2].orientation.push_back(e.test_orientation_deg);
+  }
+  std::vector<double> all_position, all_orientation;
+  for (const Curve& c : curves) {
+    all_position.insert(all_position.end(), c.position.begin(), c.position.end());
+    all_orientation.insert(all_orientation.end(), c.orientation.begin(), c.orientation.end());
   }
   Range epoch_range{*std::min_element(x.begin(), x.end()), *std::max_element(x.begin(), x.end())};
   if (epoch_range.high == epoch_range.low) epoch_range = Range{epoch_range.low - 1, epoch_range.high + 1};
   cv::Mat canvas(520, 1240, CV_8UC3, kWhite);
   Text(canvas, title, {canvas.cols / 2, 14}, kTitleScale, kBlack, 0.5, 0, 2);
-  const Axes position{cv::Rect(95, 80, 500, 360), epoch_range, ZeroToMax(train_position, test_position)};
-  const Axes orientation{cv::Rect(715, 80, 500, 360), epoch_range, ZeroToMax(train_orientation, test_orientation)};
+  const Axes position{cv::Rect(95, 80, 500, 360), epoch_range, ZeroToMax(all_position)};
+  const Axes orientation{cv::Rect(715, 80, 500, 360), epoch_range, ZeroToMax(all_orientation)};
   DrawFrame(canvas, position, "epoch", "median position error (m)", "Position");
   DrawFrame(canvas, orientation, "epoch", "median orientation error (deg)", "Orientation");
-  DrawCurve(canvas, position, x, train_position, kBlue);
-  DrawCurve(canvas, position, x, test_position, kOrange);
-  DrawCurve(canvas, orientation, x, train_orientation, kBlue);
-  DrawCurve(canvas, orientation, x, test_orientation, kOrange);
-  const std::vector<LegendEntry> legend = {{"train", kBlue, true}, {"test", kOrange, true}};
+  std::vector<LegendEntry> legend;
+  for (const Curve& c : curves) {
+    const bool measured = std::any_of(c.position.begin(), c.position.end(), [](double v) { return std::isfinite(v); });
+    if (!measured) continue;  // a run without a validation split has no validation curve
+    DrawCurve(canvas, position, x, c.position, c.colour);
+    DrawCurve(canvas, orientation, x, c.orientation, c.colour);
+    legend.push_back({c.label, c.colour, true});
+  }
   DrawLegend(canvas, position, legend);
   DrawLegend(canvas, orientation, legend);
   Save(canvas, png);

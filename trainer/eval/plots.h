@@ -4,6 +4,7 @@
 #define KESTREL_TRAINER_EVAL_PLOTS_H_
 
 #include <filesystem>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -16,13 +17,15 @@ struct EpochErrors {
   int epoch = 0;
   double train_position_m = 0;
   double train_orientation_deg = 0;
+  double val_position_m = std::numeric_limits<double>::quiet_NaN();  // NaN: no validation split
+  double val_orientation_deg = std::numeric_limits<double>::quiet_NaN();
   double test_position_m = 0;
   double test_orientation_deg = 0;
 };
 
 // Two panels side by side, median position error (m) and median orientation error (deg)
-// against epoch, train and test curves each. Throws when there are no epochs or the file cannot
-// be written.
+// against epoch, train, validation (where measured) and test curves each. Throws when there are no epochs or the file
+// cannot be written.
 void PlotErrorCurves(const std::vector<EpochErrors>& epochs, const std::filesystem::path& png,
                      const std::string& title);
 

@@ -59,7 +59,14 @@ CompareReport Compare(const CompareOptions& options) {
     throw std::runtime_error("compare: " + options.model_file.string() +
                              " names no checkpoint in its metadata; pass --checkpoint RUN_DIR");
   }
-  const std::filesystem::path checkpoint = train::CheckpointPath(run_dir);
+  // The file the model was exported from; models from before best.pt were exported from
+  // checkpoint.pt.
+  const std::string exported_from = Metadata(model, "checkpoint_file");
+  const std::filesystem::path checkpoint = run_dir / (exported_from.empty() ? "checkpoint.pt" : exported_from);
+  if (!std::filesystem::exists(checkpoint)) {
+    throw std::runtime_error("compare: " + checkpoint.string() + " (the checkpoint " + options.model_file.string() +
+                             " was exported from) does not exist");
+  }
   const train::TrainConfig config = train::ReadCheckpointConfig(checkpoint);
   if (config.sequence_length != model.sequence_length()) {
     throw std::runtime_error("compare: the checkpoint's sequence length " + std::to_string(config.sequence_length) +

@@ -316,7 +316,7 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
                        const ExportOptions& options, const std::filesystem::path& model_file) {
   if (options.calibration_frames < 1) throw std::invalid_argument("export: --calib-frames must be at least 1");
   if (options.golden_frames < 0) throw std::invalid_argument("export: --golden must not be negative");
-  const std::filesystem::path checkpoint = train::CheckpointPath(run_dir);
+  const std::filesystem::path checkpoint = train::SelectCheckpoint(run_dir, options.checkpoint);
   const train::TrainConfig config = train::ReadCheckpointConfig(checkpoint);
   train::EngineSettings engine;
   engine.threads = options.threads;
@@ -344,6 +344,7 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
 
   ExportReport report;
   report.model_file = model_file;
+  report.checkpoint_file = checkpoint;
   report.skipped_items = calibration_set.skipped.size();
   Calibrator calibrator(net, options);
   {
@@ -423,6 +424,7 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
   b.AddMetadata("project_version", KESTREL_PROJECT_VERSION);
   b.AddMetadata("training_config", train::ToJson(config).dump());
   b.AddMetadata("checkpoint", std::filesystem::absolute(run_dir).string());
+  b.AddMetadata("checkpoint_file", checkpoint.filename().string());
   b.AddMetadata("dataset", config.data);
   b.AddMetadata("input_mode", data::ToString(config.input.resize));
   b.AddMetadata("calibration_method", ToString(options.calibration));

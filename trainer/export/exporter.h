@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "trainer/export/calibration.h"
+#include "trainer/train/checkpoint_files.h"
 
 namespace kestrel::exporter {
 
@@ -35,6 +36,7 @@ struct ExportOptions {
   bool progress = true;
   bool skip_bad = false;       // leave bad calibration frames out (data::LoadOptions::skip_bad)
   bool packed_weights = true;  // ModelBuilderOptions::packed_weights
+  train::CheckpointChoice checkpoint = train::CheckpointChoice::kBest;  // which file of the run
 };
 
 // One quantization point as calibration saw it and as it was quantized.
@@ -50,7 +52,8 @@ struct QuantizationPoint {
 
 struct ExportReport {
   std::filesystem::path model_file;
-  std::filesystem::path golden_file;  // empty without golden vectors
+  std::filesystem::path golden_file;      // empty without golden vectors
+  std::filesystem::path checkpoint_file;  // what was exported: best.pt or checkpoint.pt
   size_t model_bytes = 0;
   int calibration_frames = 0;
   int golden_frames = 0;

@@ -1,6 +1,6 @@
 // The network a TrainConfig describes, and checkpoints of a training run.
 //
-// RUN_DIR/checkpoint.pt is one libtorch archive (torch::serialize::OutputArchive):
+// RUN_DIR/checkpoint.pt (and best.pt, checkpoint_files.h) is one libtorch archive (torch::serialize::OutputArchive):
 //   "model"           PoseNet parameters and buffers, named as in posenet.h
 //                     ("backbone.conv1.conv.weight", "lstm_head.position_cell.weight_ih", ...)
 //   "loss"            PoseLoss parameters (sx, sq; empty for the beta loss)
@@ -24,6 +24,7 @@
 
 #include "trainer/eval/metrics.h"
 #include "trainer/model/posenet.h"
+#include "trainer/train/checkpoint_files.h"
 #include "trainer/train/loss.h"
 #include "trainer/train/train_config.h"
 
@@ -43,9 +44,8 @@ struct TrainingState {
   double epoch_seconds = 0;
   double epoch_wait_seconds = 0;
   std::vector<eval::FrameError> epoch_errors;
+  double learning_rate = 0;  // of the last step (lr_schedule.h; not stored: each step sets it again)
 };
-
-inline std::filesystem::path CheckpointPath(const std::filesystem::path& run_dir) { return run_dir / "checkpoint.pt"; }
 
 void SaveCheckpoint(const std::filesystem::path& file, const TrainConfig& config, model::PoseNet& model, PoseLoss& loss,
                     torch::optim::Optimizer& optimizer, const TrainingState& state, const torch::Device& device);

@@ -2,9 +2,11 @@
 // back by a resumed run, `kestrel eval` and the experiment reports. No libtorch here.
 //
 // Columns: epoch, global_step, train_loss, train_median_position_m, train_median_orientation_deg,
-// test_median_position_m, test_median_orientation_deg, test_mean_position_m,
-// test_mean_orientation_deg, seconds, images_per_second, data_wait_share, sx, sq. Row 0 holds the
-// untrained network's test errors; an empty cell is a value that was not measured.
+// val_median_position_m, val_median_orientation_deg, val_score, test_median_position_m,
+// test_median_orientation_deg, test_mean_position_m, test_mean_orientation_deg, learning_rate,
+// seconds, images_per_second, data_wait_share, sx, sq. Row 0 holds the untrained network's
+// validation and test errors; an empty cell is a value that was not measured. Columns are read by
+// name: a log of an older trainer (without the validation columns) reads with them empty.
 #ifndef KESTREL_TRAINER_TRAIN_RUN_LOG_H_
 #define KESTREL_TRAINER_TRAIN_RUN_LOG_H_
 
@@ -27,10 +29,14 @@ struct LogRow {
   double train_loss = kNotMeasured;
   double train_position_m = kNotMeasured;
   double train_orientation_deg = kNotMeasured;
+  double val_position_m = kNotMeasured;  // validation split (median)
+  double val_orientation_deg = kNotMeasured;
+  double val_score = kNotMeasured;  // eval::SelectionScore: what picks best.pt
   double test_position_m = kNotMeasured;
   double test_orientation_deg = kNotMeasured;
   double test_mean_position_m = kNotMeasured;
   double test_mean_orientation_deg = kNotMeasured;
+  double learning_rate = kNotMeasured;  // at the epoch's last step
   double images_per_second = kNotMeasured;
   double data_wait_share = kNotMeasured;
   double sx = kNotMeasured;

@@ -27,6 +27,8 @@ json Encode(ChannelOrder v) { return ToString(v); }
 json Encode(model::HeadKind v) { return model::ToString(v); }
 json Encode(LossKind v) { return ToString(v); }
 json Encode(LossNorm v) { return ToString(v); }
+json Encode(LrSchedule v) { return ToString(v); }
+json Encode(TrainCrop v) { return ToString(v); }
 template <typename T>
 json Encode(const T& v) {
   return json(v);
@@ -38,6 +40,8 @@ void Decode(const json& j, ChannelOrder* v) { *v = ParseChannelOrder(j.get<std::
 void Decode(const json& j, model::HeadKind* v) { *v = model::ParseHeadKind(j.get<std::string>()); }
 void Decode(const json& j, LossKind* v) { *v = ParseLossKind(j.get<std::string>()); }
 void Decode(const json& j, LossNorm* v) { *v = ParseLossNorm(j.get<std::string>()); }
+void Decode(const json& j, LrSchedule* v) { *v = ParseLrSchedule(j.get<std::string>()); }
+void Decode(const json& j, TrainCrop* v) { *v = ParseTrainCrop(j.get<std::string>()); }
 template <typename T>
 void Decode(const json& j, T* v) {
   // nlohmann converts between number types silently; a fraction for an integer key is an error.
@@ -64,6 +68,10 @@ void VisitFields(Config& c, Visitor&& visit) {
   visit("augment_rotation_deg", c.augment_rotation_deg);
   visit("workers", c.workers);
   visit("sequence_stride", c.sequence_stride);
+  visit("crop_train", c.crop_train);
+  visit("val_fraction", c.val_fraction);
+  visit("val_recordings", c.val_recordings);
+  visit("early_stop_patience", c.early_stop_patience);
   visit("width_multiplier", c.width_multiplier);
   visit("head", c.head);
   visit("sequence_length", c.sequence_length);
@@ -85,6 +93,12 @@ void VisitFields(Config& c, Visitor&& visit) {
   visit("adam_beta2", c.adam_beta2);
   visit("adam_eps", c.adam_eps);
   visit("weight_decay", c.weight_decay);
+  visit("lr_schedule", c.lr_schedule);
+  visit("lr_warmup_steps", c.lr_warmup_steps);
+  visit("lr_final_ratio", c.lr_final_ratio);
+  visit("lr_step_epochs", c.lr_step_epochs);
+  visit("lr_step_gamma", c.lr_step_gamma);
+  visit("grad_clip_norm", c.grad_clip_norm);
   visit("seed", c.seed);
   visit("deterministic", c.deterministic);
   visit("max_steps", c.max_steps);
@@ -108,6 +122,41 @@ void Require(bool ok, const std::string& message) {
 
 std::string ToString(LossKind kind) { return kind == LossKind::kLearnable ? "learnable" : "beta"; }
 std::string ToString(LossNorm norm) { return norm == LossNorm::kL1 ? "l1" : "l2"; }
+
+std::string ToString(LrSchedule schedule) {
+  switch (schedule) {
+    case LrSchedule::kConstant:
+      return "constant";
+    case LrSchedule::kCosine:
+      return "cosine";
+    case LrSchedule::kStep:
+      return "step";
+  }
+  return "?";
+}
+
+std::string ToString(TrainCrop crop) {
+  switch (crop) {
+    case TrainCrop::kCentre:
+      return "centre";
+    case TrainCrop::kRandom:
+      return "random";
+  }
+  return "?";
+}
+
+LrSchedule ParseLrSchedule(const std::string& name) {
+  if (name == "constant") return LrSchedule::kConstant;
+  if (name == "cosine") return LrSchedule::kCosine;
+  if (name == "step") return LrSchedule::kStep;
+  throw std::invalid_argument("unknown learning-rate schedule '" + name + "' (constant, cosine, step)");
+}
+
+TrainCrop ParseTrainCrop(const std::string& name) {
+  if (name == "centre" || name == "center") return TrainCrop::kCentre;
+  if (name == "random") return TrainCrop::kRandom;
+  throw std::invalid_argument("unknown training crop '" + name + "' (centre, random)");
+}
 
 LossKind ParseLossKind(const std::string& name) {
   if (name == "learnable") return LossKind::kLearnable;
@@ -179,6 +228,18 @@ void Validate(const TrainConfig& c) {
           "adam_beta1 and adam_beta2 must lie in [0, 1)");
   Require(c.adam_eps > 0, "adam_eps must be > 0");
   Require(c.weight_decay >= 0, "weight_decay must be >= 0");
+  Require(c.lr_warmup_steps >= 0, "lr_warmup_steps must be >= 0");
+  Require(c.lr_final_ratio >= 0 && c.lr_final_ratio <= 1, "lr_final_ratio must lie in [0, 1]");
+  Require(c.lr_step_epochs >= 1, "lr_step_epochs must be >= 1");
+  Require(c.lr_step_gamma > 0 && c.lr_step_gamma <= 1, "lr_step_gamma must lie in (0, 1]");
+  Require(c.grad_clip_norm >= 0, "grad_clip_norm must be >= 0 (0: no clipping)");
+  Require(c.val_fraction >= 0 && c.val_fraction < 1, "val_fraction must lie in [0, 1)");
+  Require(c.early_stop_patience >= 0, "early_stop_patience must be >= 0");
+  const bool validation = c.val_fraction > 0 || !c.val_recordings.empty();
+  Require(c.early_stop_patience == 0 || validation,
+          "early_stop_patience needs a validation split (val_fraction or val_recordings)");
+  Require(!validation || c.eval_every_epochs > 0,
+          "a validation split needs eval_every_epochs > 0 (it is evaluated then)");
   Require(c.max_steps >= 0 && c.checkpoint_every_steps >= 0 && c.eval_every_epochs >= 0,
           "max_steps, checkpoint_every_steps and eval_every_epochs must be >= 0");
   Require(c.threads >= 0, "threads must be >= 0");

@@ -23,20 +23,38 @@ enum class LossKind { kLearnable, kBeta };
 // Euclidean norm (not squared).
 enum class LossNorm { kL1, kL2 };
 
-std::string ToString(LossKind kind);  // "learnable", "beta"
-std::string ToString(LossNorm norm);  // "l1", "l2"
+// The learning rate over the run (lr_schedule.h has the formulas): kConstant, kCosine (from the
+// base rate down to lr_final_ratio times it at the last step), kStep (times lr_step_gamma every
+// lr_step_epochs epochs); each after lr_warmup_steps of linear warm-up.
+enum class LrSchedule { kConstant, kCosine, kStep };
+// Crop mode's training crops: centred (the paper's Table 1 baseline) or at random offsets.
+enum class TrainCrop { kCentre, kRandom };
+
+std::string ToString(LossKind kind);        // "learnable", "beta"
+std::string ToString(LossNorm norm);        // "l1", "l2"
+std::string ToString(LrSchedule schedule);  // "constant", "cosine", "step"
+std::string ToString(TrainCrop crop);       // "centre", "random"
 LossKind ParseLossKind(const std::string& name);
 LossNorm ParseLossNorm(const std::string& name);
+LrSchedule ParseLrSchedule(const std::string& name);
+TrainCrop ParseTrainCrop(const std::string& name);
 
 struct TrainConfig {
   // Data.
   std::string data;  // dataset folder (trainer/data/dataset.h)
   data::DatasetFormat format = data::DatasetFormat::kAuto;
-  bool skip_bad = false;            // leave bad frames out (data::LoadOptions::skip_bad) instead of failing
-  data::InputConfig input;          // size, whole-view or crop, normalisation, quantization
-  double augment_rotation_deg = 0;  // paper: 20; 0 turns the rotated copies off
-  int workers = 2;                  // loader threads
-  int sequence_stride = 1;          // training windows start every `sequence_stride` frames
+  bool skip_bad = false;                      // leave bad frames out (data::LoadOptions::skip_bad) instead of failing
+  data::InputConfig input;                    // size, whole-view or crop, normalisation, quantization
+  double augment_rotation_deg = 0;            // paper: 20; 0 turns the rotated copies off
+  int workers = 2;                            // loader threads
+  int sequence_stride = 1;                    // training windows start every `sequence_stride` frames
+  TrainCrop crop_train = TrainCrop::kRandom;  // crop mode only
+  // Validation split carved from the training split (data/validation_split.h): the last
+  // val_fraction of each training recording, and every recording named in val_recordings.
+  // Evaluated with the test split; it alone picks best.pt and stops early.
+  double val_fraction = 0;
+  std::vector<std::string> val_recordings;
+  int early_stop_patience = 0;  // > 0: stop after this many evaluations without a better validation score
 
   // Model.
   double width_multiplier = 1.0;
@@ -64,6 +82,12 @@ struct TrainConfig {
   double adam_beta2 = 0.999;
   double adam_eps = 1e-8;
   double weight_decay = 0;
+  LrSchedule lr_schedule = LrSchedule::kConstant;
+  int64_t lr_warmup_steps = 0;
+  double lr_final_ratio = 0.01;  // kCosine: the last step's rate over the base rate
+  int lr_step_epochs = 10;       // kStep
+  double lr_step_gamma = 0.1;    // kStep
+  double grad_clip_norm = 0;     // > 0: gradients rescaled to at most this global L2 norm
   uint64_t seed = 1;
   bool deterministic = false;      // deterministic kernels only (slower on some devices)
   int64_t max_steps = 0;           // > 0: stop after this many optimiser steps in all (tests, smoke runs)

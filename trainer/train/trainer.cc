@@ -11,6 +11,7 @@
 #include <torch/torch.h>
 
 #include "trainer/data/batch_loader.h"
+#include "trainer/data/validation_split.h"
 #include "trainer/eval/plots.h"
 #include "trainer/model/posenet.h"
 #include "trainer/model/pretrained.h"
@@ -18,6 +19,7 @@
 #include "trainer/train/data_parallel.h"
 #include "trainer/train/engine.h"
 #include "trainer/train/loss.h"
+#include "trainer/train/lr_schedule.h"
 #include "trainer/train/predictor.h"
 #include "trainer/train/run_log.h"
 #include "trainer/train/training_group.h"
@@ -123,8 +125,15 @@ class Session {
   void Prepare();
   // One optimiser step; false when the loss is not finite (nothing is changed then).
   bool Step(const data::Batch& batch, double* loss_value, std::vector<eval::FrameError>* errors);
-  bool SaveIfFinite();
+  bool ModelFinite();
+  void SaveTo(const fs::path& file);
   std::vector<geometry::CameraPose> EvaluateTest(eval::ErrorSummary* summary);
+  eval::ErrorSummary EvaluateValidation();
+  // Validation and test errors of the network as it is now, into `row` (and `result`).
+  std::vector<geometry::CameraPose> Evaluate(LogRow* row, TrainResult* result);
+  // The best validation score so far and the evaluations since, from the log's rows.
+  void RestoreSelection();
+  bool HasValidation() const { return val_set_.has_value(); }
   bool IsRoot() const { return group_ == nullptr || group_->is_root(); }
 
   TrainConfig config_;
@@ -137,6 +146,11 @@ class Session {
 
   std::optional<data::Dataset> train_set_;
   std::optional<data::Dataset> test_set_;
+  std::optional<data::Dataset> val_set_;
+  eval::ErrorSummary val_reference_;  // the mean-pose baseline on the validation frames
+  std::optional<LogRow> best_;        // the log row of the epoch best.pt holds
+  int evaluations_since_best_ = 0;
+  int64_t steps_per_epoch_ = 1;
   model::PoseNet model_{nullptr};
   PoseLoss loss_{nullptr};
   std::vector<torch::Tensor> parameters_;  // the optimiser's: model, then loss
@@ -156,8 +170,28 @@ void Session::Prepare() {
   torch::manual_seed(config_.seed);
   data::LoadOptions load;
   load.skip_bad = config_.skip_bad;
-  train_set_ = data::LoadDataset(config_.data, data::Split::kTrain, config_.format, load);
-  ReportSkipped(*train_set_);
+  data::Dataset train_split = data::LoadDataset(config_.data, data::Split::kTrain, config_.format, load);
+  ReportSkipped(train_split);
+  if (config_.val_fraction > 0 || !config_.val_recordings.empty()) {
+    data::ValidationOptions validation;
+    validation.fraction = config_.val_fraction;
+    validation.recordings = config_.val_recordings;
+    validation.min_frames = config_.sequence_length;
+    data::TrainValidationSplit split = data::SplitValidation(train_split, validation);
+    train_set_ = std::move(split.train);
+    val_set_ = std::move(split.validation);
+    val_reference_ = eval::Summarize(
+        eval::ComputeFrameErrors(eval::Poses(*val_set_), eval::MeanPoseBaseline(*train_set_, *val_set_)));
+    if (util::Progress::Enabled()) {
+      std::fprintf(stderr,
+                   "validation: %zu of the %zu training frames (mean-pose baseline there: %s); selection score = "
+                   "position / %.3f m + orientation / %.2f deg\n",
+                   val_set_->frames.size(), train_split.frames.size(), ErrorsText(val_reference_).c_str(),
+                   val_reference_.median_position_m, val_reference_.median_orientation_deg);
+    }
+  } else {
+    train_set_ = std::move(train_split);
+  }
   if (config_.eval_every_epochs > 0) {
     test_set_ = data::LoadDataset(config_.data, data::Split::kTest, config_.format, load);
     ReportSkipped(*test_set_);
@@ -202,6 +236,7 @@ void Session::Prepare() {
     state_ = LoadCheckpoint(CheckpointPath(run_dir_), model_, &loss_, optimizer_.get(), engine_.device);
     log_.Load(state_.epoch);
     log_.Rewrite();
+    RestoreSelection();
     if (util::Progress::Enabled()) {
       std::fprintf(stderr, "resume: %s at epoch %lld, step %lld of it (global step %lld)\n",
                    CheckpointPath(run_dir_).c_str(), static_cast<long long>(state_.epoch + 1),
@@ -242,6 +277,11 @@ bool Session::Step(const data::Batch& batch, double* loss_value, std::vector<eva
   const torch::Tensor positions = from(batch.positions.data(), {b, l, 3}, torch::kFloat);
   const torch::Tensor orientations = from(batch.orientations.data(), {b, l, 4}, torch::kFloat);
 
+  const double learning_rate = LearningRateAt(config_, state_.global_step, steps_per_epoch_);
+  for (torch::optim::OptimizerParamGroup& param_group : optimizer_->param_groups()) {
+    static_cast<torch::optim::AdamOptions&>(param_group.options()).lr(learning_rate);
+  }
+  state_.learning_rate = learning_rate;
   if (group_ != nullptr) torch::manual_seed(DropoutSeed(config_.seed, state_.global_step, group_->rank()));
   model_->train();
   const model::PoseNetOutput output = model_->forward(images);
@@ -265,6 +305,8 @@ bool Session::Step(const data::Batch& batch, double* loss_value, std::vector<eva
     *loss_value = SumGradients(*group_, parameters_, part_loss.item<double>());
     if (!std::isfinite(*loss_value)) return false;  // every rank sees the same sum
   }
+  // After the group's sum: every rank clips the same gradients by the same factor.
+  if (config_.grad_clip_norm > 0) torch::nn::utils::clip_grad_norm_(parameters_, config_.grad_clip_norm);
   optimizer_->step();
 
   // Errors of the predictions the loss saw.
@@ -282,17 +324,56 @@ bool Session::Step(const data::Batch& batch, double* loss_value, std::vector<eva
   return true;
 }
 
-bool Session::SaveIfFinite() {
-  // Parameters and buffers are the same on every rank, so every rank gets the same answer.
-  if (!AllFinite(model_->parameters()) || !AllFinite(model_->buffers())) return false;
-  if (IsRoot()) SaveCheckpoint(CheckpointPath(run_dir_), config_, model_, loss_, *optimizer_, state_, engine_.device);
-  return true;
+// Parameters and buffers are the same on every rank, so every rank gets the same answer.
+bool Session::ModelFinite() { return AllFinite(model_->parameters()) && AllFinite(model_->buffers()); }
+
+void Session::SaveTo(const fs::path& file) {
+  if (IsRoot()) SaveCheckpoint(file, config_, model_, loss_, *optimizer_, state_, engine_.device);
 }
 
 std::vector<geometry::CameraPose> Session::EvaluateTest(eval::ErrorSummary* summary) {
   std::vector<geometry::CameraPose> predicted = PredictPoses(model_, *test_set_, config_, engine_.device, "", group_);
   *summary = eval::Summarize(eval::ComputeFrameErrors(eval::Poses(*test_set_), predicted));
   return predicted;
+}
+
+eval::ErrorSummary Session::EvaluateValidation() {
+  const std::vector<geometry::CameraPose> predicted =
+      PredictPoses(model_, *val_set_, config_, engine_.device, "", group_);
+  return eval::Summarize(eval::ComputeFrameErrors(eval::Poses(*val_set_), predicted));
+}
+
+std::vector<geometry::CameraPose> Session::Evaluate(LogRow* row, TrainResult* result) {
+  if (HasValidation()) {
+    const eval::ErrorSummary validation = EvaluateValidation();
+    result->validation = validation;
+    row->val_position_m = validation.median_position_m;
+    row->val_orientation_deg = validation.median_orientation_deg;
+    row->val_score = eval::SelectionScore(validation, val_reference_);
+  }
+  std::vector<geometry::CameraPose> predicted;
+  if (test_set_) {
+    eval::ErrorSummary test;
+    predicted = EvaluateTest(&test);
+    result->test = test;
+    row->test_position_m = test.median_position_m;
+    row->test_orientation_deg = test.median_orientation_deg;
+    row->test_mean_position_m = test.mean_position_m;
+    row->test_mean_orientation_deg = test.mean_orientation_deg;
+  }
+  return predicted;
+}
+
+void Session::RestoreSelection() {
+  for (const LogRow& row : log_.rows()) {
+    if (!std::isfinite(row.val_score) || row.epoch == 0) continue;
+    if (!best_ || row.val_score < best_->val_score) {
+      best_ = row;
+      evaluations_since_best_ = 0;
+    } else {
+      ++evaluations_since_best_;
+    }
+  }
 }
 
 TrainResult Session::Run() {
@@ -303,7 +384,7 @@ TrainResult Session::Run() {
   loader_options.seed = config_.seed;
   loader_options.workers = config_.workers;
   loader_options.augment_rotation_deg = config_.augment_rotation_deg;
-  loader_options.random_crop = true;
+  loader_options.random_crop = config_.crop_train == TrainCrop::kRandom;
   loader_options.input = config_.input;
   if (group_ != nullptr) {
     loader_options.shards = group_->world_size();
@@ -318,6 +399,7 @@ TrainResult Session::Run() {
   const size_t window_count = windows.size();
   data::BatchLoader loader(*train_set_, std::move(windows), loader_options);
   const int64_t steps_per_epoch = loader.BatchesPerEpoch();
+  steps_per_epoch_ = steps_per_epoch;
   int64_t total_steps = config_.epochs * steps_per_epoch;
   if (config_.max_steps > 0) total_steps = std::min(total_steps, config_.max_steps);
 
@@ -336,16 +418,10 @@ TrainResult Session::Run() {
 
   TrainResult result;
   std::vector<geometry::CameraPose> test_predictions;
-  if (!resume_ && test_set_) {
-    eval::ErrorSummary initial;
-    test_predictions = EvaluateTest(&initial);
-    LogRow row;
-    row.test_position_m = initial.median_position_m;
-    row.test_orientation_deg = initial.median_orientation_deg;
-    row.test_mean_position_m = initial.mean_position_m;
-    row.test_mean_orientation_deg = initial.mean_orientation_deg;
+  if (!resume_ && (test_set_ || HasValidation())) {
+    LogRow row;  // the untrained network: a reference point, never a candidate for best.pt
+    test_predictions = Evaluate(&row, &result);
     if (IsRoot()) log_.Append(row);
-    result.test = initial;
   }
 
   double session_seconds = 0;
@@ -360,8 +436,19 @@ TrainResult Session::Run() {
     result.images_per_second = session_seconds > 0 ? session_frames / session_seconds : 0;
     result.data_wait_share = session_seconds > 0 ? session_wait / session_seconds : 0;
     result.skipped_items = train_set_->skipped.size() + (test_set_ ? test_set_->skipped.size() : 0);
+    result.best = best_;
     return result;
   };
+  auto patience_spent = [&] {
+    return config_.early_stop_patience > 0 && evaluations_since_best_ >= config_.early_stop_patience;
+  };
+  auto stop_early = [&] {
+    return finish(TrainResult::Outcome::kStoppedEarly,
+                  "stopped early after epoch " + std::to_string(state_.epoch) + ": no better validation score in " +
+                      std::to_string(evaluations_since_best_) + " evaluations since epoch " +
+                      std::to_string(best_ ? best_->epoch : 0) + " (best.pt)");
+  };
+  if (patience_spent()) return stop_early();  // a resumed run that had already stopped
   auto stop_non_finite = [&](double loss_value) {
     char text[256];
     std::snprintf(text, sizeof(text),
@@ -412,7 +499,8 @@ TrainResult Session::Run() {
       const bool checkpoint_due =
           config_.checkpoint_every_steps > 0 && state_.global_step % config_.checkpoint_every_steps == 0;
       if (at_max_steps || checkpoint_due) {
-        if (!SaveIfFinite()) return stop_non_finite(std::numeric_limits<double>::quiet_NaN());
+        if (!ModelFinite()) return stop_non_finite(std::numeric_limits<double>::quiet_NaN());
+        SaveTo(CheckpointPath(run_dir_));
         last_saved_step_ = state_.global_step;
       }
       if (at_max_steps) {
@@ -437,6 +525,7 @@ TrainResult Session::Run() {
       row.train_orientation_deg = train.median_orientation_deg;
       row.images_per_second = double(state_.epoch_frames) / state_.epoch_seconds;
       row.data_wait_share = state_.epoch_wait_seconds / state_.epoch_seconds;
+      row.learning_rate = state_.learning_rate;
     }
     // The next epoch starts empty.
     const int64_t global_step = state_.global_step;
@@ -450,23 +539,35 @@ TrainResult Session::Run() {
     const bool last_epoch = state_.epoch == config_.epochs;
     std::string summary = "epoch " + std::to_string(state_.epoch);
     if (result.train) summary += ": train " + ErrorsText(*result.train);
-    if (test_set_ && (state_.epoch % config_.eval_every_epochs == 0 || last_epoch)) {
-      eval::ErrorSummary test;
-      test_predictions = EvaluateTest(&test);
-      result.test = test;
-      row.test_position_m = test.median_position_m;
-      row.test_orientation_deg = test.median_orientation_deg;
-      row.test_mean_position_m = test.mean_position_m;
-      row.test_mean_orientation_deg = test.mean_orientation_deg;
-      summary += ", test " + ErrorsText(test);
+    bool improved = false;
+    if ((test_set_ || HasValidation()) && (state_.epoch % config_.eval_every_epochs == 0 || last_epoch)) {
+      test_predictions = Evaluate(&row, &result);
+      if (HasValidation()) {
+        improved = !best_ || row.val_score < best_->val_score;
+        if (improved) {
+          best_ = row;
+          evaluations_since_best_ = 0;
+        } else {
+          ++evaluations_since_best_;
+        }
+        char score[48];
+        std::snprintf(score, sizeof(score), " (score %.3f%s)", row.val_score, improved ? ", best" : "");
+        summary += ", val " + ErrorsText(*result.validation) + score;
+      }
+      if (test_set_) summary += ", test " + ErrorsText(*result.test);
     }
     if (util::Progress::Enabled()) std::fprintf(stderr, "%s\n", summary.c_str());
     if (IsRoot()) {
       log_.Append(row);
       PlotCurves(log_, run_dir_, title_);
     }
-    if (!SaveIfFinite()) return stop_non_finite(std::numeric_limits<double>::quiet_NaN());
+    if (!ModelFinite()) return stop_non_finite(std::numeric_limits<double>::quiet_NaN());
+    // best.pt before checkpoint.pt: a run killed between the two redoes this epoch and writes
+    // the same best.pt again.
+    if (improved) SaveTo(BestCheckpointPath(run_dir_));
+    SaveTo(CheckpointPath(run_dir_));
     last_saved_step_ = state_.global_step;
+    if (patience_spent()) return stop_early();
   }
 
   if (test_set_ && !test_predictions.empty() && IsRoot()) {
@@ -476,6 +577,12 @@ TrainResult Session::Run() {
   std::string message =
       "finished " + std::to_string(state_.epoch) + " epochs (" + std::to_string(state_.global_step) + " steps)";
   if (result.test) message += ": test " + ErrorsText(*result.test);
+  if (best_) {
+    char best[160];
+    std::snprintf(best, sizeof(best), "; best.pt from epoch %lld (val median %.3f m, %.2f deg)",
+                  static_cast<long long>(best_->epoch), best_->val_position_m, best_->val_orientation_deg);
+    message += best;
+  }
   return finish(TrainResult::Outcome::kFinished, message);
 }
 
@@ -509,9 +616,16 @@ TrainResult Train(const TrainConfig& config, const fs::path& run_dir, const Dist
 }
 
 TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, const DistributedSettings& distributed) {
-  static const std::set<std::string> kMayChange = {
-      "epochs",  "max_steps", "threads", "device", "workers", "data", "checkpoint_every_steps", "eval_every_epochs",
-      "skip_bad"};
+  static const std::set<std::string> kMayChange = {"epochs",
+                                                   "max_steps",
+                                                   "threads",
+                                                   "device",
+                                                   "workers",
+                                                   "data",
+                                                   "checkpoint_every_steps",
+                                                   "eval_every_epochs",
+                                                   "skip_bad",
+                                                   "early_stop_patience"};
   for (const auto& [key, value] : overrides.items()) {
     if (kMayChange.count(key) == 0) {
       throw std::invalid_argument("--resume: '" + key +
@@ -550,7 +664,7 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, con
 }
 
 EvalResult Evaluate(const EvalOptions& options) {
-  const fs::path checkpoint = CheckpointPath(options.run_dir);
+  const fs::path checkpoint = SelectCheckpoint(options.run_dir, options.checkpoint);
   TrainConfig config = ReadCheckpointConfig(checkpoint);
   if (!options.data.empty()) config.data = options.data;
   if (!options.device.empty()) config.device = options.device;
@@ -568,6 +682,7 @@ EvalResult Evaluate(const EvalOptions& options) {
       PredictPoses(model, dataset, config, engine.device, "eval " + split);
 
   EvalResult result;
+  result.checkpoint_file = checkpoint;
   result.epochs_trained = state.epoch;
   result.skipped_items = dataset.skipped.size();
   result.summary = eval::Summarize(eval::ComputeFrameErrors(eval::Poses(dataset), predicted));
@@ -577,6 +692,7 @@ EvalResult Evaluate(const EvalOptions& options) {
   nlohmann::json summary = eval::ToJson(result.summary);
   summary["split"] = split;
   summary["data"] = config.data;
+  summary["checkpoint"] = checkpoint.filename().string();
   summary["epochs_trained"] = state.epoch;
   summary["global_step"] = state.global_step;
   summary["skipped_items"] = dataset.skipped.size();

@@ -3,12 +3,15 @@
 // A run directory holds
 //   config.json         the full TrainConfig
 //   checkpoint.pt       the latest checkpoint (checkpoint.h), replaced atomically
+//   best.pt             with a validation split: the checkpoint of the epoch with the lowest
+//                       validation score (eval::SelectionScore), what eval and export use
 //   log.csv             one row per epoch (row 0: the untrained network's test errors)
 //   error_curves.png    train / test median errors per epoch
 //   trajectory.png      camera centres from above: train and test truth, test predictions
 // Train errors in log.csv are the medians over the epoch's own training predictions (train
-// mode, augmented, every frame the loss saw); test errors come from an evaluation pass
-// (predictor.h) every eval_every_epochs epochs.
+// mode, augmented, every frame the loss saw); validation and test errors come from an evaluation
+// pass (predictor.h) every eval_every_epochs epochs. Only the validation split chooses anything
+// (best.pt, early stopping); the test split is only reported.
 #ifndef KESTREL_TRAINER_TRAIN_TRAINER_H_
 #define KESTREL_TRAINER_TRAIN_TRAINER_H_
 
@@ -21,22 +24,26 @@
 #include <nlohmann/json.hpp>
 
 #include "trainer/eval/metrics.h"
+#include "trainer/train/checkpoint_files.h"
 #include "trainer/train/distributed_settings.h"
+#include "trainer/train/run_log.h"
 #include "trainer/train/train_config.h"
 
 namespace kestrel::train {
 
 struct TrainResult {
-  enum class Outcome { kFinished, kReachedMaxSteps, kNonFiniteLoss };
+  enum class Outcome { kFinished, kReachedMaxSteps, kNonFiniteLoss, kStoppedEarly };
   Outcome outcome = Outcome::kFinished;
   std::string message;      // one line for the user
   int64_t epochs_done = 0;  // completed epochs, as the checkpoint has them
   int64_t global_step = 0;
-  double images_per_second = 0;             // frames through the optimiser per second of this session's steps
-  double data_wait_share = 0;               // share of this session's step time spent waiting for batches
-  std::optional<eval::ErrorSummary> train;  // the last completed epoch's training predictions
-  std::optional<eval::ErrorSummary> test;   // the last evaluation
-  size_t skipped_items = 0;                 // bad frames left out of the train and test splits (skip_bad)
+  double images_per_second = 0;                  // frames through the optimiser per second of this session's steps
+  double data_wait_share = 0;                    // share of this session's step time spent waiting for batches
+  std::optional<eval::ErrorSummary> train;       // the last completed epoch's training predictions
+  std::optional<eval::ErrorSummary> validation;  // the last evaluation (with a validation split)
+  std::optional<eval::ErrorSummary> test;        // the last evaluation
+  std::optional<LogRow> best;                    // log.csv's row of the epoch best.pt holds
+  size_t skipped_items = 0;                      // bad frames left out of the train and test splits (skip_bad)
 };
 
 // Starts a new run in `run_dir` (created; it must not hold a checkpoint yet). Throws
@@ -67,6 +74,7 @@ TrainResult Resume(const std::filesystem::path& run_dir, const nlohmann::json& o
 
 struct EvalOptions {
   std::filesystem::path run_dir;
+  CheckpointChoice checkpoint = CheckpointChoice::kBest;
   std::string data;  // empty: the run's dataset
   data::Split split = data::Split::kTest;
   std::string device;     // empty: the run's
@@ -76,12 +84,13 @@ struct EvalOptions {
 
 struct EvalResult {
   eval::ErrorSummary summary;
+  std::filesystem::path checkpoint_file;  // the file that was evaluated (best.pt or checkpoint.pt)
   int64_t epochs_trained = 0;
   size_t skipped_items = 0;                  // bad frames left out of the split (skip_bad)
   std::vector<std::filesystem::path> files;  // what was written into the run directory
 };
 
-// Predicts every frame of the split with the run's checkpoint; writes eval_<split>_frames.csv,
+// Predicts every frame of the split with the run's checkpoint (SelectCheckpoint); writes eval_<split>_frames.csv,
 // eval_<split>.json (the summary), trajectory_<split>.png and error_curves.png (from log.csv)
 // into the run directory.
 EvalResult Evaluate(const EvalOptions& options);
