@@ -14,6 +14,7 @@
 #include "trainer/eval/plots.h"
 #include "trainer/export/compare.h"
 #include "trainer/export/exporter.h"
+#include "trainer/train/presets.h"
 #include "trainer/train/trainer.h"
 #include "trainer/util/atomic_file.h"
 
@@ -81,7 +82,8 @@ nlohmann::json RunDemo(const DemoOptions& options) {
 
   Banner(2, "training: whole view + rotation augmentation + LSTM head (kestrel train)");
   t = Clock::now();
-  train::TrainConfig config;
+  // The preset for this kind of machine (schedule, validation split, best.pt), then the demo's own.
+  train::TrainConfig config = train::ApplyJson(train::TrainConfig{}, train::PresetSettings("cpu"), "preset 'cpu'");
   config.data = scene.string();
   config.input.width = config.input.height = options.input_size;
   config.augment_rotation_deg = options.augment_rotation_deg;
@@ -92,6 +94,7 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   config.epochs = options.epochs;
   config.batch_size = options.batch_windows;
   config.learning_rate = options.learning_rate;
+  config.lr_warmup_steps = options.warmup_steps;
   config.seed = options.seed;
   config.threads = options.threads;
   config.eval_every_epochs = 1;
@@ -102,6 +105,7 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   }
   summary["train"] = {{"epochs", trained.epochs_done},
                       {"steps", trained.global_step},
+                      {"best_epoch", trained.best ? trained.best->epoch : trained.epochs_done},
                       {"images_per_second", trained.images_per_second},
                       {"data_wait_share", trained.data_wait_share},
                       {"config", train::ToJson(config)},
@@ -204,6 +208,11 @@ std::string SummaryTable(const nlohmann::json& s) {
                   number(f, "position_error_m_median"), number(f, "orientation_error_deg_median"));
     out << line;
   }
+  const nlohmann::json& t = s.at("train");
+  std::snprintf(line, sizeof(line), "training: %lld epochs, %lld steps; exported best.pt, epoch %lld (validation)\n",
+                t.at("epochs").get<long long>(), t.at("steps").get<long long>(),
+                t.value("best_epoch", t.at("epochs").get<long long>()));
+  out << line;
   out << "plots:";
   for (const auto& plot : s.at("plots")) out << " " << plot.get<std::string>();
   out << "\n";

@@ -3,8 +3,9 @@
 //   1. synth     a synthetic town and flights (train and a different test flight), the test
 //                flight also as a raw frame stream;
 //   2. train     a small configuration with the paper's three changes: whole field of view,
-//                rotation augmentation, LSTM head;
-//   3. export    int8, calibrated on the training frames, with golden vectors;
+//                rotation augmentation, LSTM head; the `cpu` preset's cosine schedule and
+//                validation split (the tail of each training flight) pick best.pt;
+//   3. export    best.pt to int8, calibrated on the training frames, with golden vectors;
 //   4. compare   runtime vs integer reference (bit accuracy) and vs the float network on every
 //                test frame;
 //   5. fw-sim    kestrel-fw-sim plays the onboard computer over the test stream (latency,
@@ -35,9 +36,11 @@ struct DemoOptions {
   double width_multiplier = 0.25;
   int sequence_length = 5;
   double augment_rotation_deg = 20;
-  int epochs = 20;
-  int batch_windows = 4;  // windows per step: 20 frames, as the experiments' small budget
-  double learning_rate = 1e-3;
+  // About 7 minutes of training on 2 idle cores (docs/demo.md).
+  int epochs = 150;
+  int batch_windows = 4;  // windows per step: 20 frames
+  double learning_rate = 2e-3;
+  int warmup_steps = 50;
   int threads = 0;                      // 0: every core
   std::filesystem::path fw_sim_binary;  // kestrel-fw-sim; empty: beside this executable
 };

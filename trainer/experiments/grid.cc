@@ -3,6 +3,8 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "trainer/train/presets.h"
+
 namespace kestrel::experiments {
 namespace {
 
@@ -121,6 +123,19 @@ Budget MakeBudget(const std::string& name) {
         "multiply-adds per frame with the FC head, 1.5% of the real network), one libtorch thread, from random "
         "weights unless --pretrained is given, hence the learning rate of 1e-3 instead of the paper's 1e-4 for "
         "fine-tuning.";
+  } else if (name == "cpu") {
+    b.input_size = 96;
+    b.width_multiplier = 0.25;
+    b.epochs = 150;
+    b.frames_per_batch = 80;
+    b.learning_rate = 2e-3;
+    b.preset = "cpu";
+    b.rationale =
+        "The `cpu` preset of kestrel train (docs/training.md): the small budget's network (GoogLeNet width 0.25, 96 x "
+        "96, from random weights) trained to convergence: 80 frames per step (4 windows of 20, 16 of 5, ...), a "
+        "cosine learning-rate schedule from 2e-3 with 50 warm-up steps, and best.pt chosen on a validation split of "
+        "the last 10% of each training recording (never the test split). About 15-20 minutes per run on 2 idle "
+        "cores.";
   } else if (name == "full") {
     b.input_size = 224;
     b.width_multiplier = 1.0;
@@ -141,7 +156,7 @@ Budget MakeBudget(const std::string& name) {
     b.golden_frames = 2;
     b.rationale = "The smallest network the trainer takes, one epoch: checks the pipeline, not the method.";
   } else {
-    throw std::invalid_argument("unknown budget '" + name + "' (small, full, smoke)");
+    throw std::invalid_argument("unknown budget '" + name + "' (small, cpu, full, smoke)");
   }
   return b;
 }
@@ -156,6 +171,7 @@ nlohmann::json ToJson(const Budget& b) {
           {"rotation_deg", b.rotation_deg},
           {"calibration_frames", b.calibration_frames},
           {"golden_frames", b.golden_frames},
+          {"preset", b.preset},
           {"rationale", b.rationale}};
 }
 
@@ -167,9 +183,13 @@ train::TrainConfig RunConfig(const Variant& v, const Budget& budget, uint64_t se
                                 std::to_string(length) + " of " + v.Name());
   }
   train::TrainConfig c;
+  if (!budget.preset.empty()) {
+    c = train::ApplyJson(c, train::PresetSettings(budget.preset), "preset '" + budget.preset + "'");
+  }
   c.data = env.data;
   c.input.width = c.input.height = budget.input_size;
   c.input.resize = v.view;
+  c.crop_train = train::TrainCrop::kCentre;
   c.augment_rotation_deg = v.rotation ? budget.rotation_deg : 0;
   c.workers = env.workers;
   c.width_multiplier = budget.width_multiplier;
@@ -191,6 +211,7 @@ std::string RunName(const Variant& variant, uint64_t seed) { return variant.Name
 std::string TrainCommand(const train::TrainConfig& c, const std::string& run_dir) {
   std::string command = "kestrel train --data " + ShellWord(c.data) + " --out " + ShellWord(run_dir);
   command += " --input-mode " + data::ToString(c.input.resize) + " --input-size " + std::to_string(c.input.width);
+  if (c.input.resize == data::InputResize::kCrop) command += " --crop-train " + train::ToString(c.crop_train);
   command += " --width " + Number(c.width_multiplier) + " --head " + model::ToString(c.head);
   if (c.head == HeadKind::kLstm) {
     command += " --sequence-length " + std::to_string(c.sequence_length) + " --sequence-stride " +
@@ -198,6 +219,11 @@ std::string TrainCommand(const train::TrainConfig& c, const std::string& run_dir
   }
   command += " --batch " + std::to_string(c.batch_size) + " --epochs " + std::to_string(c.epochs) + " --lr " +
              Number(c.learning_rate);
+  if (c.lr_schedule != train::LrSchedule::kConstant) {
+    command += " --lr-schedule " + train::ToString(c.lr_schedule) + " --lr-warmup " +
+               std::to_string(c.lr_warmup_steps) + " --lr-final-ratio " + Number(c.lr_final_ratio);
+  }
+  if (c.val_fraction > 0) command += " --val-fraction " + Number(c.val_fraction);
   if (c.augment_rotation_deg > 0) command += " --augment-rotation " + Number(c.augment_rotation_deg);
   command += " --seed " + std::to_string(c.seed);
   if (c.threads > 0) command += " --threads " + std::to_string(c.threads);

@@ -86,11 +86,15 @@ struct Budget {
   double rotation_deg = 20;  // the paper's
   int calibration_frames = 200;
   int golden_frames = 8;
+  // Not empty: the run configs start from this preset (train/presets.h: schedule, validation
+  // split, ...) before the budget's own fields.
+  std::string preset;
   std::string rationale;  // why these numbers, one paragraph for the report
 };
 
-// "small" (2 cores, within 2 hours per dataset), "full" (the real network for a machine with
-// time), "smoke" (tests). Throws std::invalid_argument for another name.
+// "small" (2 cores, within 2 hours per dataset), "cpu" (the `cpu` preset: converged runs of
+// up to 20 minutes each on 2 cores), "full" (the real network for a machine with time),
+// "smoke" (tests). Throws std::invalid_argument for another name.
 Budget MakeBudget(const std::string& name);
 nlohmann::json ToJson(const Budget& budget);
 
@@ -102,7 +106,8 @@ struct RunEnvironment {
   std::string pretrained;  // ImageNet backbone for every run, or none
 };
 
-// The training configuration of `variant` with `seed` under `budget`. Throws
+// The training configuration of `variant` with `seed` under `budget`. Crop rows train on centred
+// crops (the paper's Table 1 baseline). Throws
 // std::invalid_argument when the budget's frames_per_batch is not a multiple of the length.
 train::TrainConfig RunConfig(const Variant& variant, const Budget& budget, uint64_t seed, const RunEnvironment& env);
 

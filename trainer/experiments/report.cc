@@ -164,6 +164,14 @@ void ReportWriter::Header(std::ostream& md) {
      << in_.budget.epochs << " | " << in_.budget.frames_per_batch << " | " << in_.budget.learning_rate << " | +-"
      << in_.budget.rotation_deg << " deg | learnable (sx 0, sq -3), L1 |\n\n";
   md << in_.budget.rationale << "\n\n";
+  md << "Crop rows train on **centred** crops (the paper's Table 1 baseline; `--crop-train centre`). "
+     << (in_.budget.preset.empty()
+             ? std::string("The learning rate is constant and the last epoch's checkpoint is evaluated.")
+             : "The `" + in_.budget.preset +
+                   "` preset's schedule applies, and each run is evaluated with its best.pt (lowest validation "
+                   "score on the validation split carved from the training recordings; the test split chooses "
+                   "nothing).")
+     << "\n\n";
   md << "**Sequence lengths are compared at equal cost.** Every run sees each training frame once per epoch: an "
         "LSTM run of length L trains on windows of L consecutive frames that start every L frames (sequence "
         "stride L), and every optimiser step takes "
