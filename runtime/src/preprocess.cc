@@ -46,6 +46,50 @@ Tap ComputeTap(int32_t index, int32_t crop, int32_t source, int32_t resized) {
   return tap;
 }
 
+// True when `filter` averages boxes on an axis reduced from `source` to `resized` (step 2').
+bool AxisUsesArea(ResampleFilter filter, int32_t source, int32_t resized) {
+  return filter == ResampleFilter::kAreaWhenReducing && int64_t{source} > 2 * int64_t{resized};
+}
+
+// One axis of the area path (steps 2' and 4'): the source indices first..last, the weights of the
+// first and the last, and (AxisWeights::middle) the one weight of every index between them.
+struct BoxTap {
+  int32_t first;
+  int32_t last;
+  uint32_t weight_first;
+  uint32_t weight_last;
+};
+
+// What every tap of an axis shares: the weight of the indices between first and last, and the
+// weights' sum T (Ws for box taps, 2048 for bilinear ones).
+struct AxisWeights {
+  bool area;
+  uint32_t middle;
+  uint32_t total;
+};
+
+AxisWeights AxisWeightsOf(ResampleFilter filter, int32_t source, int32_t resized) {
+  const bool area = AxisUsesArea(filter, source, resized);
+  return AxisWeights{area, area ? uint32_t(resized) : 0u, area ? uint32_t(source) : uint32_t(kWeightOne)};
+}
+
+// Output index `index` of an axis: box taps where it reduces by more than 2, else the bilinear
+// taps of ComputeTap as a box with nothing between first and last.
+BoxTap ComputeBoxTap(int32_t index, int32_t crop, int32_t source, int32_t resized, const AxisWeights& axis) {
+  if (!axis.area) {
+    const Tap tap = ComputeTap(index, crop, source, resized);
+    return BoxTap{tap.first, tap.second, uint32_t(kWeightOne - tap.weight_second), uint32_t(tap.weight_second)};
+  }
+  const int64_t begin = int64_t{index + crop} * source;  // [begin, end) in units of 1 / resized pixel
+  const int64_t end = begin + source;
+  BoxTap tap;
+  tap.first = static_cast<int32_t>(begin / resized);
+  tap.last = static_cast<int32_t>((end - 1) / resized);
+  tap.weight_first = static_cast<uint32_t>((tap.first + 1) * int64_t{resized} - begin);
+  tap.weight_last = static_cast<uint32_t>(end - tap.last * int64_t{resized});
+  return tap;
+}
+
 // Where a pixel's channels come from, fixed once per frame so that the inner loop has no
 // branches: a colour network reads byte index[c] of each source pixel (all 0 for a gray frame);
 // a gray network of a colour frame computes Y = (77 R + 150 G + 29 B + 128) >> 8 from the bytes
@@ -103,6 +147,16 @@ Status CheckFrame(const Frame& frame) {
   return Status::Ok();
 }
 
+Status CheckResample(ResampleFilter resample) {
+  switch (resample) {
+    case ResampleFilter::kBilinear:
+    case ResampleFilter::kAreaWhenReducing:
+      return Status::Ok();
+  }
+  return Status::Error(StatusCode::kInvalidArgument, "input transform: unknown resample filter %d",
+                       static_cast<int>(resample));
+}
+
 Status CheckTransform(const InputTransform& transform) {
   if (transform.width < 1 || transform.height < 1 || transform.width > kMaxImageSide ||
       transform.height > kMaxImageSide) {
@@ -115,6 +169,7 @@ Status CheckTransform(const InputTransform& transform) {
     return Status::Error(StatusCode::kInvalidArgument, "input transform: unknown channel order %d",
                          static_cast<int>(transform.order));
   }
+  KESTREL_RETURN_IF_ERROR(CheckResample(transform.resample));
   if (transform.mode == ResizeMode::kCenterCrop) {
     const int32_t shorter = transform.width < transform.height ? transform.width : transform.height;
     if (transform.resize_shorter_side < shorter || transform.resize_shorter_side > kMaxImageSide) {
@@ -139,6 +194,9 @@ struct ResampleJob {
   int32_t resized_width = 0, resized_height = 0;
   int8_t* out = nullptr;
   int32_t row_parts = 1;
+  // The area path only (steps 2' and 4').
+  AxisWeights columns{false, 0, 0}, rows{false, 0, 0};
+  uint64_t normalizer = 0;  // N
 };
 
 // Output columns whose taps a task computes at a time (on the stack), for all its rows.
@@ -188,6 +246,82 @@ void ResampleTask(void* context, int32_t part) {
           int64_t q = RoundingDivideByPowerOfTwo(p * multiplier[c] + offset[c], kTotalShift);
           q = q < -128 ? -128 : (q > 127 ? 127 : q);
           dst[c] = static_cast<int8_t>(q);
+        }
+      }
+    }
+  }
+}
+
+// Output columns a task of the area path sums at a time: their taps, one source row's sums and
+// the rows' weighted sums stay on the stack (64 * (16 + 3 * 4 + 3 * 8) bytes).
+constexpr int32_t kAreaColumnChunk = 64;
+// Below this many source samples read, a frame takes the area path on the calling thread.
+constexpr int64_t kMinParallelSamples = int64_t{1} << 18;
+
+// Sums of source row `row` over the column taps (step 4' along x), kChannels per column, into `out`:
+// each at most 255 * Ws < 2^23.
+template <bool kLuma, int kChannels>
+void SumRow(const uint8_t* row, const BoxTap* columns, int32_t count, uint32_t middle, int64_t bpp,
+            const ChannelSource& source, uint32_t* out) {
+  for (int32_t i = 0; i < count; ++i, out += kChannels) {
+    const BoxTap& tap = columns[i];
+    const uint8_t* first = row + tap.first * bpp;
+    const uint8_t* last = row + tap.last * bpp;
+    uint32_t between[kChannels] = {};
+    for (const uint8_t* p = first + bpp; p < last; p += bpp) {
+      for (int c = 0; c < kChannels; ++c) between[c] += uint32_t(Sample<kLuma>(p, source, c));
+    }
+    for (int c = 0; c < kChannels; ++c) {
+      out[c] = tap.weight_first * uint32_t(Sample<kLuma>(first, source, c)) + middle * between[c] +
+               tap.weight_last * uint32_t(Sample<kLuma>(last, source, c));
+    }
+  }
+}
+
+// Output rows of task `part` on the area path (steps 2', 3 and 4' of preprocess.h): per chunk of
+// columns, the sums of each source row (computed once for the row two output rows share), weighted
+// into the output row's sums V, then normalised to P and quantized as in step 4.
+template <bool kLuma, int kChannels>
+void AreaTask(void* context, int32_t part) {
+  const ResampleJob& job = *static_cast<const ResampleJob*>(context);
+  const Frame& frame = *job.frame;
+  const InputTransform& transform = *job.transform;
+  const int64_t bpp = BytesPerPixel(frame.format);
+  const kernels::optimized::Range rows = kernels::optimized::PartOf(transform.height, job.row_parts, part);
+  int64_t multiplier[kChannels], offset[kChannels];
+  for (int c = 0; c < kChannels; ++c) {
+    multiplier[c] = transform.pixel_multiplier_q16[c];
+    offset[c] = int64_t{transform.pixel_offset_q16[c]} * (int64_t{1} << kPixelFractionBits);
+  }
+  BoxTap columns[kAreaColumnChunk];
+  uint32_t row_sums[kAreaColumnChunk * kChannels];
+  uint64_t sums[kAreaColumnChunk * kChannels];
+  for (int32_t x_begin = 0; x_begin < transform.width; x_begin += kAreaColumnChunk) {
+    const int32_t x_count = transform.width - x_begin < kAreaColumnChunk ? transform.width - x_begin : kAreaColumnChunk;
+    for (int32_t i = 0; i < x_count; ++i) {
+      columns[i] = ComputeBoxTap(x_begin + i, job.crop_x, frame.width, job.resized_width, job.columns);
+    }
+    const int32_t values = x_count * kChannels;
+    int32_t summed_row = -1;  // the source row whose sums row_sums holds
+    for (int32_t y = int32_t(rows.begin); y < int32_t(rows.end); ++y) {
+      const BoxTap ty = ComputeBoxTap(y, job.crop_y, frame.height, job.resized_height, job.rows);
+      for (int32_t i = 0; i < values; ++i) sums[i] = 0;
+      for (int32_t r = ty.first; r <= ty.last; ++r) {
+        if (r != summed_row) {
+          SumRow<kLuma, kChannels>(frame.pixels + size_t(r) * size_t(frame.stride_bytes), columns, x_count,
+                                   job.columns.middle, bpp, job.source, row_sums);
+          summed_row = r;
+        }
+        const uint64_t weight = r == ty.first ? ty.weight_first : (r == ty.last ? ty.weight_last : job.rows.middle);
+        for (int32_t i = 0; i < values; ++i) sums[i] += row_sums[i] * weight;
+      }
+      int8_t* dst = job.out + (int64_t{y} * transform.width + x_begin) * kChannels;
+      for (int32_t i = 0; i < values; i += kChannels) {
+        for (int c = 0; c < kChannels; ++c) {
+          const int64_t p = int64_t((sums[i + c] * job.normalizer + (uint64_t{1} << 31)) >> 32);  // Q22
+          int64_t q = RoundingDivideByPowerOfTwo(p * multiplier[c] + offset[c], kTotalShift);
+          q = q < -128 ? -128 : (q > 127 ? 127 : q);
+          dst[i + c] = static_cast<int8_t>(q);
         }
       }
     }
@@ -262,11 +396,21 @@ Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffse
   job.resized_width = resized_width;
   job.resized_height = resized_height;
   job.out = out;
+  job.columns = AxisWeightsOf(transform.resample, frame.width, resized_width);
+  job.rows = AxisWeightsOf(transform.resample, frame.height, resized_height);
+  const bool area = job.columns.area || job.rows.area;
   const int64_t values = int64_t{transform.width} * transform.height * channels;
   const bool luma = transform.order == ChannelOrder::kGray && frame.format != PixelFormat::kGray8;
-  const WorkerPool::Task task =
+  WorkerPool::Task task =
       luma ? &ResampleTask<true, 1> : (channels == 3 ? &ResampleTask<false, 3> : &ResampleTask<false, 1>);
-  if (workers != nullptr && workers->thread_count() > 1 && values >= kMinParallelValues) {
+  bool parallel = values >= kMinParallelValues;
+  if (area) {
+    const uint64_t d = uint64_t{job.columns.total} * job.rows.total;
+    job.normalizer = ((uint64_t{1} << 55) + d) / (2 * d);
+    task = luma ? &AreaTask<true, 1> : (channels == 3 ? &AreaTask<false, 3> : &AreaTask<false, 1>);
+    parallel = int64_t{frame.width} * frame.height * channels >= kMinParallelSamples;
+  }
+  if (workers != nullptr && workers->thread_count() > 1 && parallel) {
     const int32_t wanted = workers->thread_count() * kernels::optimized::kTasksPerThread;
     job.row_parts = transform.height < wanted ? transform.height : wanted;
   }

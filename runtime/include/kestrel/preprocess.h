@@ -16,6 +16,20 @@
 //  4. P = sum of the four taps p * wx * wy (Q22), then per channel c
 //       q = clamp(RoundHalfAwayFromZero((P * pixel_multiplier_q16[c] + pixel_offset_q16[c] * 2^22) / 2^38),
 //                 -128, 127).
+//
+// ResampleFilter::kAreaWhenReducing replaces step 2 and P of step 4 on every axis that the frame
+// reduces by more than 2 (Ws > 2 Wr; rows: Hs > 2 Hr), and leaves the other axes bilinear:
+//  2'. Box taps of output column x, k = x + crop_x: the resized pixel k covers source columns
+//      [k Ws / Wr, (k + 1) Ws / Wr). First column i0 = floor(k Ws / Wr), last
+//      i1 = floor(((k + 1) Ws - 1) / Wr); column i gets the exact overlap in units of 1 / Wr pixel,
+//      w_i = min((i + 1) Wr, (k + 1) Ws) - max(i Wr, k Ws): (i0 + 1) Wr - k Ws for i0,
+//      (k + 1) Ws - i1 Wr for i1, Wr for the columns between. The weights sum to T = Ws.
+//      A bilinear axis has the taps x0, x1 of step 2 with weights 2048 - a, a (T = 2048).
+//  4'. V = sum over the taps of p * wx * wy, p of step 3 (exact; V <= 255 Tx Ty < 2^38), D = Tx Ty,
+//      N = floor((2^55 + D) / (2 D)) (round(2^54 / D); 9 <= D < 2^30, so 2^24 < N < 2^51),
+//      P = floor((V N + 2^31) / 2^32) (Q22, at most 255 * 2^22 + 33; V N < 2^62), then q as in step 4.
+//      With no axis reducing by more than 2, D = 2^22, N = 2^32 and P is step 4's P: the bytes
+//      are the bilinear rule's.
 #ifndef KESTREL_PREPROCESS_H_
 #define KESTREL_PREPROCESS_H_
 
@@ -45,6 +59,9 @@ int BytesPerPixel(PixelFormat format);
 
 enum class ChannelOrder : uint8_t { kRgb, kBgr, kGray };
 enum class ResizeMode : uint8_t { kWholeView, kCenterCrop };
+// kBilinear: steps 2 and 4 on both axes (the rule of every model before the choice existed).
+// kAreaWhenReducing: box averaging (steps 2' and 4') on each axis reduced by more than 2.
+enum class ResampleFilter : uint8_t { kBilinear, kAreaWhenReducing };
 
 // Everything preprocessing needs; the runtime fills it from the model's InputSpec and the
 // trainer from its configuration.
@@ -54,6 +71,7 @@ struct InputTransform {
   ChannelOrder order = ChannelOrder::kRgb;
   ResizeMode mode = ResizeMode::kWholeView;
   int32_t resize_shorter_side = 0;  // kCenterCrop only
+  ResampleFilter resample = ResampleFilter::kBilinear;
   int32_t pixel_multiplier_q16[3] = {0, 0, 0};
   int32_t pixel_offset_q16[3] = {0, 0, 0};
 };
