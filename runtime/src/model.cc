@@ -131,6 +131,14 @@ InputTransform ModelInputTransform(const Model& model) {
   }
   t.mode = spec.resize() == fb::ResizeMode::CENTER_CROP ? ResizeMode::kCenterCrop : ResizeMode::kWholeView;
   t.resize_shorter_side = spec.resize_shorter_side();
+  switch (spec.resample()) {
+    case fb::ResampleFilter::BILINEAR:
+      t.resample = ResampleFilter::kBilinear;
+      break;
+    case fb::ResampleFilter::AREA_WHEN_REDUCING:
+      t.resample = ResampleFilter::kAreaWhenReducing;
+      break;
+  }
   for (uint32_t c = 0; c < spec.pixel_multiplier_q16()->size(); ++c) {
     t.pixel_multiplier_q16[c] = spec.pixel_multiplier_q16()->Get(c);
     t.pixel_offset_q16[c] = spec.pixel_offset_q16()->Get(c);

@@ -336,6 +336,7 @@ class ModelChecker {
     } else if (spec.resize() != fb::ResizeMode::WHOLE_VIEW) {
       return Invalid("input: unknown resize mode %d", static_cast<int>(spec.resize()));
     }
+    KESTREL_RETURN_IF_ERROR(CheckResample(spec.resample()));
     const auto* multiplier = spec.pixel_multiplier_q16();
     const auto* offset = spec.pixel_offset_q16();
     if (multiplier == nullptr || offset == nullptr || multiplier->size() != static_cast<uint32_t>(channels) ||
@@ -364,6 +365,21 @@ class ModelChecker {
     }
     if (!IsPerTensor(t)) return TensorError(index, "the input tensor needs per-tensor quantization");
     return Status::Ok();
+  }
+
+  Status CheckResample(fb::ResampleFilter resample) const {
+    switch (resample) {
+      case fb::ResampleFilter::BILINEAR:
+        return Status::Ok();
+      case fb::ResampleFilter::AREA_WHEN_REDUCING:
+        if (model_.format_version() < Model::kAreaResampleFormatVersion) {
+          return Invalid("input: resample AREA_WHEN_REDUCING needs format_version %" PRIu32 ", the file says %" PRIu32
+                         " (a format-1 runtime would resize bilinearly)",
+                         Model::kAreaResampleFormatVersion, model_.format_version());
+        }
+        return Status::Ok();
+    }
+    return Invalid("input: unknown resample filter %d", static_cast<int>(resample));
   }
 
   static bool IsPerTensor(const fb::Tensor& t) {
@@ -961,11 +977,11 @@ class ModelChecker {
 
 // The top-level fields the checker assumes present, and the counts it assumes bounded.
 Status CheckTopLevel(const fb::Model& model) {
-  if (model.format_version() != Model::kFormatVersion) {
+  if (model.format_version() < Model::kOldestFormatVersion || model.format_version() > Model::kFormatVersion) {
     return Status::Error(
         model.format_version() > Model::kFormatVersion ? StatusCode::kUnsupported : StatusCode::kInvalidModel,
-        "format_version %" PRIu32 ", this runtime reads version %" PRIu32, model.format_version(),
-        Model::kFormatVersion);
+        "format_version %" PRIu32 ", this runtime reads versions %" PRIu32 "..%" PRIu32, model.format_version(),
+        Model::kOldestFormatVersion, Model::kFormatVersion);
   }
   if (model.input() == nullptr) return Invalid("the input spec is missing");
   const uint32_t tensors = model.tensors() == nullptr ? 0 : model.tensors()->size();

@@ -1,12 +1,12 @@
 // Fuzz target: a camera frame (size, stride, format, claimed byte count, pixel bytes) and an
-// InputTransform (size, channel order, resize mode, shorter side, crop offset, multipliers,
-// offsets) -> kestrel::ResizedSize and kestrel::Preprocess (docs/reliability.md).
+// InputTransform (size, channel order, resize mode, resample filter, shorter side, crop offset,
+// multipliers, offsets) -> kestrel::ResizedSize and kestrel::Preprocess (docs/reliability.md).
 //
 // Input layout (little-endian), then the pixel bytes:
 //   int32 frame_width, frame_height, frame_stride; uint32 frame_size_bytes (capped at the pixel
 //   bytes present); uint8 frame_format, channel_order, resize_mode, flags (bit 0: give the
-//   output one byte short); int32 input_width, input_height, resize_shorter_side, crop_x,
-//   crop_y, pixel_multiplier_q16[3], pixel_offset_q16[3].
+//   output one byte short; bits 1-2: the resample filter, 2 and 3 unknown); int32 input_width, input_height,
+//   resize_shorter_side, crop_x, crop_y, pixel_multiplier_q16[3], pixel_offset_q16[3].
 //
 // Besides the sanitizers it checks: an accepted case gives the same bytes twice; the frame
 // with its red and blue bytes swapped, read as the other colour format, gives the same bytes;
@@ -70,6 +70,7 @@ void FuzzPreprocess(const uint8_t* data, size_t size) {
   transform.order = static_cast<ChannelOrder>(in.Take<uint8_t>());
   transform.mode = static_cast<ResizeMode>(in.Take<uint8_t>());
   const uint8_t flags = in.Take<uint8_t>();
+  transform.resample = static_cast<ResampleFilter>((flags >> 1) & 3);  // 2 and 3: unknown filters
   transform.width = in.Take<int32_t>();
   transform.height = in.Take<int32_t>();
   transform.resize_shorter_side = in.Take<int32_t>();

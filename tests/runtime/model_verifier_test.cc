@@ -149,8 +149,8 @@ TEST(ModelVerifier, RejectsWrongIdentifier) {
 }
 
 TEST(ModelVerifier, RejectsUnknownFormatVersions) {
-  EXPECT_REJECTED(LoadMutated([](fb::ModelT& m) { m.format_version = 2; }), StatusCode::kUnsupported,
-                  "format_version 2");
+  EXPECT_REJECTED(LoadMutated([](fb::ModelT& m) { m.format_version = 3; }), StatusCode::kUnsupported,
+                  "format_version 3, this runtime reads versions 1..2");
   EXPECT_REJECTED(LoadMutated([](fb::ModelT& m) { m.format_version = 0; }), StatusCode::kInvalidModel,
                   "format_version 0");
 }
@@ -317,6 +317,35 @@ TEST(ModelVerifier, ChecksTheInputSpecAgainstTheInputTensor) {
                   StatusCode::kInvalidModel, "channels = 3");
   EXPECT_REJECTED(LoadMutated([](fb::ModelT& m) { m.input->pixel_offset_q16.pop_back(); }), StatusCode::kInvalidModel,
                   "pixel_offset_q16");
+}
+
+TEST(ModelVerifier, ChecksTheResampleFilterAndItsFormat) {
+  // The generated model is format 1 with the default (bilinear) rule; format 2 reads it the same.
+  const auto original = Unpack(LstmModel());
+  EXPECT_EQ(original->format_version, 1u);
+  EXPECT_EQ(original->input->resample, fb::ResampleFilter::BILINEAR);
+  EXPECT_TRUE(LoadMutated([](fb::ModelT& m) { m.format_version = 2; }).ok());
+  EXPECT_TRUE(LoadMutated([](fb::ModelT& m) {
+                m.format_version = 2;
+                m.input->resample = fb::ResampleFilter::AREA_WHEN_REDUCING;
+              }).ok());
+  // A format-1 runtime would ignore the field and resize bilinearly.
+  EXPECT_REJECTED(LoadMutated([](fb::ModelT& m) { m.input->resample = fb::ResampleFilter::AREA_WHEN_REDUCING; }),
+                  StatusCode::kInvalidModel, "resample AREA_WHEN_REDUCING needs format_version 2, the file says 1");
+  EXPECT_REJECTED(LoadMutated([](fb::ModelT& m) {
+                    m.format_version = 2;
+                    m.input->resample = static_cast<fb::ResampleFilter>(2);
+                  }),
+                  StatusCode::kInvalidModel, "unknown resample filter 2");
+}
+
+TEST(ModelVerifier, TheInputTransformFollowsTheResampleFilter) {
+  EXPECT_EQ(ModelInputTransform(LoadedModel(LstmModel()).model).resample, ResampleFilter::kBilinear);
+  auto area = Unpack(LstmModel());
+  area->format_version = 2;
+  area->input->resample = fb::ResampleFilter::AREA_WHEN_REDUCING;
+  const LoadedModel loaded(exporter::Serialize(*area));
+  EXPECT_EQ(ModelInputTransform(loaded.model).resample, ResampleFilter::kAreaWhenReducing);
 }
 
 }  // namespace

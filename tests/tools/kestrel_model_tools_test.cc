@@ -48,6 +48,23 @@ TEST(KestrelInspect, FullGoogLeNetWithLstmHead) {
   EXPECT_EQ(cells, 2);
 }
 
+TEST(KestrelInspect, ShowsTheResampleRuleAndItsFormat) {
+  const ScratchDir dir;
+  for (const std::string rule : {"bilinear", "area"}) {
+    const std::string model = dir.File(rule + ".kestrel");
+    const CommandResult made =
+        RunKestrel(dir, "testmodel --arch tiny --head fc --input 32 --fc-units 32 --input-resample " + rule +
+                            " --out '" + model + "'");
+    ASSERT_EQ(made.exit_code, 0) << made.err;
+    const nlohmann::json j = InspectJson(dir, model);
+    EXPECT_EQ(j.at("input").at("resample"), rule == "area" ? "AREA_WHEN_REDUCING" : "BILINEAR");
+    EXPECT_EQ(j.at("format_version"), rule == "area" ? 2 : 1);
+    const CommandResult text = RunKestrel(dir, "inspect '" + model + "'");
+    EXPECT_NE(text.out.find(rule == "area" ? "resample AREA_WHEN_REDUCING" : "resample BILINEAR"), std::string::npos)
+        << text.out;
+  }
+}
+
 TEST(KestrelInspect, BrokenFilesFail) {
   const ScratchDir dir;
   const std::string model = dir.File("tiny.kestrel");

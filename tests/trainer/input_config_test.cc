@@ -75,6 +75,18 @@ TEST(InputConfigTest, CropModeAndNames) {
   EXPECT_THROW(ParseInputResize("stretch"), std::invalid_argument);
 }
 
+TEST(InputConfigTest, ResampleRuleAndNames) {
+  InputConfig config;
+  EXPECT_EQ(config.resample, ResampleFilter::kAreaWhenReducing);  // new configurations
+  EXPECT_EQ(MakeInputTransform(config).resample, ResampleFilter::kAreaWhenReducing);
+  config.resample = ResampleFilter::kBilinear;
+  EXPECT_EQ(MakeInputTransform(config).resample, ResampleFilter::kBilinear);
+  EXPECT_EQ(ToString(ResampleFilter::kAreaWhenReducing), "area");
+  EXPECT_EQ(ParseResampleFilter("area"), ResampleFilter::kAreaWhenReducing);
+  EXPECT_EQ(ParseResampleFilter(ToString(ResampleFilter::kBilinear)), ResampleFilter::kBilinear);
+  EXPECT_THROW(ParseResampleFilter("lanczos"), std::invalid_argument);
+}
+
 TEST(InputConfigTest, GrayUsesOneChannel) {
   InputConfig config;
   config.order = ChannelOrder::kGray;

@@ -71,6 +71,27 @@ TEST(MakeInputSpec, CopiesTheFoldedTransform) {
   config.order = ChannelOrder::kGray;
   EXPECT_EQ(MakeInputSpec(config).color_order, fb::ColorOrder::GRAY);
   EXPECT_EQ(MakeInputSpec(config).pixel_multiplier_q16.size(), 1u);
+  EXPECT_EQ(spec.resample, fb::ResampleFilter::AREA_WHEN_REDUCING);  // InputConfig's default
+  config.resample = ResampleFilter::kBilinear;
+  EXPECT_EQ(MakeInputSpec(config).resample, fb::ResampleFilter::BILINEAR);
+}
+
+// A file is stamped with the oldest format that holds it: 2 only for the area rule, which a
+// format-1 runtime would ignore.
+TEST(ModelBuilder, TheAreaRuleMakesAFormat2File) {
+  TestModelOptions options;
+  options.arch = TestArch::kTiny;
+  options.head = TestHead::kFullyConnected;
+  options.input_size = 32;
+  options.progress = false;
+  for (const ResampleFilter resample : {ResampleFilter::kBilinear, ResampleFilter::kAreaWhenReducing}) {
+    options.resample = resample;
+    const std::vector<uint8_t> bytes = GenerateTestModel(options);
+    const fb::Model* model = fb::GetModel(bytes.data());
+    const bool area = resample == ResampleFilter::kAreaWhenReducing;
+    EXPECT_EQ(model->format_version(), area ? 2u : 1u);
+    EXPECT_EQ(model->input()->resample(), area ? fb::ResampleFilter::AREA_WHEN_REDUCING : fb::ResampleFilter::BILINEAR);
+  }
 }
 
 TEST(ModelFile, AtomicWriteAndAlignedRead) {

@@ -129,7 +129,8 @@ int Inspect(const InspectFlags& flags) {
                             {"height", input.height()},
                             {"channels", input.channels()},
                             {"color_order", fb::EnumNameColorOrder(input.color_order())},
-                            {"resize", fb::EnumNameResizeMode(input.resize())}}},
+                            {"resize", fb::EnumNameResizeMode(input.resize())},
+                            {"resample", fb::EnumNameResampleFilter(input.resample())}}},
                           {"tensors", model.tensor_count()},
                           {"operators", ops.size()},
                           {"head", model.has_recurrent_head() ? "lstm" : "fc"},
@@ -154,10 +155,11 @@ int Inspect(const InspectFlags& flags) {
   } else {
     std::printf("%s: Kestrel model, format %u, %zu bytes\n", flags.model.c_str(), model.fb().format_version(),
                 bytes.size());
-    std::printf("input %dx%dx%d %s %s; %d tensors, %zu operators; head %s, sequence_length %d\n", input.width(),
-                input.height(), input.channels(), fb::EnumNameColorOrder(input.color_order()),
-                fb::EnumNameResizeMode(input.resize()), model.tensor_count(), ops.size(),
-                model.has_recurrent_head() ? "lstm" : "fc", model.fb().sequence_length());
+    std::printf("input %dx%dx%d %s %s, resample %s; %d tensors, %zu operators; head %s, sequence_length %d\n",
+                input.width(), input.height(), input.channels(), fb::EnumNameColorOrder(input.color_order()),
+                fb::EnumNameResizeMode(input.resize()), fb::EnumNameResampleFilter(input.resample()),
+                model.tensor_count(), ops.size(), model.has_recurrent_head() ? "lstm" : "fc",
+                model.fb().sequence_length());
     std::printf("\n%-15s %4s  %-34s %-15s %-22s %-18s %14s %10s\n", "stage", "#", "name", "type", "details", "output",
                 "macs", "params");
     for (const auto& op : ops) {

@@ -1,5 +1,6 @@
 // kestrel testmodel --arch googlenet|tiny --head fc|lstm --input 224 [--width 1.0] [--seed S]
-//                   [--sequence-length L] [--fc-units N] [--lstm-units N] [--no-packed-weights] --out FILE
+//                   [--sequence-length L] [--fc-units N] [--lstm-units N] [--no-packed-weights]
+//                   [--input-resample bilinear|area] --out FILE
 //
 // Writes a valid model with random weights and realistic activations
 // (trainer/export/test_model.h says how), atomically.
@@ -9,6 +10,7 @@
 #include <string>
 
 #include "tools/kestrel/commands.h"
+#include "trainer/data/input_config.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/test_model.h"
 
@@ -18,6 +20,7 @@ namespace {
 struct TestModelFlags {
   std::string arch = "googlenet";
   std::string head = "lstm";
+  std::string resample = "bilinear";
   std::string out;
   exporter::TestModelOptions options;
 };
@@ -26,6 +29,7 @@ int GenerateTestModel(const TestModelFlags& flags) {
   exporter::TestModelOptions options = flags.options;
   options.arch = exporter::ParseTestArch(flags.arch);
   options.head = exporter::ParseTestHead(flags.head);
+  options.resample = data::ParseResampleFilter(flags.resample);
   const auto start = std::chrono::steady_clock::now();
   const std::vector<uint8_t> bytes = exporter::GenerateTestModel(options);
   exporter::WriteFileAtomically(flags.out, bytes);
@@ -69,6 +73,12 @@ void AddTestModelCommand(CLI::App& app) {
   command->add_flag("!--no-packed-weights", flags->options.packed_weights,
                     "store no packed weight copies (smaller file; the optimised kernels then run the reference code "
                     "for conv, FC and LSTM)");
+  command
+      ->add_option("--input-resample", flags->resample,
+                   "the input spec's resampling: bilinear (format 1) or area (box average on axes reduced by more "
+                   "than 2; format 2)")
+      ->check(CLI::IsMember({"bilinear", "area"}))
+      ->capture_default_str();
   command->add_option("--out", flags->out, "model file to write")->required();
   command->callback([flags] { ExitCode() = GenerateTestModel(*flags); });
 }

@@ -51,6 +51,7 @@ InputTransform MakeInputTransform(const InputConfig& config) {
   transform.order = config.order;
   transform.mode = config.resize == InputResize::kWholeView ? ResizeMode::kWholeView : ResizeMode::kCenterCrop;
   transform.resize_shorter_side = config.resize == InputResize::kCrop ? CropResizeShorterSide(config) : 0;
+  transform.resample = config.resample;
   const double scale = config.quantization.scale;
   for (int c = 0; c < config.Channels(); ++c) {
     if (!(config.std_dev[c] > 0)) {
@@ -71,6 +72,22 @@ InputResize ParseInputResize(const std::string& name) {
   if (name == "whole-view") return InputResize::kWholeView;
   if (name == "crop") return InputResize::kCrop;
   throw std::invalid_argument("unknown input mode '" + name + "' (whole-view, crop)");
+}
+
+std::string ToString(ResampleFilter resample) {
+  switch (resample) {
+    case ResampleFilter::kBilinear:
+      return "bilinear";
+    case ResampleFilter::kAreaWhenReducing:
+      return "area";
+  }
+  throw std::invalid_argument("unknown resample filter " + std::to_string(static_cast<int>(resample)));
+}
+
+ResampleFilter ParseResampleFilter(const std::string& name) {
+  if (name == "bilinear") return ResampleFilter::kBilinear;
+  if (name == "area") return ResampleFilter::kAreaWhenReducing;
+  throw std::invalid_argument("unknown input resample '" + name + "' (bilinear, area)");
 }
 
 }  // namespace kestrel::data

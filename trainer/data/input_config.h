@@ -48,6 +48,9 @@ struct InputConfig {
   std::array<float, 3> std_dev = kImageNetStd;
   InputQuantization quantization = FitInputQuantization(kImageNetMean, kImageNetStd);
   ChannelOrder order = ChannelOrder::kRgb;  // kGray: one channel, mean[0] / std_dev[0]
+  // kAreaWhenReducing (new runs): box averaging on every axis the frame reduces by more than 2
+  // (kestrel/preprocess.h). kBilinear: the rule of every run and model before the choice existed.
+  ResampleFilter resample = ResampleFilter::kAreaWhenReducing;
 
   int Channels() const { return order == ChannelOrder::kGray ? 1 : 3; }
 };
@@ -62,6 +65,10 @@ InputTransform MakeInputTransform(const InputConfig& config);
 // "whole-view", "crop"; ParseInputResize throws on other names.
 std::string ToString(InputResize resize);
 InputResize ParseInputResize(const std::string& name);
+
+// "bilinear", "area"; ParseResampleFilter throws on other names.
+std::string ToString(ResampleFilter resample);
+ResampleFilter ParseResampleFilter(const std::string& name);
 
 }  // namespace kestrel::data
 

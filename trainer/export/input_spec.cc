@@ -13,6 +13,8 @@ fb::InputSpecT MakeInputSpec(const data::InputConfig& input) {
                                                          : fb::ColorOrder::RGB;
   spec.resize = transform.mode == ResizeMode::kCenterCrop ? fb::ResizeMode::CENTER_CROP : fb::ResizeMode::WHOLE_VIEW;
   spec.resize_shorter_side = transform.mode == ResizeMode::kCenterCrop ? transform.resize_shorter_side : 0;
+  spec.resample = transform.resample == ResampleFilter::kAreaWhenReducing ? fb::ResampleFilter::AREA_WHEN_REDUCING
+                                                                          : fb::ResampleFilter::BILINEAR;
   for (int c = 0; c < input.Channels(); ++c) {
     spec.pixel_multiplier_q16.push_back(transform.pixel_multiplier_q16[c]);
     spec.pixel_offset_q16.push_back(transform.pixel_offset_q16[c]);

@@ -79,7 +79,7 @@ std::vector<uint8_t> Serialize(const fb::ModelT& model) {
 }
 
 ModelBuilder::ModelBuilder(const ModelBuilderOptions& options) : options_(options) {
-  model_.format_version = Model::kFormatVersion;
+  model_.format_version = Model::kOldestFormatVersion;
   model_.buffers.push_back(std::make_unique<fb::BufferT>());  // buffers[0]: no data
   model_.input_tensor = model_.feature_tensor = model_.output_tensor = -1;
 }
@@ -263,6 +263,9 @@ void ModelBuilder::SetInput(const fb::InputSpecT& spec, int tensor) {
   CheckTensorIndex(tensor);
   model_.input = std::make_unique<fb::InputSpecT>(spec);
   model_.input_tensor = tensor;
+  // The oldest format that holds the file, so that older runtimes read every file they can.
+  model_.format_version =
+      spec.resample == fb::ResampleFilter::BILINEAR ? Model::kOldestFormatVersion : Model::kAreaResampleFormatVersion;
 }
 
 void ModelBuilder::SetFeatureTensor(int tensor) {

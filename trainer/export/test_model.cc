@@ -227,6 +227,7 @@ class Generator {
     if (side < 1 || side > kMaxImageSide) throw std::invalid_argument("test model: bad input size");
     data::InputConfig config;  // ImageNet normalisation, whole view, RGB
     config.width = config.height = side;
+    config.resample = options_.resample;
     const fb::InputSpecT spec = MakeInputSpec(config);
     Activation input;
     input.tensor = builder_.AddActivation("input", fb::ElementType::INT8, {1, side, side, 3}, config.quantization.scale,

@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "kestrel/preprocess.h"
 #include "trainer/model/googlenet_spec.h"
 
 namespace kestrel::exporter {
@@ -46,6 +47,9 @@ struct TestModelOptions {
   int lstm_units = 64;
   bool progress = true;        // a progress line on stderr (trainer/util/progress.h)
   bool packed_weights = true;  // ModelBuilderOptions::packed_weights
+  // The input spec's rule; bilinear (format 1) unless asked, so that test models and the
+  // committed fixtures made from them stay as they were.
+  ResampleFilter resample = ResampleFilter::kBilinear;
 };
 
 constexpr int kDefaultLstmSequenceLength = 5;

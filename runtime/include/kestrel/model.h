@@ -36,7 +36,12 @@ struct LoadOptions {
 
 class Model {
  public:
-  static constexpr uint32_t kFormatVersion = 1;
+  // The newest format this runtime reads; it reads every one from kOldestFormatVersion. Format 2
+  // adds InputSpec.resample = AREA_WHEN_REDUCING, which a format-1 runtime would ignore (and
+  // resize bilinearly); a file that resamples bilinearly stays format 1, readable everywhere.
+  static constexpr uint32_t kFormatVersion = 2;
+  static constexpr uint32_t kOldestFormatVersion = 1;
+  static constexpr uint32_t kAreaResampleFormatVersion = 2;  // the first with AREA_WHEN_REDUCING
   // Bounds that keep verification and planning cheap and every count inside int32.
   static constexpr int32_t kMaxTensors = 4096;
   static constexpr int32_t kMaxOperators = 4096;  // the three lists together
