@@ -52,11 +52,16 @@ std::vector<int8_t> FrameValues(const Batch& batch, size_t k) {
   return std::vector<int8_t>(batch.images.begin() + k * n, batch.images.begin() + (k + 1) * n);
 }
 
-TEST(BatchLoaderTest, WholeViewInputsEqualTheRuntimePreprocessing) {
+// With the area rule (InputConfig's default: 640x480 into 224x224 reduces both axes by more than
+// 2) and with the bilinear rule of older runs.
+class BatchLoaderResampleTest : public ::testing::TestWithParam<ResampleFilter> {};
+
+TEST_P(BatchLoaderResampleTest, WholeViewInputsEqualTheRuntimePreprocessing) {
   const Dataset dataset = RedKitchen(10);
   LoaderOptions options;
   options.batch_size = 4;
   options.shuffle = false;
+  options.input.resample = GetParam();
   const std::vector<Batch> batches = [&] {
     BatchLoader loader(dataset, MakeSequences(dataset, 1, 1), options);
     EXPECT_EQ(loader.BatchesPerEpoch(), 3);
@@ -80,6 +85,34 @@ TEST(BatchLoaderTest, WholeViewInputsEqualTheRuntimePreprocessing) {
     }
   }
 }
+
+TEST_P(BatchLoaderResampleTest, SmallWholeViewAndCropInputsEqualTheRuntimePreprocessing) {
+  const Dataset dataset = RedKitchen(3);
+  for (const InputResize resize : {InputResize::kWholeView, InputResize::kCrop}) {
+    LoaderOptions options;
+    options.batch_size = 3;
+    options.shuffle = false;
+    options.random_crop = false;
+    options.input.width = options.input.height = 96;  // 640x480 reduced 6.7 x 5 (crop: 5.8 x 4.4)
+    options.input.resize = resize;
+    options.input.resample = GetParam();
+    BatchLoader loader(dataset, MakeSequences(dataset, 1, 1), options);
+    const Batch batch = WholeEpoch(loader, 0).at(0);
+    for (int b = 0; b < batch.batch; ++b) {
+      const std::vector<int8_t> runtime = RuntimeInput(dataset.frames[size_t(b)].image, options.input, CropOffset());
+      EXPECT_EQ(FrameValues(batch, b), runtime) << ToString(resize) << " frame " << b;
+      InputConfig other = options.input;
+      other.resample =
+          GetParam() == ResampleFilter::kBilinear ? ResampleFilter::kAreaWhenReducing : ResampleFilter::kBilinear;
+      EXPECT_NE(runtime, RuntimeInput(dataset.frames[size_t(b)].image, other, CropOffset()))
+          << "the two rules must give different inputs here";
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Rules, BatchLoaderResampleTest,
+                         ::testing::Values(ResampleFilter::kAreaWhenReducing, ResampleFilter::kBilinear),
+                         [](const ::testing::TestParamInfo<ResampleFilter>& info) { return ToString(info.param); });
 
 TEST(BatchLoaderTest, CropsAreCentredInEvaluationAndRandomInTraining) {
   const Dataset dataset = RedKitchen(8);

@@ -343,5 +343,28 @@ TEST(TrainConfigTest, RoundTripsThroughJsonAndNamesBadKeys) {
   EXPECT_THROW(Validate(fc_window), std::invalid_argument);
 }
 
+// New runs take the area rule; a configuration stored before input_resample existed meant bilinear
+// (its network was trained on bilinear input), and reading it back must keep that.
+TEST(TrainConfigTest, AStoredConfigWithoutInputResampleMeansBilinear) {
+  EXPECT_EQ(TrainConfig{}.input.resample, ResampleFilter::kAreaWhenReducing);
+  EXPECT_EQ(ToJson(TrainConfig{}).at("input_resample"), "area");
+  nlohmann::json old = ToJson(SmallConfig());
+  old.erase("input_resample");
+  EXPECT_EQ(ApplyStoredJson(old, "config.json").input.resample, ResampleFilter::kBilinear);
+  EXPECT_EQ(ApplyJson(TrainConfig{}, old, "--config").input.resample, ResampleFilter::kAreaWhenReducing);
+  old["input_resample"] = "area";
+  EXPECT_EQ(ApplyStoredJson(old, "config.json").input.resample, ResampleFilter::kAreaWhenReducing);
+  EXPECT_THROW(ApplyJson(TrainConfig{}, {{"input_resample", "cubic"}}, "--flags"), std::invalid_argument);
+
+  // A checkpoint written before the key existed.
+  old.erase("input_resample");
+  const fs::path file = fs::temp_directory_path() / ("kestrel_old_checkpoint_" + std::to_string(::getpid()) + ".pt");
+  torch::serialize::OutputArchive archive;
+  archive.write("config", c10::IValue(old.dump()));
+  archive.save_to(file.string());
+  EXPECT_EQ(ReadCheckpointConfig(file).input.resample, ResampleFilter::kBilinear);
+  fs::remove(file);
+}
+
 }  // namespace
 }  // namespace kestrel::train

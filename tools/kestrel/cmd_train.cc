@@ -127,6 +127,8 @@ void AddTrainCommand(CLI::App& app) {
           "Leave out frames with a bad label or image (each is named, with a count per reason) instead of failing");
   // Input.
   KeyOption<std::string>(cmd, a, "--input-mode", "input_mode", "whole-view (resize all, default) or crop");
+  KeyOption<std::string>(cmd, a, "--input-resample", "input_resample",
+                         "area (box average on each axis reduced by more than 2, default) or bilinear");
   cmd->add_option_function<int>(
       "--input-size",
       [a](const int& size) {

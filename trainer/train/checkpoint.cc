@@ -80,7 +80,7 @@ TrainConfig ReadCheckpointConfig(const fs::path& file) {
     archive.load_from(file.string(), torch::kCPU);
     c10::IValue config;
     archive.read("config", config);
-    return ApplyJson(TrainConfig{}, nlohmann::json::parse(config.toStringRef()), file.string());
+    return ApplyStoredJson(nlohmann::json::parse(config.toStringRef()), file.string());
   } catch (const c10::Error& e) {
     throw std::runtime_error(file.string() + ": not a Kestrel checkpoint: " + e.what_without_backtrace());
   }

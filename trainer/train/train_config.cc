@@ -23,6 +23,7 @@ ChannelOrder ParseChannelOrder(const std::string& name) {
 // Enumerations travel as their names.
 json Encode(data::DatasetFormat v) { return data::ToString(v); }
 json Encode(data::InputResize v) { return data::ToString(v); }
+json Encode(ResampleFilter v) { return data::ToString(v); }
 json Encode(ChannelOrder v) { return ToString(v); }
 json Encode(model::HeadKind v) { return model::ToString(v); }
 json Encode(LossKind v) { return ToString(v); }
@@ -34,6 +35,7 @@ json Encode(const T& v) {
 
 void Decode(const json& j, data::DatasetFormat* v) { *v = data::ParseDatasetFormat(j.get<std::string>()); }
 void Decode(const json& j, data::InputResize* v) { *v = data::ParseInputResize(j.get<std::string>()); }
+void Decode(const json& j, ResampleFilter* v) { *v = data::ParseResampleFilter(j.get<std::string>()); }
 void Decode(const json& j, ChannelOrder* v) { *v = ParseChannelOrder(j.get<std::string>()); }
 void Decode(const json& j, model::HeadKind* v) { *v = model::ParseHeadKind(j.get<std::string>()); }
 void Decode(const json& j, LossKind* v) { *v = ParseLossKind(j.get<std::string>()); }
@@ -61,6 +63,7 @@ void VisitFields(Config& c, Visitor&& visit) {
   visit("input_channel_order", c.input.order);
   visit("input_scale", c.input.quantization.scale);
   visit("input_zero_point", c.input.quantization.zero_point);
+  visit("input_resample", c.input.resample);
   visit("augment_rotation_deg", c.augment_rotation_deg);
   visit("workers", c.workers);
   visit("sequence_stride", c.sequence_stride);
@@ -152,6 +155,12 @@ TrainConfig ApplyJson(const TrainConfig& base, const json& j, const std::string&
         data::FitInputQuantization(config.input.mean, config.input.std_dev, config.input.Channels());
   }
   return config;
+}
+
+TrainConfig ApplyStoredJson(const json& j, const std::string& source) {
+  TrainConfig before_the_key;
+  before_the_key.input.resample = ResampleFilter::kBilinear;  // runs stored before input_resample existed
+  return ApplyJson(before_the_key, j, source);
 }
 
 void Validate(const TrainConfig& c) {

@@ -93,6 +93,9 @@ nlohmann::json ToJson(const TrainConfig& config);
 // or an invalid choice throws std::invalid_argument naming the key and `source` (a file name
 // or "--flags").
 TrainConfig ApplyJson(const TrainConfig& base, const nlohmann::json& json, const std::string& source);
+// A configuration a run stored (config.json, a checkpoint): ApplyJson on the defaults, except
+// that a key the file predates keeps the meaning it had then (no input_resample: bilinear).
+TrainConfig ApplyStoredJson(const nlohmann::json& json, const std::string& source);
 // Checks the combination (sizes > 0, L > 1 only with the LSTM head, ...); throws
 // std::invalid_argument saying which key is wrong.
 void Validate(const TrainConfig& config);

@@ -535,7 +535,7 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, con
         std::fprintf(stderr, "resume: %s has no checkpoint yet; starting the run again from step 0\n", run_dir.c_str());
       }
       const TrainConfig config =
-          ApplyJson(ApplyJson(TrainConfig{}, stored, config_file.string()), overrides, "--resume overrides");
+          ApplyJson(ApplyStoredJson(stored, config_file.string()), overrides, "--resume overrides");
       return Session(config, run_dir, /*resume=*/false, nullptr).Run();
     }
     const TrainConfig stored = ReadCheckpointConfig(CheckpointPath(run_dir));
