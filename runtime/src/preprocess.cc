@@ -199,6 +199,27 @@ struct ResampleJob {
   uint64_t normalizer = 0;  // N
 };
 
+// Step 4 after P: the channel's folded normalisation, rounded and clamped to int8.
+template <int kChannels>
+class OutputQuantizer {
+ public:
+  explicit OutputQuantizer(const InputTransform& transform) {
+    for (int c = 0; c < kChannels; ++c) {
+      multiplier_[c] = transform.pixel_multiplier_q16[c];
+      offset_[c] = int64_t{transform.pixel_offset_q16[c]} * (int64_t{1} << kPixelFractionBits);
+    }
+  }
+  // P (Q22) of channel c.
+  int8_t operator()(int64_t p, int c) const {
+    const int64_t q = RoundingDivideByPowerOfTwo(p * multiplier_[c] + offset_[c], kTotalShift);
+    return static_cast<int8_t>(q < -128 ? -128 : (q > 127 ? 127 : q));
+  }
+
+ private:
+  int64_t multiplier_[kChannels];
+  int64_t offset_[kChannels];
+};
+
 // Output columns whose taps a task computes at a time (on the stack), for all its rows.
 constexpr int32_t kColumnChunk = 256;
 // Below this many output values a frame is resampled on the calling thread (a value costs about
@@ -213,11 +234,7 @@ void ResampleTask(void* context, int32_t part) {
   const InputTransform& transform = *job.transform;
   const int64_t bpp = BytesPerPixel(frame.format);
   const kernels::optimized::Range rows = kernels::optimized::PartOf(transform.height, job.row_parts, part);
-  int64_t multiplier[kChannels], offset[kChannels];
-  for (int c = 0; c < kChannels; ++c) {
-    multiplier[c] = transform.pixel_multiplier_q16[c];
-    offset[c] = int64_t{transform.pixel_offset_q16[c]} * (int64_t{1} << kPixelFractionBits);
-  }
+  const OutputQuantizer<kChannels> quantize(transform);
   Tap columns[kColumnChunk];
   for (int32_t x_begin = 0; x_begin < transform.width; x_begin += kColumnChunk) {
     const int32_t x_count = transform.width - x_begin < kColumnChunk ? transform.width - x_begin : kColumnChunk;
@@ -243,9 +260,7 @@ void ResampleTask(void* context, int32_t part) {
           const int32_t top = Sample<kLuma>(p00, job.source, c) * wx0 + Sample<kLuma>(p01, job.source, c) * wx1;
           const int32_t bottom = Sample<kLuma>(p10, job.source, c) * wx0 + Sample<kLuma>(p11, job.source, c) * wx1;
           const int64_t p = int64_t{top} * wy0 + int64_t{bottom} * wy1;  // Q22
-          int64_t q = RoundingDivideByPowerOfTwo(p * multiplier[c] + offset[c], kTotalShift);
-          q = q < -128 ? -128 : (q > 127 ? 127 : q);
-          dst[c] = static_cast<int8_t>(q);
+          dst[c] = quantize(p, c);
         }
       }
     }
@@ -288,11 +303,7 @@ void AreaTask(void* context, int32_t part) {
   const InputTransform& transform = *job.transform;
   const int64_t bpp = BytesPerPixel(frame.format);
   const kernels::optimized::Range rows = kernels::optimized::PartOf(transform.height, job.row_parts, part);
-  int64_t multiplier[kChannels], offset[kChannels];
-  for (int c = 0; c < kChannels; ++c) {
-    multiplier[c] = transform.pixel_multiplier_q16[c];
-    offset[c] = int64_t{transform.pixel_offset_q16[c]} * (int64_t{1} << kPixelFractionBits);
-  }
+  const OutputQuantizer<kChannels> quantize(transform);
   BoxTap columns[kAreaColumnChunk];
   uint32_t row_sums[kAreaColumnChunk * kChannels];
   uint64_t sums[kAreaColumnChunk * kChannels];
@@ -319,9 +330,7 @@ void AreaTask(void* context, int32_t part) {
       for (int32_t i = 0; i < values; i += kChannels) {
         for (int c = 0; c < kChannels; ++c) {
           const int64_t p = int64_t((sums[i + c] * job.normalizer + (uint64_t{1} << 31)) >> 32);  // Q22
-          int64_t q = RoundingDivideByPowerOfTwo(p * multiplier[c] + offset[c], kTotalShift);
-          q = q < -128 ? -128 : (q > 127 ? 127 : q);
-          dst[i + c] = static_cast<int8_t>(q);
+          dst[i + c] = quantize(p, c);
         }
       }
     }
