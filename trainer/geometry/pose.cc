@@ -55,6 +55,18 @@ Eigen::Quaterniond CambridgeQuaternion(const CameraPose& pose) {
   return CanonicalQuaternion(pose.orientation.conjugate());
 }
 
+CameraPose PoseFromWorldToCamera(const Eigen::Quaterniond& world_to_camera, const Eigen::Vector3d& translation) {
+  return PoseFromCambridge(-(world_to_camera.normalized().conjugate() * translation), world_to_camera);
+}
+
+CameraPose TransformWorld(const CameraPose& pose, double scale, const Eigen::Quaterniond& rotation,
+                          const Eigen::Vector3d& translation) {
+  CameraPose moved;
+  moved.position = scale * (rotation.normalized() * pose.position) + translation;
+  moved.orientation = CanonicalQuaternion(rotation.normalized() * pose.orientation);
+  return moved;
+}
+
 double PositionError(const CameraPose& a, const CameraPose& b) { return (a.position - b.position).norm(); }
 
 double OrientationErrorDeg(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {

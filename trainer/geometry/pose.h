@@ -29,6 +29,15 @@ Eigen::Matrix4d CameraToWorld(const CameraPose& pose);
 CameraPose PoseFromCambridge(const Eigen::Vector3d& centre, const Eigen::Quaterniond& world_to_camera);
 Eigen::Quaterniond CambridgeQuaternion(const CameraPose& pose);  // q_cw with w >= 0
 
+// COLMAP images hold the world-to-camera transform X_c = R_cw X + t: c = -R_cw^T t,
+// q_wc = conj(q_cw).
+CameraPose PoseFromWorldToCamera(const Eigen::Quaterniond& world_to_camera, const Eigen::Vector3d& translation);
+
+// The pose in another world frame, X' = scale R X + t (a similarity: metres and a chosen frame):
+// c' = scale R c + t, R_wc' = R R_wc. The camera's own axes are unchanged.
+CameraPose TransformWorld(const CameraPose& pose, double scale, const Eigen::Quaterniond& rotation,
+                          const Eigen::Vector3d& translation);
+
 // |c1 - c2| in metres.
 double PositionError(const CameraPose& a, const CameraPose& b);
 // 2 acos(clamp(|<q1, q2>|, 0, 1)) in degrees, both normalised first.
