@@ -61,7 +61,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_link_libraries(kestrel_geometry PUBLIC Eigen3::Eigen PRIVATE kestrel_warnings)
 
   # Dataset loaders, input configuration, batch loader (OpenCV + runtime preprocessing).
-  add_library(kestrel_data STATIC data/dataset.cc data/batch_loader.cc)
+  add_library(kestrel_data STATIC data/dataset.cc data/batch_loader.cc data/text_file.cc)
   target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_data
     PUBLIC kestrel_geometry kestrel_input_config kestrel_runtime

@@ -17,6 +17,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "trainer/data/text_file.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::data {
@@ -73,28 +74,6 @@ struct Loaded {
   std::vector<BadItem> bad;
 };
 
-// A text file as lines without their line ends (LF or CRLF).
-std::vector<std::string> ReadLines(const fs::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) Fail(file, 0, "cannot open file");
-  std::vector<std::string> lines;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    lines.push_back(line);
-  }
-  if (in.bad()) Fail(file, 0, "read error");
-  return lines;
-}
-
-std::vector<std::string> Tokens(const std::string& line) {
-  std::istringstream in(line);
-  std::vector<std::string> tokens;
-  std::string token;
-  while (in >> token) tokens.push_back(token);
-  return tokens;
-}
-
 // A finite decimal number, the whole token (accepts "7.0352107e-001").
 double ParseNumber(const std::string& token, const fs::path& file, int line, const std::string& field) {
   errno = 0;
@@ -104,18 +83,6 @@ double ParseNumber(const std::string& token, const fs::path& file, int line, con
     FailItem(BadItemKind::kBadLabel, file, line, field + ": '" + token + "' is not a finite number");
   }
   return value;
-}
-
-// The number in a frame's file name: the last run of digits of the name without its extension
-// ("frame00042.png" -> 42, "frame-000042.color.png" -> 42). -1 when there is none.
-int64_t FrameNumberFromName(const fs::path& image) {
-  const std::string stem = image.stem().string();
-  size_t end = stem.size();
-  while (end > 0 && std::isdigit(static_cast<unsigned char>(stem[end - 1])) == 0) --end;
-  size_t begin = end;
-  while (begin > 0 && std::isdigit(static_cast<unsigned char>(stem[begin - 1])) != 0) --begin;
-  if (begin == end || end - begin > 18) return -1;
-  return std::stoll(stem.substr(begin, end - begin));
 }
 
 Eigen::Quaterniond ParseQuaternion(const std::vector<std::string>& tokens, size_t first, const fs::path& file,
@@ -245,40 +212,6 @@ void CheckImages(bool decode, Loaded* loaded) {
     }
   }
   frames = std::move(good);
-}
-
-// Names with their digit runs compared as numbers: "seq2" < "seq10". Ties ("seq01", "seq1")
-// fall back to plain text order, so the order stays strict.
-bool NaturalLess(const std::string& a, const std::string& b) {
-  const auto digit = [](char c) { return std::isdigit(static_cast<unsigned char>(c)) != 0; };
-  const auto run_end = [&](const std::string& s, size_t i) {
-    while (i < s.size() && digit(s[i])) ++i;
-    return i;
-  };
-  const auto without_zeros = [](const std::string& s, size_t begin, size_t end) {
-    while (begin + 1 < end && s[begin] == '0') ++begin;
-    return s.substr(begin, end - begin);
-  };
-  size_t i = 0;
-  size_t j = 0;
-  while (i < a.size() && j < b.size()) {
-    if (digit(a[i]) && digit(b[j])) {
-      const size_t i_end = run_end(a, i);
-      const size_t j_end = run_end(b, j);
-      const std::string x = without_zeros(a, i, i_end);
-      const std::string y = without_zeros(b, j, j_end);
-      if (x.size() != y.size()) return x.size() < y.size();
-      if (x != y) return x < y;
-      i = i_end;
-      j = j_end;
-    } else {
-      if (a[i] != b[j]) return a[i] < b[j];
-      ++i;
-      ++j;
-    }
-  }
-  if (a.size() - i != b.size() - j) return a.size() - i < b.size() - j;
-  return a < b;
 }
 
 // Orders by recording (natural order), then frame number. Two labels for one place are both
@@ -586,6 +519,48 @@ void MarkGaps(const std::vector<BadItem>& bad, std::vector<Labelled>* frames) {
 }
 
 }  // namespace
+
+int64_t FrameNumberFromName(const fs::path& image) {
+  const std::string stem = image.stem().string();
+  size_t end = stem.size();
+  while (end > 0 && std::isdigit(static_cast<unsigned char>(stem[end - 1])) == 0) --end;
+  size_t begin = end;
+  while (begin > 0 && std::isdigit(static_cast<unsigned char>(stem[begin - 1])) != 0) --begin;
+  if (begin == end || end - begin > 18) return -1;
+  return std::stoll(stem.substr(begin, end - begin));
+}
+
+bool NaturalLess(const std::string& a, const std::string& b) {
+  const auto digit = [](char c) { return std::isdigit(static_cast<unsigned char>(c)) != 0; };
+  const auto run_end = [&](const std::string& s, size_t i) {
+    while (i < s.size() && digit(s[i])) ++i;
+    return i;
+  };
+  const auto without_zeros = [](const std::string& s, size_t begin, size_t end) {
+    while (begin + 1 < end && s[begin] == '0') ++begin;
+    return s.substr(begin, end - begin);
+  };
+  size_t i = 0;
+  size_t j = 0;
+  while (i < a.size() && j < b.size()) {
+    if (digit(a[i]) && digit(b[j])) {
+      const size_t i_end = run_end(a, i);
+      const size_t j_end = run_end(b, j);
+      const std::string x = without_zeros(a, i, i_end);
+      const std::string y = without_zeros(b, j, j_end);
+      if (x.size() != y.size()) return x.size() < y.size();
+      if (x != y) return x < y;
+      i = i_end;
+      j = j_end;
+    } else {
+      if (a[i] != b[j]) return a[i] < b[j];
+      ++i;
+      ++j;
+    }
+  }
+  if (a.size() - i != b.size() - j) return a.size() - i < b.size() - j;
+  return a < b;
+}
 
 DatasetFormat DetectFormat(const fs::path& root) {
   if (!fs::is_directory(root)) Fail(root, 0, "dataset folder does not exist");

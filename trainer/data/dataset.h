@@ -104,6 +104,14 @@ std::vector<Window> MakeSequences(const Dataset& dataset, int length, int stride
 // per item; "" when nothing was skipped.
 std::string SkippedReport(const Dataset& dataset);
 
+// The number in a frame's file name: the last run of digits of the name without its extension
+// ("frame00042.png" -> 42, "frame-000042.color.png" -> 42). -1 when there is none.
+int64_t FrameNumberFromName(const std::filesystem::path& image);
+
+// Names with their digit runs compared as numbers: "seq2" < "seq10" (the order of recordings).
+// Ties ("seq01", "seq1") fall back to plain text order, so the order stays strict.
+bool NaturalLess(const std::string& a, const std::string& b);
+
 // "bad label", "missing image", "empty image", "corrupt image", "unlabelled image",
 // "duplicate frame".
 std::string ToString(BadItemKind kind);
