@@ -8,6 +8,7 @@
 #   kestrel_integer_reference - the integer reference and golden vectors
 #   kestrel_geometry          - pose conventions (Eigen)
 #   kestrel_data, kestrel_eval, kestrel_train_config - datasets, metrics, plots, configuration (OpenCV)
+#   kestrel_import            - datasets from a COLMAP reconstruction or a video with a pose log
 #   kestrel_model, kestrel_train, kestrel_export      - the libtorch network, training, export
 # KESTREL_RUNTIME_ONLY builds (sanitizers, cross) use the libtorch-free writers and the integer
 # reference for the runtime tests; whatever needs Eigen, OpenCV or libtorch sits in the
@@ -66,6 +67,14 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_link_libraries(kestrel_data
     PUBLIC kestrel_geometry kestrel_input_config kestrel_runtime
     PRIVATE kestrel_progress opencv_core opencv_imgproc opencv_imgcodecs Threads::Threads kestrel_warnings)
+
+  # Imports into Kestrel's pose list: COLMAP models (text and binary), video with a pose log.
+  add_library(kestrel_import STATIC import/bad_rows.cc import/colmap_import.cc import/colmap_model.cc
+    import/imported_dataset.cc)
+  target_include_directories(kestrel_import PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_import
+    PUBLIC kestrel_data kestrel_geometry
+    PRIVATE kestrel_progress kestrel_atomic_file nlohmann_json::nlohmann_json opencv_core kestrel_warnings)
 
   # Metrics, baselines, per-frame CSV, plots.
   add_library(kestrel_eval STATIC eval/metrics.cc eval/plots.cc)
