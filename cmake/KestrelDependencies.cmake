@@ -20,7 +20,7 @@ target_include_directories(kestrel_header_deps SYSTEM INTERFACE "${KESTREL_STAGE
 
 if(NOT KESTREL_RUNTIME_ONLY)
   find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-  find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs dnn)
+  find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio dnn)
   find_package(Torch REQUIRED)
   find_package(CLI11 2 REQUIRED)
   find_package(nlohmann_json 3 REQUIRED)

@@ -70,11 +70,12 @@ if(NOT KESTREL_RUNTIME_ONLY)
 
   # Imports into Kestrel's pose list: COLMAP models (text and binary), video with a pose log.
   add_library(kestrel_import STATIC import/bad_rows.cc import/colmap_import.cc import/colmap_model.cc
-    import/imported_dataset.cc)
+    import/imported_dataset.cc import/pose_log.cc import/video_import.cc)
   target_include_directories(kestrel_import PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_import
     PUBLIC kestrel_data kestrel_geometry
-    PRIVATE kestrel_progress kestrel_atomic_file nlohmann_json::nlohmann_json opencv_core kestrel_warnings)
+    PRIVATE kestrel_progress kestrel_atomic_file nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs
+            opencv_videoio kestrel_warnings)
 
   # Metrics, baselines, per-frame CSV, plots.
   add_library(kestrel_eval STATIC eval/metrics.cc eval/plots.cc)
