@@ -24,6 +24,7 @@ void AddTestModelCommand(CLI::App& app);    // cmd_testmodel.cc
 void AddSynthCommand(CLI::App& app);        // cmd_synth.cc
 void AddDemoCommand(CLI::App& app);         // cmd_demo.cc
 void AddExperimentsCommand(CLI::App& app);  // cmd_experiments.cc
+void AddImportCommand(CLI::App& app);       // cmd_import.cc
 
 }  // namespace kestrel::tools
 

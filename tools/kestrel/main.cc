@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "kestrel " KESTREL_VERSION);
   app.require_subcommand(1);
   // Subcommands register here, one line each.
+  kestrel::tools::AddImportCommand(app);
   kestrel::tools::AddTrainCommand(app);
   kestrel::tools::AddEvalCommand(app);
   kestrel::tools::AddExportCommand(app);
