@@ -136,6 +136,7 @@ CompareReport Compare(const CompareOptions& options) {
     position_diffs.push_back(geometry::PositionError(int_pose, float_pose));
     orientation_diffs.push_back(geometry::OrientationErrorDeg(int_pose.orientation, float_pose.orientation));
     int_poses.push_back(int_pose);
+    report.int_raw.push_back(raw);
     if (progress) progress->Update(int64_t(int_poses.size()));
   }
   if (progress) progress->Finish();
@@ -189,6 +190,14 @@ nlohmann::json ToJson(const CompareReport& r) {
   j["int_over_float_orientation"] = ratio(r.int_errors.median_orientation_deg, r.float_errors.median_orientation_deg);
   j["float_errors"] = eval::ToJson(r.float_errors);
   j["int_errors"] = eval::ToJson(r.int_errors);
+  j["int_poses"] = nlohmann::json::array();
+  for (size_t i = 0; i < r.int_poses.size(); ++i) {
+    const geometry::CameraPose& pose = r.int_poses[i];
+    const Eigen::Quaterniond& q = pose.orientation;
+    j["int_poses"].push_back({{"position", {pose.position.x(), pose.position.y(), pose.position.z()}},
+                              {"orientation", {q.w(), q.x(), q.y(), q.z()}},
+                              {"raw", r.int_raw[i]}});
+  }
   return j;
 }
 

@@ -10,6 +10,7 @@
 #ifndef KESTREL_TRAINER_EXPORT_COMPARE_H_
 #define KESTREL_TRAINER_EXPORT_COMPARE_H_
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -67,12 +68,16 @@ struct CompareReport {
   std::vector<geometry::CameraPose> truth;
   std::vector<geometry::CameraPose> float_poses;
   std::vector<geometry::CameraPose> int_poses;
+  // The runtime's raw outputs per frame (Q15.16 metres, Q1.30 quaternion), before int_poses'
+  // normalisation: what firmware-sim prints as raw_x ... raw_qz.
+  std::vector<std::array<int32_t, 7>> int_raw;
 };
 
 // Throws std::runtime_error naming what could not be read or run.
 CompareReport Compare(const CompareOptions& options);
 
-// The report with the keys of `kestrel compare --json` (docs/export.md).
+// The report with the keys of `kestrel compare --json` (docs/export.md); "int_poses" holds the
+// runtime's pose of every frame in the split's order (position, orientation w x y z, raw).
 nlohmann::json ToJson(const CompareReport& report);
 
 }  // namespace kestrel::exporter
