@@ -30,6 +30,7 @@ add_executable(kestrel
   kestrel/cmd_inspect.cc
   kestrel/cmd_onnx.cc
   kestrel/cmd_run.cc
+  kestrel/cmd_stream.cc
   kestrel/cmd_synth.cc
   kestrel/cmd_testmodel.cc
   kestrel/cmd_train.cc

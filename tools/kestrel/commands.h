@@ -25,6 +25,7 @@ void AddSynthCommand(CLI::App& app);        // cmd_synth.cc
 void AddDemoCommand(CLI::App& app);         // cmd_demo.cc
 void AddExperimentsCommand(CLI::App& app);  // cmd_experiments.cc
 void AddImportCommand(CLI::App& app);       // cmd_import.cc
+void AddStreamCommand(CLI::App& app);       // cmd_stream.cc
 
 }  // namespace kestrel::tools
 

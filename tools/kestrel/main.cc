@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   kestrel::tools::AddRunCommand(app);
   kestrel::tools::AddTestModelCommand(app);
   kestrel::tools::AddSynthCommand(app);
+  kestrel::tools::AddStreamCommand(app);
   kestrel::tools::AddDemoCommand(app);
   kestrel::tools::AddExperimentsCommand(app);
 
