@@ -1,8 +1,10 @@
-// kestrel run MODEL IMAGE... [--json] [--mode window|carried] [--window L] [--kernels NAME] [--threads N]
+// kestrel run MODEL IMAGE... [--json | --jsonl] [--mode window|carried] [--window L] [--kernels NAME]
+//             [--threads N]
 //
 // Runs the runtime on images in the order given, as a camera stream: OpenCV decodes each file
 // here, the runtime sees the raw BGR pixels (and preprocesses them itself). Prints one pose per
-// image: position (m) and orientation quaternion (w, x, y, z).
+// image: position (m) and orientation quaternion (w, x, y, z). --jsonl prints each as one JSON
+// line the moment it is ready (flushed), for another program to follow.
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -26,6 +28,7 @@ struct RunFlags {
   std::string model;
   std::vector<std::string> images;
   bool json = false;
+  bool jsonl = false;
   SessionFlags session;
   KernelFlags kernels;
 };
@@ -50,15 +53,28 @@ int Run(const RunFlags& flags) {
   Check(session.Init(model, options, arena.data(), arena.size()), "session");
 
   nlohmann::json poses = nlohmann::json::array();
-  for (const std::string& path : flags.images) {
+  const auto run_start = std::chrono::steady_clock::now();
+  for (size_t index = 0; index < flags.images.size(); ++index) {
+    const std::string& path = flags.images[index];
     const cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
     if (image.empty()) throw std::runtime_error("cannot read image '" + path + "'");
     const Frame frame = data::BgrFrame(image);
     Pose pose;
     const auto start = std::chrono::steady_clock::now();
     Check(session.Push(frame, &pose), path);
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    if (flags.json) {
+    const auto done = std::chrono::steady_clock::now();
+    const double ms = std::chrono::duration<double, std::milli>(done - start).count();
+    if (flags.jsonl) {
+      const nlohmann::json line = {
+          {"frame", index},
+          {"image", path},
+          {"timestamp_s", std::chrono::duration<double>(done - run_start).count()},
+          {"position", {pose.position[0], pose.position[1], pose.position[2]}},
+          {"orientation", {pose.orientation[0], pose.orientation[1], pose.orientation[2], pose.orientation[3]}},
+          {"latency_ms", ms}};
+      std::printf("%s\n", line.dump().c_str());
+      std::fflush(stdout);
+    } else if (flags.json) {
       poses.push_back(
           {{"image", path},
            {"position", {pose.position[0], pose.position[1], pose.position[2]}},
@@ -91,7 +107,12 @@ void AddRunCommand(CLI::App& app) {
   CLI::App* command = app.add_subcommand("run", "Run a model on images (a stream, in the order given); print poses");
   command->add_option("model", flags->model, "model file (.kestrel)")->required();
   command->add_option("images", flags->images, "image files, decoded by OpenCV")->required();
-  command->add_flag("--json", flags->json, "print JSON");
+  CLI::Option* json = command->add_flag("--json", flags->json, "print JSON, once at the end");
+  command
+      ->add_flag("--jsonl", flags->jsonl,
+                 "print one JSON line per frame as it is processed (frame, image, timestamp_s: seconds since the "
+                 "run began, when the pose was ready; position; orientation; latency_ms), flushed per line")
+      ->excludes(json);
   flags->session.AddTo(command);
   flags->kernels.AddTo(command);
   command->callback([flags] { ExitCode() = Run(*flags); });
