@@ -37,3 +37,10 @@ kestrel_add_gtest(tools_export_compare_test
   LABELS tools
   TIMEOUT 600)
 add_dependencies(tools_export_compare_test kestrel)
+# Your own flight: kestrel import, kestrel stream replayed by kestrel-fw-sim against kestrel
+# compare, kestrel run --jsonl (the command line, through KESTREL_BIN_DIR).
+kestrel_add_gtest(tools_own_flight_test
+  SOURCES own_flight_test.cc
+  LIBS nlohmann_json::nlohmann_json
+  LABELS tools)
+add_dependencies(tools_own_flight_test kestrel kestrel-fw-sim)
