@@ -17,6 +17,17 @@ namespace {
 
 fs::path Normal(const fs::path& path) { return fs::absolute(path).lexically_normal(); }
 
+// How a pose list names `image`: relative to the list's folder `root`, unless the two share no
+// folder below the file system's root (/data/... and /tmp/...): then absolute.
+std::string ListName(const fs::path& image, const fs::path& root) {
+  const fs::path absolute = Normal(image);
+  const auto top = [](const fs::path& p) {
+    return p.relative_path().empty() ? fs::path() : *p.relative_path().begin();
+  };
+  if (top(absolute) != top(root)) return absolute.generic_string();
+  return absolute.lexically_relative(root).generic_string();
+}
+
 std::string PoseLine(const std::string& image, const geometry::CameraPose& pose) {
   const Eigen::Quaterniond q = geometry::CanonicalQuaternion(pose.orientation);
   std::string line = image;
@@ -55,7 +66,7 @@ WrittenDataset WriteImportedDataset(const fs::path& out, std::vector<ImportedFra
   written.root = out;
   for (size_t i = 0; i < frames.size(); ++i) {
     const ImportedFrame& frame = frames[i];
-    const std::string name = Normal(frame.image).lexically_relative(root).generic_string();
+    const std::string name = ListName(frame.image, root);
     if (std::any_of(name.begin(), name.end(), [](unsigned char c) { return std::isspace(c) != 0; })) {
       throw std::runtime_error("image '" + name + "' has white space in its path, which a pose list cannot hold");
     }
@@ -113,7 +124,9 @@ WrittenDataset WriteImportedDataset(const fs::path& out, std::vector<ImportedFra
 }
 
 const CameraIntrinsics* CameraTable::Find(const fs::path& root, const fs::path& image) const {
-  const auto found = image_camera.find(image.lexically_relative(root).generic_string());
+  // The loader gives root / name for a relative name, the name itself for an absolute one.
+  auto found = image_camera.find(image.lexically_relative(root).generic_string());
+  if (found == image_camera.end()) found = image_camera.find(image.generic_string());
   if (found == image_camera.end()) return nullptr;
   for (const CameraIntrinsics& camera : cameras) {
     if (camera.id == found->second) return &camera;

@@ -58,7 +58,8 @@ struct WrittenDataset {
 };
 
 // Writes out/poses_train.txt, out/poses_test.txt (when the split has test frames) and
-// out/cameras.json. Images are written relative to `out`. Throws for an image path with white
+// out/cameras.json. Images are written relative to `out` (absolute when the two share no folder
+// below the file system's root). Throws for an image path with white
 // space (the pose list cannot hold it), for two frames of one image, and for a bad split.
 // Then loads what it wrote as `kestrel train` will (data::LoadDataset, images checked; with
 // skip_bad also decoded), so a dataset the trainer cannot read is an error here.
@@ -70,7 +71,8 @@ WrittenDataset WriteImportedDataset(const std::filesystem::path& out, std::vecto
 struct CameraTable {
   std::vector<CameraIntrinsics> cameras;
   std::map<std::string, int64_t> image_camera;  // image as in the pose list -> camera id
-  // The camera of an image as data::LoadDataset gives it (root / name); nullptr when unknown.
+  // The camera of an image as data::LoadDataset gives it (root / name, or the absolute name);
+  // nullptr when unknown.
   const CameraIntrinsics* Find(const std::filesystem::path& root, const std::filesystem::path& image) const;
 };
 // Throws naming the file (and what is wrong) when it does not parse.
