@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cstring>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -247,6 +248,45 @@ TEST(ColmapImport, BadRowsAreNamedByFileAndLineAndSkipBadLeavesThemOut) {
   EXPECT_EQ(report.written.train_frames, 17);
   EXPECT_NE(report.bad.Report().find("left out 3 bad rows: 2 bad labels, 1 missing image"), std::string::npos)
       << report.bad.Report();
+}
+
+// A COLMAP depth map: "W&H&1&", then W * H float32.
+void WriteDepthMap(const fs::path& file, int width, int height, size_t values) {
+  fs::create_directories(file.parent_path());
+  std::string bytes = std::to_string(width) + "&" + std::to_string(height) + "&1&";
+  for (size_t i = 0; i < values; ++i) Put<float>(&bytes, 1.5f);
+  std::ofstream(file, std::ios::binary) << bytes;
+}
+
+TEST(ColmapImport, DepthMapsAreListedWithTheirScale) {
+  ScratchDir dir;
+  std::vector<ColmapRow> rows = RowsOf(KitchenFrames(data::Split::kTest));
+  rows.resize(4);
+  WriteBinary(dir.path() / "model", rows);
+  const fs::path depth = dir.path() / "dense" / "stereo" / "depth_maps";
+  WriteDepthMap(depth / (rows[0].name + ".geometric.bin"), 8, 6, 48);
+  WriteDepthMap(depth / (rows[1].name + ".photometric.bin"), 8, 6, 48);
+  WriteDepthMap(depth / (rows[2].name + ".geometric.bin"), 8, 6, 47);  // truncated
+  ColmapImportOptions options = Options(dir.path() / "model", dir.path() / "out");
+  options.split = SplitOptions{};
+  options.depth_maps = depth;
+  options.scale = 0.25;
+  const std::string error = ErrorOf(options);
+  EXPECT_NE(error.find(rows[2].name + ".geometric.bin: depth map 8x6x1 should be"), std::string::npos) << error;
+
+  options.skip_bad = true;
+  const ColmapImportReport report = ImportColmap(options);
+  EXPECT_EQ(report.written.train_frames, 3);
+  EXPECT_EQ(report.written.depth_maps, 2);
+  const nlohmann::json table = nlohmann::json::parse(std::ifstream(options.out / kCameraTableFile));
+  const nlohmann::json& maps = table.at("depth_maps");
+  ASSERT_EQ(maps.size(), 2u);
+  const std::string first = fs::absolute(RedKitchen() / rows[0].name).lexically_normal().generic_string();
+  ASSERT_TRUE(maps.contains(first)) << maps.dump();
+  EXPECT_EQ(maps.at(first).at("file"), "../dense/stereo/depth_maps/" + rows[0].name + ".geometric.bin");  // as images
+  EXPECT_EQ(maps.at(first).at("scale"), 0.25);
+  EXPECT_TRUE(fs::equivalent(options.out / maps.at(first).at("file").get<std::string>(),
+                             depth / (rows[0].name + ".geometric.bin")));
 }
 
 TEST(ColmapImport, TruncatedBinaryFileNamesTheByte) {

@@ -43,19 +43,17 @@ nlohmann::json WrittenJson(const import::WrittenDataset& w, const import::BadRow
   std::vector<std::string> files, skipped;
   for (const auto& file : w.files) files.push_back(file.string());
   for (const data::BadItem& item : bad.items()) skipped.push_back(item.message);
-  return {{"out", w.root.string()},
-          {"train_frames", w.train_frames},
-          {"test_frames", w.test_frames},
-          {"cameras", w.cameras},
-          {"files", files},
-          {"skipped_rows", skipped},
-          {"loader_report", w.loader_report}};
+  return {{"out", w.root.string()},  {"train_frames", w.train_frames},  {"test_frames", w.test_frames},
+          {"cameras", w.cameras},    {"depth_maps", w.depth_maps},      {"files", files},
+          {"skipped_rows", skipped}, {"loader_report", w.loader_report}};
 }
 
 void PrintWritten(const char* command, const import::WrittenDataset& w, const import::BadRows& bad) {
-  std::printf("import %s: %d train + %d test frames, %d camera%s -> %s (poses_train.txt%s, cameras.json)\n", command,
-              w.train_frames, w.test_frames, w.cameras, w.cameras == 1 ? "" : "s", w.root.string().c_str(),
-              w.test_frames > 0 ? ", poses_test.txt" : "");
+  std::printf(
+      "import %s: %d train + %d test frames, %d camera%s, %d depth map%s -> %s (poses_train.txt%s, "
+      "cameras.json)\n",
+      command, w.train_frames, w.test_frames, w.cameras, w.cameras == 1 ? "" : "s", w.depth_maps,
+      w.depth_maps == 1 ? "" : "s", w.root.string().c_str(), w.test_frames > 0 ? ", poses_test.txt" : "");
   if (!bad.items().empty()) std::fprintf(stderr, "%s\n", bad.Report().c_str());
   if (!w.loader_report.empty()) std::fprintf(stderr, "%s", w.loader_report.c_str());
   std::printf("import %s: kestrel train --data %s reads it\n", command, w.root.string().c_str());
@@ -126,6 +124,10 @@ void AddColmap(CLI::App* import) {
                   "want; the similarity (scale, rotation, translation) that fits them best is applied")
       ->check(CLI::ExistingFile)
       ->excludes("--scale");
+  cmd->add_option("--depth-maps", f->options.depth_maps,
+                  "COLMAP's dense/stereo/depth_maps folder: each image's NAME.geometric.bin (else .photometric.bin) "
+                  "is listed in cameras.json with the factor to metres")
+      ->check(CLI::ExistingDirectory);
   f->split.AddTo(cmd, true);
   cmd->callback([f] { RunColmap(*f); });
 }

@@ -84,6 +84,9 @@ ColmapImportReport ImportColmap(const ColmapImportOptions& options) {
   if (options.scale != 1.0 && !options.reference.empty()) {
     throw std::invalid_argument("give --scale or --reference, not both (the reference points fix the scale)");
   }
+  if (!options.depth_maps.empty() && !fs::is_directory(options.depth_maps)) {
+    throw std::runtime_error(options.depth_maps.string() + ": depth map folder does not exist");
+  }
   if (!fs::is_directory(options.images)) {
     throw std::runtime_error(options.images.string() + ": images folder does not exist");
   }
@@ -106,6 +109,14 @@ ColmapImportReport ImportColmap(const ColmapImportOptions& options) {
                                                            frame.image.string() + " does not exist");
       continue;
     }
+    if (!options.depth_maps.empty()) {
+      try {
+        frame.depth_map = FindDepthMap(options.depth_maps, image.name);
+      } catch (const RowError& error) {
+        report.bad.Add(error);
+        continue;
+      }
+    }
     frames.push_back(frame);
     names.push_back(image.name);
   }
@@ -114,8 +125,10 @@ ColmapImportReport ImportColmap(const ColmapImportOptions& options) {
   report.similarity.scale = options.scale;
   if (!options.reference.empty()) report.similarity = FitSimilarity(options.reference, frames, names);
   const Similarity& s = report.similarity;
-  for (ImportedFrame& frame : frames)
+  for (ImportedFrame& frame : frames) {
     frame.pose = geometry::TransformWorld(frame.pose, s.scale, s.rotation, s.translation);
+    frame.depth_scale = s.scale;
+  }
   report.written = WriteImportedDataset(options.out, std::move(frames), model.cameras, options.split, options.skip_bad);
   return report;
 }

@@ -22,6 +22,9 @@ struct ColmapImportOptions {
   // in the target frame (metres), at least 3 not on one line. Not both.
   double scale = 1.0;
   std::filesystem::path reference;
+  // COLMAP's dense/stereo/depth_maps folder: each image's depth map, when there is one, is
+  // listed in cameras.json (its values times the similarity's scale are metres). Empty: none.
+  std::filesystem::path depth_maps;
   SplitOptions split;
   bool skip_bad = false;
 };

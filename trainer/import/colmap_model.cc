@@ -281,6 +281,34 @@ std::vector<ColmapImage> ReadImagesBinary(const fs::path& path, BadRows* bad) {
 
 }  // namespace
 
+fs::path FindDepthMap(const fs::path& dir, const std::string& name) {
+  fs::path file;
+  for (const char* kind : {".geometric.bin", ".photometric.bin"}) {
+    if (file.empty() && fs::is_regular_file(dir / (name + kind))) file = dir / (name + kind);
+  }
+  if (file.empty()) return file;
+  std::ifstream in(file, std::ios::binary);
+  uint64_t size[3] = {0, 0, 0};
+  char separator = 0;
+  for (uint64_t& value : size) {
+    in >> value;
+    in.get(separator);
+    if (!in || separator != '&') {
+      throw RowError(data::BadItemKind::kCorruptImage,
+                     file.string() + ": not a COLMAP depth map (expected a 'WIDTH&HEIGHT&1&' header)");
+    }
+  }
+  const uint64_t header = static_cast<uint64_t>(in.tellg());
+  const uint64_t expected = header + 4 * size[0] * size[1] * size[2];
+  if (size[2] != 1 || size[0] == 0 || size[1] == 0 || fs::file_size(file) != expected) {
+    throw RowError(data::BadItemKind::kCorruptImage,
+                   file.string() + ": depth map " + std::to_string(size[0]) + "x" + std::to_string(size[1]) + "x" +
+                       std::to_string(size[2]) + " should be " + std::to_string(expected) +
+                       " bytes with one channel, is " + std::to_string(fs::file_size(file)));
+  }
+  return file;
+}
+
 ColmapModel ReadColmapModel(const fs::path& dir, BadRows* bad) {
   ColmapModel model;
   model.binary = fs::exists(dir / "cameras.bin") && fs::exists(dir / "images.bin");

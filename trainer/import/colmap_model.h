@@ -44,6 +44,13 @@ struct ColmapModel {
 // truncated binary file throws.
 ColmapModel ReadColmapModel(const std::filesystem::path& dir, BadRows* bad);
 
+// The dense depth map COLMAP's patch-match stereo wrote for image `name` in `dir`
+// (dense/stereo/depth_maps): NAME.geometric.bin, else NAME.photometric.bin; "" when neither is
+// there. The file is a text header "WIDTH&HEIGHT&1&" and then WIDTH * HEIGHT float32 depths
+// (column by column in x, COLMAP units along the camera's z axis, 0: none); throws a RowError
+// naming the file when it is not one.
+std::filesystem::path FindDepthMap(const std::filesystem::path& dir, const std::string& name);
+
 }  // namespace kestrel::import
 
 #endif  // KESTREL_TRAINER_IMPORT_COLMAP_MODEL_H_

@@ -61,7 +61,7 @@ WrittenDataset WriteImportedDataset(const fs::path& out, std::vector<ImportedFra
   std::set<std::string> named;
   std::set<std::string> folders_seen;
   std::string train = kPoseListHeader, test = kPoseListHeader;
-  nlohmann::json images = nlohmann::json::object();
+  nlohmann::json images = nlohmann::json::object(), depth_maps = nlohmann::json::object();
   WrittenDataset written;
   written.root = out;
   for (size_t i = 0; i < frames.size(); ++i) {
@@ -78,6 +78,10 @@ WrittenDataset WriteImportedDataset(const fs::path& out, std::vector<ImportedFra
     (is_test ? test : train) += PoseLine(name, frame.pose);
     (is_test ? written.test_frames : written.train_frames) += 1;
     if (frame.camera_id != 0) images[name] = frame.camera_id;
+    if (!frame.depth_map.empty()) {
+      depth_maps[name] = {{"file", ListName(frame.depth_map, root)}, {"scale", frame.depth_scale}};
+      ++written.depth_maps;
+    }
   }
   for (const std::string& folder : split.test_folders) {
     if (folders_seen.count(folder) == 0) {
@@ -88,6 +92,7 @@ WrittenDataset WriteImportedDataset(const fs::path& out, std::vector<ImportedFra
   }
   if (written.train_frames == 0) throw std::runtime_error("split: every frame is a test frame; nothing to train on");
   nlohmann::json table = {{"cameras", nlohmann::json::array()}, {"images", images}};
+  if (written.depth_maps > 0) table["depth_maps"] = depth_maps;
   for (const CameraIntrinsics& c : cameras) {
     table["cameras"].push_back({{"id", c.id},
                                 {"model", c.model},

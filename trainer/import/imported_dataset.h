@@ -8,7 +8,9 @@
 //    "images": {"../images/seq-01/frame-000000.color.jpg": 1, ...}}
 // "params" are the camera model's own (COLMAP's order for COLMAP models); fx, fy, cx, cy are
 // the pinhole part in pixels, pixel centres at integer coordinates as in COLMAP and OpenCV.
-// "images" maps each image, written as in the pose list, to its camera's id.
+// "images" maps each image, written as in the pose list, to its camera's id. "depth_maps", when
+// the import had them, maps images to {"file": depth map (named as the images are), "scale":
+// metres per stored value}.
 #ifndef KESTREL_TRAINER_IMPORT_IMPORTED_DATASET_H_
 #define KESTREL_TRAINER_IMPORT_IMPORTED_DATASET_H_
 
@@ -36,6 +38,10 @@ struct ImportedFrame {
   std::string folder;           // the folder the split by folder looks at ("seq-02"; "" at the top)
   geometry::CameraPose pose;
   int64_t camera_id = 0;  // 0: no camera in the table
+  // A depth map of the frame (COLMAP's dense depth_maps/NAME.geometric.bin), "" when none, and
+  // the factor that turns its values into metres of the dataset's world frame.
+  std::filesystem::path depth_map;
+  double depth_scale = 1.0;
 };
 
 // Which frames are test frames. Frames are ordered as the loader orders them (folder in natural
@@ -51,6 +57,7 @@ struct WrittenDataset {
   int train_frames = 0;
   int test_frames = 0;
   int cameras = 0;
+  int depth_maps = 0;
   std::vector<std::filesystem::path> files;  // what was written
   // What data::LoadDataset leaves out of it with skip_bad (an image that is there but does
   // not decode): data::SkippedReport of each split, "" when nothing.
