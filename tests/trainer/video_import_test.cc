@@ -95,7 +95,7 @@ TEST(VideoImport, FramesAndPosesAtTheFrameTimestamps) {
   options.split.test_every = 5;
   options.intrinsics = std::array<double, 4>{585, 585, 320, 240};
   const VideoImportReport report = ImportVideo(options);
-  EXPECT_EQ(report.decoded_frames, kFrames);
+  EXPECT_EQ(report.video_frames, kFrames);
   EXPECT_EQ(report.kept_frames, kFrames);
   EXPECT_EQ(report.fps, kFps);
   EXPECT_EQ(report.written.train_frames, 16);
@@ -141,6 +141,7 @@ TEST(VideoImport, HalfRateLogIsInterpolatedAndNeverExtrapolated) {
             std::string::npos)
       << error;
   EXPECT_NE(error.find("1 bad row"), std::string::npos) << error;
+  EXPECT_FALSE(fs::exists(options.out / "frames")) << "nothing is written when a frame is refused";
 
   options.skip_bad = true;
   const VideoImportReport report = ImportVideo(options);

@@ -49,11 +49,11 @@ nlohmann::json WrittenJson(const import::WrittenDataset& w, const import::BadRow
 }
 
 void PrintWritten(const char* command, const import::WrittenDataset& w, const import::BadRows& bad) {
-  std::printf(
-      "import %s: %d train + %d test frames, %d camera%s, %d depth map%s -> %s (poses_train.txt%s, "
-      "cameras.json)\n",
-      command, w.train_frames, w.test_frames, w.cameras, w.cameras == 1 ? "" : "s", w.depth_maps,
-      w.depth_maps == 1 ? "" : "s", w.root.string().c_str(), w.test_frames > 0 ? ", poses_test.txt" : "");
+  const std::string depth =
+      w.depth_maps > 0 ? ", " + std::to_string(w.depth_maps) + " depth map" + (w.depth_maps == 1 ? "" : "s") : "";
+  std::printf("import %s: %d train + %d test frames, %d camera%s%s -> %s (poses_train.txt%s, cameras.json)\n", command,
+              w.train_frames, w.test_frames, w.cameras, w.cameras == 1 ? "" : "s", depth.c_str(),
+              w.root.string().c_str(), w.test_frames > 0 ? ", poses_test.txt" : "");
   if (!bad.items().empty()) std::fprintf(stderr, "%s\n", bad.Report().c_str());
   if (!w.loader_report.empty()) std::fprintf(stderr, "%s", w.loader_report.c_str());
   std::printf("import %s: kestrel train --data %s reads it\n", command, w.root.string().c_str());
@@ -85,7 +85,7 @@ void RunColmap(ColmapFlags& f) {
     std::printf("%s\n", j.dump(2).c_str());
     return;
   }
-  std::printf("import colmap: %s model %s: %d camera%s, %d images\n", r.binary ? "binary" : "text",
+  std::printf("import colmap: %s model %s: %d camera%s, %d images with a pose\n", r.binary ? "binary" : "text",
               f.options.model.string().c_str(), r.cameras, r.cameras == 1 ? "" : "s", r.images);
   if (s.reference_points > 0) {
     std::printf(
@@ -166,7 +166,7 @@ void RunVideo(VideoFlags& f) {
   const import::VideoImportReport r = import::ImportVideo(o);
   if (f.split.json) {
     nlohmann::json j = WrittenJson(r.written, r.bad);
-    j["decoded_frames"] = r.decoded_frames;
+    j["video_frames"] = r.video_frames;
     j["kept_frames"] = r.kept_frames;
     j["fps"] = r.fps;
     j["width"] = r.width;
@@ -177,8 +177,8 @@ void RunVideo(VideoFlags& f) {
     std::printf("%s\n", j.dump(2).c_str());
     return;
   }
-  std::printf("import video: %s: %d frames decoded (%dx%d, %.3f fps), %d kept (every %d, inside the log)\n",
-              o.video.string().c_str(), r.decoded_frames, r.width, r.height, r.fps, r.kept_frames, o.frame_step);
+  std::printf("import video: %s: %d frames (%dx%d, %.3f fps), %d kept (every %d, inside the log) and decoded\n",
+              o.video.string().c_str(), r.video_frames, r.width, r.height, r.fps, r.kept_frames, o.frame_step);
   std::printf("import video: pose log %s: %zu rows, %.3f to %.3f s\n", o.poses.string().c_str(), r.log_rows,
               r.log_first_s, r.log_last_s);
   PrintWritten("video", r.written, r.bad);

@@ -2,7 +2,9 @@
 // dataset (trainer/import/imported_dataset.h). Frames are decoded with OpenCV's VideoCapture
 // and written as PNG (lossless: the trainer sees the decoded pixels) to OUT/frames/; frame i
 // is at video time i / fps, log time i / fps + time_offset, and gets the log's pose there.
-// A frame outside the log's time span is a bad row: the pose is never extrapolated.
+// A frame outside the log's time span is a bad row: the pose is never extrapolated. The video is
+// read twice: once without decoding to find the bad rows (nothing is written when there are any
+// and skip_bad is off), then to decode the frames it keeps.
 #ifndef KESTREL_TRAINER_IMPORT_VIDEO_IMPORT_H_
 #define KESTREL_TRAINER_IMPORT_VIDEO_IMPORT_H_
 
@@ -32,8 +34,8 @@ struct VideoImportOptions {
 };
 
 struct VideoImportReport {
-  int decoded_frames = 0;  // every frame of the video
-  int kept_frames = 0;     // after frame_step, inside the log
+  int video_frames = 0;  // frames in the video
+  int kept_frames = 0;   // after frame_step, inside the log
   double fps = 0;
   int width = 0, height = 0;
   size_t log_rows = 0;
