@@ -118,6 +118,20 @@ TEST(OwnFlight, ImportColmapCommandWritesADatasetTrainReads) {
   EXPECT_EQ(cameras.at("cameras")[0].at("model"), "SIMPLE_RADIAL");
   EXPECT_EQ(cameras.at("cameras")[0].at("fy"), 585.0);
 
+  // Its two recordings as one stream: one missing frame period between them, so kestrel-fw-sim
+  // resets the head there, as training and compare do.
+  const std::string model = dir.File("tiny.kestrel"), stream = dir.File("all.kstream");
+  ASSERT_EQ(RunKestrel(dir, "testmodel --arch tiny --head fc --input 48 --out '" + model + "'").exit_code, 0);
+  const auto streamed = RunKestrel(dir, "stream --data '" + out + "' --split all --out '" + stream + "' --json");
+  ASSERT_EQ(streamed.exit_code, 0) << streamed.err;
+  EXPECT_EQ(streamed.json().at("intrinsics_from"), out + "/cameras.json");
+  const auto replayed = RunCommand(
+      dir, "'" + BinaryPath("kestrel-fw-sim") + "' --model '" + model + "' --stream '" + stream + "' --json");
+  ASSERT_EQ(replayed.exit_code, 0) << replayed.err;
+  EXPECT_EQ(replayed.json().at("frames"), 3);
+  EXPECT_EQ(replayed.json().at("frames_missing"), 1);
+  EXPECT_EQ(replayed.json().at("resets_gap"), 1);
+
   // A bad row is named by file and line, and fails the command unless --skip-bad.
   dir.Write("model/images.txt", "1 1 0 0 0 0 0 0 1 seq-01/frame-000000.color.jpg\n\n2 1 0 0 0 -1 0 0 9 x.jpg\n\n");
   const auto bad = RunKestrel(

@@ -61,7 +61,11 @@ void Run(const StreamFlags& f) {
 
   synth::FrameStreamWriter writer(f.out, camera, ParsePixelFormat(f.pixel_format), f.row_align, f.rate);
   util::Progress progress("stream", int64_t(dataset.frames.size()), "frame");
-  for (size_t i = 0; i < dataset.frames.size(); ++i) {
+  // Frame periods so far: one per frame, and one more before each new sequence (a recording,
+  // or the part after frames --skip-bad left out), which kestrel-fw-sim sees as a missing frame
+  // and resets its head for (--gap-reset 1), as training and kestrel compare reset it.
+  int64_t periods = 0;
+  for (size_t i = 0; i < dataset.frames.size(); ++i, ++periods) {
     const data::FrameRecord& frame = dataset.frames[i];
     const cv::Mat image = i == 0 ? first : cv::imread(frame.image.string(), cv::IMREAD_COLOR);
     if (image.empty()) throw std::runtime_error(frame.image.string() + ": does not decode");
@@ -71,7 +75,8 @@ void Run(const StreamFlags& f) {
                                std::to_string(camera.width) + "x" + std::to_string(camera.height) +
                                " (a stream holds frames of one size)");
     }
-    writer.Add(image, static_cast<uint64_t>(std::llround(double(i) * 1e6 / f.rate)), &frame.pose);
+    if (i > 0 && !data::InOneSequence(dataset.frames[i - 1], frame)) ++periods;
+    writer.Add(image, static_cast<uint64_t>(std::llround(double(periods) * 1e6 / f.rate)), &frame.pose);
     progress.Update(int64_t(i + 1));
   }
   writer.Finish();
@@ -121,7 +126,8 @@ void AddStreamCommand(CLI::App& app) {
       ->check(CLI::IsMember({"auto", "7scenes", "cambridge", "list"}))
       ->capture_default_str();
   cmd->add_option("--rate", f->rate,
-                  "Camera rate written into the stream (Hz); frame i of the split is at i / rate, in dataset order")
+                  "Camera rate written into the stream (Hz): frames follow each other at 1 / rate in dataset order, "
+                  "with one missing frame period before each new recording")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cmd->add_option("--pixel-format", f->pixel_format, "Pixels of the stream")
