@@ -110,11 +110,13 @@ WrittenDataset WriteImportedDataset(const fs::path& out, std::vector<ImportedFra
     written.files.push_back(out / file);
   };
   write("poses_train.txt", train);
+  // What an earlier import (or a hand-written list) left in the folder would be read as well.
   std::error_code ignored;
+  fs::remove(out / "poses.txt", ignored);
   if (written.test_frames > 0) {
     write("poses_test.txt", test);
   } else {
-    fs::remove(out / "poses_test.txt", ignored);  // of an earlier import into the same folder
+    fs::remove(out / "poses_test.txt", ignored);
   }
   write(kCameraTableFile, table.dump(1) + "\n");
 

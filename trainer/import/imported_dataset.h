@@ -65,7 +65,7 @@ struct WrittenDataset {
 };
 
 // Writes out/poses_train.txt, out/poses_test.txt (when the split has test frames) and
-// out/cameras.json. Images are written relative to `out` (absolute when the two share no folder
+// out/cameras.json, and removes a poses.txt or an unneeded poses_test.txt already there. Images are written relative to `out` (absolute when the two share no folder
 // below the file system's root). Throws for an image path with white
 // space (the pose list cannot hold it), for two frames of one image, and for a bad split.
 // Then loads what it wrote as `kestrel train` will (data::LoadDataset, images checked; with
