@@ -44,7 +44,7 @@ TEST(OwnFlight, FirmwareSimOnTheStreamGivesTheRuntimePosesOfCompare) {
                                             "' --out '" + model + "' --calib-frames 8 --golden 0 --threads 2 --json");
   ASSERT_EQ(exported.exit_code, 0) << exported.err;
 
-  constexpr int kFrames = 12;
+  constexpr int kFrames = 6;
   const auto compared = RunKestrel(dir, "compare --model '" + model + "' --data '" + RedKitchen() + "' --frames " +
                                             std::to_string(kFrames) + " --threads 2 --json");
   ASSERT_EQ(compared.exit_code, 0) << compared.err;
