@@ -214,17 +214,19 @@ void AddVideo(CLI::App* import) {
       ->delimiter(',')
       ->expected(3)
       ->capture_default_str();
-  cmd->add_option("--quaternion-columns", f->quaternion_columns, "Columns of the body-to-world quaternion w, x, y, z")
-      ->group(log)
-      ->delimiter(',')
-      ->expected(4)
-      ->capture_default_str();
+  CLI::Option* quaternion = cmd->add_option("--quaternion-columns", f->quaternion_columns,
+                                            "Columns of the body-to-world quaternion w, x, y, z")
+                                ->group(log)
+                                ->delimiter(',')
+                                ->expected(4)
+                                ->capture_default_str();
   cmd->add_option("--euler-columns", f->euler_columns,
                   "Instead of a quaternion: three angle columns, applied as intrinsic rotations about --euler-axes "
                   "in order (aerospace: yaw,pitch,roll with zyx)")
       ->group(log)
       ->delimiter(',')
-      ->expected(3);
+      ->expected(3)
+      ->excludes(quaternion);
   cmd->add_option("--euler-axes", f->options.log.euler_axes, "Axes of the --euler-columns, in order")
       ->group(log)
       ->check(CLI::IsMember({"xyz", "xzy", "yxz", "yzx", "zxy", "zyx", "xyx", "xzx", "yxy", "yzy", "zxz", "zyz"}))
