@@ -65,11 +65,12 @@ struct WrittenDataset {
 };
 
 // Writes out/poses_train.txt, out/poses_test.txt (when the split has test frames) and
-// out/cameras.json, and removes a poses.txt or an unneeded poses_test.txt already there. Images are written relative to `out` (absolute when the two share no folder
-// below the file system's root). Throws for an image path with white
-// space (the pose list cannot hold it), for two frames of one image, and for a bad split.
-// Then loads what it wrote as `kestrel train` will (data::LoadDataset, images checked; with
-// skip_bad also decoded), so a dataset the trainer cannot read is an error here.
+// out/cameras.json, and removes a poses.txt or an unneeded poses_test.txt already there. Images
+// are written relative to `out` (absolute when the two share no folder below the file system's
+// root). Throws for an image path with white space (the pose list cannot hold it), for two
+// frames of one image, and for a bad split. Then loads what it wrote as `kestrel train` will
+// (data::LoadDataset, images checked; with skip_bad also decoded), so a dataset the trainer
+// cannot read is an error here.
 WrittenDataset WriteImportedDataset(const std::filesystem::path& out, std::vector<ImportedFrame> frames,
                                     const std::vector<CameraIntrinsics>& cameras, const SplitOptions& split,
                                     bool skip_bad);
