@@ -128,6 +128,7 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   const exporter::CompareReport compared = exporter::Compare(compare_options);
   nlohmann::json compare_json = exporter::ToJson(compared);
   compare_json.erase("layers");
+  compare_json.erase("int_poses");  // per frame; the summary keeps the figures
   compare_json["layers"] = compared.layers.size();
   compare_json["seconds"] = SecondsSince(t);
   summary["compare"] = compare_json;
