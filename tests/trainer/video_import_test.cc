@@ -87,6 +87,33 @@ double MeanAbsDiff(const cv::Mat& a, const cv::Mat& b) {
   return cv::mean(cv::mean(diff))[0];
 }
 
+// Imported frames from a log with a row every `every` frames: on a row the pose itself, in
+// between the linear / slerp interpolation of the two rows around it (fraction k / every), and
+// that within max_m / max_deg of the real pose (printed: the interpolation error).
+void ExpectInterpolated(const std::vector<data::FrameRecord>& truth, const std::vector<data::FrameRecord>& got,
+                        int every, double max_m, double max_deg) {
+  ASSERT_EQ(got.size(), size_t(kFrames - 1));  // the last frame lies after the last row
+  double worst_m = 0, worst_deg = 0;
+  for (size_t i = 0; i < got.size(); ++i) {
+    const size_t k = i % size_t(every);
+    if (k == 0) {
+      EXPECT_LT(geometry::PositionError(got[i].pose, truth[i].pose), 1e-9) << i;
+      continue;
+    }
+    const geometry::CameraPose& a = truth[i - k].pose;
+    const geometry::CameraPose& b = truth[i - k + size_t(every)].pose;
+    const double f = double(k) / every;
+    EXPECT_LT((got[i].pose.position - ((1 - f) * a.position + f * b.position)).norm(), 1e-9) << i;
+    EXPECT_LT(QuaternionDiff(got[i].pose.orientation, a.orientation.slerp(f, b.orientation)), 1e-9) << i;
+    worst_m = std::max(worst_m, geometry::PositionError(got[i].pose, truth[i].pose));
+    worst_deg = std::max(worst_deg, geometry::OrientationErrorDeg(got[i].pose.orientation, truth[i].pose.orientation));
+  }
+  std::printf("interpolation error at the in-between frames of a %.0f Hz log: max %.2f mm, %.3f deg\n", kFps / every,
+              worst_m * 1e3, worst_deg);
+  EXPECT_LT(worst_m, max_m);
+  EXPECT_LT(worst_deg, max_deg);
+}
+
 TEST(VideoImport, FramesAndPosesAtTheFrameTimestamps) {
   ScratchDir dir;
   const std::vector<data::FrameRecord> truth = KitchenFrames();
@@ -146,29 +173,18 @@ TEST(VideoImport, HalfRateLogIsInterpolatedAndNeverExtrapolated) {
   options.skip_bad = true;
   const VideoImportReport report = ImportVideo(options);
   EXPECT_EQ(report.bad.items().size(), 1u);
-  const std::vector<data::FrameRecord> got = data::LoadDataset(options.out, data::Split::kTrain).frames;
-  ASSERT_EQ(got.size(), size_t(kFrames - 1));
-  double worst_m = 0, worst_deg = 0;
-  for (size_t i = 0; i < got.size(); ++i) {
-    if (i % 2 == 0) {
-      EXPECT_LT(geometry::PositionError(got[i].pose, truth[i].pose), 1e-9) << i;
-      continue;
-    }
-    // Halfway between two rows: the mean of the positions, the slerp midpoint of the rotations.
-    const geometry::CameraPose& a = truth[i - 1].pose;
-    const geometry::CameraPose& b = truth[i + 1].pose;
-    EXPECT_LT((got[i].pose.position - (a.position + b.position) / 2).norm(), 1e-9) << i;
-    EXPECT_LT(QuaternionDiff(got[i].pose.orientation, a.orientation.slerp(0.5, b.orientation)), 1e-9) << i;
-    worst_m = std::max(worst_m, geometry::PositionError(got[i].pose, truth[i].pose));
-    worst_deg = std::max(worst_deg, geometry::OrientationErrorDeg(got[i].pose.orientation, truth[i].pose.orientation));
-  }
-  // The interpolation error against the real in-between poses (camera moving ~1 cm per frame).
-  std::printf("interpolation error at the in-between frames of a 15 Hz log: max %.2f mm, %.3f deg\n", worst_m * 1e3,
-              worst_deg);
-  RecordProperty("interpolation_max_mm", std::to_string(worst_m * 1e3));
-  RecordProperty("interpolation_max_deg", std::to_string(worst_deg));
-  EXPECT_LT(worst_m, 0.005);
-  EXPECT_LT(worst_deg, 0.5);
+  ExpectInterpolated(truth, data::LoadDataset(options.out, data::Split::kTrain).frames, 2, 0.005, 0.5);
+}
+
+TEST(VideoImport, TenHertzLogIsInterpolatedAtThirds) {
+  ScratchDir dir;
+  const std::vector<data::FrameRecord> truth = KitchenFrames();
+  // Rows at frames 0, 3, ..., 18: frames 1, 2, 4, ... lie a third and two thirds of the way.
+  VideoImportOptions options =
+      Options(WriteVideo(dir, truth), WriteQuaternionLog(dir, "poses10.csv", truth, 3), dir.path() / "out");
+  options.skip_bad = true;  // frame 19
+  ImportVideo(options);
+  ExpectInterpolated(truth, data::LoadDataset(options.out, data::Split::kTrain).frames, 3, 0.01, 1.0);
 }
 
 TEST(VideoImport, EulerAnglesInNedWithACameraToBodyExtrinsic) {
