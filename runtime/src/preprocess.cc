@@ -293,47 +293,53 @@ void SumRow(const uint8_t* row, const BoxTap* columns, int32_t count, uint32_t m
   }
 }
 
-// Output rows of task `part` on the area path (steps 2', 3 and 4' of preprocess.h): per chunk of
-// columns, the sums of each source row (computed once for the row two output rows share), weighted
+// Output rows `rows` and columns [x_begin, x_begin + x_count) on the area path: the sums of each
+// source row over the columns' taps (computed once for a row that two output rows share), weighted
 // into the output row's sums V, then normalised to P and quantized as in step 4.
 template <bool kLuma, int kChannels>
-void AreaTask(void* context, int32_t part) {
-  const ResampleJob& job = *static_cast<const ResampleJob*>(context);
+void AreaColumns(const ResampleJob& job, const kernels::optimized::Range& rows, int32_t x_begin, int32_t x_count) {
   const Frame& frame = *job.frame;
-  const InputTransform& transform = *job.transform;
-  const int64_t bpp = BytesPerPixel(frame.format);
-  const kernels::optimized::Range rows = kernels::optimized::PartOf(transform.height, job.row_parts, part);
-  const OutputQuantizer<kChannels> quantize(transform);
+  const OutputQuantizer<kChannels> quantize(*job.transform);
   BoxTap columns[kAreaColumnChunk];
   uint32_t row_sums[kAreaColumnChunk * kChannels];
   uint64_t sums[kAreaColumnChunk * kChannels];
-  for (int32_t x_begin = 0; x_begin < transform.width; x_begin += kAreaColumnChunk) {
-    const int32_t x_count = transform.width - x_begin < kAreaColumnChunk ? transform.width - x_begin : kAreaColumnChunk;
-    for (int32_t i = 0; i < x_count; ++i) {
-      columns[i] = ComputeBoxTap(x_begin + i, job.crop_x, frame.width, job.resized_width, job.columns);
-    }
-    const int32_t values = x_count * kChannels;
-    int32_t summed_row = -1;  // the source row whose sums row_sums holds
-    for (int32_t y = int32_t(rows.begin); y < int32_t(rows.end); ++y) {
-      const BoxTap ty = ComputeBoxTap(y, job.crop_y, frame.height, job.resized_height, job.rows);
-      for (int32_t i = 0; i < values; ++i) sums[i] = 0;
-      for (int32_t r = ty.first; r <= ty.last; ++r) {
-        if (r != summed_row) {
-          SumRow<kLuma, kChannels>(frame.pixels + size_t(r) * size_t(frame.stride_bytes), columns, x_count,
-                                   job.columns.middle, bpp, job.source, row_sums);
-          summed_row = r;
-        }
-        const uint64_t weight = r == ty.first ? ty.weight_first : (r == ty.last ? ty.weight_last : job.rows.middle);
-        for (int32_t i = 0; i < values; ++i) sums[i] += row_sums[i] * weight;
+  for (int32_t i = 0; i < x_count; ++i) {
+    columns[i] = ComputeBoxTap(x_begin + i, job.crop_x, frame.width, job.resized_width, job.columns);
+  }
+  const int32_t values = x_count * kChannels;
+  int32_t summed_row = -1;  // the source row whose sums row_sums holds
+  for (int32_t y = int32_t(rows.begin); y < int32_t(rows.end); ++y) {
+    const BoxTap ty = ComputeBoxTap(y, job.crop_y, frame.height, job.resized_height, job.rows);
+    for (int32_t i = 0; i < values; ++i) sums[i] = 0;
+    for (int32_t r = ty.first; r <= ty.last; ++r) {
+      if (r != summed_row) {
+        SumRow<kLuma, kChannels>(frame.pixels + size_t(r) * size_t(frame.stride_bytes), columns, x_count,
+                                 job.columns.middle, BytesPerPixel(frame.format), job.source, row_sums);
+        summed_row = r;
       }
-      int8_t* dst = job.out + (int64_t{y} * transform.width + x_begin) * kChannels;
-      for (int32_t i = 0; i < values; i += kChannels) {
-        for (int c = 0; c < kChannels; ++c) {
-          const int64_t p = int64_t((sums[i + c] * job.normalizer + (uint64_t{1} << 31)) >> 32);  // Q22
-          dst[i + c] = quantize(p, c);
-        }
+      const uint64_t weight = r == ty.first ? ty.weight_first : (r == ty.last ? ty.weight_last : job.rows.middle);
+      for (int32_t i = 0; i < values; ++i) sums[i] += row_sums[i] * weight;
+    }
+    int8_t* dst = job.out + (int64_t{y} * job.transform->width + x_begin) * kChannels;
+    for (int32_t i = 0; i < values; i += kChannels) {
+      for (int c = 0; c < kChannels; ++c) {
+        const int64_t p = int64_t((sums[i + c] * job.normalizer + (uint64_t{1} << 31)) >> 32);  // Q22
+        dst[i + c] = quantize(p, c);
       }
     }
+  }
+}
+
+// Output rows of task `part` on the area path (steps 2', 3 and 4' of preprocess.h), a chunk of
+// columns at a time.
+template <bool kLuma, int kChannels>
+void AreaTask(void* context, int32_t part) {
+  const ResampleJob& job = *static_cast<const ResampleJob*>(context);
+  const int32_t width = job.transform->width;
+  const kernels::optimized::Range rows = kernels::optimized::PartOf(job.transform->height, job.row_parts, part);
+  for (int32_t x_begin = 0; x_begin < width; x_begin += kAreaColumnChunk) {
+    AreaColumns<kLuma, kChannels>(job, rows, x_begin,
+                                  width - x_begin < kAreaColumnChunk ? width - x_begin : kAreaColumnChunk);
   }
 }
 
