@@ -274,20 +274,26 @@ constexpr int32_t kAreaColumnChunk = 64;
 constexpr int64_t kMinParallelSamples = int64_t{1} << 18;
 
 // Sums of source row `row` over the column taps (step 4' along x), kChannels per column, into `out`:
-// each at most 255 * Ws < 2^23.
-template <bool kLuma, int kChannels>
-void SumRow(const uint8_t* row, const BoxTap* columns, int32_t count, uint32_t middle, int64_t bpp,
-            const ChannelSource& source, uint32_t* out) {
+// each at most 255 * Ws < 2^23. kBytes is the frame's bytes per pixel. Without luma the pixels
+// between first and last are summed byte by byte and the channel order applied once per column.
+template <bool kLuma, int kChannels, int kBytes>
+void SumRow(const uint8_t* row, const BoxTap* columns, int32_t count, uint32_t middle, const ChannelSource& source,
+            uint32_t* out) {
   for (int32_t i = 0; i < count; ++i, out += kChannels) {
     const BoxTap& tap = columns[i];
-    const uint8_t* first = row + tap.first * bpp;
-    const uint8_t* last = row + tap.last * bpp;
-    uint32_t between[kChannels] = {};
-    for (const uint8_t* p = first + bpp; p < last; p += bpp) {
-      for (int c = 0; c < kChannels; ++c) between[c] += uint32_t(Sample<kLuma>(p, source, c));
+    const uint8_t* first = row + tap.first * kBytes;
+    const uint8_t* last = row + tap.last * kBytes;
+    uint32_t between[kLuma ? 1 : kBytes] = {};
+    for (const uint8_t* p = first + kBytes; p < last; p += kBytes) {
+      if (kLuma) {
+        between[0] += uint32_t(Sample<true>(p, source, 0));
+      } else {
+        for (int k = 0; k < kBytes; ++k) between[k] += p[k];
+      }
     }
     for (int c = 0; c < kChannels; ++c) {
-      out[c] = tap.weight_first * uint32_t(Sample<kLuma>(first, source, c)) + middle * between[c] +
+      out[c] = tap.weight_first * uint32_t(Sample<kLuma>(first, source, c)) +
+               middle * between[kLuma ? 0 : source.index[c]] +
                tap.weight_last * uint32_t(Sample<kLuma>(last, source, c));
     }
   }
@@ -296,7 +302,7 @@ void SumRow(const uint8_t* row, const BoxTap* columns, int32_t count, uint32_t m
 // Output rows `rows` and columns [x_begin, x_begin + x_count) on the area path: the sums of each
 // source row over the columns' taps (computed once for a row that two output rows share), weighted
 // into the output row's sums V, then normalised to P and quantized as in step 4.
-template <bool kLuma, int kChannels>
+template <bool kLuma, int kChannels, int kBytes>
 void AreaColumns(const ResampleJob& job, const kernels::optimized::Range& rows, int32_t x_begin, int32_t x_count) {
   const Frame& frame = *job.frame;
   const OutputQuantizer<kChannels> quantize(*job.transform);
@@ -313,8 +319,8 @@ void AreaColumns(const ResampleJob& job, const kernels::optimized::Range& rows, 
     for (int32_t i = 0; i < values; ++i) sums[i] = 0;
     for (int32_t r = ty.first; r <= ty.last; ++r) {
       if (r != summed_row) {
-        SumRow<kLuma, kChannels>(frame.pixels + size_t(r) * size_t(frame.stride_bytes), columns, x_count,
-                                 job.columns.middle, BytesPerPixel(frame.format), job.source, row_sums);
+        SumRow<kLuma, kChannels, kBytes>(frame.pixels + size_t(r) * size_t(frame.stride_bytes), columns, x_count,
+                                         job.columns.middle, job.source, row_sums);
         summed_row = r;
       }
       const uint64_t weight = r == ty.first ? ty.weight_first : (r == ty.last ? ty.weight_last : job.rows.middle);
@@ -332,14 +338,14 @@ void AreaColumns(const ResampleJob& job, const kernels::optimized::Range& rows, 
 
 // Output rows of task `part` on the area path (steps 2', 3 and 4' of preprocess.h), a chunk of
 // columns at a time.
-template <bool kLuma, int kChannels>
+template <bool kLuma, int kChannels, int kBytes>
 void AreaTask(void* context, int32_t part) {
   const ResampleJob& job = *static_cast<const ResampleJob*>(context);
   const int32_t width = job.transform->width;
   const kernels::optimized::Range rows = kernels::optimized::PartOf(job.transform->height, job.row_parts, part);
   for (int32_t x_begin = 0; x_begin < width; x_begin += kAreaColumnChunk) {
-    AreaColumns<kLuma, kChannels>(job, rows, x_begin,
-                                  width - x_begin < kAreaColumnChunk ? width - x_begin : kAreaColumnChunk);
+    AreaColumns<kLuma, kChannels, kBytes>(job, rows, x_begin,
+                                          width - x_begin < kAreaColumnChunk ? width - x_begin : kAreaColumnChunk);
   }
 }
 
@@ -422,7 +428,11 @@ Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffse
   if (area) {
     const uint64_t d = uint64_t{job.columns.total} * job.rows.total;
     job.normalizer = ((uint64_t{1} << 55) + d) / (2 * d);
-    task = luma ? &AreaTask<true, 1> : (channels == 3 ? &AreaTask<false, 3> : &AreaTask<false, 1>);
+    const bool gray_frame = frame.format == PixelFormat::kGray8;
+    task =
+        luma
+            ? &AreaTask<true, 1, 3>
+            : (channels == 1 ? &AreaTask<false, 1, 1> : (gray_frame ? &AreaTask<false, 3, 1> : &AreaTask<false, 3, 3>));
     parallel = int64_t{frame.width} * frame.height * channels >= kMinParallelSamples;
   }
   if (workers != nullptr && workers->thread_count() > 1 && parallel) {
