@@ -134,6 +134,28 @@ TEST(Session, PushInputEqualsPushOfThePreprocessedFrame) {
   EXPECT_EQ(b.session.PushInput(tensor.data(), tensor.size() - 1, &pose).code(), StatusCode::kInvalidArgument);
 }
 
+// A format-2 model with the area rule: Push preprocesses with it (40x30 frames into 16x16 reduce the
+// columns by 2.5, so they are box-averaged, and the rows by 1.9, so they stay bilinear).
+TEST(Session, PushUsesTheModelsResampleRule) {
+  exporter::TestModelOptions options = testing::SmallModelOptions(TestHead::kLstm);
+  options.resample = ResampleFilter::kAreaWhenReducing;
+  const LoadedModel loaded(exporter::GenerateTestModel(options));
+  const auto frames = RandomFrames(1, 17);
+  TestSession a(loaded.model, SessionOptions());
+  TestSession b(loaded.model, SessionOptions());
+  const RawPose expected = PushFrame(a.session, frames[0].frame);
+  InputTransform transform = ModelInputTransform(loaded.model);
+  ASSERT_EQ(transform.resample, ResampleFilter::kAreaWhenReducing);
+  std::vector<int8_t> area(TensorBytes(loaded.model.tensor(loaded.model.input_tensor()))), bilinear(area.size());
+  ASSERT_TRUE(Preprocess(frames[0].frame, transform, CropOffset(), area.data(), area.size()).ok());
+  Pose pose;
+  ASSERT_TRUE(b.session.PushInput(area.data(), area.size(), &pose).ok());
+  EXPECT_TRUE(std::equal(expected.begin(), expected.end(), pose.raw));
+  transform.resample = ResampleFilter::kBilinear;
+  ASSERT_TRUE(Preprocess(frames[0].frame, transform, CropOffset(), bilinear.data(), bilinear.size()).ok());
+  EXPECT_NE(area, bilinear);
+}
+
 TEST(Session, ObserverSeesEveryOperator) {
   const LoadedModel loaded(SmallModel(TestHead::kLstm));
   TestSession t(loaded.model, Options(HeadMode::kCarriedState));
