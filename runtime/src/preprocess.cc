@@ -267,67 +267,86 @@ void ResampleTask(void* context, int32_t part) {
   }
 }
 
-// Output columns a task of the area path sums at a time: their taps, one source row's sums and
-// the rows' weighted sums stay on the stack (64 * (16 + 3 * 4 + 3 * 8) bytes).
-constexpr int32_t kAreaColumnChunk = 64;
+// Output columns a task of the area path takes at a time, and source pixels its column buffer
+// holds: the taps, the buffer and the output values' sums stay on the stack
+// (32 * 16 + 128 * 3 * 4 + 32 * 3 * 8 = 2816 bytes).
+constexpr int32_t kAreaColumnChunk = 32;
+constexpr int32_t kAreaSpanPixels = 128;
 // Below this many source samples read, a frame takes the area path on the calling thread.
 constexpr int64_t kMinParallelSamples = int64_t{1} << 18;
 
-// Sums of source row `row` over the column taps (step 4' along x), kChannels per column, into `out`:
-// each at most 255 * Ws < 2^23. kBytes is the frame's bytes per pixel. Without luma the pixels
-// between first and last are summed byte by byte and the channel order applied once per column.
-template <bool kLuma, int kChannels, int kBytes>
-void SumRow(const uint8_t* row, const BoxTap* columns, int32_t count, uint32_t middle, const ChannelSource& source,
-            uint32_t* out) {
-  for (int32_t i = 0; i < count; ++i, out += kChannels) {
-    const BoxTap& tap = columns[i];
-    const uint8_t* first = row + tap.first * kBytes;
-    const uint8_t* last = row + tap.last * kBytes;
-    uint32_t between[kLuma ? 1 : kBytes] = {};
-    for (const uint8_t* p = first + kBytes; p < last; p += kBytes) {
-      if (kLuma) {
-        between[0] += uint32_t(Sample<true>(p, source, 0));
-      } else {
-        for (int k = 0; k < kBytes; ++k) between[k] += p[k];
-      }
-    }
-    for (int c = 0; c < kChannels; ++c) {
-      out[c] = tap.weight_first * uint32_t(Sample<kLuma>(first, source, c)) +
-               middle * between[kLuma ? 0 : source.index[c]] +
-               tap.weight_last * uint32_t(Sample<kLuma>(last, source, c));
-    }
+// Step 4' along y for source pixels [begin, end) of the rows `rows`: the sum of each pixel value
+// over the rows, weighted (the rows between first and last added, then multiplied by `middle`
+// once), kValues values per pixel (the frame's bytes, or Y for luma) into `out`; each at most
+// 255 * Ty < 2^23.
+template <bool kLuma, int kBytes>
+void SumColumns(const Frame& frame, const BoxTap& rows, uint32_t middle, int32_t begin, int32_t end,
+                const ChannelSource& source, uint32_t* out) {
+  constexpr int kValues = kLuma ? 1 : kBytes;
+  const int32_t n = (end - begin) * kValues;
+  auto row = [&](int32_t r) { return frame.pixels + size_t(r) * size_t(frame.stride_bytes) + size_t(begin) * kBytes; };
+  auto value = [&](const uint8_t* p, int32_t i) {
+    return kLuma ? uint32_t(Sample<true>(p + i * kBytes, source, 0)) : uint32_t(p[i]);
+  };
+  for (int32_t i = 0; i < n; ++i) out[i] = 0;
+  for (int32_t r = rows.first + 1; r < rows.last; ++r) {
+    const uint8_t* p = row(r);
+    for (int32_t i = 0; i < n; ++i) out[i] += value(p, i);
+  }
+  const uint8_t* first = row(rows.first);
+  const uint8_t* last = row(rows.last);
+  for (int32_t i = 0; i < n; ++i) {
+    out[i] = middle * out[i] + rows.weight_first * value(first, i) + rows.weight_last * value(last, i);
   }
 }
 
-// Output rows `rows` and columns [x_begin, x_begin + x_count) on the area path: the sums of each
-// source row over the columns' taps (computed once for a row that two output rows share), weighted
-// into the output row's sums V, then normalised to P and quantized as in step 4.
+// Output rows `rows` and columns [x_begin, x_begin + x_count) on the area path: per output row,
+// the column sums of its source rows (SumColumns) for up to kAreaSpanPixels source pixels at a
+// time, weighted along x into the output values' sums V, then normalised to P and quantized as in
+// step 4.
 template <bool kLuma, int kChannels, int kBytes>
 void AreaColumns(const ResampleJob& job, const kernels::optimized::Range& rows, int32_t x_begin, int32_t x_count) {
+  constexpr int kValues = kLuma ? 1 : kBytes;
   const Frame& frame = *job.frame;
   const OutputQuantizer<kChannels> quantize(*job.transform);
   BoxTap columns[kAreaColumnChunk];
-  uint32_t row_sums[kAreaColumnChunk * kChannels];
+  uint32_t column_sums[kAreaSpanPixels * kValues];
   uint64_t sums[kAreaColumnChunk * kChannels];
   for (int32_t i = 0; i < x_count; ++i) {
     columns[i] = ComputeBoxTap(x_begin + i, job.crop_x, frame.width, job.resized_width, job.columns);
   }
-  const int32_t values = x_count * kChannels;
-  int32_t summed_row = -1;  // the source row whose sums row_sums holds
+  int value_of[kChannels];  // where channel c sits among a pixel's kValues
+  for (int c = 0; c < kChannels; ++c) value_of[c] = kLuma ? 0 : job.source.index[c];
+  const int32_t span_end = columns[x_count - 1].last + 1;
+  const uint32_t middle = job.columns.middle;
   for (int32_t y = int32_t(rows.begin); y < int32_t(rows.end); ++y) {
     const BoxTap ty = ComputeBoxTap(y, job.crop_y, frame.height, job.resized_height, job.rows);
-    for (int32_t i = 0; i < values; ++i) sums[i] = 0;
-    for (int32_t r = ty.first; r <= ty.last; ++r) {
-      if (r != summed_row) {
-        SumRow<kLuma, kChannels, kBytes>(frame.pixels + size_t(r) * size_t(frame.stride_bytes), columns, x_count,
-                                         job.columns.middle, job.source, row_sums);
-        summed_row = r;
+    for (int32_t i = 0; i < x_count * kChannels; ++i) sums[i] = 0;
+    int32_t x_first = 0;  // the first column not finished by the pieces before
+    for (int32_t begin = columns[0].first; begin < span_end; begin += kAreaSpanPixels) {
+      const int32_t end = span_end - begin < kAreaSpanPixels ? span_end : begin + kAreaSpanPixels;
+      SumColumns<kLuma, kBytes>(frame, ty, job.rows.middle, begin, end, job.source, column_sums);
+      for (int32_t x = x_first; x < x_count && columns[x].first < end; ++x) {
+        const BoxTap& tap = columns[x];
+        uint32_t between[kChannels] = {};  // at most 255 * Ty * kAreaSpanPixels < 2^30
+        const int32_t lo = tap.first + 1 > begin ? tap.first + 1 : begin;
+        const int32_t hi = tap.last < end ? tap.last : end;
+        for (int32_t i = lo; i < hi; ++i) {
+          for (int c = 0; c < kChannels; ++c) between[c] += column_sums[(i - begin) * kValues + value_of[c]];
+        }
+        uint64_t* v = sums + x * kChannels;
+        for (int c = 0; c < kChannels; ++c) {
+          v[c] += uint64_t{between[c]} * middle;
+          if (tap.first >= begin)
+            v[c] += uint64_t{column_sums[(tap.first - begin) * kValues + value_of[c]]} * tap.weight_first;
+          if (tap.last < end)
+            v[c] += uint64_t{column_sums[(tap.last - begin) * kValues + value_of[c]]} * tap.weight_last;
+        }
       }
-      const uint64_t weight = r == ty.first ? ty.weight_first : (r == ty.last ? ty.weight_last : job.rows.middle);
-      for (int32_t i = 0; i < values; ++i) sums[i] += row_sums[i] * weight;
+      while (x_first < x_count && columns[x_first].last < end) ++x_first;
     }
     int8_t* dst = job.out + (int64_t{y} * job.transform->width + x_begin) * kChannels;
-    for (int32_t i = 0; i < values; i += kChannels) {
+    for (int32_t i = 0; i < x_count * kChannels; i += kChannels) {
       for (int c = 0; c < kChannels; ++c) {
         const int64_t p = int64_t((sums[i + c] * job.normalizer + (uint64_t{1} << 31)) >> 32);  // Q22
         dst[i + c] = quantize(p, c);

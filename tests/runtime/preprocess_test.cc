@@ -389,6 +389,10 @@ TEST(PreprocessArea, EqualsTheReferenceFormulaOnAnyThreadCount) {
       {640, 480, 96, 96, PixelFormat::kRgb888, ChannelOrder::kRgb, false, 0},      // 7-Scenes, whole view
       {640, 480, 96, 96, PixelFormat::kBgr888, ChannelOrder::kGray, true, 110},    // crop, gray network
       {1920, 1080, 224, 224, PixelFormat::kGray8, ChannelOrder::kBgr, true, 256},  // crop, gray frame
+      // Footprints wider than the 128-pixel column buffer (factors 600, 1250, 725).
+      {3001, 41, 5, 3, PixelFormat::kRgb888, ChannelOrder::kRgb, false, 0},
+      {2500, 700, 2, 3, PixelFormat::kGray8, ChannelOrder::kGray, false, 0},
+      {2900, 300, 4, 4, PixelFormat::kBgr888, ChannelOrder::kGray, false, 0},
   };
   // Random sizes, strides and reduction factors from 1 to 20 on each axis, integer ones included.
   for (int trial = 0; trial < 72; ++trial) {
