@@ -11,6 +11,7 @@
 #include "firmware-sim/simulator.h"
 #include "kestrel/memory_planner.h"
 #include "kestrel/model.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "kestrel/session.h"
 
 namespace kestrel::fwsim {

@@ -2,6 +2,8 @@
 
 #include <cstring>
 
+#include "kestrel/schema/kestrel_model_generated.h"
+
 namespace kestrel::fwsim {
 namespace {
 

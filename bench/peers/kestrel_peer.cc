@@ -4,6 +4,7 @@
 
 #include "trainer/export/onnx_export.h"
 
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "tools/bench/timing.h"
 
 namespace kestrel::peers {

@@ -29,6 +29,7 @@
 #include "bench/peers/ort_peer.h"
 #include "bench/peers/torch_peer.h"
 #include "kestrel/model_stats.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "tools/bench/bench_frames.h"
 #include "tools/bench/kernel_choice.h"
 #include "tools/bench/timing.h"

@@ -4,6 +4,7 @@
 
 #include <stdexcept>
 
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "tools/bench/timing.h"
 #include "trainer/export/onnx_export.h"
 

@@ -1,4 +1,5 @@
 #include "kestrel/memory_planner.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 
 #include <cinttypes>
 #include <cstdint>

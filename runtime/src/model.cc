@@ -1,6 +1,7 @@
 #include "kestrel/model.h"
 
 #include "kestrel/crc32.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "model_verifier.h"
 
 namespace kestrel {
@@ -73,6 +74,14 @@ int64_t ElementCount(const fb::Tensor& tensor) {
 size_t TensorBytes(const fb::Tensor& tensor) {
   return static_cast<size_t>(ElementCount(tensor)) * ElementBytes(tensor.type());
 }
+
+int32_t Model::tensor_count() const { return static_cast<int32_t>(model_->tensors()->size()); }
+
+const fb::Tensor& Model::tensor(int32_t index) const { return *model_->tensors()->Get(static_cast<uint32_t>(index)); }
+
+int32_t Model::input_tensor() const { return model_->input_tensor(); }
+int32_t Model::feature_tensor() const { return model_->feature_tensor(); }
+int32_t Model::output_tensor() const { return model_->output_tensor(); }
 
 Status Model::Load(const uint8_t* data, size_t size, const LoadOptions& options) {
   data_ = nullptr;

@@ -1,4 +1,5 @@
 #include "kestrel/model_stats.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 
 namespace kestrel {
 

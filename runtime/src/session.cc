@@ -4,6 +4,7 @@
 #include <cstring>
 
 #include "kestrel/kernels/reference.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 
 namespace kestrel {
 namespace {

@@ -13,6 +13,7 @@
 #include "fw_sim_test_support.h"
 #include "kestrel/memory_planner.h"
 #include "kestrel/model.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "kestrel/session.h"
 #include "trainer/export/model_file.h"
 

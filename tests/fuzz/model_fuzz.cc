@@ -23,6 +23,7 @@
 #include "kestrel/memory_planner.h"
 #include "kestrel/model.h"
 #include "kestrel/model_stats.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "kestrel/session.h"
 #include "tests/fuzz/fuzz_check.h"
 

@@ -17,6 +17,7 @@
 
 #include "kestrel/kernels/select.h"
 #include "kestrel/model.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "tools/thread_pool/thread_pool.h"
 #include "trainer/export/golden.h"
 #include "trainer/export/model_file.h"

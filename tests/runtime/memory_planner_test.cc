@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "kestrel/session.h"
 #include "model_test_support.h"
 

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "kestrel/model.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "model_test_support.h"
 
 namespace kestrel {

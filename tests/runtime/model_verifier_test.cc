@@ -13,6 +13,7 @@
 
 #include "kestrel/crc32.h"
 #include "kestrel/model.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "kestrel/session.h"
 #include "model_test_support.h"
 

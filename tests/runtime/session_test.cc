@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "kestrel/kernels/reference.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "model_test_support.h"
 
 namespace kestrel {

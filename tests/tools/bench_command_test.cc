@@ -11,6 +11,7 @@
 #include "kestrel/kernels/select.h"
 #include "kestrel/model.h"
 #include "kestrel/model_stats.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "tests/support/command.h"
 #include "tools/bench/kernel_choice.h"
 #include "tools/bench/timing.h"

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "kestrel/model.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "kestrel/session.h"
 #include "trainer/data/bgr_frame.h"
 #include "trainer/export/model_file.h"

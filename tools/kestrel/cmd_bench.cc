@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "kestrel/model_stats.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "tools/bench/bench_frames.h"
 #include "tools/bench/bench_session.h"
 #include "tools/bench/kernel_choice.h"

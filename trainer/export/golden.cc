@@ -8,6 +8,7 @@
 
 #include "kestrel/model.h"
 #include "kestrel/schema/kestrel_golden_generated.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "trainer/export/recording_session.h"
 
 namespace kestrel::exporter {

@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "kestrel/output_shapes.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "trainer/export/model_file.h"
 
 namespace kestrel::exporter {

@@ -13,10 +13,21 @@
 #include <cstdint>
 
 #include "kestrel/preprocess.h"
-#include "kestrel/schema/kestrel_model_generated.h"
 #include "kestrel/status.h"
 
 namespace kestrel {
+
+// The tables of schema/kestrel_model.fbs, declared only: this header (like every installed one)
+// does not include flatc's generated header, which pins one FlatBuffers version, so a host with
+// another FlatBuffers (or none) can include it. Code that reads the tables (the runtime's sources,
+// the trainer, the tools) includes "kestrel/schema/kestrel_model_generated.h" itself.
+namespace fb {
+struct Model;
+struct Tensor;
+struct Operator;
+enum class ElementType : int8_t;
+enum class OperatorOptions : uint8_t;
+}  // namespace fb
 
 // The three operator lists of a model, in the order a frame runs them.
 enum class Stage : uint8_t { kBackbone = 0, kRecurrent = 1, kReadout = 2 };
@@ -64,17 +75,17 @@ class Model {
   // The verified FlatBuffer. Everything below is a shorthand over it.
   const fb::Model& fb() const { return *model_; }
 
-  int32_t tensor_count() const { return static_cast<int32_t>(model_->tensors()->size()); }
-  const fb::Tensor& tensor(int32_t index) const { return *model_->tensors()->Get(static_cast<uint32_t>(index)); }
+  int32_t tensor_count() const;
+  const fb::Tensor& tensor(int32_t index) const;
   // Constant data of a tensor that has a buffer, nullptr for an activation or state tensor.
   const uint8_t* constant_data(int32_t index) const;
 
   int32_t operator_count(Stage stage) const;
   const fb::Operator& op(Stage stage, int32_t index) const;
 
-  int32_t input_tensor() const { return model_->input_tensor(); }
-  int32_t feature_tensor() const { return model_->feature_tensor(); }
-  int32_t output_tensor() const { return model_->output_tensor(); }
+  int32_t input_tensor() const;
+  int32_t feature_tensor() const;
+  int32_t output_tensor() const;
   bool has_recurrent_head() const { return operator_count(Stage::kRecurrent) > 0; }
 
   // The CRC-32 of every buffer's data in buffer order (what weights_crc32 must hold).
