@@ -1,22 +1,7 @@
-# Finds the Debian packages Kestrel builds on. Header-only pieces the runtime needs are exposed
-# as INTERFACE targets with just their include directory, so cross builds do not pull the host's
-# /usr/include into the search path.
+# Finds the Debian packages Kestrel builds on: the runtime's (KestrelRuntimeDependencies), then
+# the trainer's and the tests'.
 
-find_program(FLATC_EXECUTABLE flatc REQUIRED NO_CMAKE_FIND_ROOT_PATH)
-find_path(FLATBUFFERS_INCLUDE_DIR flatbuffers/flatbuffers.h REQUIRED NO_CMAKE_FIND_ROOT_PATH
-          PATHS /usr/include)
-find_path(GEMMLOWP_INCLUDE_DIR fixedpoint/fixedpoint.h REQUIRED NO_CMAKE_FIND_ROOT_PATH
-          PATHS /usr/include/gemmlowp)
-
-# Stage the header-only dependencies in the build tree: a cross compiler then sees exactly
-# these headers and never the host's /usr/include.
-set(KESTREL_STAGED_INCLUDE "${CMAKE_BINARY_DIR}/staged-include")
-file(MAKE_DIRECTORY "${KESTREL_STAGED_INCLUDE}")
-file(CREATE_LINK "${FLATBUFFERS_INCLUDE_DIR}/flatbuffers" "${KESTREL_STAGED_INCLUDE}/flatbuffers" SYMBOLIC)
-file(CREATE_LINK "${GEMMLOWP_INCLUDE_DIR}" "${KESTREL_STAGED_INCLUDE}/gemmlowp" SYMBOLIC)
-
-add_library(kestrel_header_deps INTERFACE)
-target_include_directories(kestrel_header_deps SYSTEM INTERFACE "${KESTREL_STAGED_INCLUDE}")
+include(KestrelRuntimeDependencies)
 
 if(NOT KESTREL_RUNTIME_ONLY)
   find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -37,7 +22,7 @@ if(KESTREL_BUILD_TESTS)
     # ships, with the cross compiler (it provides GTest::gtest and GTest::gtest_main).
     set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
     set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
-    add_subdirectory(/usr/src/googletest "${CMAKE_BINARY_DIR}/googletest" EXCLUDE_FROM_ALL)
+    add_subdirectory(/usr/src/googletest "${PROJECT_BINARY_DIR}/googletest" EXCLUDE_FROM_ALL)
   else()
     find_package(GTest REQUIRED)
   endif()

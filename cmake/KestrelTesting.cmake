@@ -6,7 +6,7 @@ function(kestrel_add_gtest name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main kestrel_warnings)
   target_include_directories(${name} PRIVATE "${PROJECT_SOURCE_DIR}")  # tests/support/*.h
-  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/tests")
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/tests")
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
@@ -23,7 +23,7 @@ function(kestrel_add_gtest name)
   file(WRITE "${environment_file}"
     "if(${name}_TESTS)\n"
     "  set_tests_properties(\${${name}_TESTS} PROPERTIES ENVIRONMENT\n"
-    "    \"KESTREL_SHARED_DATA=${KESTREL_SHARED_DATA};KESTREL_SOURCE_DIR=${CMAKE_SOURCE_DIR};KESTREL_BIN_DIR=${CMAKE_BINARY_DIR}/bin\")\n"
+    "    \"KESTREL_SHARED_DATA=${KESTREL_SHARED_DATA};KESTREL_SOURCE_DIR=${PROJECT_SOURCE_DIR};KESTREL_BIN_DIR=${PROJECT_BINARY_DIR}/bin\")\n"
     "endif()\n")
   set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${environment_file}")
 endfunction()

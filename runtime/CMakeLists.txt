@@ -1,3 +1,20 @@
+# runtime/ configured on its own (cmake -S runtime) is a project of its own with schema/: it needs
+# a C++17 compiler, flatc (the schema is compiled here), FlatBuffers' and gemmlowp's headers, and
+# nothing of the trainer, the tools or the tests.
+if(NOT TARGET kestrel_header_deps)
+  cmake_minimum_required(VERSION 3.25)
+  include("${CMAKE_CURRENT_LIST_DIR}/../cmake/KestrelVersion.cmake")
+  project(kestrel_runtime VERSION ${KESTREL_VERSION} DESCRIPTION "Kestrel's onboard fixed-point pose runtime"
+          LANGUAGES C CXX)
+  if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+    set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+  endif()
+  list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_LIST_DIR}/../cmake")
+  include(KestrelCompileOptions)
+  include(KestrelRuntimeDependencies)
+  add_subdirectory("${CMAKE_CURRENT_LIST_DIR}/../schema" schema)
+endif()
+
 # kestrel_runtime: the onboard library. C++17, integer kernels, no heap, no exceptions, no RTTI,
 # no iostream. It depends on the generated schema header, flatbuffers' headers and gemmlowp's
 # fixedpoint.h only (DESIGN.md); tests/runtime/nm_check.cmake proves the no-heap rule on the archive.
@@ -19,10 +36,15 @@ add_library(kestrel_runtime STATIC
   src/session.cc
   src/status.cc
 )
-target_include_directories(kestrel_runtime PUBLIC include PRIVATE src)
+add_library(Kestrel::runtime ALIAS kestrel_runtime)
+target_compile_features(kestrel_runtime PUBLIC cxx_std_17)
+target_include_directories(kestrel_runtime PUBLIC "$<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>" PRIVATE src)
+# The generated schema header and FlatBuffers' headers are for this tree only (the runtime's
+# sources, and the trainer, tools and tests that read the tables); the installed package has
+# neither.
 target_link_libraries(kestrel_runtime
-  PUBLIC kestrel_schema kestrel_header_deps
-  PRIVATE kestrel_warnings kestrel_embedded_flags)
+  PUBLIC $<BUILD_INTERFACE:kestrel_schema>
+  PRIVATE $<BUILD_INTERFACE:kestrel_warnings> $<BUILD_INTERFACE:kestrel_embedded_flags>)
 
 # Packed weights and the optimised kernel tables (runtime/src/kernels/optimized/): the algorithm
 # is written once (conv_driver.h, pool_driver.h) and each ISA file is compiled with that ISA's

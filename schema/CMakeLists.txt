@@ -1,5 +1,6 @@
 # flatc generates the C++ header for the model format at build time. The object API (--gen-object-api)
 # is for host-side writers; the runtime only uses the zero-copy accessors and the Verifier.
+find_program(FLATC_EXECUTABLE flatc REQUIRED NO_CMAKE_FIND_ROOT_PATH)
 set(KESTREL_SCHEMA_OUT "${CMAKE_CURRENT_BINARY_DIR}/include/kestrel/schema")
 set(KESTREL_SCHEMAS kestrel_model kestrel_golden)
 

@@ -14,7 +14,7 @@ foreach(target IN LISTS kestrel_fuzz_targets)
   endif()
   if(KESTREL_BUILD_TESTS)
     add_executable(fuzz_replay_${target} ${target}_fuzz.cc fuzz_replay_main.cc)
-    set_target_properties(fuzz_replay_${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/tests")
+    set_target_properties(fuzz_replay_${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/tests")
     list(APPEND executables fuzz_replay_${target})
     add_test(NAME fuzz_replay_${target}
              COMMAND fuzz_replay_${target} "${CMAKE_CURRENT_SOURCE_DIR}/corpus/${target}")
