@@ -71,3 +71,46 @@ elseif(CMAKE_SYSTEM_PROCESSOR MATCHES "^(aarch64|arm64)$")
   list(APPEND kestrel_isa_definitions KESTREL_HAVE_NEON KESTREL_HAVE_NEON_DOT)
 endif()
 set_source_files_properties(src/kernels/optimized/select.cc PROPERTIES COMPILE_DEFINITIONS "${kestrel_isa_definitions}")
+
+# The package: cmake --install puts the archive, the public headers, the CMake package
+# (find_package(KestrelRuntime): Kestrel::runtime) and kestrel-runtime.pc under the prefix.
+# Public are the headers a program needs for the C and the C++ API; none includes a generated,
+# FlatBuffers or gemmlowp header (packed_weights.h, kernels/packed_layout.h and
+# kernels/requantize.h stay in the tree, for the runtime's sources, the trainer and the tests).
+target_sources(kestrel_runtime PUBLIC FILE_SET HEADERS BASE_DIRS include FILES
+  include/kestrel/crc32.h
+  include/kestrel/interpreter.h
+  include/kestrel/kernels/kernel_types.h
+  include/kestrel/kernels/reference.h
+  include/kestrel/kernels/select.h
+  include/kestrel/memory_planner.h
+  include/kestrel/model.h
+  include/kestrel/model_stats.h
+  include/kestrel/output_shapes.h
+  include/kestrel/preprocess.h
+  include/kestrel/session.h
+  include/kestrel/status.h
+  include/kestrel/worker_pool.h
+)
+set_target_properties(kestrel_runtime PROPERTIES EXPORT_NAME runtime)
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+set(kestrel_cmake_dir "${CMAKE_INSTALL_LIBDIR}/cmake/KestrelRuntime")
+install(TARGETS kestrel_runtime EXPORT KestrelRuntimeTargets
+  ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}"
+  FILE_SET HEADERS DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}"
+  INCLUDES DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}")
+install(EXPORT KestrelRuntimeTargets NAMESPACE Kestrel:: DESTINATION "${kestrel_cmake_dir}")
+configure_package_config_file(KestrelRuntimeConfig.cmake.in "${CMAKE_CURRENT_BINARY_DIR}/KestrelRuntimeConfig.cmake"
+  INSTALL_DESTINATION "${kestrel_cmake_dir}")
+# 0.x: a minor version may change the API, so only the same minor version is compatible.
+write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/KestrelRuntimeConfigVersion.cmake"
+  VERSION "${KESTREL_VERSION}" COMPATIBILITY SameMinorVersion)
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/KestrelRuntimeConfig.cmake"
+              "${CMAKE_CURRENT_BINARY_DIR}/KestrelRuntimeConfigVersion.cmake"
+  DESTINATION "${kestrel_cmake_dir}")
+# pkg-config finds the prefix from the .pc file's own place, so `cmake --install --prefix P` works
+# whatever prefix was configured.
+file(RELATIVE_PATH kestrel_pc_prefix "/prefix/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/prefix")
+configure_file(kestrel-runtime.pc.in "${CMAKE_CURRENT_BINARY_DIR}/kestrel-runtime.pc" @ONLY)
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/kestrel-runtime.pc" DESTINATION "${CMAKE_INSTALL_LIBDIR}/pkgconfig")
