@@ -19,6 +19,7 @@ endif()
 # no iostream. It depends on the generated schema header, flatbuffers' headers and gemmlowp's
 # fixedpoint.h only (DESIGN.md); tests/runtime/nm_check.cmake proves the no-heap rule on the archive.
 add_library(kestrel_runtime STATIC
+  src/c_api.cc
   src/crc32.cc
   src/interpreter.cc
   src/kernels/reference/conv2d.cc
@@ -83,6 +84,7 @@ target_sources(kestrel_runtime PUBLIC FILE_SET HEADERS BASE_DIRS include FILES
   include/kestrel/kernels/kernel_types.h
   include/kestrel/kernels/reference.h
   include/kestrel/kernels/select.h
+  include/kestrel/kestrel.h
   include/kestrel/memory_planner.h
   include/kestrel/model.h
   include/kestrel/model_stats.h

@@ -38,3 +38,8 @@ add_test(NAME runtime_isa_objects_define_only_their_table
   COMMAND "${CMAKE_COMMAND}" -DNM=${CMAKE_NM} "-DOBJECTS=$<TARGET_OBJECTS:kestrel_runtime>"
           -P "${CMAKE_CURRENT_SOURCE_DIR}/isa_objects_check.cmake")
 set_tests_properties(runtime_isa_objects_define_only_their_table PROPERTIES LABELS runtime)
+# The C API (kestrel/kestrel.h): its own binary, as it counts heap allocations.
+kestrel_add_gtest(runtime_c_api_test
+  SOURCES c_api_test.cc
+  LIBS kestrel_runtime kestrel_test_model kestrel_heap_counter
+  LABELS runtime)
