@@ -43,3 +43,8 @@ kestrel_add_gtest(runtime_c_api_test
   SOURCES c_api_test.cc
   LIBS kestrel_runtime kestrel_test_model kestrel_heap_counter
   LABELS runtime)
+find_package(Threads REQUIRED)
+kestrel_add_gtest(runtime_session_threads_test
+  SOURCES session_threads_test.cc
+  LIBS kestrel_runtime kestrel_test_model Threads::Threads
+  LABELS runtime)
