@@ -5,6 +5,8 @@
 #   build-aarch64/      the runtime, its tests and firmware-sim cross-built for AArch64 and run under
 #                       qemu-aarch64 (the golden fixture replays there bit for bit on every NEON table)
 #   build-cortex-m7/    the runtime library for bare-metal Cortex-M7 (arm-none-eabi-gcc); its code size
+#   (a temporary dir)   the runtime installed into a fresh prefix and examples/onboard built against it
+#                       with find_package, run natively and under qemu-aarch64 (tools/onboard-examples.sh)
 # Each stage's wall time is printed at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -46,6 +48,10 @@ cmake --build --preset aarch64
 done_step
 step "tests under qemu-aarch64 (build-aarch64/)"
 ctest --preset aarch64
+done_step
+
+step "onboard examples: cmake --install into a fresh prefix, find_package, C and C++, x86-64 and AArch64 (qemu)"
+tools/onboard-examples.sh --aarch64
 done_step
 
 step "Cortex-M7 runtime library (build-cortex-m7/)"
