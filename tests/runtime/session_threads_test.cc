@@ -1,7 +1,7 @@
 // The thread-safety contract (docs/integrating.md): a loaded Model is immutable and may serve
 // several Sessions at the same time, each Session used by one thread at a time. Two sessions on
-// one model, run at once on two threads (on every kernel table this CPU has), give exactly the
-// poses each gives alone on one thread.
+// one model, made and run at once on two threads (on every kernel table this CPU has), give
+// exactly the poses each gives alone on one thread.
 #include <gtest/gtest.h>
 
 #include <array>
@@ -52,11 +52,16 @@ TEST(SessionThreads, TwoSessionsOnOneModelEqualOneThread) {
     const std::vector<RawPose> expected_a = PushAll(alone_a.session, frames_a);
     const std::vector<RawPose> expected_b = PushAll(alone_b.session, frames_b);
 
-    testing::TestSession a(loaded.model, options_a);
-    testing::TestSession b(loaded.model, options_b);
+    // Each thread makes its own session (Measure, Init) and runs it.
     std::vector<RawPose> got_a, got_b;
-    std::thread thread_a([&] { got_a = PushAll(a.session, frames_a); });
-    std::thread thread_b([&] { got_b = PushAll(b.session, frames_b); });
+    std::thread thread_a([&] {
+      testing::TestSession a(loaded.model, options_a);
+      got_a = PushAll(a.session, frames_a);
+    });
+    std::thread thread_b([&] {
+      testing::TestSession b(loaded.model, options_b);
+      got_b = PushAll(b.session, frames_b);
+    });
     thread_a.join();
     thread_b.join();
     EXPECT_EQ(got_a, expected_a);
