@@ -26,7 +26,13 @@ static_assert(KESTREL_ALIGNMENT == kestrel::MemoryPlan::kAlignment &&
               "alignments differ");
 static_assert(alignof(kestrel_model) <= KESTREL_ALIGNMENT && alignof(kestrel_session) <= KESTREL_ALIGNMENT,
               "an object needs more than KESTREL_ALIGNMENT");
-static_assert(int{KESTREL_KERNELS_NEON_DOT} == int(kestrel::kernels::KernelChoice::kNeonDot),
+constexpr bool SameValue(kestrel_kernels c, kestrel::kernels::KernelChoice cpp) { return int(c) == int(cpp); }
+static_assert(SameValue(KESTREL_KERNELS_AUTO, kestrel::kernels::KernelChoice::kAuto) &&
+                  SameValue(KESTREL_KERNELS_REFERENCE, kestrel::kernels::KernelChoice::kReference) &&
+                  SameValue(KESTREL_KERNELS_AVX2, kestrel::kernels::KernelChoice::kAvx2) &&
+                  SameValue(KESTREL_KERNELS_AVX512_VNNI, kestrel::kernels::KernelChoice::kAvx512Vnni) &&
+                  SameValue(KESTREL_KERNELS_NEON, kestrel::kernels::KernelChoice::kNeon) &&
+                  SameValue(KESTREL_KERNELS_NEON_DOT, kestrel::kernels::KernelChoice::kNeonDot),
               "kestrel_kernels and KernelChoice differ");
 
 // The session object's bytes, rounded up so that the arena after it is aligned.

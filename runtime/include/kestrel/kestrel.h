@@ -14,7 +14,8 @@
  *   kestrel_session_push(session, &frame, &pose, &status);   // per frame
  *
  * Each function that can fail returns a kestrel_status_code and, when `status` is not NULL,
- * writes the code and a message that says what was wrong and where into it.
+ * writes the code and a message that says what was wrong and where into it. The functions that
+ * return no status take a handle that a successful load or init made (they do not check it).
  *
  * Threads (docs/integrating.md): a loaded model is immutable; several sessions on one model may
  * run at the same time on different threads. One session is used by one thread at a time.
