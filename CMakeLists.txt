@@ -15,6 +15,7 @@ else()
 endif()
 option(KESTREL_RUNTIME_ONLY "Build only the runtime, its tests and firmware-sim" ${kestrel_default_runtime_only})
 option(KESTREL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(KESTREL_TSAN "Build with ThreadSanitizer (the tsan preset: the runtime's thread-safety test)" OFF)
 option(KESTREL_FUZZ "Build the libFuzzer targets (clang; the fuzz preset, tools/fuzz.sh)" OFF)
 option(KESTREL_BUILD_TESTS "Build the GoogleTest suites" ${PROJECT_IS_TOP_LEVEL})
 set(KESTREL_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH

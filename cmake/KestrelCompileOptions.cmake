@@ -21,6 +21,14 @@ if(KESTREL_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+if(KESTREL_TSAN)
+  if(KESTREL_SANITIZE)
+    message(FATAL_ERROR "ThreadSanitizer (KESTREL_TSAN) and AddressSanitizer (KESTREL_SANITIZE) do not combine")
+  endif()
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+endif()
+
 # libFuzzer's coverage instrumentation for everything; the fuzz targets link libFuzzer itself
 # (tests/fuzz/CMakeLists.txt).
 if(KESTREL_FUZZ)

@@ -2,6 +2,7 @@
 # The README's test command: installs what is missing, builds everything and runs every test:
 #   build/              the whole project, optimised, with all GoogleTest suites (ctest)
 #   build-asan/         the runtime and its tests again under AddressSanitizer + UndefinedBehaviorSanitizer
+#   build-tsan/         two sessions on one model in two threads under ThreadSanitizer
 #   build-aarch64/      the runtime, its tests and firmware-sim cross-built for AArch64 and run under
 #                       qemu-aarch64 (the golden fixture replays there bit for bit on every NEON table)
 #   build-cortex-m7/    the runtime library for bare-metal Cortex-M7 (arm-none-eabi-gcc); its code size
@@ -40,6 +41,12 @@ cmake --build --preset asan
 done_step
 step "tests under ASan + UBSan (build-asan/)"
 ctest --preset asan
+done_step
+
+step "the thread-safety test under ThreadSanitizer (build-tsan/)"
+cmake --preset tsan
+cmake --build --preset tsan
+ctest --preset tsan
 done_step
 
 step "AArch64 cross build (build-aarch64/)"
