@@ -84,30 +84,29 @@ kestrel::Status CheckMemory(const char* what, const void* memory, size_t size, s
   return kestrel::Status::Ok();
 }
 
-// A value outside the C enums becomes one outside the C++ enums, which Session::Init and
-// Preprocess reject with a message.
+// A value outside the C enums becomes one outside the C++ enums, which Session::Init,
+// SelectKernels and Preprocess reject with a message.
 constexpr uint8_t kUnknownEnumValue = 0xFF;
 
-kestrel::HeadMode HeadModeOf(kestrel_head_mode mode) {
-  switch (mode) {
-    case KESTREL_HEAD_SLIDING_WINDOW:
-      return kestrel::HeadMode::kSlidingWindow;
-    case KESTREL_HEAD_CARRIED_STATE:
-      return kestrel::HeadMode::kCarriedState;
-  }
+kestrel::HeadMode HeadModeOf(int32_t mode) {
+  if (mode == KESTREL_HEAD_SLIDING_WINDOW) return kestrel::HeadMode::kSlidingWindow;
+  if (mode == KESTREL_HEAD_CARRIED_STATE) return kestrel::HeadMode::kCarriedState;
   return static_cast<kestrel::HeadMode>(kUnknownEnumValue);
 }
 
-kestrel::PixelFormat PixelFormatOf(kestrel_pixel_format format) {
-  switch (format) {
-    case KESTREL_PIXEL_RGB888:
-      return kestrel::PixelFormat::kRgb888;
-    case KESTREL_PIXEL_BGR888:
-      return kestrel::PixelFormat::kBgr888;
-    case KESTREL_PIXEL_GRAY8:
-      return kestrel::PixelFormat::kGray8;
-  }
+kestrel::PixelFormat PixelFormatOf(int32_t format) {
+  if (format == KESTREL_PIXEL_RGB888) return kestrel::PixelFormat::kRgb888;
+  if (format == KESTREL_PIXEL_BGR888) return kestrel::PixelFormat::kBgr888;
+  if (format == KESTREL_PIXEL_GRAY8) return kestrel::PixelFormat::kGray8;
   return static_cast<kestrel::PixelFormat>(kUnknownEnumValue);
+}
+
+// kestrel_kernels has KernelChoice's values (static_assert above).
+kestrel::kernels::KernelChoice KernelChoiceOf(int32_t kernels) {
+  if (kernels < KESTREL_KERNELS_AUTO || kernels > KESTREL_KERNELS_NEON_DOT) {
+    return static_cast<kestrel::kernels::KernelChoice>(kUnknownEnumValue);
+  }
+  return static_cast<kestrel::kernels::KernelChoice>(kernels);
 }
 
 kestrel::SessionOptions SessionOptionsOf(const kestrel_session_options* options) {
@@ -115,8 +114,7 @@ kestrel::SessionOptions SessionOptionsOf(const kestrel_session_options* options)
   kestrel::SessionOptions result;
   result.head_mode = HeadModeOf(c.head_mode);
   result.window_length = c.window_length;
-  // kestrel_kernels has KernelChoice's values (static_assert above); SelectKernels rejects others.
-  result.kernels = static_cast<kestrel::kernels::KernelChoice>(c.kernels);
+  result.kernels = KernelChoiceOf(c.kernels);
   return result;
 }
 

@@ -180,12 +180,12 @@ TEST(CApi, SessionErrorsHaveCodesAndMessages) {
   EXPECT_EQ(kestrel_session_init(c_model.model, nullptr, nullptr, need, &session, &status), KESTREL_INVALID_ARGUMENT);
 
   kestrel_session_options options = kestrel_session_default_options();
-  options.head_mode = static_cast<kestrel_head_mode>(7);
+  options.head_mode = 7;
   EXPECT_EQ(kestrel_session_init(c_model.model, &options, buffer.data(), need, &session, &status),
             KESTREL_INVALID_ARGUMENT);
   EXPECT_NE(std::strstr(status.message, "head mode"), nullptr) << status.message;
   options = kestrel_session_default_options();
-  options.kernels = static_cast<kestrel_kernels>(99);
+  options.kernels = 99;
   EXPECT_NE(kestrel_session_init(c_model.model, &options, buffer.data(), need, &session, &status), KESTREL_OK);
   EXPECT_STRNE(status.message, "");
 
@@ -195,7 +195,7 @@ TEST(CApi, SessionErrorsHaveCodesAndMessages) {
   kestrel_pose pose;
   EXPECT_EQ(kestrel_session_push(session, &frame, &pose, &status), KESTREL_INVALID_ARGUMENT);  // 30 < 48 bytes
   EXPECT_STRNE(status.message, "");
-  frame.format = static_cast<kestrel_pixel_format>(9);
+  frame.format = 9;
   frame.size_bytes = 48;
   pixels.resize(48);
   frame.pixels = pixels.data();
@@ -212,7 +212,7 @@ TEST(CApi, StatusCodeNames) {
   EXPECT_STREQ(kestrel_status_code_name(KESTREL_UNSUPPORTED), "unsupported");
   EXPECT_STREQ(kestrel_status_code_name(KESTREL_BUFFER_TOO_SMALL), "buffer too small");
   EXPECT_STREQ(kestrel_status_code_name(KESTREL_INTERNAL), "internal");
-  EXPECT_STREQ(kestrel_status_code_name(static_cast<kestrel_status_code>(42)), "unknown");
+  EXPECT_STREQ(kestrel_status_code_name(static_cast<kestrel_status_code>(7)), "unknown");  // in the enum's range
 }
 
 TEST(CApi, NoHeap) {

@@ -93,10 +93,13 @@ typedef enum kestrel_kernels {
   KESTREL_KERNELS_NEON_DOT = 5
 } kestrel_kernels;
 
+/* The enum-valued fields are int32_t, so that any value a caller stores is defined behaviour in
+ * the C++ layer too; one outside its enum fails with KESTREL_INVALID_ARGUMENT or
+ * KESTREL_UNSUPPORTED and a message. */
 typedef struct kestrel_session_options {
-  kestrel_head_mode head_mode;
+  int32_t head_mode;     /* a kestrel_head_mode */
   int32_t window_length; /* sliding window: frames; 0 = the model's sequence length */
-  kestrel_kernels kernels;
+  int32_t kernels;       /* a kestrel_kernels */
 } kestrel_session_options;
 
 /* The defaults: sliding window of the model's sequence length, KESTREL_KERNELS_AUTO. */
@@ -132,7 +135,7 @@ typedef struct kestrel_frame {
   int32_t width;
   int32_t height;
   int32_t stride_bytes;
-  kestrel_pixel_format format;
+  int32_t format; /* a kestrel_pixel_format */
 } kestrel_frame;
 
 typedef struct kestrel_pose {
