@@ -4,7 +4,8 @@
 #     a fresh prefix (nothing of the trainer is built or needed);
 #  2. examples/onboard/cpp and examples/onboard/c built against that prefix with
 #     find_package(KestrelRuntime), and run on a model and a raw RGB image;
-#  3. nm -u of the installed archive: no allocator, no exception symbols;
+#  3. nm -u of the installed archive: no allocator, no exception symbols; no installed header
+#     includes a generated, FlatBuffers or gemmlowp header;
 #  4. the C example built by cc alone with pkg-config (kestrel-runtime.pc);
 #  5. a parent project that add_subdirectory()s the repository (examples/onboard/subproject);
 #  6. with --aarch64: steps 1-3 cross-built for AArch64, the examples run under qemu-aarch64.
@@ -29,6 +30,7 @@ if [ -z "$work" ]; then
   work=$(mktemp -d)
   trap 'rm -rf "$work"' EXIT
 fi
+mkdir -p "$work/native" "$work/aarch64"
 if [ -z "$model" ]; then
   model=$work/model.kestrel
   build/bin/kestrel testmodel --arch tiny --head lstm --input 64 --out "$model"
@@ -45,6 +47,12 @@ install_and_run() {
   cmake --build "$work/$name/runtime" -j1
   cmake --install "$work/$name/runtime" --prefix "$prefix"
   cmake -DNM="${NM:-nm}" -DARCHIVE="$prefix/lib/libkestrel_runtime.a" -P tests/runtime/nm_check.cmake
+  # The installed headers stand alone (this machine has FlatBuffers in /usr/include, so compiling
+  # the examples alone would not show a stray include).
+  if grep -rnE '#include [<"](flatbuffers|gemmlowp|fixedpoint|kestrel/schema)' "$prefix/include"; then
+    echo "an installed header includes a generated, FlatBuffers or gemmlowp header" >&2
+    exit 1
+  fi
   for language in cpp c; do
     cmake -S examples/onboard/$language -B "$work/$name/example-$language" -G Ninja -DCMAKE_BUILD_TYPE=Release \
       -DKestrelRuntime_DIR="$prefix/lib/cmake/KestrelRuntime" "$@" > "$work/$name/example-$language.log"
@@ -56,7 +64,6 @@ install_and_run() {
   done
 }
 
-mkdir -p "$work/native" "$work/aarch64"
 RUN="" install_and_run native
 echo "-- pkg-config: the C example built by the C compiler alone (the archive needs libc and libm only)"
 export PKG_CONFIG_PATH=$work/native/prefix/lib/pkgconfig
