@@ -1,5 +1,11 @@
 # Compile flags shared by every Kestrel target.
 
+# A Kestrel project configured on its own builds Release unless told otherwise; inside a parent
+# project the parent decides.
+if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
   set(CMAKE_C_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
@@ -13,6 +19,14 @@ add_compile_options(-ffp-contract=off)
 if(KESTREL_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+endif()
+
+if(KESTREL_TSAN)
+  if(KESTREL_SANITIZE)
+    message(FATAL_ERROR "ThreadSanitizer (KESTREL_TSAN) and AddressSanitizer (KESTREL_SANITIZE) do not combine")
+  endif()
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
 endif()
 
 # libFuzzer's coverage instrumentation for everything; the fuzz targets link libFuzzer itself

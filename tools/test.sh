@@ -2,9 +2,12 @@
 # The README's test command: installs what is missing, builds everything and runs every test:
 #   build/              the whole project, optimised, with all GoogleTest suites (ctest)
 #   build-asan/         the runtime and its tests again under AddressSanitizer + UndefinedBehaviorSanitizer
+#   build-tsan/         two sessions on one model in two threads under ThreadSanitizer
 #   build-aarch64/      the runtime, its tests and firmware-sim cross-built for AArch64 and run under
 #                       qemu-aarch64 (the golden fixture replays there bit for bit on every NEON table)
 #   build-cortex-m7/    the runtime library for bare-metal Cortex-M7 (arm-none-eabi-gcc); its code size
+#   (a temporary dir)   the runtime installed into a fresh prefix and examples/onboard built against it
+#                       with find_package, run natively and under qemu-aarch64 (tools/onboard-examples.sh)
 # Each stage's wall time is printed at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -40,12 +43,22 @@ step "tests under ASan + UBSan (build-asan/)"
 ctest --preset asan
 done_step
 
+step "the thread-safety test under ThreadSanitizer (build-tsan/)"
+cmake --preset tsan
+cmake --build --preset tsan
+ctest --preset tsan
+done_step
+
 step "AArch64 cross build (build-aarch64/)"
 cmake --preset aarch64
 cmake --build --preset aarch64
 done_step
 step "tests under qemu-aarch64 (build-aarch64/)"
 ctest --preset aarch64
+done_step
+
+step "onboard examples: cmake --install into a fresh prefix, find_package, C and C++, x86-64 and AArch64 (qemu)"
+tools/onboard-examples.sh --aarch64
 done_step
 
 step "Cortex-M7 runtime library (build-cortex-m7/)"
