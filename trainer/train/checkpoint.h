@@ -44,7 +44,6 @@ struct TrainingState {
   double epoch_seconds = 0;
   double epoch_wait_seconds = 0;
   std::vector<eval::FrameError> epoch_errors;
-  double learning_rate = 0;  // of the last step (lr_schedule.h; not stored: each step sets it again)
 };
 
 void SaveCheckpoint(const std::filesystem::path& file, const TrainConfig& config, model::PoseNet& model, PoseLoss& loss,

@@ -281,7 +281,6 @@ bool Session::Step(const data::Batch& batch, double* loss_value, std::vector<eva
   for (torch::optim::OptimizerParamGroup& param_group : optimizer_->param_groups()) {
     static_cast<torch::optim::AdamOptions&>(param_group.options()).lr(learning_rate);
   }
-  state_.learning_rate = learning_rate;
   if (group_ != nullptr) torch::manual_seed(DropoutSeed(config_.seed, state_.global_step, group_->rank()));
   model_->train();
   const model::PoseNetOutput output = model_->forward(images);
@@ -525,7 +524,8 @@ TrainResult Session::Run() {
       row.train_orientation_deg = train.median_orientation_deg;
       row.images_per_second = double(state_.epoch_frames) / state_.epoch_seconds;
       row.data_wait_share = state_.epoch_wait_seconds / state_.epoch_seconds;
-      row.learning_rate = state_.learning_rate;
+      // From the schedule, not from this session's steps: a resumed epoch may have none left.
+      row.learning_rate = LearningRateAt(config_, state_.global_step - 1, steps_per_epoch_);
     }
     // The next epoch starts empty.
     const int64_t global_step = state_.global_step;
