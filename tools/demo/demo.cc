@@ -94,7 +94,6 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   config.epochs = options.epochs;
   config.batch_size = options.batch_windows;
   config.learning_rate = options.learning_rate;
-  config.lr_warmup_steps = options.warmup_steps;
   config.seed = options.seed;
   config.threads = options.threads;
   config.eval_every_epochs = 1;

@@ -38,9 +38,8 @@ struct DemoOptions {
   double augment_rotation_deg = 20;
   // About 7 minutes of training on 2 idle cores (docs/demo.md).
   int epochs = 150;
-  int batch_windows = 4;  // windows per step: 20 frames
-  double learning_rate = 2e-3;
-  int warmup_steps = 50;
+  int batch_windows = 4;                // windows per step: 20 frames
+  double learning_rate = 2e-3;          // the preset's warm-up and cosine apply
   int threads = 0;                      // 0: every core
   std::filesystem::path fw_sim_binary;  // kestrel-fw-sim; empty: beside this executable
 };

@@ -124,18 +124,20 @@ Budget MakeBudget(const std::string& name) {
         "weights unless --pretrained is given, hence the learning rate of 1e-3 instead of the paper's 1e-4 for "
         "fine-tuning.";
   } else if (name == "cpu") {
-    b.input_size = 96;
-    b.width_multiplier = 0.25;
-    b.epochs = 150;
-    b.frames_per_batch = 80;
-    b.learning_rate = 2e-3;
+    // The preset's own values: the budget's fields are what RunConfig writes over it.
+    const nlohmann::json preset = train::PresetSettings("cpu");
     b.preset = "cpu";
+    b.input_size = preset.at("input_width").get<int>();
+    b.width_multiplier = preset.at("width_multiplier").get<double>();
+    b.epochs = preset.at("epochs").get<int>();
+    b.frames_per_batch = 80;  // 4 windows of 20, the preset's batch at L = 20
+    b.learning_rate = preset.at("learning_rate").get<double>();
     b.rationale =
         "The `cpu` preset of kestrel train (docs/training.md): the small budget's network (GoogLeNet width 0.25, 96 x "
         "96, from random weights) trained to convergence: 80 frames per step (4 windows of 20, 16 of 5, ...), a "
         "cosine learning-rate schedule from 2e-3 with 50 warm-up steps, and best.pt chosen on a validation split of "
-        "the last 10% of each training recording (never the test split). About 15-20 minutes per run on 2 idle "
-        "cores.";
+        "the last 10% of each training recording (never the test split). About 9 minutes per run on 2 idle "
+        "cores (measured on redkitchen's LSTM L = 20 row).";
   } else if (name == "full") {
     b.input_size = 224;
     b.width_multiplier = 1.0;

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -81,14 +82,14 @@ void RunLog::Load(int64_t epochs) {
   if (header.size() < 2 || header[0] != "epoch" || header[1] != "global_step") {
     throw std::runtime_error(path_.string() + ": not this trainer's log (header starts '" + line.substr(0, 40) + "')");
   }
-  std::map<std::string, size_t> cell_of;
-  for (size_t i = 2; i < header.size(); ++i) cell_of[header[i]] = i;
+  std::set<std::string> known;
   LogRow names;
-  VisitColumns(names, [&](const char* name, double&) { cell_of.erase(name); });
-  if (!cell_of.empty()) {
-    throw std::runtime_error(path_.string() + ": unknown column '" + cell_of.begin()->first + "'");
+  VisitColumns(names, [&](const char* name, double&) { known.insert(name); });
+  std::map<std::string, size_t> cell_of;
+  for (size_t i = 2; i < header.size(); ++i) {
+    if (known.count(header[i]) == 0) throw std::runtime_error(path_.string() + ": unknown column '" + header[i] + "'");
+    cell_of[header[i]] = i;
   }
-  for (size_t i = 2; i < header.size(); ++i) cell_of[header[i]] = i;
   for (int line_number = 2; std::getline(in, line); ++line_number) {
     const std::vector<std::string> cells = SplitCells(line);
     LogRow row;
