@@ -5,7 +5,7 @@ include(KestrelRuntimeDependencies)
 
 if(NOT KESTREL_RUNTIME_ONLY)
   find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-  find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio dnn)
+  find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs photo videoio dnn)
   find_package(Torch REQUIRED)
   find_package(CLI11 2 REQUIRED)
   find_package(nlohmann_json 3 REQUIRED)

@@ -62,11 +62,12 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_link_libraries(kestrel_geometry PUBLIC Eigen3::Eigen PRIVATE kestrel_warnings)
 
   # Dataset loaders, input configuration, batch loader (OpenCV + runtime preprocessing).
-  add_library(kestrel_data STATIC data/dataset.cc data/batch_loader.cc data/text_file.cc data/validation_split.cc)
+  add_library(kestrel_data STATIC data/camera_intrinsics.cc data/dataset.cc data/unknown_fill.cc data/view_synthesis.cc data/batch_loader.cc data/text_file.cc data/validation_split.cc)
   target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_data
     PUBLIC kestrel_geometry kestrel_input_config kestrel_runtime
-    PRIVATE kestrel_progress opencv_core opencv_imgproc opencv_imgcodecs Threads::Threads kestrel_warnings)
+    PRIVATE kestrel_progress opencv_core opencv_imgproc opencv_imgcodecs opencv_photo Threads::Threads
+            nlohmann_json::nlohmann_json kestrel_warnings)
 
   # Imports into Kestrel's pose list: COLMAP models (text and binary), video with a pose log.
   add_library(kestrel_import STATIC import/bad_rows.cc import/colmap_import.cc import/colmap_model.cc

@@ -6,7 +6,7 @@ kestrel_add_gtest(tools_model_tools_test
 add_dependencies(tools_model_tools_test kestrel)
 kestrel_add_gtest(synth_test
   SOURCES synth_render_test.cc synth_dataset_test.cc
-  LIBS kestrel_synth
+  LIBS kestrel_synth kestrel_data
   LABELS tools)
 # kestrel bench / kestrel onnx (the command line, through KESTREL_BIN_DIR) and the ONNX export
 # run by the peers. ONNX Runtime checks run when bench/peers/node_modules holds onnxruntime-node

@@ -1,6 +1,6 @@
 // The synthetic renderer: geometry (perspective, occlusion, the roll of the rotation
-// augmentation checked by pixels), determinism across thread counts, and the BVH against a
-// brute-force scan.
+// augmentation and the homography of a turned camera checked by pixels), determinism across
+// thread counts, and the BVH against a brute-force scan.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -14,6 +14,7 @@
 #include "tools/synth/random.h"
 #include "tools/synth/renderer.h"
 #include "tools/synth/scene.h"
+#include "trainer/data/view_synthesis.h"
 #include "trainer/geometry/pose.h"
 
 namespace kestrel::synth {
@@ -179,6 +180,50 @@ TEST(SynthRender, RolledPoseRendersTheRotatedImage) {
     EXPECT_LT(same, 0.3 * opposite);
     EXPECT_LT(same, 0.5 * half);
     EXPECT_LT(same, 0.3 * none);
+  }
+}
+
+// The 3-D rotation augmentation's geometry, checked by pixels: rendering the camera turned by R
+// about its centre (geometry::MoveCamera) gives the unturned render warped by H = K R K^-1
+// (data::RotateView) inside the part the unturned camera saw, for pan, tilt and roll alone.
+TEST(SynthRender, TurnedPoseRendersTheHomographyWarp) {
+  const geometry::CameraPose pose = Pose(Vector3d(-40, -70, 22), 35, 14, 0);
+  const Scene scene = GenerateCity(4, CityOptions{}, {pose.position});
+  const PinholeCamera camera = PinholeCamera::Centred(200, 150);
+  const data::CameraIntrinsics intrinsics = data::Pinhole(camera.fx, camera.fy, camera.cx, camera.cy);
+  const RenderOptions options{2, 2};
+  const cv::Mat original = Render(scene, camera, pose, options);
+  const cv::Mat white(original.size(), CV_8UC3, cv::Scalar::all(255));
+  struct Turn {
+    const char* name;
+    Eigen::Matrix3d rotation;
+  };
+  for (const Turn& turn :
+       {Turn{"pan", geometry::CameraRotation(9 * kDeg, 0, 0)}, Turn{"tilt", geometry::CameraRotation(0, -7 * kDeg, 0)},
+        Turn{"roll", geometry::CameraRotation(0, 0, 12 * kDeg)}}) {
+    const cv::Mat rendered = Render(scene, camera, geometry::MoveCamera(pose, turn.rotation), options);
+    cv::Mat seen;  // where the unturned camera saw, two pixels in from the edge of it
+    cv::erode(data::RotateView(white, intrinsics, turn.rotation, data::UnknownFill::kBlack) > 250, seen,
+              cv::Mat::ones(5, 5, CV_8U));
+    cv::cvtColor(seen, seen, cv::COLOR_BGR2GRAY);
+    const auto mean_abs_difference = [&](const cv::Mat& a) {
+      cv::Mat difference;
+      cv::absdiff(a, rendered, difference);
+      const cv::Scalar mean = cv::mean(difference, seen);
+      return (mean[0] + mean[1] + mean[2]) / 3.0;
+    };
+    const double same =
+        mean_abs_difference(data::RotateView(original, intrinsics, turn.rotation, data::UnknownFill::kBlack));
+    const double inverse = mean_abs_difference(
+        data::RotateView(original, intrinsics, turn.rotation.transpose(), data::UnknownFill::kBlack));
+    const double none = mean_abs_difference(original);
+    std::printf(
+        "%s: mean |rendered - homography warp| %.3f grey levels over %.0f%% of the view (inverse turn %.3f, "
+        "unturned %.3f)\n",
+        turn.name, same, 100.0 * cv::countNonZero(seen) / double(seen.total()), inverse, none);
+    EXPECT_LT(same, 4.0) << turn.name;
+    EXPECT_LT(same, 0.3 * inverse) << turn.name;
+    EXPECT_LT(same, 0.3 * none) << turn.name;
   }
 }
 

@@ -17,7 +17,7 @@ kestrel_add_gtest(trainer_pose_test SOURCES pose_test.cc LIBS kestrel_geometry o
 kestrel_add_gtest(trainer_dataset_test SOURCES dataset_test.cc validation_split_test.cc LIBS kestrel_data LABELS trainer)
 kestrel_add_gtest(trainer_lr_schedule_test SOURCES lr_schedule_test.cc LIBS kestrel_train_config LABELS trainer)
 kestrel_add_gtest(trainer_input_config_test SOURCES input_config_test.cc LIBS kestrel_data LABELS trainer)
-kestrel_add_gtest(trainer_batch_loader_test SOURCES batch_loader_test.cc
+kestrel_add_gtest(trainer_batch_loader_test SOURCES batch_loader_test.cc view_synthesis_test.cc
   LIBS kestrel_data opencv_imgcodecs opencv_imgproc LABELS trainer)
 # Imports of your own flight: a COLMAP model, a video with a pose log.
 kestrel_add_gtest(trainer_import_test SOURCES colmap_import_test.cc video_import_test.cc

@@ -149,10 +149,10 @@ TEST(ColmapImport, TextAndBinaryModelsGiveTheSevenScenesPosesAndSplit) {
     ExpectSameFrames(KitchenFrames(data::Split::kTrain), data::LoadDataset(out, data::Split::kTrain).frames);
     ExpectSameFrames(KitchenFrames(data::Split::kTest), data::LoadDataset(out, data::Split::kTest).frames);
 
-    const CameraTable cameras = ReadCameraTable(out);
+    const data::CameraTable cameras = data::ReadCameraTable(out);
     ASSERT_EQ(cameras.cameras.size(), 1u);
     const data::Dataset test = data::LoadDataset(out, data::Split::kTest);
-    const CameraIntrinsics* camera = cameras.Find(out, test.frames[7].image);
+    const data::CameraIntrinsics* camera = cameras.Find(out, test.frames[7].image);
     ASSERT_NE(camera, nullptr);
     EXPECT_EQ(camera->model, "PINHOLE");
     EXPECT_EQ(camera->width, 640);
@@ -278,7 +278,7 @@ TEST(ColmapImport, DepthMapsAreListedWithTheirScale) {
   const ColmapImportReport report = ImportColmap(options);
   EXPECT_EQ(report.written.train_frames, 3);
   EXPECT_EQ(report.written.depth_maps, 2);
-  const nlohmann::json table = nlohmann::json::parse(std::ifstream(options.out / kCameraTableFile));
+  const nlohmann::json table = nlohmann::json::parse(std::ifstream(options.out / data::kCameraTableFile));
   const nlohmann::json& maps = table.at("depth_maps");
   ASSERT_EQ(maps.size(), 2u);
   const std::string first = fs::absolute(RedKitchen() / rows[0].name).lexically_normal().generic_string();

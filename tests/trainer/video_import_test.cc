@@ -143,7 +143,7 @@ TEST(VideoImport, FramesAndPosesAtTheFrameTimestamps) {
     EXPECT_EQ(MeanAbsDiff(image, expected), 0.0) << i;
     EXPECT_LT(MeanAbsDiff(image, cv::imread(truth[size_t(i)].image.string(), cv::IMREAD_COLOR)), 4.0) << i;
   }
-  const CameraTable cameras = ReadCameraTable(options.out);
+  const data::CameraTable cameras = data::ReadCameraTable(options.out);
   ASSERT_NE(cameras.Find(options.out, all.frames[3].image), nullptr);
   EXPECT_EQ(cameras.Find(options.out, all.frames[3].image)->width, 640);
 

@@ -10,8 +10,8 @@
 
 #include "tools/kestrel/commands.h"
 #include "tools/synth/frame_stream.h"
+#include "trainer/data/camera_intrinsics.h"
 #include "trainer/data/dataset.h"
-#include "trainer/import/imported_dataset.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::tools {
@@ -52,7 +52,7 @@ void Run(const StreamFlags& f) {
     camera.cx = f.intrinsics[2];
     camera.cy = f.intrinsics[3];
     intrinsics_from = "--intrinsics";
-  } else if (const auto k = import::DatasetIntrinsics(f.data, dataset.frames[0].image, &intrinsics_from)) {
+  } else if (const auto k = data::DatasetIntrinsics(f.data, dataset.frames[0].image, &intrinsics_from)) {
     camera.fx = k->fx;
     camera.fy = k->fy;
     camera.cx = k->cx;

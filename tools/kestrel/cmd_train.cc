@@ -174,6 +174,22 @@ void AddTrainCommand(CLI::App& app) {
   KeyOption<std::string>(cmd, a, "--channel-order", "input_channel_order", "rgb, bgr or gray");
   KeyOption<double>(cmd, a, "--augment-rotation", "augment_rotation_deg",
                     "Add every training image rotated by U(-DEG, DEG) each epoch (paper: 20; 0 off)");
+  KeyOption<double>(cmd, a, "--augment-pan", "augment_pan_deg",
+                    "The rotated copy also pans the camera by U(-DEG, DEG) (homography K R K^-1; needs intrinsics)");
+  KeyOption<double>(cmd, a, "--augment-tilt", "augment_tilt_deg",
+                    "The rotated copy also tilts the camera by U(-DEG, DEG) (needs intrinsics)");
+  KeyOption<std::string>(cmd, a, "--augment-fill", "augment_fill",
+                         "Pixels a new view never saw: black (default), border (nearest known) or mean (colour)");
+  KeyOption<int>(cmd, a, "--augment-views", "augment_views",
+                 "Add N views per window and epoch from a moved camera, warped by the frames' depth (0 off)");
+  KeyOption<double>(cmd, a, "--view-translation", "view_translation_m",
+                    "Those views' camera moves up to M metres (uniform in a ball)");
+  KeyOption<double>(cmd, a, "--view-rotation", "view_rotation_deg",
+                    "... and turns by U(-DEG, DEG) in pan, tilt and roll");
+  KeyOption<std::vector<double>>(cmd, a, "--intrinsics", "intrinsics",
+                                 "FX,FY,CX,CY (pixels) of frames whose dataset has no camera-intrinsics.txt or "
+                                 "cameras.json (Cambridge)")
+      ->delimiter(',');
   KeyOption<int>(cmd, a, "--workers", "workers", "Loader threads");
   KeyOption<std::string>(cmd, a, "--crop-train", "crop_train",
                          "Crop mode's training crops: random (default) or centre (the paper's Table 1)");

@@ -14,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "trainer/data/bgr_frame.h"
+#include "trainer/data/view_synthesis.h"
 
 namespace kestrel::data {
 namespace {
@@ -45,14 +46,36 @@ uint64_t StreamSeed(uint64_t seed, int64_t epoch, uint64_t item, uint64_t purpos
   return Random(s).Next();
 }
 
-enum Purpose : uint64_t { kShuffle = 1, kAngle = 2, kCrop = 3 };
+enum Purpose : uint64_t { kShuffle = 1, kAngle = 2, kCrop = 3, kPan = 4, kTilt = 5, kView = 6, kViewCrop = 7 };
 
 struct Sample {
   size_t window = 0;
-  double rotation_deg = 0;
+  double rotation_deg = 0;  // roll
+  double pan_deg = 0;
+  double tilt_deg = 0;
   double crop_u = 0.5;  // where the crop window sits, as a fraction of the free range (x, y)
   double crop_v = 0.5;
+  int view = -1;  // a synthesized view: the camera turned by view_angles_deg and moved by view_move
+  Eigen::Vector3d view_angles_deg = Eigen::Vector3d::Zero();  // pan, tilt, roll
+  Eigen::Vector3d view_move = Eigen::Vector3d::Zero();        // metres, camera axes
 };
+
+// U(-range, range).
+double Symmetric(Random* random, double range) { return (2 * random->Uniform01() - 1) * range; }
+
+// The camera's new pose for a sample (the frame's own when the sample is the frame as is).
+geometry::CameraPose SamplePose(const geometry::CameraPose& pose, const Sample& sample) {
+  constexpr double kRad = M_PI / 180.0;
+  if (sample.view >= 0) {
+    const Eigen::Vector3d a = sample.view_angles_deg * kRad;
+    return geometry::MoveCamera(pose, geometry::CameraRotation(a[0], a[1], a[2]), sample.view_move);
+  }
+  if (sample.pan_deg != 0 || sample.tilt_deg != 0) {
+    return geometry::MoveCamera(
+        pose, geometry::CameraRotation(sample.pan_deg * kRad, sample.tilt_deg * kRad, sample.rotation_deg * kRad));
+  }
+  return sample.rotation_deg == 0 ? pose : geometry::RollCamera(pose, sample.rotation_deg * kRad);
+}
 
 struct Plan {
   int64_t epoch = 0;
@@ -77,9 +100,20 @@ class BatchLoader::Impl {
       throw std::invalid_argument("loader: shard " + std::to_string(options_.shard) + " of " +
                                   std::to_string(options_.shards) + " does not exist");
     }
-    if (!(options_.augment_rotation_deg >= 0 && options_.augment_rotation_deg <= 180)) {
-      throw std::invalid_argument("loader: augment_rotation_deg must lie in [0, 180]");
+    for (const auto& [name, value] :
+         {std::pair<const char*, double>{"augment_rotation_deg", options_.augment_rotation_deg},
+          {"augment_pan_deg", options_.augment_pan_deg},
+          {"augment_tilt_deg", options_.augment_tilt_deg},
+          {"view_rotation_deg", options_.view_rotation_deg}}) {
+      if (!(value >= 0 && value <= 180)) {
+        throw std::invalid_argument(std::string("loader: ") + name + " must lie in [0, 180], not " +
+                                    std::to_string(value));
+      }
     }
+    if (!(options_.view_translation_m >= 0 && std::isfinite(options_.view_translation_m))) {
+      throw std::invalid_argument("loader: view_translation_m must be finite and >= 0");
+    }
+    if (options_.augment_views < 0) throw std::invalid_argument("loader: augment_views must be >= 0");
     if (windows_.empty()) throw std::invalid_argument("loader: no windows");
     length_ = windows_[0].length;
     for (size_t i = 0; i < windows_.size(); ++i) {
@@ -91,9 +125,11 @@ class BatchLoader::Impl {
                                     std::to_string(length_));
       }
     }
+    RequireForNewViews();
     transform_ = MakeInputTransform(options_.input);
     frame_values_ = size_t(transform_.width) * size_t(transform_.height) * size_t(OutputChannels(transform_));
     cache_.resize(dataset_.frames.size());
+    depth_cache_.resize(dataset_.frames.size());
     for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this] { WorkerLoop(); });
   }
 
@@ -106,7 +142,7 @@ class BatchLoader::Impl {
     for (std::thread& worker : workers_) worker.join();
   }
 
-  int64_t SamplesPerEpoch() const { return int64_t(windows_.size()) * (options_.augment_rotation_deg > 0 ? 2 : 1); }
+  int64_t SamplesPerEpoch() const { return int64_t(windows_.size()) * CopiesPerWindow(); }
 
   int64_t BatchesPerEpoch() const {
     const int64_t samples = SamplesPerEpoch();
@@ -166,25 +202,79 @@ class BatchLoader::Impl {
   const LoaderOptions& options() const { return options_; }
 
  private:
+  bool Rotates() const {
+    return options_.augment_rotation_deg > 0 || options_.augment_pan_deg > 0 || options_.augment_tilt_deg > 0;
+  }
+  int64_t CopiesPerWindow() const { return 1 + (Rotates() ? 1 : 0) + options_.augment_views; }
+
+  // The frames of the windows must have what their new views are made from.
+  void RequireForNewViews() const {
+    const bool turns = options_.augment_pan_deg > 0 || options_.augment_tilt_deg > 0;
+    const bool views = options_.augment_views > 0;
+    if (!turns && !views) return;
+    size_t lacking = 0;
+    std::string first;
+    for (const Window& window : windows_) {
+      for (size_t f = window.first; f < window.first + size_t(window.length); ++f) {
+        const FrameRecord& frame = dataset_.frames[f];
+        const char* missing = !frame.camera ? "no intrinsics" : (views && frame.depth.empty() ? "no depth image" : "");
+        if (*missing == 0) continue;
+        if (lacking++ == 0) first = frame.image.string() + ": " + missing;
+      }
+    }
+    if (lacking > 0) {
+      throw std::invalid_argument("loader: " + std::to_string(lacking) + " frames cannot be " +
+                                  (views ? "seen from a moved camera (augment_views needs intrinsics and depth)"
+                                         : "turned in pan or tilt (the homography needs intrinsics)") +
+                                  ", the first " + first + " (intrinsics: " +
+                                  (dataset_.intrinsics_from.empty()
+                                       ? std::string("none found; give --intrinsics FX,FY,CX,CY")
+                                       : dataset_.intrinsics_from) +
+                                  "; depth images: " + std::to_string(dataset_.frames_with_depth) + " of " +
+                                  std::to_string(dataset_.frames.size()) + " frames)");
+    }
+  }
+
   Plan MakePlan(int64_t epoch) const {
     Plan plan;
     plan.epoch = epoch;
-    const bool rotate = options_.augment_rotation_deg > 0;
     const bool random_crop = options_.input.resize == InputResize::kCrop && options_.random_crop;
-    for (int copy = 0; copy < (rotate ? 2 : 1); ++copy) {
+    const auto draw_crop = [&](uint64_t item, Purpose purpose, Sample* sample) {
+      if (!random_crop) return;
+      Random random(StreamSeed(options_.seed, epoch, item, purpose));
+      sample->crop_u = random.Uniform01();
+      sample->crop_v = random.Uniform01();
+    };
+    for (int copy = 0; copy < (Rotates() ? 2 : 1); ++copy) {
       for (size_t w = 0; w < windows_.size(); ++w) {
         Sample sample;
         sample.window = w;
         const uint64_t item = uint64_t(w) * 2 + uint64_t(copy);
         if (copy == 1) {
-          Random random(StreamSeed(options_.seed, epoch, item, kAngle));
-          sample.rotation_deg = (2 * random.Uniform01() - 1) * options_.augment_rotation_deg;
+          Random roll(StreamSeed(options_.seed, epoch, item, kAngle));
+          sample.rotation_deg = Symmetric(&roll, options_.augment_rotation_deg);
+          Random pan(StreamSeed(options_.seed, epoch, item, kPan));
+          sample.pan_deg = Symmetric(&pan, options_.augment_pan_deg);
+          Random tilt(StreamSeed(options_.seed, epoch, item, kTilt));
+          sample.tilt_deg = Symmetric(&tilt, options_.augment_tilt_deg);
         }
-        if (random_crop) {
-          Random random(StreamSeed(options_.seed, epoch, item, kCrop));
-          sample.crop_u = random.Uniform01();
-          sample.crop_v = random.Uniform01();
-        }
+        draw_crop(item, kCrop, &sample);
+        plan.samples.push_back(sample);
+      }
+    }
+    for (int view = 0; view < options_.augment_views; ++view) {
+      for (size_t w = 0; w < windows_.size(); ++w) {
+        Sample sample;
+        sample.window = w;
+        sample.view = view;
+        const uint64_t item = uint64_t(w) * uint64_t(options_.augment_views) + uint64_t(view);
+        Random random(StreamSeed(options_.seed, epoch, item, kView));
+        for (int i = 0; i < 3; ++i) sample.view_angles_deg[i] = Symmetric(&random, options_.view_rotation_deg);
+        do {  // uniform in the ball of radius view_translation_m
+          for (int i = 0; i < 3; ++i) sample.view_move[i] = Symmetric(&random, 1.0);
+        } while (sample.view_move.squaredNorm() > 1.0);
+        sample.view_move *= options_.view_translation_m;
+        draw_crop(item, kViewCrop, &sample);
         plan.samples.push_back(sample);
       }
     }
@@ -253,11 +343,11 @@ class BatchLoader::Impl {
         ref.frame_index = frame_index;
         ref.window_index = sample.window;
         ref.rotation_deg = sample.rotation_deg;
-        WriteFrame(frame_index, sample, batch->images.data() + k * frame_values_, &ref);
-        const geometry::CameraPose pose =
-            sample.rotation_deg == 0
-                ? dataset_.frames[frame_index].pose
-                : geometry::RollCamera(dataset_.frames[frame_index].pose, sample.rotation_deg * M_PI / 180.0);
+        ref.pan_deg = sample.pan_deg;
+        ref.tilt_deg = sample.tilt_deg;
+        ref.view = sample.view;
+        const geometry::CameraPose pose = SamplePose(dataset_.frames[frame_index].pose, sample);
+        WriteFrame(frame_index, sample, pose, batch->images.data() + k * frame_values_, &ref);
         for (int i = 0; i < 3; ++i) batch->positions[k * 3 + i] = float(pose.position[i]);
         const Eigen::Quaterniond& q = pose.orientation;
         batch->orientations[k * 4 + 0] = float(q.w());
@@ -291,17 +381,64 @@ class BatchLoader::Impl {
     return image;
   }
 
-  void WriteFrame(size_t frame_index, const Sample& sample, int8_t* out, FrameRef* ref) {
+  // The depth image in metres, from the cache when it is there.
+  std::shared_ptr<const cv::Mat> DecodedDepth(size_t frame_index) {
+    {
+      std::lock_guard<std::mutex> lock(cache_mutex_);
+      if (depth_cache_[frame_index]) return depth_cache_[frame_index];
+    }
+    auto depth = std::make_shared<cv::Mat>(ReadDepthPng(dataset_.frames[frame_index].depth));
+    const size_t bytes = depth->total() * depth->elemSize();
+    std::lock_guard<std::mutex> lock(cache_mutex_);
+    if (depth_cache_[frame_index]) return depth_cache_[frame_index];
+    if (cached_bytes_ + bytes <= options_.cache_bytes) {
+      depth_cache_[frame_index] = depth;
+      cached_bytes_ += bytes;
+    }
+    return depth;
+  }
+
+  // The sample's view of the frame: the image as is, rolled, turned or seen from `pose`.
+  cv::Mat NewView(size_t frame_index, const Sample& sample, const geometry::CameraPose& pose, const cv::Mat& decoded) {
+    const FrameRecord& frame = dataset_.frames[frame_index];
+    if (sample.view >= 0) {
+      return WarpToPose(decoded, *DecodedDepth(frame_index), *frame.camera, frame.pose, pose, options_.augment_fill)
+          .image;
+    }
+    if (sample.pan_deg != 0 || sample.tilt_deg != 0) {
+      return RotateView(decoded, *frame.camera,
+                        frame.pose.orientation.toRotationMatrix().transpose() * pose.orientation.toRotationMatrix(),
+                        options_.augment_fill);
+    }
+    // A roll alone needs no intrinsics: about the image centre, taken as the principal point
+    // (7-Scenes: (320, 240)).
+    const cv::Point2f centre(decoded.cols / 2.0f, decoded.rows / 2.0f);
+    int border = cv::BORDER_CONSTANT;
+    cv::Scalar value = cv::Scalar::all(0);
+    switch (options_.augment_fill) {
+      case UnknownFill::kBlack:
+        break;
+      case UnknownFill::kBorder:
+        border = cv::BORDER_REPLICATE;
+        break;
+      case UnknownFill::kMean:
+        value = cv::mean(decoded);
+        break;
+    }
+    cv::Mat rolled;
+    cv::warpAffine(decoded, rolled, cv::getRotationMatrix2D(centre, sample.rotation_deg, 1.0), decoded.size(),
+                   cv::INTER_LINEAR, border, value);
+    return rolled;
+  }
+
+  void WriteFrame(size_t frame_index, const Sample& sample, const geometry::CameraPose& pose, int8_t* out,
+                  FrameRef* ref) {
     const std::shared_ptr<const cv::Mat> decoded = Decoded(frame_index);
     const cv::Mat* source = decoded.get();
-    cv::Mat rotated;
-    if (sample.rotation_deg != 0) {
-      // About the image centre, taken as the principal point (7-Scenes: (320, 240)); corners
-      // that leave the frame become black.
-      const cv::Point2f centre(decoded->cols / 2.0f, decoded->rows / 2.0f);
-      cv::warpAffine(*decoded, rotated, cv::getRotationMatrix2D(centre, sample.rotation_deg, 1.0), decoded->size(),
-                     cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
-      source = &rotated;
+    cv::Mat view;
+    if (sample.view >= 0 || sample.rotation_deg != 0 || sample.pan_deg != 0 || sample.tilt_deg != 0) {
+      view = NewView(frame_index, sample, pose, *decoded);
+      source = &view;
     }
     const Frame frame = BgrFrame(*source);
     CropOffset crop;
@@ -330,6 +467,7 @@ class BatchLoader::Impl {
 
   std::mutex cache_mutex_;
   std::vector<std::shared_ptr<const cv::Mat>> cache_;
+  std::vector<std::shared_ptr<const cv::Mat>> depth_cache_;
   size_t cached_bytes_ = 0;
 
   mutable std::mutex mutex_;

@@ -7,9 +7,18 @@
 // batches are the same for any worker count and thread timing, and an epoch can be replayed
 // (resume) from its number.
 //
-// Per sample and frame: decode once with OpenCV (cached in memory within `cache_bytes`), rotate
-// the ORIGINAL image about its centre with cv::warpAffine (square pixels; the label becomes
-// geometry::RollCamera), then kestrel::Preprocess, the onboard function, writes the int8 input.
+// The rotated copy turns the camera about its centre: by a roll alone (the paper's), or with
+// pan and tilt ranges by R = Ry(pan) Rx(tilt) Rz(roll) (geometry::CameraRotation), each angle
+// drawn from its own range. With augment_views N, each window gets N more samples seen from a
+// camera moved by up to view_translation_m and turned by up to view_rotation_deg about each axis
+// (one move for the whole window, in each frame's camera axes), synthesized from the frame's
+// depth (data::WarpToPose). Every draw comes from (seed, epoch, sample) as above.
+//
+// Per sample and frame: decode once with OpenCV (cached in memory within `cache_bytes`, depth
+// images too), make the new view from the ORIGINAL image (a roll: cv::warpAffine about the
+// image centre, square pixels, label geometry::RollCamera; a 3-D turn: data::RotateView, label
+// geometry::MoveCamera; a moved camera: data::WarpToPose), then kestrel::Preprocess, the onboard
+// function, writes the int8 input.
 #ifndef KESTREL_TRAINER_DATA_BATCH_LOADER_H_
 #define KESTREL_TRAINER_DATA_BATCH_LOADER_H_
 
@@ -20,6 +29,7 @@
 
 #include "trainer/data/dataset.h"
 #include "trainer/data/input_config.h"
+#include "trainer/data/unknown_fill.h"
 
 namespace kestrel::data {
 
@@ -29,8 +39,14 @@ struct LoaderOptions {
   uint64_t seed = 0;
   int workers = 2;                  // 0: the consumer's thread makes each batch inside Next
   int queue_capacity = 4;           // batches made ahead of the consumer, at most
-  double augment_rotation_deg = 0;  // 0: no rotated copies; paper: 20
-  bool random_crop = true;          // InputResize::kCrop: random (true) or centred (false) crops
+  double augment_rotation_deg = 0;  // roll range of the rotated copy; paper: 20
+  double augment_pan_deg = 0;       // pan and tilt ranges of the rotated copy (need intrinsics)
+  double augment_tilt_deg = 0;
+  UnknownFill augment_fill = UnknownFill::kBlack;  // pixels of a new view the old one never saw
+  int augment_views = 0;                           // depth-synthesized samples per window and epoch
+  double view_translation_m = 0;                   // their camera moved up to this far (uniform in a ball) ...
+  double view_rotation_deg = 0;                    // ... and turned by up to this about each of its axes
+  bool random_crop = true;                         // InputResize::kCrop: random (true) or centred (false) crops
   InputConfig input;
   bool drop_last = false;                // drop the last, smaller batch of an epoch
   size_t cache_bytes = size_t{2} << 30;  // decoded images kept in memory, at most
@@ -47,8 +63,11 @@ struct LoaderOptions {
 struct FrameRef {
   size_t frame_index = 0;   // into Dataset::frames
   size_t window_index = 0;  // into the windows given to the loader
-  double rotation_deg = 0;  // counter-clockwise on screen (getRotationMatrix2D's sign)
-  int crop_x = 0;           // crop window in the resized frame (kCrop), 0 for kWholeView
+  double rotation_deg = 0;  // roll: counter-clockwise on screen (getRotationMatrix2D's sign)
+  double pan_deg = 0;       // geometry::CameraRotation's angles (rotated copies)
+  double tilt_deg = 0;
+  int view = -1;   // which synthesized view of the window, -1 for none
+  int crop_x = 0;  // crop window in the resized frame (kCrop), 0 for kWholeView
   int crop_y = 0;
 };
 
@@ -71,7 +90,9 @@ struct Batch {
 class BatchLoader {
  public:
   // All windows must have the same length. The loader keeps references to `dataset`; it must
-  // outlive the loader. Throws std::invalid_argument for bad options or windows.
+  // outlive the loader. Throws std::invalid_argument for bad options or windows, and for new
+  // views of frames that lack what they need (intrinsics for pan and tilt; intrinsics and depth
+  // for augment_views).
   BatchLoader(const Dataset& dataset, std::vector<Window> windows, LoaderOptions options);
   ~BatchLoader();
   BatchLoader(const BatchLoader&) = delete;
@@ -85,7 +106,8 @@ class BatchLoader {
   // frame cannot be read or preprocessed (naming the image).
   bool Next(Batch* batch);
 
-  int64_t SamplesPerEpoch() const;  // windows, times 2 with rotation augmentation
+  // Windows times (1 + 1 with a rotated copy + augment_views).
+  int64_t SamplesPerEpoch() const;
   int64_t BatchesPerEpoch() const;
   // Seconds Next spent waiting for data in the current epoch (sum of Batch::wait_seconds).
   double EpochWaitSeconds() const;

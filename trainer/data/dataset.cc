@@ -319,6 +319,55 @@ bool EndsWith(const std::string& name, const std::string& suffix) {
   return name.size() > suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
+// X.depth.png for X.color.png / X.color.jpg (7-Scenes), X.png (Cambridge, kestrel synth).
+fs::path DepthBeside(const fs::path& image) {
+  std::string name = image.filename().string();
+  for (const char* colour : {".color.png", ".color.jpg"}) {
+    if (EndsWith(name, colour)) return image.parent_path() / (name.substr(0, name.size() - 10) + ".depth.png");
+  }
+  return image.parent_path() / (image.stem().string() + ".depth.png");
+}
+
+// Every frame's depth image beside its colour image, where there is one (and the frame has none).
+void FindDepthBeside(Loaded* loaded) {
+  for (Labelled& labelled : loaded->frames) {
+    if (!labelled.frame.depth.empty()) continue;
+    const fs::path depth = DepthBeside(labelled.frame.image);
+    if (fs::is_regular_file(depth)) labelled.frame.depth = depth;
+  }
+}
+
+// The intrinsics of every frame, by the rule of LoadOptions::camera and Dataset::intrinsics_from.
+void AttachIntrinsics(const fs::path& root, DatasetFormat format, const LoadOptions& options, Dataset* dataset) {
+  std::optional<CameraTable> table;
+  std::optional<CameraIntrinsics> shared;
+  if (fs::exists(root / kCameraTableFile)) {
+    table = ReadCameraTable(root);
+    dataset->intrinsics_from = (root / kCameraTableFile).string();
+  } else if (fs::exists(root / kCameraMatrixFile)) {
+    shared = ReadCameraMatrix(root / kCameraMatrixFile);
+    dataset->intrinsics_from = (root / kCameraMatrixFile).string();
+  } else if (format == DatasetFormat::kSevenScenes) {
+    shared = SevenScenesCamera();
+    dataset->intrinsics_from = "7-Scenes' published camera (fx = fy = 585, 320, 240 at 640x480)";
+  }
+  bool used_default = false;
+  for (FrameRecord& frame : dataset->frames) {
+    if (table) {
+      if (const CameraIntrinsics* camera = table->Find(root, frame.image)) frame.camera = *camera;
+    } else {
+      frame.camera = shared;
+    }
+    if (!frame.camera && options.camera) {
+      frame.camera = options.camera;
+      used_default = true;
+    }
+  }
+  if (used_default) {
+    dataset->intrinsics_from += std::string(dataset->intrinsics_from.empty() ? "" : " and ") + "LoadOptions::camera";
+  }
+}
+
 void LoadSevenScenesSequence(const fs::path& root, const std::string& folder, const fs::path& named_in,
                              const LoadOptions& options, Loaded* loaded) {
   const fs::path dir = root / folder;
@@ -446,7 +495,7 @@ fs::path PoseListFile(const fs::path& root, Split split) {
   return {};
 }
 
-void LoadPoseListFile(const fs::path& root, const fs::path& file, Loaded* loaded) {
+void LoadPoseListFile(const fs::path& root, const fs::path& file, bool require_images, Loaded* loaded) {
   const std::vector<std::string> lines = ReadLines(file);
   int64_t frames_in_file = 0;  // the frame number of a name without digits: its place in the file
   for (size_t i = 0; i < lines.size(); ++i) {
@@ -462,9 +511,17 @@ void LoadPoseListFile(const fs::path& root, const fs::path& file, Loaded* loaded
     if (frame.frame_number < 0) frame.frame_number = frames_in_file;
     ++frames_in_file;
     try {
-      if (tokens.size() != 8) {
+      if (tokens.size() != 8 && tokens.size() != 9) {
         FailItem(BadItemKind::kBadLabel, file, line,
-                 "expected 'image x y z qw qx qy qz' (8 fields), found " + std::to_string(tokens.size()) + " fields");
+                 "expected 'image x y z qw qx qy qz [depth]' (8 or 9 fields), found " + std::to_string(tokens.size()) +
+                     " fields");
+      }
+      if (tokens.size() == 9) {
+        const fs::path depth(tokens[8]);
+        frame.depth = depth.is_absolute() ? depth : root / depth;
+        if (require_images && !fs::is_regular_file(frame.depth)) {
+          FailItem(BadItemKind::kMissingImage, file, line, "depth image " + frame.depth.string() + " does not exist");
+        }
       }
       frame.pose.position =
           Eigen::Vector3d(ParseNumber(tokens[1], file, line, "x"), ParseNumber(tokens[2], file, line, "y"),
@@ -477,14 +534,14 @@ void LoadPoseListFile(const fs::path& root, const fs::path& file, Loaded* loaded
   }
 }
 
-void LoadPoseList(const fs::path& root, Split split, Loaded* loaded) {
+void LoadPoseList(const fs::path& root, Split split, bool require_images, Loaded* loaded) {
   std::vector<fs::path> files = {PoseListFile(root, split)};
   if (split == Split::kAll && !fs::exists(files[0])) {
     files = {PoseListFile(root, Split::kTrain), PoseListFile(root, Split::kTest)};
   }
   for (const fs::path& file : files) {
     if (!fs::is_regular_file(file)) Fail(file, 0, "pose list does not exist");
-    LoadPoseListFile(root, file, loaded);
+    LoadPoseListFile(root, file, require_images, loaded);
   }
 }
 
@@ -605,13 +662,16 @@ Dataset LoadDataset(const fs::path& root, Split split, DatasetFormat format, con
       LoadCambridge(root, split, &loaded);
       break;
     case DatasetFormat::kPoseList:
-      LoadPoseList(root, split, &loaded);
+      LoadPoseList(root, split, options.require_images, &loaded);
       break;
     case DatasetFormat::kAuto:
       break;
   }
   SortFrames(&loaded);
-  if (options.require_images) CheckImages(options.skip_bad, &loaded);
+  if (options.require_images) {
+    FindDepthBeside(&loaded);
+    CheckImages(options.skip_bad, &loaded);
+  }
   std::stable_sort(loaded.bad.begin(), loaded.bad.end(),
                    [](const BadItem& a, const BadItem& b) { return NaturalLess(a.message, b.message); });
   if (!loaded.bad.empty() && !options.skip_bad) FailBadItems(root, split, loaded.bad);
@@ -624,6 +684,8 @@ Dataset LoadDataset(const fs::path& root, Split split, DatasetFormat format, con
          "the " + ToString(split) + " split holds no frames" +
              (dataset.skipped.empty() ? "" : " (all " + std::to_string(dataset.skipped.size()) + " were bad)"));
   }
+  AttachIntrinsics(root, dataset.format, options, &dataset);
+  for (const FrameRecord& frame : dataset.frames) dataset.frames_with_depth += frame.depth.empty() ? 0 : 1;
   return dataset;
 }
 

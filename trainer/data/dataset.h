@@ -13,9 +13,11 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "trainer/data/camera_intrinsics.h"
 #include "trainer/geometry/pose.h"
 
 namespace kestrel::data {
@@ -34,6 +36,12 @@ struct FrameRecord {
   // Parts of a recording between frames left out as bad (LoadOptions::skip_bad) count from 0:
   // a sequence never spans such a gap.
   int segment = 0;
+  // The frame's depth image (7-Scenes' 16-bit millimetres), "" when it has none: 7-Scenes and
+  // Cambridge take X.depth.png beside X.color.png (X.png) when it exists, the pose list its
+  // optional ninth column.
+  std::filesystem::path depth;
+  // The camera's intrinsics, nullopt when unknown (Dataset::intrinsics_from says from where).
+  std::optional<CameraIntrinsics> camera;
 };
 
 // Whether frames `a` and `b` may sit in one sequence: one recording, no skipped frame between.
@@ -66,6 +74,11 @@ struct Dataset {
   Split split = Split::kAll;
   std::vector<FrameRecord> frames;  // by recording, then frame number
   std::vector<BadItem> skipped;     // with LoadOptions::skip_bad: the items left out
+  // Where the frames' intrinsics came from: cameras.json, camera-intrinsics.txt, "7-Scenes'
+  // published camera" (a 7-Scenes folder without the file), "LoadOptions::camera", or "" when
+  // no frame has any.
+  std::string intrinsics_from;
+  int frames_with_depth = 0;
 };
 
 struct LoadOptions {
@@ -78,6 +91,9 @@ struct LoadOptions {
   // decodes every image once while loading (in threads; ~4 ms per 640x480 frame), so images
   // that are damaged inside are left out before training plans its epochs.
   bool skip_bad = false;
+  // The camera of frames the dataset does not describe (no cameras.json entry, no
+  // camera-intrinsics.txt, not 7-Scenes): `--intrinsics FX,FY,CX,CY`. Never overrides the files.
+  std::optional<CameraIntrinsics> camera;
 };
 
 // Which format a folder holds: a pose list file (poses_train.txt / poses_test.txt /

@@ -81,4 +81,17 @@ CameraPose RollCamera(const CameraPose& pose, double theta_rad) {
   return rolled;
 }
 
+Eigen::Matrix3d CameraRotation(double pan_rad, double tilt_rad, double roll_rad) {
+  return (Eigen::AngleAxisd(pan_rad, Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(tilt_rad, Eigen::Vector3d::UnitX()) *
+          Eigen::AngleAxisd(roll_rad, Eigen::Vector3d::UnitZ()))
+      .toRotationMatrix();
+}
+
+CameraPose MoveCamera(const CameraPose& pose, const Eigen::Matrix3d& rotation, const Eigen::Vector3d& translation) {
+  CameraPose moved;
+  moved.position = pose.position + pose.orientation * translation;
+  moved.orientation = CanonicalQuaternion(pose.orientation * Eigen::Quaterniond(rotation));
+  return moved;
+}
+
 }  // namespace kestrel::geometry

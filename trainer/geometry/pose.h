@@ -50,6 +50,17 @@ double OrientationErrorDeg(const Eigen::Quaterniond& a, const Eigen::Quaterniond
 // Rz(t)^T R_wc^T (X - c), so R_wc' = R_wc Rz(t).
 CameraPose RollCamera(const CameraPose& pose, double theta_rad);
 
+// A turn of the camera about its own axes: R = Ry(pan) Rx(tilt) Rz(roll). Positive pan turns
+// the view to the right (the new forward axis R e_z has x > 0), positive tilt turns it up
+// (y < 0: y points down), positive roll is RollCamera's (the image turns counter-clockwise).
+Eigen::Matrix3d CameraRotation(double pan_rad, double tilt_rad, double roll_rad);
+
+// The camera moved in its own frame: turned by `rotation` and shifted by `translation` (metres,
+// camera axes): c' = c + R_wc t, R_wc' = R_wc R. A world point X_c seen by the old camera is
+// seen by the new one at R^T (X_c - t). RollCamera(p, t) is MoveCamera(p, Rz(t), 0).
+CameraPose MoveCamera(const CameraPose& pose, const Eigen::Matrix3d& rotation,
+                      const Eigen::Vector3d& translation = Eigen::Vector3d::Zero());
+
 }  // namespace kestrel::geometry
 
 #endif  // KESTREL_TRAINER_GEOMETRY_POSE_H_

@@ -46,7 +46,7 @@ std::string ModelNames() {
 }
 
 // Fills the pinhole part from the parameters; the message says what is wrong, or "".
-std::string SetPinhole(const CameraModel& model, CameraIntrinsics* camera) {
+std::string SetPinhole(const CameraModel& model, data::CameraIntrinsics* camera) {
   if (camera->params.size() != model.params) {
     return "camera model " + std::string(model.name) + " has " + std::to_string(model.params) + " parameters, found " +
            std::to_string(camera->params.size());
@@ -95,9 +95,9 @@ int64_t ParseId(const std::string& token, const fs::path& file, int line, const 
   return static_cast<int64_t>(value);
 }
 
-std::vector<CameraIntrinsics> ReadCamerasText(const fs::path& file, BadRows* bad) {
+std::vector<data::CameraIntrinsics> ReadCamerasText(const fs::path& file, BadRows* bad) {
   const std::vector<std::string> lines = data::ReadLines(file);
-  std::vector<CameraIntrinsics> cameras;
+  std::vector<data::CameraIntrinsics> cameras;
   for (size_t i = 0; i < lines.size(); ++i) {
     if (IsComment(lines[i])) continue;
     const int line = int(i + 1);
@@ -109,7 +109,7 @@ std::vector<CameraIntrinsics> ReadCamerasText(const fs::path& file, BadRows* bad
             AtLine(file, line,
                    "expected 'CAMERA_ID MODEL WIDTH HEIGHT PARAMS...', found " + std::to_string(t.size()) + " fields"));
       }
-      CameraIntrinsics camera;
+      data::CameraIntrinsics camera;
       camera.id = ParseId(t[0], file, line, "CAMERA_ID");
       camera.width = ParseId(t[2], file, line, "WIDTH");
       camera.height = ParseId(t[3], file, line, "HEIGHT");
@@ -214,13 +214,13 @@ class BinaryFile {
   uint64_t offset_ = 0;
 };
 
-std::vector<CameraIntrinsics> ReadCamerasBinary(const fs::path& path, BadRows* bad) {
+std::vector<data::CameraIntrinsics> ReadCamerasBinary(const fs::path& path, BadRows* bad) {
   BinaryFile file(path);
   const uint64_t count = file.Read<uint64_t>("camera count");
-  std::vector<CameraIntrinsics> cameras;
+  std::vector<data::CameraIntrinsics> cameras;
   for (uint64_t i = 0; i < count; ++i) {
     const uint64_t start = file.offset();
-    CameraIntrinsics camera;
+    data::CameraIntrinsics camera;
     camera.id = file.Read<int32_t>("camera id");
     const int32_t model_id = file.Read<int32_t>("camera model id");
     camera.width = static_cast<int64_t>(file.Read<uint64_t>("width"));

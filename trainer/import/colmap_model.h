@@ -33,7 +33,7 @@ struct ColmapImage {
 
 struct ColmapModel {
   bool binary = false;
-  std::vector<CameraIntrinsics> cameras;
+  std::vector<data::CameraIntrinsics> cameras;
   std::vector<ColmapImage> images;  // in file order
 };
 

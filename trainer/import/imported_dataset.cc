@@ -45,7 +45,7 @@ constexpr const char* kPoseListHeader =
 }  // namespace
 
 WrittenDataset WriteImportedDataset(const fs::path& out, std::vector<ImportedFrame> frames,
-                                    const std::vector<CameraIntrinsics>& cameras, const SplitOptions& split,
+                                    const std::vector<data::CameraIntrinsics>& cameras, const SplitOptions& split,
                                     bool skip_bad) {
   if (split.test_every < 0) throw std::invalid_argument("--test-every " + std::to_string(split.test_every) + " < 0");
   if (split.test_every > 0 && !split.test_folders.empty()) {
@@ -93,7 +93,7 @@ WrittenDataset WriteImportedDataset(const fs::path& out, std::vector<ImportedFra
   if (written.train_frames == 0) throw std::runtime_error("split: every frame is a test frame; nothing to train on");
   nlohmann::json table = {{"cameras", nlohmann::json::array()}, {"images", images}};
   if (written.depth_maps > 0) table["depth_maps"] = depth_maps;
-  for (const CameraIntrinsics& c : cameras) {
+  for (const data::CameraIntrinsics& c : cameras) {
     table["cameras"].push_back({{"id", c.id},
                                 {"model", c.model},
                                 {"width", c.width},
@@ -118,7 +118,7 @@ WrittenDataset WriteImportedDataset(const fs::path& out, std::vector<ImportedFra
   } else {
     fs::remove(out / "poses_test.txt", ignored);
   }
-  write(kCameraTableFile, table.dump(1) + "\n");
+  write(data::kCameraTableFile, table.dump(1) + "\n");
 
   data::LoadOptions load;
   load.skip_bad = skip_bad;
@@ -128,63 +128,6 @@ WrittenDataset WriteImportedDataset(const fs::path& out, std::vector<ImportedFra
     written.loader_report += report.empty() ? "" : report + "\n";
   }
   return written;
-}
-
-const CameraIntrinsics* CameraTable::Find(const fs::path& root, const fs::path& image) const {
-  // The loader gives root / name for a relative name, the name itself for an absolute one.
-  auto found = image_camera.find(image.lexically_relative(root).generic_string());
-  if (found == image_camera.end()) found = image_camera.find(image.generic_string());
-  if (found == image_camera.end()) return nullptr;
-  for (const CameraIntrinsics& camera : cameras) {
-    if (camera.id == found->second) return &camera;
-  }
-  return nullptr;
-}
-
-CameraTable ReadCameraTable(const fs::path& root) {
-  const fs::path file = root / kCameraTableFile;
-  std::ifstream in(file);
-  if (!in) throw std::runtime_error(file.string() + ": cannot open file");
-  CameraTable table;
-  try {
-    const nlohmann::json j = nlohmann::json::parse(in);
-    for (const nlohmann::json& c : j.at("cameras")) {
-      table.cameras.push_back(CameraIntrinsics{c.at("id"), c.at("model"), c.at("width"), c.at("height"),
-                                               c.at("params").get<std::vector<double>>(), c.at("fx"), c.at("fy"),
-                                               c.at("cx"), c.at("cy")});
-    }
-    for (const auto& [image, id] : j.at("images").items()) table.image_camera[image] = id.get<int64_t>();
-  } catch (const nlohmann::json::exception& error) {
-    throw std::runtime_error(file.string() + ": " + error.what());
-  }
-  return table;
-}
-
-std::optional<CameraIntrinsics> DatasetIntrinsics(const fs::path& root, const fs::path& image, std::string* from) {
-  if (fs::exists(root / kCameraTableFile)) {
-    *from = (root / kCameraTableFile).string();
-    const CameraTable table = ReadCameraTable(root);
-    const CameraIntrinsics* camera = table.Find(root, image);
-    if (camera == nullptr) return std::nullopt;
-    return *camera;
-  }
-  const fs::path file = root / "camera-intrinsics.txt";
-  if (!fs::exists(file)) return std::nullopt;
-  *from = file.string();
-  std::ifstream in(file);
-  Eigen::Matrix3d k;
-  for (int i = 0; i < 9; ++i) in >> k(i / 3, i % 3);
-  if (!in || k(0, 0) <= 0 || k(1, 1) <= 0 || (k.row(2) - Eigen::RowVector3d(0, 0, 1)).cwiseAbs().maxCoeff() > 1e-9) {
-    throw std::runtime_error(file.string() + ": expected the 3x3 camera matrix K (fx 0 cx, 0 fy cy, 0 0 1)");
-  }
-  CameraIntrinsics camera;
-  camera.model = "PINHOLE";
-  camera.fx = k(0, 0);
-  camera.fy = k(1, 1);
-  camera.cx = k(0, 2);
-  camera.cy = k(1, 2);
-  camera.params = {camera.fx, camera.fy, camera.cx, camera.cy};
-  return camera;
 }
 
 }  // namespace kestrel::import

@@ -2,13 +2,7 @@
 // and the intrinsics of the cameras that took the frames (cameras.json, below). The result
 // loads with data::LoadDataset like any pose list, so `kestrel train --data OUT` reads it.
 //
-// cameras.json:
-//   {"cameras": [{"id": 1, "model": "PINHOLE", "width": 640, "height": 480,
-//                 "params": [585, 585, 320, 240], "fx": 585, "fy": 585, "cx": 320, "cy": 240}],
-//    "images": {"../images/seq-01/frame-000000.color.jpg": 1, ...}}
-// "params" are the camera model's own (COLMAP's order for COLMAP models); fx, fy, cx, cy are
-// the pinhole part in pixels, pixel centres at integer coordinates as in COLMAP and OpenCV.
-// "images" maps each image, written as in the pose list, to its camera's id. "depth_maps", when
+// cameras.json is described in trainer/data/camera_intrinsics.h, which reads it. "depth_maps", when
 // the import had them, maps images to {"file": depth map (named as the images are), "scale":
 // metres per stored value}.
 #ifndef KESTREL_TRAINER_IMPORT_IMPORTED_DATASET_H_
@@ -20,18 +14,10 @@
 #include <string>
 #include <vector>
 
+#include "trainer/data/camera_intrinsics.h"
 #include "trainer/geometry/pose.h"
 
 namespace kestrel::import {
-
-struct CameraIntrinsics {
-  int64_t id = 0;
-  std::string model;  // COLMAP's model name ("PINHOLE", "SIMPLE_RADIAL", ...)
-  int64_t width = 0;
-  int64_t height = 0;
-  std::vector<double> params;
-  double fx = 0, fy = 0, cx = 0, cy = 0;
-};
 
 struct ImportedFrame {
   std::filesystem::path image;  // as it opens from the working directory
@@ -72,26 +58,8 @@ struct WrittenDataset {
 // (data::LoadDataset, images checked; with skip_bad also decoded), so a dataset the trainer
 // cannot read is an error here.
 WrittenDataset WriteImportedDataset(const std::filesystem::path& out, std::vector<ImportedFrame> frames,
-                                    const std::vector<CameraIntrinsics>& cameras, const SplitOptions& split,
+                                    const std::vector<data::CameraIntrinsics>& cameras, const SplitOptions& split,
                                     bool skip_bad);
-
-// cameras.json of a dataset folder.
-struct CameraTable {
-  std::vector<CameraIntrinsics> cameras;
-  std::map<std::string, int64_t> image_camera;  // image as in the pose list -> camera id
-  // The camera of an image as data::LoadDataset gives it (root / name, or the absolute name);
-  // nullptr when unknown.
-  const CameraIntrinsics* Find(const std::filesystem::path& root, const std::filesystem::path& image) const;
-};
-// Throws naming the file (and what is wrong) when it does not parse.
-CameraTable ReadCameraTable(const std::filesystem::path& root);
-constexpr const char* kCameraTableFile = "cameras.json";
-
-// The intrinsics of `image` of the dataset in `root`: from cameras.json when it has one (an
-// import's), else from camera-intrinsics.txt (the 3x3 matrix K of the 7-Scenes copies and of
-// kestrel synth), else nullopt. `from` says which file. Throws when the file does not parse.
-std::optional<CameraIntrinsics> DatasetIntrinsics(const std::filesystem::path& root, const std::filesystem::path& image,
-                                                  std::string* from);
 
 }  // namespace kestrel::import
 

@@ -87,11 +87,11 @@ VideoImportReport ImportVideo(const VideoImportOptions& options) {
   if (progress) progress->Finish();
   report.kept_frames = static_cast<int>(frames.size());
 
-  std::vector<CameraIntrinsics> cameras;
+  std::vector<data::CameraIntrinsics> cameras;
   if (options.intrinsics) {
     const std::array<double, 4>& k = *options.intrinsics;
-    cameras.push_back(
-        CameraIntrinsics{1, "PINHOLE", report.width, report.height, {k[0], k[1], k[2], k[3]}, k[0], k[1], k[2], k[3]});
+    cameras.push_back(data::CameraIntrinsics{
+        1, "PINHOLE", report.width, report.height, {k[0], k[1], k[2], k[3]}, k[0], k[1], k[2], k[3]});
   }
   report.written = WriteImportedDataset(options.out, std::move(frames), cameras, options.split, options.skip_bad);
   return report;

@@ -1,5 +1,6 @@
 #include "trainer/train/train_config.h"
 
+#include <cmath>
 #include <set>
 #include <stdexcept>
 #include <type_traits>
@@ -30,6 +31,7 @@ json Encode(LossKind v) { return ToString(v); }
 json Encode(LossNorm v) { return ToString(v); }
 json Encode(LrSchedule v) { return ToString(v); }
 json Encode(TrainCrop v) { return ToString(v); }
+json Encode(data::UnknownFill v) { return data::ToString(v); }
 template <typename T>
 json Encode(const T& v) {
   return json(v);
@@ -44,6 +46,7 @@ void Decode(const json& j, LossKind* v) { *v = ParseLossKind(j.get<std::string>(
 void Decode(const json& j, LossNorm* v) { *v = ParseLossNorm(j.get<std::string>()); }
 void Decode(const json& j, LrSchedule* v) { *v = ParseLrSchedule(j.get<std::string>()); }
 void Decode(const json& j, TrainCrop* v) { *v = ParseTrainCrop(j.get<std::string>()); }
+void Decode(const json& j, data::UnknownFill* v) { *v = data::ParseUnknownFill(j.get<std::string>()); }
 template <typename T>
 void Decode(const json& j, T* v) {
   // nlohmann converts between number types silently; a fraction for an integer key is an error.
@@ -69,6 +72,13 @@ void VisitFields(Config& c, Visitor&& visit) {
   visit("input_zero_point", c.input.quantization.zero_point);
   visit("input_resample", c.input.resample);
   visit("augment_rotation_deg", c.augment_rotation_deg);
+  visit("augment_pan_deg", c.augment_pan_deg);
+  visit("augment_tilt_deg", c.augment_tilt_deg);
+  visit("augment_fill", c.augment_fill);
+  visit("augment_views", c.augment_views);
+  visit("view_translation_m", c.view_translation_m);
+  visit("view_rotation_deg", c.view_rotation_deg);
+  visit("intrinsics", c.intrinsics);
   visit("workers", c.workers);
   visit("sequence_stride", c.sequence_stride);
   visit("crop_train", c.crop_train);
@@ -220,6 +230,16 @@ void Validate(const TrainConfig& c) {
   Require(c.input.quantization.zero_point >= -128 && c.input.quantization.zero_point <= 127,
           "input_zero_point must lie in [-128, 127]");
   Require(c.augment_rotation_deg >= 0 && c.augment_rotation_deg <= 180, "augment_rotation_deg must lie in [0, 180]");
+  Require(c.augment_pan_deg >= 0 && c.augment_pan_deg <= 90 && c.augment_tilt_deg >= 0 && c.augment_tilt_deg <= 90,
+          "augment_pan_deg and augment_tilt_deg must lie in [0, 90]");
+  Require(c.augment_views >= 0, "augment_views must be >= 0");
+  Require(c.augment_views == 0 || c.view_translation_m > 0 || c.view_rotation_deg > 0,
+          "augment_views needs view_translation_m or view_rotation_deg above 0 (else the views are copies)");
+  Require(c.view_translation_m >= 0 && c.view_translation_m <= 100, "view_translation_m must lie in [0, 100]");
+  Require(c.view_rotation_deg >= 0 && c.view_rotation_deg <= 90, "view_rotation_deg must lie in [0, 90]");
+  Require(c.intrinsics.empty() || (c.intrinsics.size() == 4 && c.intrinsics[0] > 0 && c.intrinsics[1] > 0 &&
+                                   std::isfinite(c.intrinsics[2]) && std::isfinite(c.intrinsics[3])),
+          "intrinsics: fx,fy,cx,cy (pixels, fx and fy > 0)");
   Require(c.workers >= 0, "workers must be >= 0");
   Require(c.sequence_stride >= 1, "sequence_stride must be >= 1");
   Require(c.width_multiplier > 0, "width_multiplier must be > 0");

@@ -12,6 +12,7 @@
 
 #include "trainer/data/dataset.h"
 #include "trainer/data/input_config.h"
+#include "trainer/data/unknown_fill.h"
 #include "trainer/model/head_kind.h"
 
 namespace kestrel::train {
@@ -43,9 +44,21 @@ struct TrainConfig {
   // Data.
   std::string data;  // dataset folder (trainer/data/dataset.h)
   data::DatasetFormat format = data::DatasetFormat::kAuto;
-  bool skip_bad = false;                      // leave bad frames out (data::LoadOptions::skip_bad) instead of failing
-  data::InputConfig input;                    // size, whole-view or crop, normalisation, quantization
-  double augment_rotation_deg = 0;            // paper: 20; 0 turns the rotated copies off
+  bool skip_bad = false;            // leave bad frames out (data::LoadOptions::skip_bad) instead of failing
+  data::InputConfig input;          // size, whole-view or crop, normalisation, quantization
+  double augment_rotation_deg = 0;  // paper: 20; 0 turns the rotated copies off
+  // New views (data::LoaderOptions, docs/augmentation.md): the rotated copy's pan and tilt
+  // ranges (0 and 0: the paper's roll alone), what unknown pixels become, and depth-synthesized
+  // views per window with the largest move and turn of their camera.
+  double augment_pan_deg = 0;
+  double augment_tilt_deg = 0;
+  data::UnknownFill augment_fill = data::UnknownFill::kBlack;
+  int augment_views = 0;
+  double view_translation_m = 0;
+  double view_rotation_deg = 0;
+  // fx, fy, cx, cy (pixels at the images' own size) of frames the dataset has no intrinsics for
+  // (data::LoadOptions::camera); empty: none.
+  std::vector<double> intrinsics;
   int workers = 2;                            // loader threads
   int sequence_stride = 1;                    // training windows start every `sequence_stride` frames
   TrainCrop crop_train = TrainCrop::kRandom;  // crop mode only

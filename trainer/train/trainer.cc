@@ -170,6 +170,10 @@ void Session::Prepare() {
   torch::manual_seed(config_.seed);
   data::LoadOptions load;
   load.skip_bad = config_.skip_bad;
+  if (!config_.intrinsics.empty()) {
+    const std::vector<double>& k = config_.intrinsics;
+    load.camera = data::Pinhole(k[0], k[1], k[2], k[3]);
+  }
   data::Dataset train_split = data::LoadDataset(config_.data, data::Split::kTrain, config_.format, load);
   ReportSkipped(train_split);
   if (config_.val_fraction > 0 || !config_.val_recordings.empty()) {
@@ -383,6 +387,12 @@ TrainResult Session::Run() {
   loader_options.seed = config_.seed;
   loader_options.workers = config_.workers;
   loader_options.augment_rotation_deg = config_.augment_rotation_deg;
+  loader_options.augment_pan_deg = config_.augment_pan_deg;
+  loader_options.augment_tilt_deg = config_.augment_tilt_deg;
+  loader_options.augment_fill = config_.augment_fill;
+  loader_options.augment_views = config_.augment_views;
+  loader_options.view_translation_m = config_.view_translation_m;
+  loader_options.view_rotation_deg = config_.view_rotation_deg;
   loader_options.random_crop = config_.crop_train == TrainCrop::kRandom;
   loader_options.input = config_.input;
   if (group_ != nullptr) {

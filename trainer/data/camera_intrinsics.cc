@@ -1,0 +1,99 @@
+#include "trainer/data/camera_intrinsics.h"
+
+#include <Eigen/Core>
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+namespace kestrel::data {
+namespace fs = std::filesystem;
+
+CameraIntrinsics Pinhole(double fx, double fy, double cx, double cy, int64_t width, int64_t height) {
+  CameraIntrinsics camera;
+  camera.model = "PINHOLE";
+  camera.width = width;
+  camera.height = height;
+  camera.fx = fx;
+  camera.fy = fy;
+  camera.cx = cx;
+  camera.cy = cy;
+  camera.params = {fx, fy, cx, cy};
+  return camera;
+}
+
+CameraIntrinsics SevenScenesCamera() { return Pinhole(585, 585, 320, 240, 640, 480); }
+
+CameraIntrinsics ForImageSize(const CameraIntrinsics& camera, int64_t width, int64_t height) {
+  if (camera.width == 0 || camera.height == 0 || (camera.width == width && camera.height == height)) return camera;
+  const double sx = double(width) / double(camera.width);
+  const double sy = double(height) / double(camera.height);
+  if (std::abs(sx / sy - 1) > 0.01) {
+    throw std::runtime_error("intrinsics for " + std::to_string(camera.width) + "x" + std::to_string(camera.height) +
+                             " images do not fit a " + std::to_string(width) + "x" + std::to_string(height) +
+                             " image (another aspect ratio: a crop, not a resize)");
+  }
+  // Pixel centres at integer coordinates: the image spans [-1/2, w - 1/2], so c + 1/2 scales.
+  CameraIntrinsics scaled = Pinhole(camera.fx * sx, camera.fy * sy, (camera.cx + 0.5) * sx - 0.5,
+                                    (camera.cy + 0.5) * sy - 0.5, width, height);
+  scaled.id = camera.id;
+  return scaled;
+}
+
+const CameraIntrinsics* CameraTable::Find(const fs::path& root, const fs::path& image) const {
+  // The loader gives root / name for a relative name, the name itself for an absolute one.
+  auto found = image_camera.find(image.lexically_relative(root).generic_string());
+  if (found == image_camera.end()) found = image_camera.find(image.generic_string());
+  if (found == image_camera.end()) return nullptr;
+  for (const CameraIntrinsics& camera : cameras) {
+    if (camera.id == found->second) return &camera;
+  }
+  return nullptr;
+}
+
+CameraTable ReadCameraTable(const fs::path& root) {
+  const fs::path file = root / kCameraTableFile;
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error(file.string() + ": cannot open file");
+  CameraTable table;
+  try {
+    const nlohmann::json j = nlohmann::json::parse(in);
+    for (const nlohmann::json& c : j.at("cameras")) {
+      table.cameras.push_back(CameraIntrinsics{c.at("id"), c.at("model"), c.at("width"), c.at("height"),
+                                               c.at("params").get<std::vector<double>>(), c.at("fx"), c.at("fy"),
+                                               c.at("cx"), c.at("cy")});
+    }
+    for (const auto& [image, id] : j.at("images").items()) table.image_camera[image] = id.get<int64_t>();
+  } catch (const nlohmann::json::exception& error) {
+    throw std::runtime_error(file.string() + ": " + error.what());
+  }
+  return table;
+}
+
+CameraIntrinsics ReadCameraMatrix(const fs::path& file) {
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error(file.string() + ": cannot open file");
+  Eigen::Matrix3d k;
+  for (int i = 0; i < 9; ++i) in >> k(i / 3, i % 3);
+  if (!in || !k.allFinite() || k(0, 0) <= 0 || k(1, 1) <= 0 ||
+      (k.row(2) - Eigen::RowVector3d(0, 0, 1)).cwiseAbs().maxCoeff() > 1e-9) {
+    throw std::runtime_error(file.string() + ": expected the 3x3 camera matrix K (fx 0 cx, 0 fy cy, 0 0 1)");
+  }
+  return Pinhole(k(0, 0), k(1, 1), k(0, 2), k(1, 2));
+}
+
+std::optional<CameraIntrinsics> DatasetIntrinsics(const fs::path& root, const fs::path& image, std::string* from) {
+  if (fs::exists(root / kCameraTableFile)) {
+    *from = (root / kCameraTableFile).string();
+    const CameraTable table = ReadCameraTable(root);
+    const CameraIntrinsics* camera = table.Find(root, image);
+    if (camera == nullptr) return std::nullopt;
+    return *camera;
+  }
+  const fs::path file = root / kCameraMatrixFile;
+  if (!fs::exists(file)) return std::nullopt;
+  *from = file.string();
+  return ReadCameraMatrix(file);
+}
+
+}  // namespace kestrel::data
