@@ -120,10 +120,185 @@ inline int32_t Sample(const uint8_t* p, const ChannelSource& s, int c) {
   return p[s.index[c]];
 }
 
+// Step 3's YUV constants (preprocess.h): y0, then cy, crv, cgu, cgv, cbu in Q16.
+struct YuvCoefficients {
+  int32_t y0;
+  int32_t cy, crv, cgu, cgv, cbu;
+};
+
+YuvCoefficients CoefficientsOf(YuvEncoding encoding) {
+  switch (encoding) {
+    case YuvEncoding::kBt601Limited:
+      return {16, 76309, 104597, 25675, 53279, 132201};
+    case YuvEncoding::kBt601Full:
+      return {0, 65536, 91881, 22553, 46802, 116130};
+    case YuvEncoding::kBt709Limited:
+      return {16, 76309, 117489, 13975, 34925, 138438};
+    case YuvEncoding::kBt709Full:
+      return {0, 65536, 103206, 12276, 30679, 121609};
+  }
+  return {0, 0, 0, 0, 0, 0};  // not reached: CheckFrame rejects other values
+}
+
+inline uint8_t ClampByte(int32_t v) { return static_cast<uint8_t>(v < 0 ? 0 : (v > 255 ? 255 : v)); }
+
+// The YUV rule of step 3, written once: every path and YuvToRgb call it.
+inline void ConvertYuv(int32_t y, int32_t cb, int32_t cr, const YuvCoefficients& k, uint8_t* rgb) {
+  const int32_t luma = k.cy * (y - k.y0) + (1 << 15);
+  const int32_t u = cb - 128;
+  const int32_t v = cr - 128;
+  rgb[0] = ClampByte((luma + k.crv * v) >> 16);
+  rgb[1] = ClampByte((luma - k.cgu * u - k.cgv * v) >> 16);
+  rgb[2] = ClampByte((luma + k.cbu * u) >> 16);
+}
+
+// Where a YUV format keeps its samples: pixel (x, y) has its luma at
+// luma_plane[y * stride + x * luma_step + luma_offset] and its chroma at
+// chroma plane[(y >> chroma_row_shift) * stride + (x >> 1) * chroma_step + offset].
+struct YuvLayout {
+  int32_t luma_step, luma_offset;
+  int cb_plane, cr_plane;  // -1: the first plane (frame.pixels), else frame.chroma[i]
+  int32_t cb_offset, cr_offset, chroma_step;
+  int chroma_row_shift;
+};
+
+YuvLayout LayoutOf(PixelFormat format) {
+  switch (format) {
+    case PixelFormat::kNv12:
+      return {1, 0, 0, 0, 0, 1, 2, 1};
+    case PixelFormat::kNv21:
+      return {1, 0, 0, 0, 1, 0, 2, 1};
+    case PixelFormat::kI420:
+      return {1, 0, 0, 1, 0, 0, 1, 1};
+    case PixelFormat::kYuyv:
+      return {2, 0, -1, -1, 1, 3, 4, 0};
+    case PixelFormat::kUyvy:
+      return {2, 1, -1, -1, 0, 2, 4, 0};
+    case PixelFormat::kRgb888:
+    case PixelFormat::kBgr888:
+    case PixelFormat::kGray8:
+      break;
+  }
+  return {1, 0, -1, -1, 0, 0, 0, 0};  // packed formats have no YUV layout
+}
+
+// Source pixels of a packed frame (RGB888, BGR888, GRAY8), read in place.
+class PackedReader {
+ public:
+  using Row = const uint8_t*;
+  explicit PackedReader(const Frame& frame)
+      : pixels_(frame.pixels), stride_(size_t(frame.stride_bytes)), bpp_(size_t(BytesPerPixel(frame.format))) {}
+  Row RowAt(int32_t y) const { return pixels_ + size_t(y) * stride_; }
+  // The bytes of pixel x of `row` (`scratch` unused).
+  const uint8_t* Pixel(Row row, int32_t x, uint8_t* /*scratch*/) const { return row + size_t(x) * bpp_; }
+  // The bytes of pixels [begin, end) of row y, contiguous (`scratch` unused).
+  const uint8_t* Span(int32_t y, int32_t begin, int32_t /*end*/, uint8_t* /*scratch*/) const {
+    return RowAt(y) + size_t(begin) * bpp_;
+  }
+
+ private:
+  const uint8_t* pixels_;
+  size_t stride_;
+  size_t bpp_;
+};
+
+// Source pixels of a YUV frame, converted to RGB888 (step 3) into the caller's scratch as read.
+class YuvReader {
+ public:
+  struct Row {
+    const uint8_t* luma;
+    const uint8_t* cb;
+    const uint8_t* cr;
+  };
+  explicit YuvReader(const Frame& frame)
+      : frame_(frame), layout_(LayoutOf(frame.format)), k_(CoefficientsOf(frame.encoding)) {}
+  Row RowAt(int32_t y) const {
+    const int32_t chroma_row = y >> layout_.chroma_row_shift;
+    return Row{frame_.pixels + size_t(y) * size_t(frame_.stride_bytes) + layout_.luma_offset,
+               PlaneRow(layout_.cb_plane, chroma_row) + layout_.cb_offset,
+               PlaneRow(layout_.cr_plane, chroma_row) + layout_.cr_offset};
+  }
+  // Pixel x of `row` as R, G, B in `scratch` (3 bytes).
+  const uint8_t* Pixel(const Row& row, int32_t x, uint8_t* scratch) const {
+    const size_t chroma = size_t(x >> 1) * size_t(layout_.chroma_step);
+    ConvertYuv(row.luma[size_t(x) * size_t(layout_.luma_step)], row.cb[chroma], row.cr[chroma], k_, scratch);
+    return scratch;
+  }
+  // Pixels [begin, end) of row y as RGB888 in `scratch` (3 (end - begin) bytes).
+  const uint8_t* Span(int32_t y, int32_t begin, int32_t end, uint8_t* scratch) const {
+    const Row row = RowAt(y);
+    for (int32_t x = begin; x < end; ++x) Pixel(row, x, scratch + 3 * size_t(x - begin));
+    return scratch;
+  }
+
+ private:
+  const uint8_t* PlaneRow(int plane, int32_t row) const {
+    if (plane < 0) return frame_.pixels + size_t(row) * size_t(frame_.stride_bytes);
+    return frame_.chroma[plane].data + size_t(row) * size_t(frame_.chroma[plane].stride_bytes);
+  }
+
+  const Frame& frame_;
+  YuvLayout layout_;
+  YuvCoefficients k_;
+};
+
+// Checks that `plane` of `frame` holds `rows` rows of `row_bytes` bytes.
+Status CheckPlane(const char* name, const uint8_t* data, size_t size_bytes, int32_t stride_bytes, int64_t row_bytes,
+                  int32_t rows) {
+  if (data == nullptr) return Status::Error(StatusCode::kInvalidArgument, "frame: %s is null", name);
+  if (stride_bytes < row_bytes) {
+    return Status::Error(StatusCode::kInvalidArgument,
+                         "frame: %s stride %" PRId32 " bytes is less than a row (%lld bytes)", name, stride_bytes,
+                         static_cast<long long>(row_bytes));
+  }
+  const int64_t needed = int64_t{stride_bytes} * (rows - 1) + row_bytes;
+  if (static_cast<uint64_t>(needed) > size_bytes) {
+    return Status::Error(StatusCode::kInvalidArgument,
+                         "frame: %s of %" PRId32 " rows of %lld bytes with stride %" PRId32
+                         " needs %lld bytes, buffer has %llu",
+                         name, rows, static_cast<long long>(row_bytes), stride_bytes, static_cast<long long>(needed),
+                         static_cast<unsigned long long>(size_bytes));
+  }
+  return Status::Ok();
+}
+
+// The chroma planes of a YUV frame (the first plane is checked by CheckFrame).
+Status CheckChroma(const Frame& frame) {
+  const char* format = FormatName(frame.format);
+  const bool half_height =
+      frame.format == PixelFormat::kNv12 || frame.format == PixelFormat::kNv21 || frame.format == PixelFormat::kI420;
+  if (frame.width % 2 != 0 || (half_height && frame.height % 2 != 0)) {
+    return Status::Error(StatusCode::kInvalidArgument, "frame: %s needs an even width%s, got %" PRId32 "x%" PRId32,
+                         format, half_height ? " and height" : "", frame.width, frame.height);
+  }
+  if (static_cast<int>(frame.encoding) > static_cast<int>(YuvEncoding::kBt709Full)) {
+    return Status::Error(StatusCode::kInvalidArgument, "frame: unknown YUV encoding %d",
+                         static_cast<int>(frame.encoding));
+  }
+  const Plane& c0 = frame.chroma[0];
+  const Plane& c1 = frame.chroma[1];
+  switch (frame.format) {
+    case PixelFormat::kNv12:
+    case PixelFormat::kNv21:
+      return CheckPlane("chroma[0] (the interleaved chroma plane)", c0.data, c0.size_bytes, c0.stride_bytes,
+                        frame.width, frame.height / 2);
+    case PixelFormat::kI420:
+      KESTREL_RETURN_IF_ERROR(CheckPlane("chroma[0] (the Cb plane)", c0.data, c0.size_bytes, c0.stride_bytes,
+                                         frame.width / 2, frame.height / 2));
+      return CheckPlane("chroma[1] (the Cr plane)", c1.data, c1.size_bytes, c1.stride_bytes, frame.width / 2,
+                        frame.height / 2);
+    case PixelFormat::kYuyv:
+    case PixelFormat::kUyvy:
+    case PixelFormat::kRgb888:
+    case PixelFormat::kBgr888:
+    case PixelFormat::kGray8:
+      break;
+  }
+  return Status::Ok();
+}
+
 Status CheckFrame(const Frame& frame) {
-  if (frame.pixels == nullptr) return Status::Error(StatusCode::kInvalidArgument, "frame: pixels is null");
-  if (frame.format != PixelFormat::kRgb888 && frame.format != PixelFormat::kBgr888 &&
-      frame.format != PixelFormat::kGray8) {
+  if (static_cast<int>(frame.format) >= kPixelFormatCount) {
     return Status::Error(StatusCode::kInvalidArgument, "frame: unknown pixel format %d",
                          static_cast<int>(frame.format));
   }
@@ -131,19 +306,12 @@ Status CheckFrame(const Frame& frame) {
     return Status::Error(StatusCode::kInvalidArgument, "frame: size %" PRId32 "x%" PRId32 " outside 1..%" PRId32,
                          frame.width, frame.height, kMaxImageSide);
   }
-  const int64_t row_bytes = int64_t{frame.width} * BytesPerPixel(frame.format);
-  if (frame.stride_bytes < row_bytes) {
-    return Status::Error(StatusCode::kInvalidArgument,
-                         "frame: stride %" PRId32 " bytes is less than a row (%lld bytes)", frame.stride_bytes,
-                         static_cast<long long>(row_bytes));
-  }
-  const int64_t needed = int64_t{frame.stride_bytes} * (frame.height - 1) + row_bytes;
-  if (static_cast<uint64_t>(needed) > frame.size_bytes) {
-    return Status::Error(StatusCode::kInvalidArgument,
-                         "frame: %" PRId32 "x%" PRId32 " with stride %" PRId32 " needs %lld bytes, buffer has %llu",
-                         frame.width, frame.height, frame.stride_bytes, static_cast<long long>(needed),
-                         static_cast<unsigned long long>(frame.size_bytes));
-  }
+  const bool planar =
+      frame.format == PixelFormat::kNv12 || frame.format == PixelFormat::kNv21 || frame.format == PixelFormat::kI420;
+  KESTREL_RETURN_IF_ERROR(CheckPlane(planar ? "pixels (the Y plane)" : "pixels", frame.pixels, frame.size_bytes,
+                                     frame.stride_bytes, int64_t{frame.width} * BytesPerPixel(frame.format),
+                                     frame.height));
+  if (IsYuv(frame.format)) return CheckChroma(frame);
   return Status::Ok();
 }
 
@@ -227,12 +395,13 @@ constexpr int32_t kColumnChunk = 256;
 constexpr int64_t kMinParallelValues = int64_t{1} << 15;
 
 // Output rows of task `part` (steps 2 to 4 of preprocess.h), for kChannels output channels.
-template <bool kLuma, int kChannels>
+template <bool kLuma, int kChannels, class Reader>
 void ResampleTask(void* context, int32_t part) {
   const ResampleJob& job = *static_cast<const ResampleJob*>(context);
   const Frame& frame = *job.frame;
   const InputTransform& transform = *job.transform;
-  const int64_t bpp = BytesPerPixel(frame.format);
+  const Reader reader(frame);
+  uint8_t scratch[4][3];  // the four taps' RGB of a YUV frame
   const kernels::optimized::Range rows = kernels::optimized::PartOf(transform.height, job.row_parts, part);
   const OutputQuantizer<kChannels> quantize(transform);
   Tap columns[kColumnChunk];
@@ -243,8 +412,8 @@ void ResampleTask(void* context, int32_t part) {
     }
     for (int32_t y = int32_t(rows.begin); y < int32_t(rows.end); ++y) {
       const Tap ty = ComputeTap(y, job.crop_y, frame.height, job.resized_height);
-      const uint8_t* row0 = frame.pixels + size_t(ty.first) * size_t(frame.stride_bytes);
-      const uint8_t* row1 = frame.pixels + size_t(ty.second) * size_t(frame.stride_bytes);
+      const typename Reader::Row row0 = reader.RowAt(ty.first);
+      const typename Reader::Row row1 = reader.RowAt(ty.second);
       const int32_t wy1 = ty.weight_second;
       const int32_t wy0 = kWeightOne - wy1;
       int8_t* dst = job.out + (int64_t{y} * transform.width + x_begin) * kChannels;
@@ -252,10 +421,10 @@ void ResampleTask(void* context, int32_t part) {
         const Tap& tx = columns[i];
         const int32_t wx1 = tx.weight_second;
         const int32_t wx0 = kWeightOne - wx1;
-        const uint8_t* p00 = row0 + tx.first * bpp;
-        const uint8_t* p01 = row0 + tx.second * bpp;
-        const uint8_t* p10 = row1 + tx.first * bpp;
-        const uint8_t* p11 = row1 + tx.second * bpp;
+        const uint8_t* p00 = reader.Pixel(row0, tx.first, scratch[0]);
+        const uint8_t* p01 = reader.Pixel(row0, tx.second, scratch[1]);
+        const uint8_t* p10 = reader.Pixel(row1, tx.first, scratch[2]);
+        const uint8_t* p11 = reader.Pixel(row1, tx.second, scratch[3]);
         for (int c = 0; c < kChannels; ++c) {
           const int32_t top = Sample<kLuma>(p00, job.source, c) * wx0 + Sample<kLuma>(p01, job.source, c) * wx1;
           const int32_t bottom = Sample<kLuma>(p10, job.source, c) * wx0 + Sample<kLuma>(p11, job.source, c) * wx1;
@@ -279,35 +448,36 @@ constexpr int64_t kMinParallelSamples = int64_t{1} << 18;
 // over the rows, weighted (the rows between first and last added, then multiplied by `middle`
 // once), kValues values per pixel (the frame's bytes, or Y for luma) into `out`; each at most
 // 255 * Ty < 2^23.
-template <bool kLuma, int kBytes>
-void SumColumns(const Frame& frame, const BoxTap& rows, uint32_t middle, int32_t begin, int32_t end,
+template <bool kLuma, int kBytes, class Reader>
+void SumColumns(const Reader& reader, const BoxTap& rows, uint32_t middle, int32_t begin, int32_t end,
                 const ChannelSource& source, uint32_t* out) {
   constexpr int kValues = kLuma ? 1 : kBytes;
   const int32_t n = (end - begin) * kValues;
-  auto row = [&](int32_t r) { return frame.pixels + size_t(r) * size_t(frame.stride_bytes) + size_t(begin) * kBytes; };
+  uint8_t scratch[kAreaSpanPixels * 3];  // a YUV frame's row piece as RGB888
   auto value = [&](const uint8_t* p, int32_t i) {
     return kLuma ? uint32_t(Sample<true>(p + i * kBytes, source, 0)) : uint32_t(p[i]);
   };
   for (int32_t i = 0; i < n; ++i) out[i] = 0;
   for (int32_t r = rows.first + 1; r < rows.last; ++r) {
-    const uint8_t* p = row(r);
+    const uint8_t* p = reader.Span(r, begin, end, scratch);
     for (int32_t i = 0; i < n; ++i) out[i] += value(p, i);
   }
-  const uint8_t* first = row(rows.first);
-  const uint8_t* last = row(rows.last);
-  for (int32_t i = 0; i < n; ++i) {
-    out[i] = middle * out[i] + rows.weight_first * value(first, i) + rows.weight_last * value(last, i);
-  }
+  for (int32_t i = 0; i < n; ++i) out[i] *= middle;
+  const uint8_t* first = reader.Span(rows.first, begin, end, scratch);
+  for (int32_t i = 0; i < n; ++i) out[i] += rows.weight_first * value(first, i);
+  const uint8_t* last = reader.Span(rows.last, begin, end, scratch);
+  for (int32_t i = 0; i < n; ++i) out[i] += rows.weight_last * value(last, i);
 }
 
 // Output rows `rows` and columns [x_begin, x_begin + x_count) on the area path: per output row,
 // the column sums of its source rows (SumColumns) for up to kAreaSpanPixels source pixels at a
 // time, weighted along x into the output values' sums V, then normalised to P and quantized as in
 // step 4.
-template <bool kLuma, int kChannels, int kBytes>
+template <bool kLuma, int kChannels, int kBytes, class Reader>
 void AreaColumns(const ResampleJob& job, const kernels::optimized::Range& rows, int32_t x_begin, int32_t x_count) {
   constexpr int kValues = kLuma ? 1 : kBytes;
   const Frame& frame = *job.frame;
+  const Reader reader(frame);
   const OutputQuantizer<kChannels> quantize(*job.transform);
   BoxTap columns[kAreaColumnChunk];
   uint32_t column_sums[kAreaSpanPixels * kValues];
@@ -325,7 +495,7 @@ void AreaColumns(const ResampleJob& job, const kernels::optimized::Range& rows, 
     int32_t x_first = 0;  // the first column not finished by the pieces before
     for (int32_t begin = columns[0].first; begin < span_end; begin += kAreaSpanPixels) {
       const int32_t end = span_end - begin < kAreaSpanPixels ? span_end : begin + kAreaSpanPixels;
-      SumColumns<kLuma, kBytes>(frame, ty, job.rows.middle, begin, end, job.source, column_sums);
+      SumColumns<kLuma, kBytes>(reader, ty, job.rows.middle, begin, end, job.source, column_sums);
       for (int32_t x = x_first; x < x_count && columns[x].first < end; ++x) {
         const BoxTap& tap = columns[x];
         uint32_t between[kChannels] = {};  // at most 255 * Ty * kAreaSpanPixels < 2^30
@@ -357,20 +527,77 @@ void AreaColumns(const ResampleJob& job, const kernels::optimized::Range& rows, 
 
 // Output rows of task `part` on the area path (steps 2', 3 and 4' of preprocess.h), a chunk of
 // columns at a time.
-template <bool kLuma, int kChannels, int kBytes>
+template <bool kLuma, int kChannels, int kBytes, class Reader>
 void AreaTask(void* context, int32_t part) {
   const ResampleJob& job = *static_cast<const ResampleJob*>(context);
   const int32_t width = job.transform->width;
   const kernels::optimized::Range rows = kernels::optimized::PartOf(job.transform->height, job.row_parts, part);
   for (int32_t x_begin = 0; x_begin < width; x_begin += kAreaColumnChunk) {
-    AreaColumns<kLuma, kChannels, kBytes>(job, rows, x_begin,
-                                          width - x_begin < kAreaColumnChunk ? width - x_begin : kAreaColumnChunk);
+    AreaColumns<kLuma, kChannels, kBytes, Reader>(
+        job, rows, x_begin, width - x_begin < kAreaColumnChunk ? width - x_begin : kAreaColumnChunk);
   }
 }
 
 }  // namespace
 
-int BytesPerPixel(PixelFormat format) { return format == PixelFormat::kGray8 ? 1 : 3; }
+int BytesPerPixel(PixelFormat format) {
+  switch (format) {
+    case PixelFormat::kRgb888:
+    case PixelFormat::kBgr888:
+      return 3;
+    case PixelFormat::kYuyv:
+    case PixelFormat::kUyvy:
+      return 2;
+    case PixelFormat::kGray8:
+    case PixelFormat::kNv12:
+    case PixelFormat::kNv21:
+    case PixelFormat::kI420:
+      return 1;
+  }
+  return 1;
+}
+
+bool IsYuv(PixelFormat format) {
+  switch (format) {
+    case PixelFormat::kRgb888:
+    case PixelFormat::kBgr888:
+    case PixelFormat::kGray8:
+      return false;
+    case PixelFormat::kNv12:
+    case PixelFormat::kNv21:
+    case PixelFormat::kI420:
+    case PixelFormat::kYuyv:
+    case PixelFormat::kUyvy:
+      return true;
+  }
+  return false;
+}
+
+const char* FormatName(PixelFormat format) {
+  switch (format) {
+    case PixelFormat::kRgb888:
+      return "RGB888";
+    case PixelFormat::kBgr888:
+      return "BGR888";
+    case PixelFormat::kGray8:
+      return "GRAY8";
+    case PixelFormat::kNv12:
+      return "NV12";
+    case PixelFormat::kNv21:
+      return "NV21";
+    case PixelFormat::kI420:
+      return "I420";
+    case PixelFormat::kYuyv:
+      return "YUYV";
+    case PixelFormat::kUyvy:
+      return "UYVY";
+  }
+  return "unknown";
+}
+
+void YuvToRgb(uint8_t y, uint8_t cb, uint8_t cr, YuvEncoding encoding, uint8_t rgb[3]) {
+  ConvertYuv(y, cb, cr, CoefficientsOf(encoding), rgb);
+}
 
 Status ResizedSize(const Frame& frame, const InputTransform& transform, int32_t* resized_width,
                    int32_t* resized_height) {
@@ -430,7 +657,8 @@ Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffse
   ResampleJob job;
   job.frame = &frame;
   job.transform = &transform;
-  job.source = SourceOf(frame.format, transform.order);
+  const bool yuv = IsYuv(frame.format);
+  job.source = SourceOf(yuv ? PixelFormat::kRgb888 : frame.format, transform.order);
   job.crop_x = crop_x;
   job.crop_y = crop_y;
   job.resized_width = resized_width;
@@ -441,17 +669,26 @@ Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffse
   const bool area = job.columns.area || job.rows.area;
   const int64_t values = int64_t{transform.width} * transform.height * channels;
   const bool luma = transform.order == ChannelOrder::kGray && frame.format != PixelFormat::kGray8;
-  WorkerPool::Task task =
-      luma ? &ResampleTask<true, 1> : (channels == 3 ? &ResampleTask<false, 3> : &ResampleTask<false, 1>);
+  WorkerPool::Task task = nullptr;
+  if (yuv) {
+    task = luma ? &ResampleTask<true, 1, YuvReader> : &ResampleTask<false, 3, YuvReader>;
+  } else {
+    task = luma ? &ResampleTask<true, 1, PackedReader>
+                : (channels == 3 ? &ResampleTask<false, 3, PackedReader> : &ResampleTask<false, 1, PackedReader>);
+  }
   bool parallel = values >= kMinParallelValues;
   if (area) {
     const uint64_t d = uint64_t{job.columns.total} * job.rows.total;
     job.normalizer = ((uint64_t{1} << 55) + d) / (2 * d);
     const bool gray_frame = frame.format == PixelFormat::kGray8;
-    task =
-        luma
-            ? &AreaTask<true, 1, 3>
-            : (channels == 1 ? &AreaTask<false, 1, 1> : (gray_frame ? &AreaTask<false, 3, 1> : &AreaTask<false, 3, 3>));
+    if (yuv) {
+      task = luma ? &AreaTask<true, 1, 3, YuvReader> : &AreaTask<false, 3, 3, YuvReader>;
+    } else {
+      task = luma ? &AreaTask<true, 1, 3, PackedReader>
+                  : (channels == 1
+                         ? &AreaTask<false, 1, 1, PackedReader>
+                         : (gray_frame ? &AreaTask<false, 3, 1, PackedReader> : &AreaTask<false, 3, 3, PackedReader>));
+    }
     parallel = int64_t{frame.width} * frame.height * channels >= kMinParallelSamples;
   }
   if (workers != nullptr && workers->thread_count() > 1 && parallel) {

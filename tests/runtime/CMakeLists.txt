@@ -1,5 +1,5 @@
 kestrel_add_gtest(runtime_preprocess_test
-  SOURCES preprocess_test.cc
+  SOURCES preprocess_test.cc preprocess_yuv_test.cc
   LIBS kestrel_runtime kestrel_thread_pool
   LABELS runtime)
 kestrel_add_gtest(runtime_kernel_test

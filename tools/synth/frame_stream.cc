@@ -27,6 +27,10 @@ void PutF64(std::vector<uint8_t>* out, double v) {
 FrameStreamWriter::FrameStreamWriter(const std::filesystem::path& path, const PinholeCamera& camera, PixelFormat format,
                                      int row_alignment, double frame_rate)
     : path_(path), camera_(camera), format_(format) {
+  if (IsYuv(format)) {
+    throw std::invalid_argument(std::string("frame stream: the writer makes RGB888, BGR888 or GRAY8 streams, not ") +
+                                FormatName(format));
+  }
   if (row_alignment < 1 || row_alignment > 4096) {
     throw std::invalid_argument("frame stream: row alignment " + std::to_string(row_alignment) + " (1 to 4096)");
   }
@@ -67,6 +71,12 @@ void FrameStreamWriter::Add(const cv::Mat& bgr, uint64_t timestamp_us, const geo
     case PixelFormat::kGray8:
       cv::cvtColor(bgr, pixels, cv::COLOR_BGR2GRAY);
       break;
+    case PixelFormat::kNv12:
+    case PixelFormat::kNv21:
+    case PixelFormat::kI420:
+    case PixelFormat::kYuyv:
+    case PixelFormat::kUyvy:
+      throw std::logic_error("frame stream: YUV streams are not written (the constructor refuses them)");
   }
   std::vector<uint8_t> record;
   record.reserve(kFrameRecordHeaderBytes + static_cast<size_t>(stride_) * camera_.height);

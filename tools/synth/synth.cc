@@ -25,6 +25,12 @@ const char* PixelFormatName(PixelFormat format) {
       return "bgr888";
     case PixelFormat::kGray8:
       return "gray8";
+    case PixelFormat::kNv12:
+    case PixelFormat::kNv21:
+    case PixelFormat::kI420:
+    case PixelFormat::kYuyv:
+    case PixelFormat::kUyvy:
+      return FormatName(format);  // not written by the stream writer
   }
   return "?";
 }
