@@ -295,7 +295,7 @@ void Simulation::RunFrame(FrameRecord& record, int64_t delivered) {
   if (StackMeter::Available()) StackMeter::Paint();
   if (options_.realtime) SleepUntilNs(wall_origin_ns_ + static_cast<int64_t>(arrival_us * 1e3));
   start_ns = NowNs();
-  status = session_.Push(record.frame, &pose);
+  status = session_.Push(record.frame, static_cast<int64_t>(record.timestamp_us), &pose);
   finish_ns = NowNs();
   if (StackMeter::Available()) stack = StackMeter::Used();
   if (stack > report_.stack_bytes_push) report_.stack_bytes_push = stack;

@@ -34,6 +34,21 @@ static_assert(SameValue(KESTREL_KERNELS_AUTO, kestrel::kernels::KernelChoice::kA
                   SameValue(KESTREL_KERNELS_NEON, kestrel::kernels::KernelChoice::kNeon) &&
                   SameValue(KESTREL_KERNELS_NEON_DOT, kestrel::kernels::KernelChoice::kNeonDot),
               "kestrel_kernels and KernelChoice differ");
+static_assert(int(KESTREL_PIXEL_RGB888) == int(kestrel::PixelFormat::kRgb888) &&
+                  int(KESTREL_PIXEL_BGR888) == int(kestrel::PixelFormat::kBgr888) &&
+                  int(KESTREL_PIXEL_GRAY8) == int(kestrel::PixelFormat::kGray8) &&
+                  int(KESTREL_PIXEL_NV12) == int(kestrel::PixelFormat::kNv12) &&
+                  int(KESTREL_PIXEL_NV21) == int(kestrel::PixelFormat::kNv21) &&
+                  int(KESTREL_PIXEL_I420) == int(kestrel::PixelFormat::kI420) &&
+                  int(KESTREL_PIXEL_YUYV) == int(kestrel::PixelFormat::kYuyv) &&
+                  int(KESTREL_PIXEL_UYVY) == int(kestrel::PixelFormat::kUyvy) &&
+                  KESTREL_PIXEL_UYVY + 1 == kestrel::kPixelFormatCount,
+              "kestrel_pixel_format and PixelFormat differ");
+static_assert(int(KESTREL_YUV_BT601_LIMITED) == int(kestrel::YuvEncoding::kBt601Limited) &&
+                  int(KESTREL_YUV_BT601_FULL) == int(kestrel::YuvEncoding::kBt601Full) &&
+                  int(KESTREL_YUV_BT709_LIMITED) == int(kestrel::YuvEncoding::kBt709Limited) &&
+                  int(KESTREL_YUV_BT709_FULL) == int(kestrel::YuvEncoding::kBt709Full),
+              "kestrel_yuv_encoding and YuvEncoding differ");
 
 // The session object's bytes, rounded up so that the arena after it is aligned.
 constexpr size_t kSessionObjectBytes =
@@ -94,11 +109,19 @@ kestrel::HeadMode HeadModeOf(int32_t mode) {
   return static_cast<kestrel::HeadMode>(kUnknownEnumValue);
 }
 
+// kestrel_pixel_format and kestrel_yuv_encoding have the C++ enums' values (static_asserts above).
 kestrel::PixelFormat PixelFormatOf(int32_t format) {
-  if (format == KESTREL_PIXEL_RGB888) return kestrel::PixelFormat::kRgb888;
-  if (format == KESTREL_PIXEL_BGR888) return kestrel::PixelFormat::kBgr888;
-  if (format == KESTREL_PIXEL_GRAY8) return kestrel::PixelFormat::kGray8;
-  return static_cast<kestrel::PixelFormat>(kUnknownEnumValue);
+  if (format < KESTREL_PIXEL_RGB888 || format > KESTREL_PIXEL_UYVY) {
+    return static_cast<kestrel::PixelFormat>(kUnknownEnumValue);
+  }
+  return static_cast<kestrel::PixelFormat>(format);
+}
+
+kestrel::YuvEncoding YuvEncodingOf(int32_t encoding) {
+  if (encoding < KESTREL_YUV_BT601_LIMITED || encoding > KESTREL_YUV_BT709_FULL) {
+    return static_cast<kestrel::YuvEncoding>(kUnknownEnumValue);
+  }
+  return static_cast<kestrel::YuvEncoding>(encoding);
 }
 
 // kestrel_kernels has KernelChoice's values (static_assert above).
@@ -215,8 +238,8 @@ kestrel_status_code kestrel_session_init(const kestrel_model* model, const kestr
   return Report(initialised, status);
 }
 
-kestrel_status_code kestrel_session_push(kestrel_session* session, const kestrel_frame* frame, kestrel_pose* pose,
-                                         kestrel_status* status) {
+kestrel_status_code kestrel_session_push(kestrel_session* session, const kestrel_frame* frame, int64_t timestamp_us,
+                                         kestrel_pose* pose, kestrel_status* status) {
   if (session == nullptr || frame == nullptr || pose == nullptr) {
     return Report(
         kestrel::Status::Error(kestrel::StatusCode::kInvalidArgument, "session_push: session, frame or pose is null"),
@@ -229,12 +252,24 @@ kestrel_status_code kestrel_session_push(kestrel_session* session, const kestrel
   cpp_frame.height = frame->height;
   cpp_frame.stride_bytes = frame->stride_bytes;
   cpp_frame.format = PixelFormatOf(frame->format);
+  for (int i = 0; i < 2; ++i) {
+    cpp_frame.chroma[i] =
+        kestrel::Plane{frame->chroma[i].data, frame->chroma[i].size_bytes, frame->chroma[i].stride_bytes};
+  }
+  cpp_frame.encoding = YuvEncodingOf(frame->yuv_encoding);
   kestrel::Pose cpp_pose;
-  const kestrel::Status pushed = session->session.Push(cpp_frame, &cpp_pose);
+  const kestrel::Status pushed = session->session.Push(cpp_frame, timestamp_us, &cpp_pose);
   if (pushed.ok()) {
     for (int i = 0; i < 3; ++i) pose->position[i] = cpp_pose.position[i];
     for (int i = 0; i < 4; ++i) pose->orientation[i] = cpp_pose.orientation[i];
     for (int i = 0; i < 7; ++i) pose->raw[i] = cpp_pose.raw[i];
+    pose->timestamp_us = cpp_pose.timestamp_us;
+    pose->reset_counter = cpp_pose.reset_counter;
+    pose->covariance_known = cpp_pose.covariance_known ? 1 : 0;
+    for (int i = 0; i < 3; ++i) {
+      pose->position_variance[i] = cpp_pose.position_variance[i];
+      pose->orientation_variance[i] = cpp_pose.orientation_variance[i];
+    }
   }
   return Report(pushed, status);
 }

@@ -112,6 +112,19 @@ const fb::Operator& Model::op(Stage stage, int32_t index) const {
 
 uint32_t Model::ComputeWeightsCrc() const { return WeightsCrc(*model_); }
 
+PoseVariances Model::pose_variances() const {
+  PoseVariances v;
+  const fb::PoseCovariance* covariance = model_ != nullptr ? model_->pose_covariance() : nullptr;
+  if (covariance == nullptr) return v;  // verified: when present, both lists hold 3 finite values
+  v.known = true;
+  for (uint32_t i = 0; i < 3; ++i) {
+    v.position[i] = covariance->position_variance()->Get(i);
+    v.orientation[i] = covariance->orientation_variance()->Get(i);
+  }
+  v.held_out_frames = covariance->held_out_frames();
+  return v;
+}
+
 Status Model::Reverify() const {
   if (model_ == nullptr) return Status::Error(StatusCode::kInvalidArgument, "model: not loaded");
   const fb::Model* root = nullptr;

@@ -1014,6 +1014,27 @@ Status CheckTopLevel(const fb::Model& model) {
     return Invalid("sequence_length = %" PRId32 " outside 1..%" PRId32, model.sequence_length(),
                    Model::kMaxSequenceLength);
   }
+  if (const fb::PoseCovariance* covariance = model.pose_covariance()) {
+    const flatbuffers::Vector<float>* lists[] = {covariance->position_variance(), covariance->orientation_variance()};
+    const char* list_names[] = {"position_variance", "orientation_variance"};
+    for (int i = 0; i < 2; ++i) {
+      if (lists[i] == nullptr || lists[i]->size() != 3) {
+        return Invalid("pose_covariance.%s has %" PRIu32 " values, expected 3", list_names[i],
+                       lists[i] == nullptr ? 0u : lists[i]->size());
+      }
+      for (uint32_t k = 0; k < 3; ++k) {
+        const float v = lists[i]->Get(k);
+        if (!(v >= 0.0f && v <= 3.0e38f)) {  // also false for NaN
+          return Invalid("pose_covariance.%s[%" PRIu32 "] = %g, expected a finite variance >= 0", list_names[i], k,
+                         double(v));
+        }
+      }
+    }
+    if (covariance->held_out_frames() < 1) {
+      return Invalid("pose_covariance.held_out_frames = %" PRId32 ", expected at least 1",
+                     covariance->held_out_frames());
+    }
+  }
   return Status::Ok();
 }
 

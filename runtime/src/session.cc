@@ -55,7 +55,9 @@ Status Session::Init(const Model& model, const SessionOptions& options, uint8_t*
   transform_ = ModelInputTransform(model);
   head_mode_ = options.head_mode;
   model_ = &model;
-  Reset();
+  variances_ = model.pose_variances();
+  reset_counter_ = 0;
+  ClearHistory();
   return Status::Ok();
 }
 
@@ -67,25 +69,30 @@ void Session::ZeroState() {
   }
 }
 
-void Session::Reset() {
-  if (model_ == nullptr) return;
+void Session::ClearHistory() {
   ZeroState();
   window_next_ = 0;
   window_count_ = 0;
 }
 
-Status Session::Push(const Frame& frame, Pose* pose) {
+void Session::Reset() {
+  if (model_ == nullptr) return;
+  ClearHistory();
+  ++reset_counter_;
+}
+
+Status Session::Push(const Frame& frame, int64_t timestamp_us, Pose* pose) {
   if (model_ == nullptr) return Status::Error(StatusCode::kInvalidArgument, "session: Init has not succeeded");
   if (pose == nullptr) return Status::Error(StatusCode::kInvalidArgument, "session: pose is null");
   const int32_t input = model_->input_tensor();
   KESTREL_RETURN_IF_ERROR(Preprocess(frame, transform_, CropOffset(),
                                      reinterpret_cast<int8_t*>(plan_.tensor_data(input)),
                                      TensorBytes(model_->tensor(input)), interpreter_.workers()));
-  RunNetwork(pose);
+  RunNetwork(timestamp_us, pose);
   return Status::Ok();
 }
 
-Status Session::PushInput(const int8_t* input, size_t size, Pose* pose) {
+Status Session::PushInput(const int8_t* input, size_t size, int64_t timestamp_us, Pose* pose) {
   if (model_ == nullptr) return Status::Error(StatusCode::kInvalidArgument, "session: Init has not succeeded");
   if (pose == nullptr) return Status::Error(StatusCode::kInvalidArgument, "session: pose is null");
   const int32_t index = model_->input_tensor();
@@ -95,11 +102,11 @@ Status Session::PushInput(const int8_t* input, size_t size, Pose* pose) {
                          input == nullptr ? size_t{0} : size, bytes);
   }
   std::memcpy(plan_.tensor_data(index), input, bytes);
-  RunNetwork(pose);
+  RunNetwork(timestamp_us, pose);
   return Status::Ok();
 }
 
-void Session::RunNetwork(Pose* pose) {
+void Session::RunNetwork(int64_t timestamp_us, Pose* pose) {
   interpreter_.RunStage(Stage::kBackbone);
   if (model_->has_recurrent_head()) {
     if (head_mode_ == HeadMode::kCarriedState) {
@@ -128,6 +135,13 @@ void Session::RunNetwork(Pose* pose) {
     pose->position[i] = static_cast<float>(raw[i]) / float(1 << kernels::kPositionFractionBits);
   for (int i = 0; i < 4; ++i) {
     pose->orientation[i] = static_cast<float>(raw[3 + i]) / float(1 << kernels::kQuaternionFractionBits);
+  }
+  pose->timestamp_us = timestamp_us;
+  pose->reset_counter = reset_counter_;
+  pose->covariance_known = variances_.known;
+  for (int i = 0; i < 3; ++i) {
+    pose->position_variance[i] = variances_.position[i];
+    pose->orientation_variance[i] = variances_.orientation[i];
   }
 }
 

@@ -19,13 +19,17 @@ using exporter::TestHead;
 using RawPose = std::array<int32_t, 7>;
 
 kestrel_frame CFrame(const Frame& frame) {
-  kestrel_frame c;
+  kestrel_frame c = {};
   c.pixels = frame.pixels;
   c.size_bytes = frame.size_bytes;
   c.width = frame.width;
   c.height = frame.height;
   c.stride_bytes = frame.stride_bytes;
-  c.format = KESTREL_PIXEL_RGB888;
+  c.format = static_cast<int32_t>(frame.format);
+  for (int i = 0; i < 2; ++i) {
+    c.chroma[i] = kestrel_plane{frame.chroma[i].data, frame.chroma[i].size_bytes, frame.chroma[i].stride_bytes};
+  }
+  c.yuv_encoding = static_cast<int32_t>(frame.encoding);
   return c;
 }
 
@@ -88,11 +92,15 @@ TEST(CApi, PosesEqualTheCppSession) {
           kestrel_session_reset(c.session);
         }
         Pose expected;
-        ASSERT_TRUE(cpp.session.Push(frames[k].frame, &expected).ok());
+        const int64_t timestamp = 1000 + 33333 * int64_t(k);
+        ASSERT_TRUE(cpp.session.Push(frames[k].frame, timestamp, &expected).ok());
         const kestrel_frame frame = CFrame(frames[k].frame);
         kestrel_pose pose;
         kestrel_status status;
-        ASSERT_EQ(kestrel_session_push(c.session, &frame, &pose, &status), KESTREL_OK) << status.message;
+        ASSERT_EQ(kestrel_session_push(c.session, &frame, timestamp, &pose, &status), KESTREL_OK) << status.message;
+        EXPECT_EQ(pose.timestamp_us, timestamp);
+        EXPECT_EQ(pose.reset_counter, k >= 4 ? 1u : 0u);
+        EXPECT_EQ(pose.covariance_known, 0);
         EXPECT_EQ(status.code, KESTREL_OK);
         EXPECT_STREQ(status.message, "");
         EXPECT_EQ(Raw(pose.raw), Raw(expected.raw)) << "frame " << k;
@@ -101,6 +109,48 @@ TEST(CApi, PosesEqualTheCppSession) {
       }
     }
   }
+}
+
+TEST(CApi, YuvFramesAndTheCovariancePassThrough) {
+  const PoseVariances v = testing::TestVariances();
+  const std::vector<uint8_t> serialized =
+      testing::WithPoseCovariance(testing::SmallModel(TestHead::kFullyConnected), v);
+  const testing::LoadedModel cpp_model(serialized);
+  testing::TestSession cpp(cpp_model.model, SessionOptions());
+  const CModel c_model(serialized);
+  CSession c(c_model.model, nullptr);
+  ASSERT_NE(c.session, nullptr);
+  // An NV12 frame, 40x30 with padded strides, in BT.709 full range.
+  std::vector<uint8_t> luma(44 * 30), chroma(42 * 15);
+  for (size_t i = 0; i < luma.size(); ++i) luma[i] = uint8_t(i * 7);
+  for (size_t i = 0; i < chroma.size(); ++i) chroma[i] = uint8_t(100 + i % 57);
+  Frame nv12{luma.data(), luma.size(), 40, 30, 44, PixelFormat::kNv12};
+  nv12.chroma[0] = Plane{chroma.data(), chroma.size(), 42};
+  nv12.encoding = YuvEncoding::kBt709Full;
+  Pose expected;
+  ASSERT_TRUE(cpp.session.Push(nv12, 99, &expected).ok());
+  const kestrel_frame frame = CFrame(nv12);
+  kestrel_pose pose;
+  kestrel_status status;
+  ASSERT_EQ(kestrel_session_push(c.session, &frame, 99, &pose, &status), KESTREL_OK) << status.message;
+  EXPECT_EQ(Raw(pose.raw), Raw(expected.raw));
+  EXPECT_EQ(pose.covariance_known, 1);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(pose.position_variance[i], v.position[i]);
+    EXPECT_EQ(pose.orientation_variance[i], v.orientation[i]);
+  }
+  kestrel_frame bad = frame;
+  bad.chroma[0].size_bytes = 10;
+  EXPECT_EQ(kestrel_session_push(c.session, &bad, 99, &pose, &status), KESTREL_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(status.message).find("chroma[0]"), std::string::npos) << status.message;
+  bad = frame;
+  bad.yuv_encoding = 4;
+  EXPECT_EQ(kestrel_session_push(c.session, &bad, 99, &pose, &status), KESTREL_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(status.message).find("unknown YUV encoding"), std::string::npos) << status.message;
+  bad = frame;
+  bad.format = 8;
+  EXPECT_EQ(kestrel_session_push(c.session, &bad, 99, &pose, &status), KESTREL_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(status.message).find("unknown pixel format"), std::string::npos) << status.message;
 }
 
 TEST(CApi, InputShapeAndNullOptionsAreTheDefaults) {
@@ -191,17 +241,17 @@ TEST(CApi, SessionErrorsHaveCodesAndMessages) {
 
   ASSERT_EQ(kestrel_session_init(c_model.model, nullptr, buffer.data(), need, &session, &status), KESTREL_OK);
   std::vector<uint8_t> pixels(30);
-  kestrel_frame frame = {pixels.data(), pixels.size(), 4, 4, 12, KESTREL_PIXEL_RGB888};
+  kestrel_frame frame = CFrame(Frame{pixels.data(), pixels.size(), 4, 4, 12, PixelFormat::kRgb888});
   kestrel_pose pose;
-  EXPECT_EQ(kestrel_session_push(session, &frame, &pose, &status), KESTREL_INVALID_ARGUMENT);  // 30 < 48 bytes
+  EXPECT_EQ(kestrel_session_push(session, &frame, 0, &pose, &status), KESTREL_INVALID_ARGUMENT);  // 30 < 48 bytes
   EXPECT_STRNE(status.message, "");
   frame.format = 9;
   frame.size_bytes = 48;
   pixels.resize(48);
   frame.pixels = pixels.data();
-  EXPECT_EQ(kestrel_session_push(session, &frame, &pose, &status), KESTREL_INVALID_ARGUMENT);
+  EXPECT_EQ(kestrel_session_push(session, &frame, 0, &pose, &status), KESTREL_INVALID_ARGUMENT);
   EXPECT_NE(std::strstr(status.message, "pixel format"), nullptr) << status.message;
-  EXPECT_EQ(kestrel_session_push(session, nullptr, &pose, &status), KESTREL_INVALID_ARGUMENT);
+  EXPECT_EQ(kestrel_session_push(session, nullptr, 0, &pose, &status), KESTREL_INVALID_ARGUMENT);
 }
 
 TEST(CApi, StatusCodeNames) {
@@ -236,7 +286,7 @@ TEST(CApi, NoHeap) {
   int pushed = 0;
   for (const auto& f : frames) {
     const kestrel_frame frame = CFrame(f.frame);
-    pushed += kestrel_session_push(session, &frame, &pose, &status) == KESTREL_OK;
+    pushed += kestrel_session_push(session, &frame, 0, &pose, &status) == KESTREL_OK;
   }
   fwsim::StopCountingAllocations();
 

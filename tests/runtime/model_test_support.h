@@ -38,6 +38,27 @@ inline std::vector<uint8_t> SmallModel(exporter::TestHead head, uint32_t seed = 
   return exporter::GenerateTestModel(SmallModelOptions(head, seed));
 }
 
+// `bytes` with a PoseCovariance of these variances (measured on `frames` held-out frames).
+inline std::vector<uint8_t> WithPoseCovariance(const std::vector<uint8_t>& bytes, const PoseVariances& variances) {
+  std::unique_ptr<fb::ModelT> model(fb::GetModel(bytes.data())->UnPack());
+  auto covariance = std::make_unique<fb::PoseCovarianceT>();
+  covariance->position_variance.assign(variances.position, variances.position + 3);
+  covariance->orientation_variance.assign(variances.orientation, variances.orientation + 3);
+  covariance->held_out_frames = variances.held_out_frames;
+  model->pose_covariance = std::move(covariance);
+  return exporter::Serialize(*model);
+}
+
+// Test variances: position 0.04, 0.09, 0.16 m^2; orientation 0.001, 0.002, 0.003 rad^2.
+inline PoseVariances TestVariances() {
+  PoseVariances v;
+  v.known = true;
+  const float position[3] = {0.04f, 0.09f, 0.16f}, orientation[3] = {0.001f, 0.002f, 0.003f};
+  for (int i = 0; i < 3; ++i) v.position[i] = position[i], v.orientation[i] = orientation[i];
+  v.held_out_frames = 120;
+  return v;
+}
+
 // Model bytes in aligned memory with a Model loaded over them.
 struct LoadedModel {
   exporter::AlignedBytes bytes;

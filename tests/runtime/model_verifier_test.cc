@@ -320,6 +320,26 @@ TEST(ModelVerifier, ChecksTheInputSpecAgainstTheInputTensor) {
                   "pixel_offset_q16");
 }
 
+TEST(ModelVerifier, ChecksThePoseCovariance) {
+  auto set = [](std::vector<float> position, std::vector<float> orientation, int32_t frames) {
+    return [=](fb::ModelT& m) {
+      m.pose_covariance = std::make_unique<fb::PoseCovarianceT>();
+      m.pose_covariance->position_variance = position;
+      m.pose_covariance->orientation_variance = orientation;
+      m.pose_covariance->held_out_frames = frames;
+    };
+  };
+  EXPECT_TRUE(LoadMutated(set({0.1f, 0.2f, 0.3f}, {0, 0, 0.01f}, 10)).ok());
+  EXPECT_REJECTED(LoadMutated(set({0.1f, 0.2f}, {0, 0, 0}, 10)), StatusCode::kInvalidModel,
+                  "pose_covariance.position_variance has 2 values, expected 3");
+  EXPECT_REJECTED(LoadMutated(set({0.1f, 0.2f, 0.3f}, {0, -1, 0}, 10)), StatusCode::kInvalidModel,
+                  "pose_covariance.orientation_variance[1] = -1, expected a finite variance >= 0");
+  EXPECT_REJECTED(LoadMutated(set({0.1f, std::nanf(""), 0.3f}, {0, 0, 0}, 10)), StatusCode::kInvalidModel,
+                  "pose_covariance.position_variance[1] = nan");
+  EXPECT_REJECTED(LoadMutated(set({0.1f, 0.2f, 0.3f}, {0, 0, 0}, 0)), StatusCode::kInvalidModel,
+                  "pose_covariance.held_out_frames = 0, expected at least 1");
+}
+
 TEST(ModelVerifier, ChecksTheResampleFilterAndItsFormat) {
   // The generated model is format 1 with the default (bilinear) rule; format 2 reads it the same.
   const auto original = Unpack(LstmModel());

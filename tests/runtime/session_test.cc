@@ -88,6 +88,61 @@ TEST(Session, ResetRestartsTheStream) {
   }
 }
 
+TEST(Session, PosesCarryTheTimestampAndTheResetCounter) {
+  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  TestSession t(loaded.model, SessionOptions());
+  const auto frames = testing::RandomFrames(4, 3);
+  Pose pose;
+  ASSERT_TRUE(t.session.Push(frames[0].frame, 1'700'000'000'123'456, &pose).ok());
+  EXPECT_EQ(pose.timestamp_us, 1'700'000'000'123'456);
+  EXPECT_EQ(pose.reset_counter, 0u);
+  t.session.Reset();
+  t.session.Reset();
+  EXPECT_EQ(t.session.reset_counter(), 2u);
+  ASSERT_TRUE(t.session.PushInput(std::vector<int8_t>(16 * 16 * 3).data(), 16 * 16 * 3, 42, &pose).ok());
+  EXPECT_EQ(pose.timestamp_us, 42);
+  EXPECT_EQ(pose.reset_counter, 2u);
+  ASSERT_TRUE(t.session.Push(frames[1].frame, &pose).ok());  // no timestamp given
+  EXPECT_EQ(pose.timestamp_us, 0);
+  // Init starts the count again.
+  ASSERT_TRUE(t.session.Init(loaded.model, SessionOptions(), t.arena.data(), t.arena.size()).ok());
+  ASSERT_TRUE(t.session.Push(frames[2].frame, 7, &pose).ok());
+  EXPECT_EQ(pose.reset_counter, 0u);
+}
+
+TEST(Session, PosesCarryTheModelsCovarianceOrMarkItUnknown) {
+  const std::vector<uint8_t> plain = SmallModel(TestHead::kFullyConnected);
+  const auto frames = testing::RandomFrames(1, 4);
+  {
+    const LoadedModel old_file(plain);  // no PoseCovariance: what every earlier export wrote
+    EXPECT_FALSE(old_file.model.pose_variances().known);
+    TestSession t(old_file.model, SessionOptions());
+    Pose pose;
+    ASSERT_TRUE(t.session.Push(frames[0].frame, 5, &pose).ok());
+    EXPECT_FALSE(pose.covariance_known);
+    EXPECT_EQ(pose.position_variance[0], 0.0f);
+  }
+  const PoseVariances v = testing::TestVariances();
+  const LoadedModel with(testing::WithPoseCovariance(plain, v));
+  const PoseVariances read = with.model.pose_variances();
+  EXPECT_TRUE(read.known);
+  EXPECT_EQ(read.held_out_frames, 120);
+  TestSession t(with.model, SessionOptions());
+  Pose pose;
+  ASSERT_TRUE(t.session.Push(frames[0].frame, 5, &pose).ok());
+  EXPECT_TRUE(pose.covariance_known);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(pose.position_variance[i], v.position[i]);
+    EXPECT_EQ(pose.orientation_variance[i], v.orientation[i]);
+  }
+  // The covariance changes nothing else.
+  const LoadedModel loaded_plain(plain);
+  TestSession u(loaded_plain.model, SessionOptions());
+  Pose other;
+  ASSERT_TRUE(u.session.Push(frames[0].frame, 5, &other).ok());
+  EXPECT_TRUE(std::equal(pose.raw, pose.raw + 7, other.raw));
+}
+
 TEST(Session, FullyConnectedHeadIsStateless) {
   const LoadedModel loaded(SmallModel(TestHead::kFullyConnected));
   const auto frames = RandomFrames(3, 14);

@@ -280,6 +280,16 @@ void ModelBuilder::SetOutputTensor(int tensor) {
 
 void ModelBuilder::SetSequenceLength(int32_t frames) { model_.sequence_length = frames; }
 
+void ModelBuilder::SetPoseCovariance(const PoseVariances& variances) {
+  model_.pose_covariance.reset();
+  if (!variances.known) return;
+  auto covariance = std::make_unique<fb::PoseCovarianceT>();
+  covariance->position_variance.assign(variances.position, variances.position + 3);
+  covariance->orientation_variance.assign(variances.orientation, variances.orientation + 3);
+  covariance->held_out_frames = variances.held_out_frames;
+  model_.pose_covariance = std::move(covariance);
+}
+
 void ModelBuilder::AddMetadata(const std::string& key, const std::string& value) {
   auto kv = std::make_unique<fb::KeyValueT>();
   kv->key = key;

@@ -99,6 +99,9 @@ class ModelBuilder {
   void SetOutputTensor(int tensor);
   void SetSequenceLength(int32_t frames);
   void AddMetadata(const std::string& key, const std::string& value);
+  // The held-out error variances every pose carries (schema PoseCovariance); `variances.known`
+  // false removes them.
+  void SetPoseCovariance(const PoseVariances& variances);
 
   // Serialises (CRC set, buffers aligned) and verifies with Model::Load; throws
   // std::runtime_error with the verifier's message if the runtime would reject the file.

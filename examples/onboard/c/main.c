@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
   kestrel_session* session = NULL;
   kestrel_session_options options = kestrel_session_default_options();
   kestrel_status status;
-  kestrel_frame frame;
+  kestrel_frame frame = {0}; /* zeroed: no chroma planes, BT.601 limited range for YUV */
   kestrel_pose pose;
   size_t model_size, scratch_size, buffer_size = 0;
   int32_t input_width, input_height, input_channels;
@@ -118,10 +118,13 @@ int main(int argc, char** argv) {
 
   for (k = 0; k < frames; ++k) {
     if (argc != 6) gradient(pixels.data, frame.width, frame.height, k);
-    if (kestrel_session_push(session, &frame, &pose, &status) != KESTREL_OK) return fail("push", &status);
-    printf("frame %d: position %.4f %.4f %.4f m, orientation (w x y z) %.5f %.5f %.5f %.5f\n", k, pose.position[0],
-           pose.position[1], pose.position[2], pose.orientation[0], pose.orientation[1], pose.orientation[2],
-           pose.orientation[3]);
+    /* The frame's capture time in microseconds (here: 30 frames per second from 0). */
+    if (kestrel_session_push(session, &frame, (int64_t)k * 33333, &pose, &status) != KESTREL_OK) {
+      return fail("push", &status);
+    }
+    printf("frame %d at %lld us: position %.4f %.4f %.4f m, orientation (w x y z) %.5f %.5f %.5f %.5f\n", k,
+           (long long)pose.timestamp_us, pose.position[0], pose.position[1], pose.position[2], pose.orientation[0],
+           pose.orientation[1], pose.orientation[2], pose.orientation[3]);
   }
   free(pixels.block);
   free(session_buffer.block);

@@ -100,11 +100,11 @@ int main(int argc, char** argv) {
   for (int k = 0; k < frames; ++k) {
     if (argc != 6) Gradient(pixels, frame.width, frame.height, k);
     kestrel::Pose pose;
-    status = session.Push(frame, &pose);
+    status = session.Push(frame, int64_t{k} * 33333, &pose);  // capture time, us (30 frames per second)
     if (!status.ok()) return Fail("push", status);
-    std::printf("frame %d: position %.4f %.4f %.4f m, orientation (w x y z) %.5f %.5f %.5f %.5f\n", k, pose.position[0],
-                pose.position[1], pose.position[2], pose.orientation[0], pose.orientation[1], pose.orientation[2],
-                pose.orientation[3]);
+    std::printf("frame %d at %lld us: position %.4f %.4f %.4f m, orientation (w x y z) %.5f %.5f %.5f %.5f\n", k,
+                static_cast<long long>(pose.timestamp_us), pose.position[0], pose.position[1], pose.position[2],
+                pose.orientation[0], pose.orientation[1], pose.orientation[2], pose.orientation[3]);
   }
   return 0;
 }

@@ -11,7 +11,7 @@
  *   kestrel_session_get_buffer_size(model, &options, buffer, scratch_size, &need, &status);
  *   kestrel_session* session;                    // buffer: need bytes, session object and arena
  *   kestrel_session_init(model, &options, buffer, need, &session, &status);
- *   kestrel_session_push(session, &frame, &pose, &status);   // per frame
+ *   kestrel_session_push(session, &frame, timestamp_us, &pose, &status);   // per frame
  *
  * Each function that can fail returns a kestrel_status_code and, when `status` is not NULL,
  * writes the code and a message that says what was wrong and where into it. The functions that
@@ -121,14 +121,37 @@ kestrel_status_code kestrel_session_init(const kestrel_model* model, const kestr
                                          void* buffer, size_t buffer_size, kestrel_session** session,
                                          kestrel_status* status);
 
+/* kestrel::PixelFormat's values (kestrel/preprocess.h has the layouts and the YUV formula). */
 typedef enum kestrel_pixel_format {
   KESTREL_PIXEL_RGB888 = 0,
   KESTREL_PIXEL_BGR888 = 1,
-  KESTREL_PIXEL_GRAY8 = 2
+  KESTREL_PIXEL_GRAY8 = 2,
+  KESTREL_PIXEL_NV12 = 3, /* Y plane in pixels, interleaved Cb Cr plane in chroma[0] (4:2:0) */
+  KESTREL_PIXEL_NV21 = 4, /* as NV12, Cr Cb pairs */
+  KESTREL_PIXEL_I420 = 5, /* Y plane in pixels, Cb plane in chroma[0], Cr plane in chroma[1] (4:2:0) */
+  KESTREL_PIXEL_YUYV = 6, /* one plane: Y0 Cb Y1 Cr per two pixels (4:2:2) */
+  KESTREL_PIXEL_UYVY = 7  /* one plane: Cb Y0 Cr Y1 per two pixels (4:2:2) */
 } kestrel_pixel_format;
 
-/* A camera frame: row r starts at pixels + r * stride_bytes; size_bytes is the buffer's size, at
- * least stride_bytes * (height - 1) + width * bytes per pixel. */
+/* The colour matrix and range of a YUV frame (kestrel::YuvEncoding's values). */
+typedef enum kestrel_yuv_encoding {
+  KESTREL_YUV_BT601_LIMITED = 0,
+  KESTREL_YUV_BT601_FULL = 1,
+  KESTREL_YUV_BT709_LIMITED = 2,
+  KESTREL_YUV_BT709_FULL = 3
+} kestrel_yuv_encoding;
+
+/* A plane of a planar YUV frame: row r starts at data + r * stride_bytes. */
+typedef struct kestrel_plane {
+  const uint8_t* data;
+  size_t size_bytes;
+  int32_t stride_bytes;
+} kestrel_plane;
+
+/* A camera frame: row r of the first plane starts at pixels + r * stride_bytes; size_bytes is the
+ * buffer's size, at least stride_bytes * (height - 1) + width * bytes per pixel (3 for RGB888 and
+ * BGR888, 2 for YUYV and UYVY, 1 for the others). NV12, NV21 and I420 put their chroma planes in
+ * chroma (zero it for the other formats: `kestrel_frame frame = {0};`). */
 typedef struct kestrel_frame {
   const uint8_t* pixels;
   size_t size_bytes;
@@ -136,19 +159,28 @@ typedef struct kestrel_frame {
   int32_t height;
   int32_t stride_bytes;
   int32_t format; /* a kestrel_pixel_format */
+  kestrel_plane chroma[2];
+  int32_t yuv_encoding; /* a kestrel_yuv_encoding; 0 (BT.601 limited range) when zeroed */
 } kestrel_frame;
 
 typedef struct kestrel_pose {
-  float position[3];    /* camera centre in world coordinates, metres */
-  float orientation[4]; /* unit quaternion (w, x, y, z) of the camera-to-world rotation, w >= 0 */
-  int32_t raw[7];       /* the output tensor: x, y, z as Q15.16, then w, x, y, z as Q1.30 */
+  float position[3];      /* camera centre in world coordinates, metres */
+  float orientation[4];   /* unit quaternion (w, x, y, z) of the camera-to-world rotation, w >= 0 */
+  int32_t raw[7];         /* the output tensor: x, y, z as Q15.16, then w, x, y, z as Q1.30 */
+  int64_t timestamp_us;   /* the frame's timestamp as given to kestrel_session_push */
+  uint32_t reset_counter; /* kestrel_session_reset calls since init */
+  /* The model's held-out error variances; covariance_known = 0 (and zeros) when it has none. */
+  int32_t covariance_known;
+  float position_variance[3];    /* m^2 along the world frame's x, y, z */
+  float orientation_variance[3]; /* rad^2 of the error rotation about the camera's x, y, z */
 } kestrel_pose;
 
-/* One frame: preprocessing per the model's input spec, then the network. */
-kestrel_status_code kestrel_session_push(kestrel_session* session, const kestrel_frame* frame, kestrel_pose* pose,
-                                         kestrel_status* status);
+/* One frame taken at `timestamp_us` (microseconds, any epoch; the pose carries it):
+ * preprocessing per the model's input spec, then the network. */
+kestrel_status_code kestrel_session_push(kestrel_session* session, const kestrel_frame* frame, int64_t timestamp_us,
+                                         kestrel_pose* pose, kestrel_status* status);
 
-/* Zeroes the LSTM state and empties the sliding window. */
+/* Zeroes the LSTM state, empties the sliding window and increments the reset counter. */
 void kestrel_session_reset(kestrel_session* session);
 
 #ifdef __cplusplus

@@ -39,6 +39,15 @@ const char* OperatorTypeName(fb::OperatorOptions type);  // "Conv2D", "Pool2D", 
 // Bytes of one element of `type` (1, 2 or 4); 0 for a value outside the enum.
 size_t ElementBytes(fb::ElementType type);
 
+// The model's PoseCovariance (docs/model-format.md): the variances of the pose errors the
+// exporter measured on held-out frames. known = false for a file without one (older exports).
+struct PoseVariances {
+  bool known = false;
+  float position[3] = {0, 0, 0};     // m^2 along the world frame's x, y, z
+  float orientation[3] = {0, 0, 0};  // rad^2 of the error rotation about the camera's x, y, z
+  int32_t held_out_frames = 0;
+};
+
 struct LoadOptions {
   // Tools that report the CRC status themselves (kestrel inspect) turn this off; a runtime that
   // is going to execute the model never should.
@@ -87,6 +96,8 @@ class Model {
   int32_t feature_tensor() const;
   int32_t output_tensor() const;
   bool has_recurrent_head() const { return operator_count(Stage::kRecurrent) > 0; }
+
+  PoseVariances pose_variances() const;
 
   // The CRC-32 of every buffer's data in buffer order (what weights_crc32 must hold).
   uint32_t ComputeWeightsCrc() const;

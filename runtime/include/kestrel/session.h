@@ -46,9 +46,16 @@ struct SessionOptions {
 };
 
 struct Pose {
-  float position[3];     // camera centre in world coordinates, metres
-  float orientation[4];  // unit quaternion (w, x, y, z) of the camera-to-world rotation, w >= 0
-  int32_t raw[7];        // the output tensor: x, y, z as Q15.16, then w, x, y, z as Q1.30
+  float position[3];           // camera centre in world coordinates, metres
+  float orientation[4];        // unit quaternion (w, x, y, z) of the camera-to-world rotation, w >= 0
+  int32_t raw[7];              // the output tensor: x, y, z as Q15.16, then w, x, y, z as Q1.30
+  int64_t timestamp_us = 0;    // the frame's timestamp as given to Push (0 when none was given)
+  uint32_t reset_counter = 0;  // Reset() calls since Init: a jump tells an estimator to re-anchor
+  // The model's PoseCovariance (Model::pose_variances): the diagonal of the error covariance the
+  // exporter measured on held-out frames; false and zeros when the model does not carry one.
+  bool covariance_known = false;
+  float position_variance[3] = {0, 0, 0};     // m^2 along the world frame's x, y, z
+  float orientation_variance[3] = {0, 0, 0};  // rad^2 about the camera's x, y, z (error rotation)
 };
 
 class Session {
@@ -62,12 +69,18 @@ class Session {
   // Plans `model` into `arena` (16-byte aligned) and resets. Model and arena must outlive the session.
   Status Init(const Model& model, const SessionOptions& options, uint8_t* arena, size_t arena_size);
 
-  // One frame: preprocessing per the model's InputSpec, then the network.
-  Status Push(const Frame& frame, Pose* pose);
+  // One frame taken at `timestamp_us` (microseconds, any epoch; the pose carries it):
+  // preprocessing per the model's InputSpec, then the network.
+  Status Push(const Frame& frame, int64_t timestamp_us, Pose* pose);
+  // A frame without a timestamp (the pose's timestamp_us is 0): offline tools and tests.
+  Status Push(const Frame& frame, Pose* pose) { return Push(frame, 0, pose); }
   // One frame whose int8 input tensor (height * width * channels, NHWC) is already made.
-  Status PushInput(const int8_t* input, size_t size, Pose* pose);
-  // Zeroes the LSTM state (real value 0: each state element at its zero point) and empties the window.
+  Status PushInput(const int8_t* input, size_t size, int64_t timestamp_us, Pose* pose);
+  Status PushInput(const int8_t* input, size_t size, Pose* pose) { return PushInput(input, size, 0, pose); }
+  // Zeroes the LSTM state (real value 0: each state element at its zero point), empties the
+  // window and increments the reset counter the poses carry (Init sets it to 0).
   void Reset();
+  uint32_t reset_counter() const { return reset_counter_; }
 
   const MemoryPlan& plan() const { return plan_; }
   const Interpreter& interpreter() const { return interpreter_; }
@@ -80,7 +93,8 @@ class Session {
 
  private:
   void ZeroState();
-  void RunNetwork(Pose* pose);
+  void ClearHistory();
+  void RunNetwork(int64_t timestamp_us, Pose* pose);
 
   const Model* model_ = nullptr;
   const kernels::KernelTable* kernels_ = nullptr;
@@ -90,6 +104,8 @@ class Session {
   HeadMode head_mode_ = HeadMode::kSlidingWindow;
   int32_t window_next_ = 0;  // ring slot the next feature goes to
   int32_t window_count_ = 0;
+  uint32_t reset_counter_ = 0;
+  PoseVariances variances_;
 };
 
 }  // namespace kestrel
