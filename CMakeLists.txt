@@ -44,6 +44,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   add_subdirectory(tools)
   add_subdirectory(bench)
 endif()
+add_subdirectory(mavlink)  # MAVLink v2 encoder and frame conversions beside the runtime
 add_subdirectory(firmware-sim)
 
 if(KESTREL_BUILD_TESTS)

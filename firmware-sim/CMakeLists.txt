@@ -25,6 +25,7 @@ add_library(kestrel_fw_sim STATIC
   fault_injector.cc
   frame_stream_reader.cc
   json_writer.cc
+  mavlink_sender.cc
   pose_check.cc
   simulator.cc
   stack_meter.cc
@@ -35,7 +36,7 @@ target_compile_definitions(kestrel_fw_sim PRIVATE
   KESTREL_FW_SIM_MODEL_BYTES=${KESTREL_FW_SIM_MODEL_BYTES}
   KESTREL_FW_SIM_FRAME_BYTES=${KESTREL_FW_SIM_FRAME_BYTES}
   KESTREL_FW_SIM_MAX_FRAMES=${KESTREL_FW_SIM_MAX_FRAMES})
-target_link_libraries(kestrel_fw_sim PUBLIC kestrel_runtime kestrel_heap_counter PRIVATE kestrel_warnings
+target_link_libraries(kestrel_fw_sim PUBLIC kestrel_runtime kestrel_mavlink kestrel_heap_counter PRIVATE kestrel_warnings
                                                                                     kestrel_embedded_flags)
 
 add_executable(kestrel-fw-sim main.cc)

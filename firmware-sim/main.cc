@@ -18,6 +18,7 @@
 
 #include "firmware-sim/bitflip_trials.h"
 #include "firmware-sim/json_writer.h"
+#include "firmware-sim/mavlink_sender.h"
 #include "firmware-sim/simulator.h"
 #include "firmware-sim/stack_meter.h"
 
@@ -66,7 +67,10 @@ constexpr const char* kUsage =
     "  --arena-limit BYTES   use at most this much of the static arena (default: all of it)\n"
     "  --max-frames N        stop after N records of the stream (0: all)\n"
     "  --bitflip-trials N    flip N random single bits of the model, one at a time, and load each\n"
-    "  --bitflip-region R    where the trials flip: weights (first to last weight buffer) or file\n";
+    "  --bitflip-region R    where the trials flip: weights (first to last weight buffer) or file\n"
+    "  --mavlink udp:A.B.C.D:PORT  send one MAVLink v2 message per valid pose (docs/mavlink.md)\n"
+    "  --mavlink-message M   odometry (ODOMETRY #331, the default) or vision (VISION_POSITION_ESTIMATE #102)\n"
+    "  --mavlink-frames FILE world -> NED and camera -> body setup (default: identity world, forward camera)\n";
 
 struct CommandLine {
   SimOptions sim;
@@ -75,6 +79,9 @@ struct CommandLine {
   bool quiet = false;
   int64_t bitflip_trials = 0;
   FlipRegion region = FlipRegion::kWeights;
+  const char* mavlink_target = nullptr;
+  const char* mavlink_frames = nullptr;
+  MavlinkMessage mavlink_message = MavlinkMessage::kOdometry;
 };
 
 // `format` has at most one %s, filled with `value`.
@@ -126,6 +133,18 @@ int Parse(int argc, char** argv, CommandLine* c) {
     double real = 0;
     if (std::strcmp(flag, "--model") == 0) {
       c->sim.model_path = value;
+    } else if (std::strcmp(flag, "--mavlink") == 0) {
+      c->mavlink_target = value;
+    } else if (std::strcmp(flag, "--mavlink-frames") == 0) {
+      c->mavlink_frames = value;
+    } else if (std::strcmp(flag, "--mavlink-message") == 0) {
+      if (std::strcmp(value, "odometry") == 0) {
+        c->mavlink_message = MavlinkMessage::kOdometry;
+      } else if (std::strcmp(value, "vision") == 0) {
+        c->mavlink_message = MavlinkMessage::kVisionPositionEstimate;
+      } else {
+        return UsageError("--mavlink-message: '%s', expected odometry or vision", value);
+      }
     } else if (std::strcmp(flag, "--stream") == 0) {
       c->sim.stream_path = value;
     } else if (std::strcmp(flag, "--csv") == 0) {
@@ -381,12 +400,31 @@ int Main(int argc, char** argv) {
     std::setvbuf(csv, g_csv_buffer, _IOFBF, sizeof(g_csv_buffer));
   }
   c.sim.csv = csv;
+  MavlinkSender sender;
+  if (c.mavlink_target != nullptr) {
+    mavlink::FrameSetup setup;
+    double fit_rms = 0;
+    Status opened = Status::Ok();
+    if (c.mavlink_frames != nullptr) opened = ReadFrameSetup(c.mavlink_frames, &setup, &fit_rms);
+    if (opened.ok()) opened = sender.Open(c.mavlink_target, c.mavlink_message, setup);
+    if (!opened.ok()) {
+      std::fprintf(stderr, "kestrel-fw-sim: %s\n", opened.message());
+      return kExitSetup;
+    }
+    if (fit_rms > 0) std::fprintf(stderr, "kestrel-fw-sim: world -> NED fitted, residual %.4f m rms\n", fit_rms);
+    c.sim.on_pose = &MavlinkSender::SendCallback;
+    c.sim.on_pose_context = &sender;
+  }
   c.sim.text = c.json || c.quiet ? nullptr : stdout;
   c.sim.progress = !c.quiet && c.json && std::getenv("KESTREL_QUIET") == nullptr;
   const SimReport r = RunSimulation(c.sim);
   if (csv != nullptr && std::fclose(csv) != 0) {
     std::fprintf(stderr, "kestrel-fw-sim: %s: write failed: %s\n", c.csv_path, std::strerror(errno));
     return kExitSetup;
+  }
+  if (c.mavlink_target != nullptr) {
+    std::fprintf(stderr, "kestrel-fw-sim: mavlink: %lld messages sent to %s, %lld failed\n",
+                 static_cast<long long>(sender.sent()), c.mavlink_target, static_cast<long long>(sender.send_errors()));
   }
   if (!r.status.ok()) {
     std::fprintf(stderr, "kestrel-fw-sim: %s: %s: %s\n", r.subject, StatusCodeName(r.status.code()),

@@ -365,6 +365,7 @@ void Simulation::RunFrame(FrameRecord& record, int64_t delivered) {
     std::fputc('\n', options_.text);
   }
   WriteCsvRow(record, "ok", timing, &pose, position_error, orientation_error);
+  if (options_.on_pose != nullptr) options_.on_pose(options_.on_pose_context, pose);
 }
 
 SimReport Simulation::Run() {

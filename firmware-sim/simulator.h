@@ -43,7 +43,10 @@ struct SimOptions {
   int64_t max_frames = 0;     // stop after this many records of the stream; 0: all
   FILE* text = nullptr;       // per-frame pose lines; nullptr: none
   FILE* csv = nullptr;        // per-frame CSV rows; nullptr: none
-  bool progress = false;      // progress lines on stderr
+  // Called with every valid pose (after its CSV row), e.g. the MAVLink sender; nullptr: none.
+  void (*on_pose)(void* context, const Pose& pose) = nullptr;
+  void* on_pose_context = nullptr;
+  bool progress = false;  // progress lines on stderr
 };
 
 enum class SimOutcome : uint8_t {

@@ -42,3 +42,10 @@ add_test(NAME firmware_sim_link_check
   COMMAND "${CMAKE_COMMAND}" -DNM=${CMAKE_NM} -DREADELF=${CMAKE_READELF} -DEXECUTABLE=$<TARGET_FILE:kestrel-fw-sim>
           -DSANITIZE=${KESTREL_SANITIZE} -P "${CMAKE_CURRENT_SOURCE_DIR}/link_check.cmake")
 set_tests_properties(firmware_sim_link_check PROPERTIES LABELS firmware-sim)
+# The MAVLink round trip: fw-sim --mavlink to node-mavlink (tests/mavlink/receive.js) on loopback.
+kestrel_add_fw_sim_test(firmware_sim_mavlink_test
+  SOURCES mavlink_round_trip_test.cc
+  LIBS kestrel_test_model
+  LABELS firmware-sim)
+target_compile_definitions(firmware_sim_mavlink_test PRIVATE
+  KESTREL_MAVLINK_PEER_DIR="${PROJECT_SOURCE_DIR}/tests/mavlink")
