@@ -38,7 +38,7 @@ add_dependencies(trainer_distributed_test kestrel)
 # Export side: the integer reference and golden vectors (no libtorch), calibration.
 kestrel_add_gtest(trainer_integer_reference_test SOURCES integer_reference_test.cc
   LIBS kestrel_integer_reference kestrel_test_model LABELS trainer)
-kestrel_add_gtest(trainer_calibration_test SOURCES calibration_test.cc LIBS kestrel_export LABELS trainer)
+kestrel_add_gtest(trainer_calibration_test SOURCES calibration_test.cc export_covariance_test.cc LIBS kestrel_export LABELS trainer)
 
 # kestrel experiments: the grid plan, and the smoke grid end to end (train, eval, export, compare, report).
 kestrel_add_gtest(trainer_experiments_test SOURCES experiments_test.cc LIBS kestrel_experiments LABELS trainer

@@ -1,4 +1,5 @@
 // kestrel export: a trained run becomes an int8 Kestrel model file with golden vectors.
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -59,6 +60,12 @@ void RunExport(ExportArgs& args) {
     j["calibration_frames"] = report.calibration_frames;
     j["skipped_items"] = report.skipped_items;
     j["clamped_biases"] = report.clamped_biases;
+    if (report.covariance.known) {
+      const PoseVariances& v = report.covariance;
+      j["covariance"] = {{"position_variance_m2", {v.position[0], v.position[1], v.position[2]}},
+                         {"orientation_variance_rad2", {v.orientation[0], v.orientation[1], v.orientation[2]}},
+                         {"held_out_frames", v.held_out_frames}};
+    }
     for (const auto& p : report.points) {
       j["quantization"].push_back({{"name", p.name},
                                    {"observed_min", p.observed_min},
@@ -79,6 +86,14 @@ void RunExport(ExportArgs& args) {
   }
   std::printf("wrote %s (%zu bytes) from %s, calibrated on %d frames (%s)\n", report.model_file.c_str(),
               report.model_bytes, report.checkpoint_file.c_str(), report.calibration_frames, args.calibration.c_str());
+  if (report.covariance.known) {
+    const PoseVariances& v = report.covariance;
+    std::printf(
+        "pose covariance from %d held-out frames: position sd %.3f %.3f %.3f m, orientation sd %.2f %.2f %.2f deg\n",
+        v.held_out_frames, std::sqrt(v.position[0]), std::sqrt(v.position[1]), std::sqrt(v.position[2]),
+        std::sqrt(v.orientation[0]) * 180 / M_PI, std::sqrt(v.orientation[1]) * 180 / M_PI,
+        std::sqrt(v.orientation[2]) * 180 / M_PI);
+  }
   if (!report.golden_file.empty()) {
     std::printf("wrote %s: %d golden frames, the runtime matches them bit for bit\n", report.golden_file.c_str(),
                 report.golden_frames);
@@ -109,6 +124,10 @@ void AddExportCommand(CLI::App& app) {
   cmd->add_option("--calibration", args->calibration, "Range method: minmax, percentile or mse (docs/export.md)")
       ->capture_default_str();
   cmd->add_option("--percentile", args->options.percentile, "Percentile for --calibration percentile")
+      ->capture_default_str();
+  cmd->add_option("--covariance-frames", args->options.covariance_frames,
+                  "Held-out frames (the calibration data's test split) that fit the pose covariance stored in the "
+                  "model (0: none, the covariance stays unknown)")
       ->capture_default_str();
   cmd->add_option("--golden", args->options.golden_frames, "Golden frames to store beside the model (0: none)")
       ->capture_default_str();

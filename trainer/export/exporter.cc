@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "kestrel/output_shapes.h"
+#include "kestrel/session.h"
 #include "trainer/data/batch_loader.h"
 #include "trainer/data/dataset.h"
 #include "trainer/export/golden.h"
@@ -304,7 +305,110 @@ data::LoaderOptions EvaluationLoader(const train::TrainConfig& config, int batch
   return options;
 }
 
+// Spreads `windows` to at most `wanted` of them over the whole set rather than its first recording.
+std::vector<data::Window> Spread(std::vector<data::Window> windows, size_t wanted) {
+  if (windows.size() <= wanted) return windows;
+  std::vector<data::Window> spread;
+  for (size_t i = 0; i < wanted; ++i) spread.push_back(windows[i * windows.size() / wanted]);
+  return spread;
+}
+
+// The exported model (`bytes`) on up to `frames` held-out windows through the runtime, as onboard:
+// a sliding window of the run's sequence length, the pose of each window's last frame against
+// its ground truth.
+PoseVariances HeldOutVariances(const std::vector<uint8_t>& bytes, const data::Dataset& held_out,
+                               const train::TrainConfig& config, int length, int frames, bool show_progress) {
+  const std::vector<data::Window> windows = Spread(data::MakeSequences(held_out, length, 1), size_t(frames));
+  if (windows.empty()) return PoseVariances();
+  const AlignedBytes aligned(bytes);
+  Model model;
+  const Status loaded = model.Load(aligned.data(), aligned.size());
+  if (!loaded.ok()) throw std::runtime_error(std::string("export: covariance: ") + loaded.message());
+  SessionOptions session_options;
+  session_options.window_length = length;
+  AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
+  MemoryReport need;
+  Status status = Session::Measure(model, session_options, scratch.data(), scratch.size(), &need);
+  AlignedBytes arena(need.arena_bytes);
+  Session session;
+  if (status.ok()) status = session.Init(model, session_options, arena.data(), arena.size());
+  if (!status.ok()) throw std::runtime_error(std::string("export: covariance: ") + status.message());
+  std::vector<geometry::CameraPose> predicted, truth;
+  data::BatchLoader loader(held_out, windows, EvaluationLoader(config, std::max(1, 8 / length)));
+  std::optional<util::Progress> progress;
+  if (show_progress) progress.emplace("covariance", int64_t(windows.size()), "windows");
+  data::Batch batch;
+  while (loader.Next(&batch)) {
+    const size_t frame_bytes = size_t(batch.height) * batch.width * batch.channels;
+    for (int b = 0; b < batch.batch; ++b) {
+      session.Reset();
+      Pose pose;
+      for (int t = 0; t < batch.length; ++t) {
+        const size_t k = size_t(b) * batch.length + t;
+        status = session.PushInput(batch.images.data() + k * frame_bytes, frame_bytes, &pose);
+        if (!status.ok()) throw std::runtime_error(std::string("export: covariance: ") + status.message());
+      }
+      const size_t last = size_t(b) * batch.length + batch.length - 1;
+      geometry::CameraPose p, g;
+      p.position = Eigen::Vector3d(pose.position[0], pose.position[1], pose.position[2]);
+      p.orientation =
+          Eigen::Quaterniond(pose.orientation[0], pose.orientation[1], pose.orientation[2], pose.orientation[3])
+              .normalized();
+      const float* gp = &batch.positions[last * 3];
+      const float* gq = &batch.orientations[last * 4];
+      g.position = Eigen::Vector3d(gp[0], gp[1], gp[2]);
+      g.orientation = Eigen::Quaterniond(gq[0], gq[1], gq[2], gq[3]).normalized();
+      predicted.push_back(p);
+      truth.push_back(g);
+    }
+    if (progress) progress->Update(int64_t(predicted.size()));
+  }
+  return PoseErrorVariances(predicted, truth);
+}
+
 }  // namespace
+
+void CheckPositionRange(const data::Dataset& dataset, const std::string& where) {
+  for (const data::FrameRecord& frame : dataset.frames) {
+    for (int axis = 0; axis < 3; ++axis) {
+      const double v = frame.pose.position[axis];
+      if (std::abs(v) > kMaxPositionCoordinate) {
+        char text[160];
+        std::snprintf(text, sizeof(text), "%.1f m on axis %c", v, "xyz"[axis]);
+        throw std::runtime_error(
+            "export: " + where + ": " + frame.image.string() + " has its camera at " + text + ", outside the +-" +
+            std::to_string(int(kMaxPositionCoordinate)) +
+            " m the runtime's Q15.16 position output can hold (about +-32768 m): recentre the coordinates "
+            "(subtract a local origin near the scene from every position, e.g. their mean), retrain and export again");
+      }
+    }
+  }
+}
+
+PoseVariances PoseErrorVariances(const std::vector<geometry::CameraPose>& predicted,
+                                 const std::vector<geometry::CameraPose>& truth) {
+  if (predicted.empty() || predicted.size() != truth.size()) {
+    throw std::invalid_argument("export: covariance: " + std::to_string(predicted.size()) + " poses against " +
+                                std::to_string(truth.size()) + " ground truths");
+  }
+  double position[3] = {0, 0, 0}, orientation[3] = {0, 0, 0};
+  for (size_t i = 0; i < predicted.size(); ++i) {
+    const Eigen::Vector3d d = predicted[i].position - truth[i].position;
+    // q_err = q_true^-1 q_pred: the predicted camera in the true camera's frame.
+    const Eigen::AngleAxisd error(truth[i].orientation.conjugate() * predicted[i].orientation);
+    double angle = error.angle();
+    Eigen::Vector3d axis = error.axis();
+    if (angle > M_PI) angle -= 2 * M_PI;  // the shorter way round
+    const Eigen::Vector3d r = axis * angle;
+    for (int k = 0; k < 3; ++k) position[k] += d[k] * d[k], orientation[k] += r[k] * r[k];
+  }
+  PoseVariances v;
+  v.known = true;
+  const double n = double(predicted.size());
+  for (int k = 0; k < 3; ++k) v.position[k] = float(position[k] / n), v.orientation[k] = float(orientation[k] / n);
+  v.held_out_frames = int32_t(predicted.size());
+  return v;
+}
 
 std::filesystem::path GoldenPathFor(const std::filesystem::path& model_file) {
   std::filesystem::path golden = model_file;
@@ -331,6 +435,7 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
   const data::Dataset calibration_set = data::LoadDataset(calibration_data, data::Split::kTrain, config.format, load);
   const std::string skipped = data::SkippedReport(calibration_set);
   if (!skipped.empty()) std::fprintf(stderr, "%s\n", skipped.c_str());
+  CheckPositionRange(calibration_set, "calibration data " + calibration_data.string());
   const int length = std::max(1, config.sequence_length);
   std::vector<data::Window> windows = data::MakeSequences(calibration_set, length, length);
   // Spread the windows over the whole set rather than its first recording.
@@ -433,7 +538,19 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
   }
   b.AddMetadata("calibration_data", calibration_data.string());
   b.AddMetadata("calibration_frames", std::to_string(report.calibration_frames));
-  const std::vector<uint8_t> bytes = b.Finish();
+  std::vector<uint8_t> bytes = b.Finish();
+  if (options.covariance_frames > 0) {
+    // Held-out frames: the calibration data's test split (none: the covariance stays unknown).
+    const data::Dataset held_out = data::LoadDataset(calibration_data, data::Split::kTest, config.format, load);
+    report.covariance = HeldOutVariances(bytes, held_out, config, length, options.covariance_frames, options.progress);
+    if (report.covariance.known) {
+      b.SetPoseCovariance(report.covariance);
+      bytes = b.Finish();
+    } else {
+      std::fprintf(stderr, "export: %s has no test frames: the model's pose covariance stays unknown\n",
+                   calibration_data.string().c_str());
+    }
+  }
   report.model_bytes = bytes.size();
 
   if (options.golden_frames > 0) {

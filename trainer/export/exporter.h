@@ -22,7 +22,10 @@
 #include <string>
 #include <vector>
 
+#include "kestrel/model.h"
+#include "trainer/data/dataset.h"
 #include "trainer/export/calibration.h"
+#include "trainer/geometry/pose.h"
 #include "trainer/train/checkpoint_files.h"
 
 namespace kestrel::exporter {
@@ -37,6 +40,9 @@ struct ExportOptions {
   bool skip_bad = false;       // leave bad calibration frames out (data::LoadOptions::skip_bad)
   bool packed_weights = true;  // ModelBuilderOptions::packed_weights
   train::CheckpointChoice checkpoint = train::CheckpointChoice::kBest;  // which file of the run
+  // Held-out frames (the calibration data's test split) the exported model runs on to fit the
+  // pose covariance stored in the file; 0: none (the covariance stays unknown).
+  int covariance_frames = 200;
 };
 
 // One quantization point as calibration saw it and as it was quantized.
@@ -60,7 +66,23 @@ struct ExportReport {
   size_t skipped_items = 0;  // bad calibration frames left out (skip_bad)
   int clamped_biases = 0;    // biases clamped to keep the accumulator bound (should be 0)
   std::vector<QuantizationPoint> points;
+  PoseVariances covariance;  // what the file carries (known = false without held-out frames)
 };
+
+// Largest |coordinate| a position may have: the output's Q15.16 reaches +-32768 m; the margin
+// leaves the network room to predict past the frames it saw.
+constexpr double kMaxPositionCoordinate = 30000.0;
+
+// Throws std::runtime_error naming the frame and the axis when a ground-truth position of
+// `dataset` lies outside +-kMaxPositionCoordinate (the message says to recentre the coordinates).
+void CheckPositionRange(const data::Dataset& dataset, const std::string& where);
+
+// Variances of the errors of `predicted` poses against `truth` (same length, at least 1): per
+// world axis the mean squared position error, per camera axis the mean squared component of the
+// error rotation vector (the rotation taking the true orientation to the predicted one, in the
+// camera's frame). Mean squares, not variances about the mean: a bias counts as uncertainty.
+PoseVariances PoseErrorVariances(const std::vector<geometry::CameraPose>& predicted,
+                                 const std::vector<geometry::CameraPose>& truth);
 
 // The golden file beside a model: MODEL with the extension ".golden".
 std::filesystem::path GoldenPathFor(const std::filesystem::path& model_file);
