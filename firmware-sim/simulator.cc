@@ -295,7 +295,7 @@ void Simulation::RunFrame(FrameRecord& record, int64_t delivered) {
   if (StackMeter::Available()) StackMeter::Paint();
   if (options_.realtime) SleepUntilNs(wall_origin_ns_ + static_cast<int64_t>(arrival_us * 1e3));
   start_ns = NowNs();
-  status = session_.Push(record.frame, &pose);
+  status = session_.Push(record.frame, static_cast<int64_t>(record.timestamp_us), &pose);
   finish_ns = NowNs();
   if (StackMeter::Available()) stack = StackMeter::Used();
   if (stack > report_.stack_bytes_push) report_.stack_bytes_push = stack;
@@ -365,6 +365,7 @@ void Simulation::RunFrame(FrameRecord& record, int64_t delivered) {
     std::fputc('\n', options_.text);
   }
   WriteCsvRow(record, "ok", timing, &pose, position_error, orientation_error);
+  if (options_.on_pose != nullptr) options_.on_pose(options_.on_pose_context, pose);
 }
 
 SimReport Simulation::Run() {
