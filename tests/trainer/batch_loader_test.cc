@@ -148,14 +148,13 @@ TEST(BatchLoaderTest, CropsAreCentredInEvaluationAndRandomInTraining) {
   EXPECT_GT(xs.size(), 4u) << "offsets vary from frame to frame";
 }
 
-// The same batches whatever the number of workers, queue size and cache budget.
-TEST(BatchLoaderTest, DeterministicForAnyWorkerCount) {
+// The same batches whatever the number of workers, queue size and cache budget: two epochs of
+// 11 windows of 3 frames, 4 windows a batch.
+void ExpectTheSameBatchesForAnyWorkerCount(LoaderOptions options, int64_t samples_per_epoch) {
   const Dataset dataset = RedKitchen(24);
   const std::vector<Window> windows = MakeSequences(dataset, 3, 2);  // 11 windows
-  LoaderOptions options;
   options.batch_size = 4;
   options.seed = 5;
-  options.augment_rotation_deg = 20;
   options.input.width = 64;
   options.input.height = 48;
   options.input.resize = InputResize::kCrop;
@@ -171,9 +170,9 @@ TEST(BatchLoaderTest, DeterministicForAnyWorkerCount) {
     options.queue_capacity = setting.queue;
     options.cache_bytes = setting.cache;
     BatchLoader loader(dataset, windows, options);
-    ASSERT_EQ(loader.SamplesPerEpoch(), 22);
+    ASSERT_EQ(loader.SamplesPerEpoch(), samples_per_epoch);
     std::vector<std::vector<Batch>> epochs = {WholeEpoch(loader, 0), WholeEpoch(loader, 1)};
-    ASSERT_EQ(epochs[0].size(), 6u);
+    ASSERT_EQ(epochs[0].size(), size_t((samples_per_epoch + 3) / 4));
     if (reference.empty()) {
       reference = epochs;
       continue;
@@ -188,12 +187,32 @@ TEST(BatchLoaderTest, DeterministicForAnyWorkerCount) {
         for (size_t k = 0; k < a.frames.size(); ++k) {
           ASSERT_EQ(a.frames[k].frame_index, b.frames[k].frame_index);
           ASSERT_EQ(a.frames[k].rotation_deg, b.frames[k].rotation_deg);
+          ASSERT_EQ(a.frames[k].pan_deg, b.frames[k].pan_deg);
+          ASSERT_EQ(a.frames[k].view, b.frames[k].view);
           ASSERT_EQ(a.frames[k].crop_x, b.frames[k].crop_x);
         }
       }
     }
   }
   EXPECT_NE(reference[0][0].images, reference[1][0].images) << "another epoch, another plan";
+}
+
+TEST(BatchLoaderTest, DeterministicForAnyWorkerCount) {
+  LoaderOptions options;
+  options.augment_rotation_deg = 20;
+  ExpectTheSameBatchesForAnyWorkerCount(options, 22);
+}
+
+TEST(BatchLoaderTest, NewViewsDeterministicForAnyWorkerCount) {
+  LoaderOptions options;
+  options.augment_rotation_deg = 20;
+  options.augment_pan_deg = 15;
+  options.augment_tilt_deg = 10;
+  options.augment_fill = UnknownFill::kMean;
+  options.augment_views = 2;
+  options.view_translation_m = 0.3;
+  options.view_rotation_deg = 5;
+  ExpectTheSameBatchesForAnyWorkerCount(options, 44);
 }
 
 TEST(BatchLoaderTest, EpochHoldsEveryWindowOnceAsIsAndOnceRotated) {

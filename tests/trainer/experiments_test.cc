@@ -108,6 +108,34 @@ TEST(PaperGrid, PlansTheTablesWithEqualFramesPerStep) {
   EXPECT_THROW(MakeBudget("huge"), std::invalid_argument);
 }
 
+// The views grid: the paper's final row with the new views, every row the same number of steps.
+TEST(ViewsGrid, NewViewsRowsTakeTheStepsOfThePapersRow) {
+  const Grid grid = MakeGrid("views");
+  ASSERT_EQ(grid.tables.size(), 1u);
+  const std::vector<Row>& rows = grid.tables[0].groups[0].rows;
+  ASSERT_EQ(rows.size(), 4u);
+  const Budget budget = MakeBudget("cpu");
+  RunEnvironment env;
+  env.data = "DATA";
+  std::vector<std::string> names;
+  for (const Row& row : rows) {
+    const train::TrainConfig c = RunConfig(row.variant, budget, 1, env);
+    names.push_back(row.variant.Name());
+    const int copies = 2 + c.augment_views;  // as is, rotated, views
+    EXPECT_EQ(c.epochs * copies, budget.epochs * 2) << row.variant.Name();
+    EXPECT_EQ(c.augment_rotation_deg, 20);
+    EXPECT_EQ(c.augment_pan_deg > 0, row.variant.turn_3d);
+    EXPECT_EQ(c.augment_views > 0, row.variant.depth_views);
+    const std::string command = TrainCommand(c, "RUN");
+    EXPECT_EQ(command.find("--augment-pan 15 --augment-tilt 10") != std::string::npos, row.variant.turn_3d) << command;
+    EXPECT_EQ(command.find("--augment-views 1 --view-translation 0.3 --view-rotation 5") != std::string::npos,
+              row.variant.depth_views)
+        << command;
+  }
+  EXPECT_EQ(names, (std::vector<std::string>{"whole-lstm20-rot", "whole-lstm20-rot-3d", "whole-lstm20-rot-views",
+                                             "whole-lstm20-rot-3d-views"}));
+}
+
 TEST_F(SmokeGridTest, RunsReportsAndSkipsFinishedRuns) {
   const ExperimentResult first = RunExperiments(options_);
   ASSERT_EQ(first.runs.size(), 4u);  // 2 configurations x 2 seeds

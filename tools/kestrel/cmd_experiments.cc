@@ -71,7 +71,10 @@ void AddExperimentsCommand(CLI::App& app) {
       "skipped and interrupted ones resumed");
   cmd->add_option("--data", args->data, "Dataset folder (7-Scenes, Cambridge or pose list)")->required();
   cmd->add_option("--out", args->out, "Folder for the runs, the final model and the report")->required();
-  cmd->add_option("--grid", args->options.grid, "paper (tables 1-5) or smoke (two runs)")->capture_default_str();
+  cmd->add_option(
+         "--grid", args->options.grid,
+         "paper (tables 1-5), views (the paper's final row with 3-D rotations and depth views) or smoke (two runs)")
+      ->capture_default_str();
   cmd->add_option("--budget", args->options.budget,
                   "small (2 cores, 2 hours), cpu (the cpu preset: schedule, validation, best.pt; ~20 min a run), full "
                   "(224, width 1) or smoke")

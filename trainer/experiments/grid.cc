@@ -1,5 +1,7 @@
 #include "trainer/experiments/grid.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <stdexcept>
 
@@ -58,6 +60,22 @@ Grid PaperGrid() {
   return grid;
 }
 
+Grid ViewsGrid() {
+  const Variant paper = Lstm(InputResize::kWholeView, 20, /*rotation=*/true);
+  Variant turned = paper, viewed = paper, both = paper;
+  turned.turn_3d = true;
+  viewed.depth_views = true;
+  both.turn_3d = both.depth_views = true;
+  Grid grid{"views", {}};
+  grid.tables.push_back({"views",
+                         "New views: 3-D rotations and depth-synthesized views",
+                         "beyond the paper: its final configuration (whole view, rotation augmentation, LSTM "
+                         "L = 20) with the rotated copy also panned and tilted (homography K R K^-1), with views "
+                         "from a moved camera warped by the frames' depth, and with both; same steps each",
+                         {{"", {Headline(paper), Headline(turned), Headline(viewed), Headline(both)}}}});
+  return grid;
+}
+
 Grid SmokeGrid() {
   Grid grid{"smoke", {}};
   grid.tables.push_back(
@@ -92,6 +110,8 @@ std::string Variant::Name() const {
   std::string name = view == InputResize::kCrop ? "crop" : "whole";
   name += head == HeadKind::kFc ? "-fc" : "-lstm" + std::to_string(sequence_length);
   if (rotation) name += "-rot";
+  if (turn_3d) name += "-3d";
+  if (depth_views) name += "-views";
   return name;
 }
 
@@ -99,13 +119,16 @@ std::string Variant::Description() const {
   std::string text = view == InputResize::kCrop ? "centre crop" : "whole view";
   text += head == HeadKind::kFc ? ", FC" : ", LSTM L=" + std::to_string(sequence_length);
   if (rotation) text += ", rotation";
+  if (turn_3d) text += ", 3-D rotation";
+  if (depth_views) text += ", depth views";
   return text;
 }
 
 Grid MakeGrid(const std::string& name) {
   if (name == "paper") return PaperGrid();
+  if (name == "views") return ViewsGrid();
   if (name == "smoke") return SmokeGrid();
-  throw std::invalid_argument("unknown grid '" + name + "' (paper, smoke)");
+  throw std::invalid_argument("unknown grid '" + name + "' (paper, views, smoke)");
 }
 
 Budget MakeBudget(const std::string& name) {
@@ -171,6 +194,11 @@ nlohmann::json ToJson(const Budget& b) {
           {"frames_per_batch", b.frames_per_batch},
           {"learning_rate", b.learning_rate},
           {"rotation_deg", b.rotation_deg},
+          {"pan_deg", b.pan_deg},
+          {"tilt_deg", b.tilt_deg},
+          {"views", b.views},
+          {"view_translation_m", b.view_translation_m},
+          {"view_rotation_deg", b.view_rotation_deg},
           {"calibration_frames", b.calibration_frames},
           {"golden_frames", b.golden_frames},
           {"preset", b.preset},
@@ -193,13 +221,27 @@ train::TrainConfig RunConfig(const Variant& v, const Budget& budget, uint64_t se
   c.input.resize = v.view;
   c.crop_train = train::TrainCrop::kCentre;
   c.augment_rotation_deg = v.rotation ? budget.rotation_deg : 0;
+  if (v.turn_3d) {
+    c.augment_pan_deg = budget.pan_deg;
+    c.augment_tilt_deg = budget.tilt_deg;
+  }
+  // Samples per window and epoch without views, and with them: the epochs shrink by their
+  // ratio, so every row of a table takes the same number of steps.
+  const int copies = 1 + (c.augment_rotation_deg > 0 || v.turn_3d ? 1 : 0);
+  int epochs = budget.epochs;
+  if (v.depth_views) {
+    c.augment_views = budget.views;
+    c.view_translation_m = budget.view_translation_m;
+    c.view_rotation_deg = budget.view_rotation_deg;
+    epochs = std::max(1, int(std::lround(double(budget.epochs) * copies / (copies + budget.views))));
+  }
   c.workers = env.workers;
   c.width_multiplier = budget.width_multiplier;
   c.head = v.head;
   c.sequence_length = length;
   c.sequence_stride = length;  // every frame once per epoch (grid.h)
   c.batch_size = budget.frames_per_batch / length;
-  c.epochs = budget.epochs;
+  c.epochs = epochs;
   c.learning_rate = budget.learning_rate;
   c.seed = seed;
   c.threads = env.threads;
@@ -227,6 +269,13 @@ std::string TrainCommand(const train::TrainConfig& c, const std::string& run_dir
   }
   if (c.val_fraction > 0) command += " --val-fraction " + Number(c.val_fraction);
   if (c.augment_rotation_deg > 0) command += " --augment-rotation " + Number(c.augment_rotation_deg);
+  if (c.augment_pan_deg > 0 || c.augment_tilt_deg > 0) {
+    command += " --augment-pan " + Number(c.augment_pan_deg) + " --augment-tilt " + Number(c.augment_tilt_deg);
+  }
+  if (c.augment_views > 0) {
+    command += " --augment-views " + std::to_string(c.augment_views) + " --view-translation " +
+               Number(c.view_translation_m) + " --view-rotation " + Number(c.view_rotation_deg);
+  }
   command += " --seed " + std::to_string(c.seed);
   if (c.threads > 0) command += " --threads " + std::to_string(c.threads);
   command += " --workers " + std::to_string(c.workers);

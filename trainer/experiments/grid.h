@@ -33,8 +33,14 @@ struct Variant {
   bool rotation = false;  // rotation augmentation (Budget::rotation_deg)
   model::HeadKind head = model::HeadKind::kFc;
   int sequence_length = 1;  // LSTM head only
+  // Beyond the paper (issue 17): the rotated copy also pans and tilts the camera
+  // (Budget::pan_deg, tilt_deg; needs intrinsics), and depth-synthesized views from a moved
+  // camera (Budget::views ...; needs depth). A run with views trains fewer epochs so that it
+  // takes as many steps as the same row without them (RunConfig).
+  bool turn_3d = false;
+  bool depth_views = false;
 
-  // "crop-fc", "whole-fc-rot", "whole-lstm10", "whole-lstm10-rot".
+  // "crop-fc", "whole-fc-rot", "whole-lstm10", "whole-lstm10-rot", "whole-lstm20-rot-3d-views".
   std::string Name() const;
   // "centre crop, FC", "whole view, LSTM L=10, rotation".
   std::string Description() const;
@@ -71,7 +77,9 @@ struct Grid {
   std::vector<Table> tables;  // the last row of the last table is the final model (export, int8)
 };
 
-// "paper": the paper's tables 1-5 (DESIGN.md's three changes, alone and together).
+// "paper": the paper's tables 1-5 (the three changes, alone and together).
+// "views": the paper's final configuration (whole view, rotation, LSTM L = 20) against the same
+// with 3-D rotations, with depth views and with both (issue 17; docs/augmentation.md).
 // "smoke": PoseNet vs the three changes together (LSTM L=2), for tests of the pipeline.
 // Throws std::invalid_argument for another name.
 Grid MakeGrid(const std::string& name);
@@ -84,6 +92,11 @@ struct Budget {
   int frames_per_batch = 20;  // every sequence length must divide it
   double learning_rate = 1e-4;
   double rotation_deg = 20;  // the paper's
+  double pan_deg = 15;       // Variant::turn_3d
+  double tilt_deg = 10;
+  int views = 1;  // Variant::depth_views: views per window and epoch, their camera's largest move and turn
+  double view_translation_m = 0.3;
+  double view_rotation_deg = 5;
   int calibration_frames = 200;
   int golden_frames = 8;
   // Not empty: the run configs start from this preset (train/presets.h: schedule, validation

@@ -706,6 +706,18 @@ EvalResult Evaluate(const EvalOptions& options) {
   summary["epochs_trained"] = state.epoch;
   summary["global_step"] = state.global_step;
   summary["skipped_items"] = dataset.skipped.size();
+  if (options.baselines) {
+    data::LoadOptions images;
+    images.skip_bad = options.skip_bad;
+    const data::Dataset train_images = data::LoadDataset(config.data, data::Split::kTrain, config.format, images);
+    const std::vector<geometry::CameraPose> truth = eval::Poses(dataset);
+    result.mean_pose_baseline =
+        eval::Summarize(eval::ComputeFrameErrors(truth, eval::MeanPoseBaseline(train_images, dataset)));
+    result.nearest_thumbnail_baseline =
+        eval::Summarize(eval::ComputeFrameErrors(truth, eval::NearestThumbnailBaseline(train_images, dataset)));
+    summary["baselines"] = {{"mean_pose", eval::ToJson(*result.mean_pose_baseline)},
+                            {"nearest_thumbnail", eval::ToJson(*result.nearest_thumbnail_baseline)}};
+  }
   util::WriteFileAtomically(summary_json, summary.dump(2) + "\n");
   result.files = {frames_csv, summary_json};
 

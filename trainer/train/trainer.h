@@ -80,14 +80,19 @@ struct EvalOptions {
   std::string device;     // empty: the run's
   int threads = 0;        // 0: every core
   bool skip_bad = false;  // leave bad frames out (data::LoadOptions::skip_bad) instead of failing
+  // Also the two baselines on the same frames, from the run's training images: the mean
+  // training pose and the nearest thumbnail (eval/metrics.h).
+  bool baselines = false;
 };
 
 struct EvalResult {
   eval::ErrorSummary summary;
   std::filesystem::path checkpoint_file;  // the file that was evaluated (best.pt or checkpoint.pt)
   int64_t epochs_trained = 0;
-  size_t skipped_items = 0;                  // bad frames left out of the split (skip_bad)
-  std::vector<std::filesystem::path> files;  // what was written into the run directory
+  size_t skipped_items = 0;                              // bad frames left out of the split (skip_bad)
+  std::vector<std::filesystem::path> files;              // what was written into the run directory
+  std::optional<eval::ErrorSummary> mean_pose_baseline;  // EvalOptions::baselines
+  std::optional<eval::ErrorSummary> nearest_thumbnail_baseline;
 };
 
 // Predicts every frame of the split with the run's checkpoint (SelectCheckpoint); writes eval_<split>_frames.csv,
