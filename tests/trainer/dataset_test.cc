@@ -315,8 +315,19 @@ TEST(DatasetTest, PoseListFormat) {
   EXPECT_EQ(test.frames[1].frame_number, 1);
   EXPECT_EQ(LoadDataset(dir.path(), Split::kAll).frames.size(), 6u) << "no poses.txt: train and test";
 
-  dir.Write("poses_test.txt", "flight3/a.png 1 2 3 1 0 0 0 9\n");
-  EXPECT_NE(ErrorOf([&] { LoadDataset(dir.path(), Split::kTest); }).find("poses_test.txt:1: expected 'image x y z"),
+  // A ninth field names the depth image; a tenth is an error.
+  dir.Write("poses_test.txt", "flight3/a.png 1 2 3 1 0 0 0 flight3/a.depth.png\n");
+  EXPECT_NE(
+      ErrorOf([&] {
+        LoadDataset(dir.path(), Split::kTest);
+      }).find("poses_test.txt:1: depth image " + (dir.path() / "flight3" / "a.depth.png").string() + " does not exist"),
+      std::string::npos);
+  dir.Write("flight3/a.depth.png", "");
+  EXPECT_EQ(LoadDataset(dir.path(), Split::kTest).frames[0].depth, dir.path() / "flight3" / "a.depth.png");
+  dir.Write("poses_test.txt", "flight3/a.png 1 2 3 1 0 0 0 9 9\n");
+  EXPECT_NE(ErrorOf([&] {
+              LoadDataset(dir.path(), Split::kTest);
+            }).find("poses_test.txt:1: expected 'image x y z qw qx qy qz [depth]' (8 or 9 fields), found 10"),
             std::string::npos);
 }
 
@@ -563,7 +574,7 @@ TEST(DatasetBadItemsTest, PoseListLinesAndImages) {
            file + ":4: image " + (dir.path() / "a/0003.jpg").string() + " (" + std::to_string(jpeg.size() - 10) +
                " bytes) is a JPEG without its end-of-image marker (truncated)",
            file + ":6: image " + (dir.path() / "a/0005.jpg").string() + " does not exist",
-           file + ":7: expected 'image x y z qw qx qy qz' (8 fields), found 1 fields",
+           file + ":7: expected 'image x y z qw qx qy qz [depth]' (8 or 9 fields), found 1 fields",
        }) {
     EXPECT_NE(error.find(expected), std::string::npos) << "missing: " << expected << "\nin:\n" << error;
   }
