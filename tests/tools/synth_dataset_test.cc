@@ -1,7 +1,8 @@
 // `kestrel synth` end to end at a tiny size: determinism (same seed, same bytes; thread count
 // irrelevant), the written labels and pose files against the planned poses (parsed here with
 // separate code), the raw frame stream read back byte by byte, the flights' geometry, the
-// keep-out around flights and real trajectories placed over the city.
+// keep-out around flights and real trajectories placed over the city, the depth files and the
+// extra training views.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -11,6 +12,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <set>
@@ -19,6 +22,7 @@
 #include <vector>
 
 #include "tools/synth/city.h"
+#include "tools/synth/extra_views.h"
 #include "tools/synth/flight.h"
 #include "tools/synth/synth.h"
 #include "tools/synth/trajectory.h"
@@ -29,6 +33,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using Eigen::Vector3d;
+
+constexpr double kDeg = M_PI / 180.0;
 
 // An empty scratch directory, removed with everything in it when the test ends.
 class ScratchDirectory {
@@ -264,6 +270,199 @@ TEST(SynthDataset, FrameStreamHoldsTheTestFlightAsDocumented) {
   }
   EXPECT_EQ(frame, count);
   EXPECT_EQ(in.at, bytes.size());
+}
+
+// The depth files: names beside the images (7-Scenes' own and the Cambridge layout's),
+// millimetres rounded, 0 for none and for what 16 bits cannot hold, read back as written.
+TEST(SynthDepthFiles, MillimetresRoundTripWithZeroForNone) {
+  EXPECT_EQ(DepthPath("seq-01/frame-000000.color.png"), "seq-01/frame-000000.depth.png");
+  EXPECT_EQ(DepthPath("seq1/frame00001.png"), "seq1/frame00001.depth.png");
+  EXPECT_THROW(DepthPath("seq1/frame00001.jpg"), std::invalid_argument);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const std::vector<float> metres = {0.0f, 1.2344f, 1.2346f, 30.0f, 65.535f, 65.5356f, 70.0f, -1.0f, nan, 0.0004f};
+  const std::vector<int> millimetres = {0, 1234, 1235, 30000, 65535, 0, 0, 0, 0, 0};
+  cv::Mat depth(2, static_cast<int>(metres.size()), CV_32F, cv::Scalar(0));
+  for (size_t i = 0; i < metres.size(); ++i) depth.at<float>(1, static_cast<int>(i)) = metres[i];
+  const cv::Mat mm = DepthMillimetres(depth);
+  ASSERT_EQ(mm.type(), CV_16U);
+  for (size_t i = 0; i < metres.size(); ++i) {
+    EXPECT_EQ(mm.at<uint16_t>(1, static_cast<int>(i)), millimetres[i]) << metres[i] << " m";
+    EXPECT_EQ(mm.at<uint16_t>(0, static_cast<int>(i)), 0);
+  }
+  for (const DatasetFormat format : {DatasetFormat::kSevenScenes, DatasetFormat::kCambridge}) {
+    const ScratchDirectory scratch("depth-" + DatasetFormatName(format));
+    DatasetWriter writer(format, scratch.path(), PinholeCamera::Centred(depth.cols, depth.rows));
+    writer.BeginSequence(true);
+    writer.AddFrame(cv::Mat(depth.size(), CV_8UC3, cv::Scalar(1, 2, 3)), geometry::CameraPose{}, &depth);
+    writer.Finish();
+    const fs::path file = scratch.path() / (format == DatasetFormat::kSevenScenes ? "seq-01/frame-000000.depth.png"
+                                                                                  : "seq1/frame00001.depth.png");
+    const cv::Mat read = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
+    ASSERT_EQ(read.type(), CV_16U) << file;
+    EXPECT_EQ(cv::norm(read, mm, cv::NORM_INF), 0.0) << file;
+  }
+}
+
+// --depth writes one depth image per frame, the images unchanged; what is under the flights is
+// at a plausible depth and the sky (the top rows, the camera pitched 15 degrees) has none.
+TEST(SynthDepthFiles, EveryFrameGetsItsDepthAndTheImagesStayTheSame) {
+  const ScratchDirectory with("with-depth"), without("without-depth");
+  SynthOptions o = TinyOptions(without.path(), DatasetFormat::kSevenScenes);
+  RunSynth(o);
+  o.out = with.path();
+  o.depth = true;
+  RunSynth(o);
+  std::set<std::string> expected = FilesUnder(without.path());
+  int depth_files = 0;
+  for (const std::string& file : FilesUnder(without.path())) {
+    if (file.size() < 10 || file.substr(file.size() - 10) != ".color.png") continue;
+    expected.insert(DepthPath(file));
+    ++depth_files;
+    EXPECT_EQ(ReadBytes(with.path() / file), ReadBytes(without.path() / file)) << file;
+    const cv::Mat depth = cv::imread((with.path() / DepthPath(file)).string(), cv::IMREAD_UNCHANGED);
+    ASSERT_EQ(depth.type(), CV_16U) << file;
+    ASSERT_EQ(depth.size(), cv::Size(64, 48));
+    EXPECT_EQ(depth.at<uint16_t>(0, 32), 0) << file << ": the sky";
+    // ~37 deg below the horizon from 30-32 m: the ground at ~46 m, or a roof nearer (buildings
+    // stay keep_out_margin below the flights).
+    const int bottom = depth.at<uint16_t>(47, 32);
+    EXPECT_GT(bottom, 4000) << file;
+    EXPECT_LT(bottom, 50000) << file;
+  }
+  EXPECT_EQ(depth_files, 12);
+  EXPECT_EQ(FilesUnder(with.path()), expected);
+}
+
+// Extra views: in the training split only, after the test sequence (which keeps its number and
+// bytes, as does the town), as many as asked in runs, the same bytes for the same seed whatever
+// the thread count, other bytes for another seed; synth.json says how many.
+TEST(SynthExtraViews, AreTrainingOnlyDeterministicAndLeaveTheRestAsItWas) {
+  const ScratchDirectory plain("plain"), scratch_a("extra-a"), scratch_b("extra-b"), scratch_c("extra-seed");
+  SynthOptions o = TinyOptions(plain.path(), DatasetFormat::kCambridge);
+  RunSynth(o);
+  o.extra.views = 7;
+  o.extra.run = 3;
+  o.out = scratch_a.path();
+  const SynthSummary summary = RunSynth(o);
+  EXPECT_EQ(summary.extra_frames, 7);
+  EXPECT_EQ(summary.extra_sequences, 3);  // 3 + 3 + 1
+  EXPECT_EQ(summary.train_frames, 6 + 7);
+  EXPECT_EQ(summary.test_frames, 6);
+  const fs::path& a = scratch_a.path();
+  const std::vector<std::string> test_lines = Lines(a / "dataset_test.txt");
+  EXPECT_EQ(test_lines, Lines(plain.path() / "dataset_test.txt"));
+  for (size_t i = 3; i < test_lines.size(); ++i) EXPECT_EQ(test_lines[i].rfind("seq3/", 0), 0u) << test_lines[i];
+  std::vector<std::string> train_lines = Lines(a / "dataset_train.txt");
+  const std::vector<std::string> plain_train = Lines(plain.path() / "dataset_train.txt");
+  ASSERT_EQ(train_lines.size(), plain_train.size() + 7);
+  EXPECT_TRUE(std::equal(plain_train.begin(), plain_train.end(), train_lines.begin()));
+  std::vector<std::string> extra_names;
+  for (size_t i = plain_train.size(); i < train_lines.size(); ++i) {
+    extra_names.push_back(train_lines[i].substr(0, train_lines[i].find(' ')));
+  }
+  EXPECT_EQ(extra_names, (std::vector<std::string>{"seq4/frame00001.png", "seq4/frame00002.png", "seq4/frame00003.png",
+                                                   "seq5/frame00001.png", "seq5/frame00002.png", "seq5/frame00003.png",
+                                                   "seq6/frame00001.png"}));
+  for (const std::string& file : FilesUnder(plain.path())) {
+    if (file == "synth.json" || file == "dataset_train.txt") continue;  // the train labels: compared above
+    EXPECT_EQ(ReadBytes(a / file), ReadBytes(plain.path() / file)) << file << " changed by the extra views";
+  }
+  std::ifstream description(a / "synth.json");
+  const nlohmann::json j = nlohmann::json::parse(description);
+  EXPECT_EQ(j.at("extra_views").at("frames"), 7);
+  EXPECT_EQ(j.at("extra_views").at("sequences"), 3);
+  EXPECT_EQ(j.at("train_frames"), 13);
+
+  o.out = scratch_b.path();
+  o.render.threads = 1;
+  RunSynth(o);
+  const std::set<std::string> files = FilesUnder(a);
+  ASSERT_EQ(files, FilesUnder(scratch_b.path()));
+  for (const std::string& file : files) EXPECT_EQ(ReadBytes(a / file), ReadBytes(scratch_b.path() / file)) << file;
+  o.out = scratch_c.path();
+  o.seed = 2;
+  RunSynth(o);
+  EXPECT_NE(ReadBytes(a / "seq4/frame00001.png"), ReadBytes(scratch_c.path() / "seq4/frame00001.png"));
+}
+
+// The pose rule: with no offsets and no attitude ranges a run re-flies consecutive training
+// frames exactly (raised by the height offset, level heading kept); with ranges, every view's
+// height, pitch and roll lie in them and its centre within the horizontal offsets of a training
+// frame; no camera comes near a shape.
+TEST(SynthExtraViews, PosesFollowTheFlightsWithinTheRanges) {
+  SynthOptions o;
+  o.flight.yaw_jitter_deg = o.flight.pitch_jitter_deg = o.flight.roll_jitter_deg = 0.0;
+  o.flight.bank = false;
+  o.flight.pitch_deg = 15.0;
+  std::vector<FlightSequence> training;
+  std::vector<Vector3d> keep_out;
+  for (const PlannedSequence& p : PlanFlights(o)) {
+    for (const FlightFrame& f : p.frames) keep_out.push_back(f.pose.position);
+    if (p.train) training.push_back(p.frames);
+  }
+  const Scene scene = GenerateCity(o.seed, o.city, keep_out);
+  ExtraViewOptions exact;
+  exact.views = 40;
+  exact.run = 4;
+  exact.lateral_m = exact.along_m = exact.roll_deg = exact.yaw_deg = 0.0;
+  exact.altitude_min_m = exact.altitude_max_m = 3.0;
+  exact.pitch_min_deg = exact.pitch_max_deg = 15.0;
+  const std::vector<FlightSequence> runs = PlanExtraViews(exact, training, scene, o.city.keep_out_margin, 9);
+  ASSERT_EQ(runs.size(), 10u);
+  for (const FlightSequence& run : runs) {
+    ASSERT_EQ(run.size(), 4u);
+    // Find the run's first frame among the flights; the others follow it.
+    bool found = false;
+    for (const FlightSequence& flight : training) {
+      for (size_t i = 0; i + run.size() <= flight.size() && !found; ++i) {
+        if ((flight[i].pose.position + Vector3d(0, 0, 3) - run[0].pose.position).norm() > 1e-9) continue;
+        found = true;
+        for (size_t k = 0; k < run.size(); ++k) {
+          geometry::CameraPose raised = flight[i + k].pose;
+          raised.position.z() += 3.0;
+          ExpectSamePose(run[k].pose, raised, "run frame " + std::to_string(k));
+          EXPECT_EQ(run[k].timestamp_us, flight[i + k].timestamp_us - flight[i].timestamp_us);
+        }
+      }
+    }
+    EXPECT_TRUE(found) << "a run that re-flies no training stretch";
+  }
+
+  const ExtraViewOptions ranges;  // the defaults
+  const std::vector<FlightSequence> wide = PlanExtraViews(ranges, training, scene, o.city.keep_out_margin, 9);
+  EXPECT_TRUE(wide.empty());  // 0 views by default
+  ExtraViewOptions some = ranges;
+  some.views = 60;
+  some.run = 5;
+  int views = 0;
+  for (const FlightSequence& run : PlanExtraViews(some, training, scene, o.city.keep_out_margin, 9)) {
+    for (const FlightFrame& f : run) {
+      ++views;
+      const Eigen::Matrix3d r = f.pose.orientation.toRotationMatrix();
+      const double pitch = std::asin(-r.col(2).z()) / kDeg;
+      const double roll = std::asin(-r.col(0).z() / std::cos(pitch * kDeg)) / kDeg;
+      EXPECT_GE(pitch, some.pitch_min_deg - 1e-9);
+      EXPECT_LE(pitch, some.pitch_max_deg + 1e-9);
+      EXPECT_LE(std::abs(roll), some.roll_deg + 1e-9);
+      EXPECT_GE(f.pose.position.z(), o.flight.altitude + some.altitude_min_m - 1e-9);
+      EXPECT_LE(f.pose.position.z(), o.flight.altitude + some.altitude_max_m + 1e-9);
+      double nearest = 1e9;
+      for (const FlightSequence& flight : training) {
+        for (const FlightFrame& t : flight) {
+          nearest = std::min(nearest, (t.pose.position - f.pose.position).head<2>().norm());
+        }
+      }
+      EXPECT_LE(nearest, std::hypot(some.lateral_m, some.along_m) + 1e-9);
+      for (const Shape& shape : scene.shapes()) {
+        EXPECT_FALSE(Bounds(shape).Expanded(o.city.keep_out_margin).Contains(f.pose.position.cast<float>()));
+      }
+    }
+  }
+  EXPECT_EQ(views, 60);
+  ExtraViewOptions inverted = some;
+  inverted.altitude_min_m = 5.0;
+  inverted.altitude_max_m = 1.0;
+  EXPECT_THROW(PlanExtraViews(inverted, training, scene, o.city.keep_out_margin, 9), std::invalid_argument);
 }
 
 TEST(SynthFlight, LanesFlyAtTheSpeedFrameRateAndAltitudeWithTheCameraAhead) {

@@ -1,10 +1,11 @@
 // The synthetic renderer: geometry (perspective, occlusion, the roll of the rotation
-// augmentation checked by pixels), determinism across thread counts, and the BVH against a
-// brute-force scan.
+// augmentation checked by pixels), determinism across thread counts, the BVH against a
+// brute-force scan, and the depth (z-depth of known geometry, thread-count invariance).
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstring>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
@@ -245,6 +246,86 @@ TEST(SynthRender, CameraAttitudeFollowsTheStatedAxes) {
   EXPECT_NEAR(r.col(2).z(), -std::sin(30 * kDeg), 1e-12);
   EXPECT_NEAR(r.col(0).z(), -std::sin(10 * kDeg) * std::cos(30 * kDeg), 1e-12);  // roll is about the optical axis
   EXPECT_GT(r.col(0).x(), 0.9);                                                  // right is east
+}
+
+// The ground plane z = 0 seen from height h: a camera looking straight down sees z-depth h at
+// every pixel (whatever its ray's angle: the ground is perpendicular to the optical axis); a
+// tilted, rolled one sees, at pixel (u, v) with camera ray d = ((u - cx) / fx, (v - cy) / fy, 1)
+// turned into the world as w = R d, the ground at c + s w with s = h / -w_z, whose z-depth is s
+// (d's z is 1); above the horizon, 0. Both the odd supersample (depth from the centre sample) and
+// the even one (one more ray) are checked.
+TEST(SynthDepth, FlatGroundIsAtTheDepthThePinholeGeometrySays) {
+  Scene scene = MarkerScene();
+  scene.Build();
+  const PinholeCamera camera = PinholeCamera::Centred(96, 72);
+  const double h = 25.0;
+  for (const int supersample : {1, 2, 3}) {
+    cv::Mat depth;
+    RenderWithDepth(scene, camera, Pose(Vector3d(5, -3, h), 30, 90, 0), RenderOptions{supersample, 2}, &depth);
+    ASSERT_EQ(depth.type(), CV_32F);
+    double min = 0, max = 0;
+    cv::minMaxLoc(depth, &min, &max);
+    EXPECT_NEAR(min, h, 1e-5 * h) << "supersample " << supersample;
+    EXPECT_NEAR(max, h, 1e-5 * h) << "supersample " << supersample;
+  }
+  const geometry::CameraPose tilted = Pose(Vector3d(5, -3, h), 30, 12, 9);  // the horizon is in view
+  const Eigen::Matrix3d r = tilted.orientation.toRotationMatrix();
+  for (const int supersample : {2, 3}) {
+    cv::Mat depth;
+    RenderWithDepth(scene, camera, tilted, RenderOptions{supersample, 2}, &depth);
+    int ground = 0, sky = 0;
+    for (int v = 0; v < camera.height; ++v) {
+      for (int u = 0; u < camera.width; ++u) {
+        const Vector3d w = r * camera.DirectionThrough(u, v);
+        const float found = depth.at<float>(v, u);
+        const double sine = -w.z() / w.norm();  // of the ray's angle below the horizon
+        if (sine > 0.02) {
+          ++ground;
+          EXPECT_NEAR(found, h / -w.z(), 1e-5 * h / -w.z()) << "pixel " << u << "," << v;
+        } else if (sine < -1e-3) {
+          ++sky;
+          EXPECT_EQ(found, 0.0f) << "pixel " << u << "," << v << " looks above the horizon";
+        }
+      }
+    }
+    EXPECT_GT(ground, camera.width * camera.height / 2);
+    EXPECT_GT(sky, camera.width * 5);
+  }
+}
+
+TEST(SynthDepth, ARoofIsNearerThanTheGroundByTheBuildingsHeight) {
+  Scene scene = MarkerScene();
+  const int grey = Colour(&scene, Vector3f::Constant(0.5f));
+  scene.AddShape(MakeBox(Eigen::Vector2f(0, 0), 0.0f, 6.0f, 6.0f, 0.0f, 12.0f, grey, grey));
+  scene.Build();
+  const PinholeCamera camera = PinholeCamera::Centred(64, 48);
+  cv::Mat depth;
+  const cv::Mat image = RenderWithDepth(scene, camera, Pose(Vector3d(0, 0, 30), 0, 90, 0), RenderOptions{2, 1}, &depth);
+  EXPECT_NEAR(depth.at<float>(24, 32), 30.0 - 12.0, 1e-4);  // the roof under the centre
+  EXPECT_NEAR(depth.at<float>(0, 0), 30.0, 1e-4);           // the ground in the corner
+  EXPECT_EQ(
+      cv::norm(image, Render(scene, camera, Pose(Vector3d(0, 0, 30), 0, 90, 0), RenderOptions{2, 1}), cv::NORM_INF),
+      0.0)
+      << "asking for the depth must not change the image";
+}
+
+TEST(SynthDepth, DepthDoesNotDependOnTheThreadCount) {
+  const geometry::CameraPose pose = Pose(Vector3d(10, -90, 30), 95, 15, 4);
+  const Scene scene = GenerateCity(5, CityOptions{}, {pose.position});
+  const PinholeCamera camera = PinholeCamera::Centred(96, 72);
+  for (const int supersample : {2, 3}) {
+    cv::Mat one;
+    RenderWithDepth(scene, camera, pose, RenderOptions{supersample, 1}, &one);
+    EXPECT_GT(cv::countNonZero(one), 0);
+    EXPECT_LT(cv::countNonZero(one), camera.width * camera.height) << "the skyline's sky has no depth";
+    for (const int threads : {2, 3, 7}) {
+      cv::Mat many;
+      RenderWithDepth(scene, camera, pose, RenderOptions{supersample, threads}, &many);
+      ASSERT_EQ(many.size(), one.size());
+      EXPECT_EQ(std::memcmp(one.data, many.data, one.total() * one.elemSize()), 0)
+          << threads << " threads, supersample " << supersample;
+    }
+  }
 }
 
 }  // namespace

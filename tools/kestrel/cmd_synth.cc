@@ -19,6 +19,8 @@ struct SynthArguments {
   std::string stream_format = "rgb";
   bool no_bank = false;
   bool json = false;
+  std::vector<double> extra_altitude = {-2.0, 4.0};
+  std::vector<double> extra_pitch = {8.0, 25.0};
 };
 
 std::vector<synth::PathType> PathTypes(const std::vector<std::string>& names) {
@@ -37,6 +39,10 @@ void Run(SynthArguments& a) {
   o.train_paths = PathTypes(a.train_paths);
   o.test_paths = PathTypes(a.test_paths);
   o.flight.bank = !a.no_bank;
+  o.extra.altitude_min_m = a.extra_altitude[0];
+  o.extra.altitude_max_m = a.extra_altitude[1];
+  o.extra.pitch_min_deg = a.extra_pitch[0];
+  o.extra.pitch_max_deg = a.extra_pitch[1];
   o.stream_format = a.stream_format == "bgr"    ? PixelFormat::kBgr888
                     : a.stream_format == "gray" ? PixelFormat::kGray8
                                                 : PixelFormat::kRgb888;
@@ -50,6 +56,10 @@ void Run(SynthArguments& a) {
       "synth: %d train + %d test frames (%dx%d, %s layout) in %s: %.1f MB, %.1f s (%.1f frames/s on %d threads)\n",
       s.train_frames, s.test_frames, s.camera.width, s.camera.height, a.format.c_str(), o.out.string().c_str(),
       s.dataset_bytes / 1e6, s.seconds, s.render_seconds > 0 ? frames / s.render_seconds : 0.0, s.threads);
+  if (s.extra_frames > 0) {
+    std::printf("synth: %d extra training views in %d sequences (of the train frames), %.1f ms each to render\n",
+                s.extra_frames, s.extra_sequences, 1e3 * s.extra_render_seconds / s.extra_frames);
+  }
   if (!o.stream.empty()) {
     std::printf("synth: frame stream %s: %d test frames, %.1f MB\n", o.stream.string().c_str(), s.stream_frames,
                 s.stream_bytes / 1e6);
@@ -187,6 +197,51 @@ void AddSynthCommand(CLI::App& app) {
       ->group(flight)
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  auto* extra = "Extra training views";
+  cmd->add_option("--extra-views", o.extra.views,
+                  "Training-only frames at random poses around the training flights (docs/synth.md): runs re-flying "
+                  "stretches of a training flight shifted and re-aimed, one training sequence per run, written after "
+                  "the test sequences; not counted by --max-frames")
+      ->group(extra)
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--extra-run", o.extra.run, "Frames per run (one pose offset and attitude per run)")
+      ->group(extra)
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  cmd->add_option("--extra-lateral", o.extra.lateral_m,
+                  "Horizontal offset across the flown heading, uniform in [-M, M] (m)")
+      ->group(extra)
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--extra-along", o.extra.along_m, "Horizontal offset along the flown heading, uniform in [-M, M] (m)")
+      ->group(extra)
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--extra-altitude", args->extra_altitude,
+                  "MIN,MAX: height offset from the flown frame, uniform (m; negative is lower)")
+      ->group(extra)
+      ->delimiter(',')
+      ->expected(2)
+      ->capture_default_str();
+  cmd->add_option("--extra-pitch", args->extra_pitch, "MIN,MAX: camera axis below the horizon, uniform (deg)")
+      ->group(extra)
+      ->delimiter(',')
+      ->expected(2)
+      ->capture_default_str();
+  cmd->add_option("--extra-roll", o.extra.roll_deg, "Roll, uniform in [-DEG, DEG]")
+      ->group(extra)
+      ->check(CLI::Range(0.0, 180.0))
+      ->capture_default_str();
+  cmd->add_option("--extra-yaw", o.extra.yaw_deg,
+                  "Heading: the flown frame's plus a yaw uniform in [-DEG, DEG]; 180: any heading")
+      ->group(extra)
+      ->check(CLI::Range(0.0, 180.0))
+      ->capture_default_str();
+  cmd->add_flag("--depth", o.depth,
+                "Also write each frame's depth beside its image: X.color.png / X.png -> X.depth.png, 16-bit "
+                "millimetres of z-depth, 0 = none (sky, or beyond 65.535 m)")
+      ->group(camera);
   auto* stream = "Frame stream";
   cmd->add_option("--stream", o.stream,
                   "Also write the test flight as a raw frame stream for firmware-sim (docs/frame-stream.md)")

@@ -5,6 +5,7 @@ add_library(kestrel_synth STATIC
   camera.cc
   city.cc
   dataset_writer.cc
+  extra_views.cc
   flight.cc
   frame_stream.cc
   ground.cc

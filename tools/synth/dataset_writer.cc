@@ -1,5 +1,6 @@
 #include "tools/synth/dataset_writer.h"
 
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -31,6 +32,30 @@ std::string DatasetFormatName(DatasetFormat format) {
   return format == DatasetFormat::kCambridge ? "cambridge" : "7scenes";
 }
 
+std::string DepthPath(const std::string& image_path) {
+  for (const std::string suffix : {".color.png", ".png"}) {
+    if (image_path.size() > suffix.size() &&
+        image_path.compare(image_path.size() - suffix.size(), suffix.size(), suffix) == 0) {
+      return image_path.substr(0, image_path.size() - suffix.size()) + ".depth.png";
+    }
+  }
+  throw std::invalid_argument(image_path + ": not a .png image, no depth path");
+}
+
+cv::Mat DepthMillimetres(const cv::Mat& depth_m) {
+  if (depth_m.type() != CV_32F) throw std::invalid_argument("depth: CV_32F metres expected");
+  cv::Mat mm(depth_m.size(), CV_16U);
+  for (int y = 0; y < depth_m.rows; ++y) {
+    const float* in = depth_m.ptr<float>(y);
+    auto* out = mm.ptr<uint16_t>(y);
+    for (int x = 0; x < depth_m.cols; ++x) {
+      const double rounded = std::round(1000.0 * in[x]);
+      out[x] = rounded >= 1.0 && rounded <= 65535.0 ? static_cast<uint16_t>(rounded) : 0;  // NaN fails both
+    }
+  }
+  return mm;
+}
+
 DatasetWriter::DatasetWriter(DatasetFormat format, std::filesystem::path root, const PinholeCamera& camera)
     : format_(format), root_(std::move(root)), camera_(camera) {
   std::filesystem::create_directories(root_);
@@ -49,12 +74,17 @@ void DatasetWriter::BeginSequence(bool train) {
   std::filesystem::create_directories(root_ / std::filesystem::path(ImagePath(sequence_, 0)).parent_path());
 }
 
-void DatasetWriter::AddFrame(const cv::Mat& image, const geometry::CameraPose& pose) {
-  if (sequence_ == 0) throw std::logic_error("DatasetWriter::AddFrame before BeginSequence");
-  const std::string image_path = ImagePath(sequence_, frame_);
-  const std::filesystem::path full = root_ / image_path;
+void DatasetWriter::WriteImage(const std::string& relative, const cv::Mat& image) {
+  const std::filesystem::path full = root_ / relative;
   if (!cv::imwrite(full.string(), image)) throw std::runtime_error(full.string() + ": cannot write the image");
   bytes_ += static_cast<int64_t>(std::filesystem::file_size(full));
+}
+
+void DatasetWriter::AddFrame(const cv::Mat& image, const geometry::CameraPose& pose, const cv::Mat* depth_m) {
+  if (sequence_ == 0) throw std::logic_error("DatasetWriter::AddFrame before BeginSequence");
+  const std::string image_path = ImagePath(sequence_, frame_);
+  WriteImage(image_path, image);
+  if (depth_m != nullptr) WriteImage(DepthPath(image_path), DepthMillimetres(*depth_m));
   if (format_ == DatasetFormat::kCambridge) {
     const Eigen::Vector3d& c = pose.position;
     const Eigen::Quaterniond q = geometry::CambridgeQuaternion(pose);

@@ -8,6 +8,11 @@
 //   geometry::CameraToWorld; frames from 000000), TrainSplit.txt / TestSplit.txt with one
 //   `sequenceN` line per sequence.
 // Both: camera-intrinsics.txt, the 3x3 matrix K (as the 7-Scenes copies in ../shared/data).
+// With depth (AddFrame's depth_m): each image's depth beside it, its name the image's with
+// `.color.png` (else `.png`) replaced by `.depth.png` (DepthPath): seq-NN/frame-NNNNNN.depth.png
+// (7-Scenes' own names) or seqN/frameNNNNN.depth.png. A 16-bit grey PNG of z-depth in
+// millimetres, rounded; 0 = no depth (the sky), and so is a depth beyond 65.535 m
+// (DepthMillimetres).
 #ifndef KESTREL_TOOLS_SYNTH_DATASET_WRITER_H_
 #define KESTREL_TOOLS_SYNTH_DATASET_WRITER_H_
 
@@ -26,6 +31,13 @@ enum class DatasetFormat { kCambridge, kSevenScenes };
 bool ParseDatasetFormat(const std::string& name, DatasetFormat* format);
 std::string DatasetFormatName(DatasetFormat format);
 
+// The depth image's path for an image path: X.color.png -> X.depth.png, else X.png -> X.depth.png.
+std::string DepthPath(const std::string& image_path);
+
+// CV_32F metres (0 = none) -> CV_16U millimetres, rounded to the nearest; 0 stays 0 (none), and
+// a depth that would exceed 65535 mm, negative or not finite becomes 0 (none) too.
+cv::Mat DepthMillimetres(const cv::Mat& depth_m);
+
 class DatasetWriter {
  public:
   // Creates `root` if needed.
@@ -34,8 +46,9 @@ class DatasetWriter {
   // Starts the next sequence (numbered 1, 2, ... in the order they begin) in the training or
   // the test split.
   void BeginSequence(bool train);
-  // Writes the next frame of the current sequence: an 8-bit BGR image and its pose.
-  void AddFrame(const cv::Mat& image, const geometry::CameraPose& pose);
+  // Writes the next frame of the current sequence: an 8-bit BGR image and its pose, and when
+  // depth_m is not null its depth (CV_32F metres, 0 = none; RenderWithDepth) as DepthPath.
+  void AddFrame(const cv::Mat& image, const geometry::CameraPose& pose, const cv::Mat* depth_m = nullptr);
   // Writes the label or split files and camera-intrinsics.txt.
   void Finish();
 
@@ -46,6 +59,7 @@ class DatasetWriter {
 
  private:
   void WriteText(const std::string& relative, const std::string& text);
+  void WriteImage(const std::string& relative, const cv::Mat& image);
 
   DatasetFormat format_;
   std::filesystem::path root_;

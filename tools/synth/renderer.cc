@@ -34,10 +34,14 @@ Vector3f Sky(const Environment& env, const Vector3f& d, float footprint_per_metr
   return sky + env.sun_radiance * (0.06f * std::pow(s, 6.0f) + 0.25f * std::pow(s, 300.0f));
 }
 
-Vector3f Radiance(const Scene& scene, const Ray& ray, float footprint_per_metre) {
+// The light arriving along `ray`; *distance (when asked for) gets the first hit's distance along
+// the ray, 0 for the sky.
+Vector3f Radiance(const Scene& scene, const Ray& ray, float footprint_per_metre, float* distance) {
   const Environment& env = scene.environment;
   SurfaceHit hit;
-  if (!scene.Intersect(ray, kInfinity, &hit)) return Sky(env, ray.direction, footprint_per_metre);
+  const bool found = scene.Intersect(ray, kInfinity, &hit);
+  if (distance != nullptr) *distance = found ? hit.t : 0.0f;
+  if (!found) return Sky(env, ray.direction, footprint_per_metre);
   const Vector3f p = ray.origin + hit.t * ray.direction;
   const Vector3f& n = hit.normal;
   // The sample's footprint grows with distance and, stretched, at grazing angles.
@@ -59,30 +63,48 @@ uint8_t Encode(float linear) { return static_cast<uint8_t>(255.0f * std::pow(Sat
 
 }  // namespace
 
-cv::Mat Render(const Scene& scene, const PinholeCamera& camera, const geometry::CameraPose& pose,
-               const RenderOptions& options) {
+cv::Mat RenderWithDepth(const Scene& scene, const PinholeCamera& camera, const geometry::CameraPose& pose,
+                        const RenderOptions& options, cv::Mat* depth_m) {
   if (options.supersample < 1 || options.supersample > 16) {
     throw std::invalid_argument("supersample " + std::to_string(options.supersample) + ": must be 1 to 16");
   }
   cv::Mat image(camera.height, camera.width, CV_8UC3);
+  if (depth_m != nullptr) depth_m->create(camera.height, camera.width, CV_32F);
   const Eigen::Matrix3d rotation = pose.orientation.normalized().toRotationMatrix();
   const Vector3f origin = pose.position.cast<float>();
   const int n = options.supersample;
   const float footprint_per_metre = static_cast<float>(1.0 / (std::max(camera.fx, camera.fy) * n));
   const float weight = 1.0f / static_cast<float>(n * n);
+  // An odd n has a sample on the pixel centre, whose hit gives the depth; an even n casts one
+  // more ray (intersection only, no shading) through the centre.
+  const int centre_sample = n % 2 == 1 ? (n / 2) * n + n / 2 : -1;
 
   const auto render_row = [&](int y) {
     auto* out = image.ptr<uint8_t>(y);
+    float* depth_row = depth_m != nullptr ? depth_m->ptr<float>(y) : nullptr;
     for (int x = 0; x < camera.width; ++x) {
       Vector3f sum = Vector3f::Zero();
+      float centre_distance = 0.0f;
       for (int sy = 0; sy < n; ++sy) {
         for (int sx = 0; sx < n; ++sx) {
           // Sample (sx, sy) of the n x n grid over the pixel's square.
           const double u = x + (sx + 0.5) / n - 0.5;
           const double v = y + (sy + 0.5) / n - 0.5;
           const Vector3f direction = (rotation * camera.DirectionThrough(u, v)).normalized().cast<float>();
-          sum += Radiance(scene, Ray(origin, direction), footprint_per_metre);
+          const bool centre = depth_row != nullptr && sy * n + sx == centre_sample;
+          sum += Radiance(scene, Ray(origin, direction), footprint_per_metre, centre ? &centre_distance : nullptr);
         }
+      }
+      if (depth_row != nullptr) {
+        // z-depth: the distance along the unit ray times the ray's cosine to the optical axis,
+        // 1 / |(u - cx) / fx, (v - cy) / fy, 1)|.
+        const Eigen::Vector3d through = camera.DirectionThrough(x, y);
+        if (centre_sample < 0) {
+          const Ray ray(origin, (rotation * through).normalized().cast<float>());
+          SurfaceHit hit;
+          centre_distance = scene.Intersect(ray, kInfinity, &hit) ? hit.t : 0.0f;
+        }
+        depth_row[x] = static_cast<float>(centre_distance / through.norm());
       }
       sum *= weight;
       out[3 * x + 0] = Encode(sum.z());
@@ -102,6 +124,11 @@ cv::Mat Render(const Scene& scene, const PinholeCamera& camera, const geometry::
   work();
   for (std::thread& t : pool) t.join();
   return image;
+}
+
+cv::Mat Render(const Scene& scene, const PinholeCamera& camera, const geometry::CameraPose& pose,
+               const RenderOptions& options) {
+  return RenderWithDepth(scene, camera, pose, options, nullptr);
 }
 
 }  // namespace kestrel::synth

@@ -109,7 +109,8 @@ SynthSummary RunSynth(const SynthOptions& o) {
   SynthSummary summary;
   summary.camera = PinholeCamera::Centred(o.width, o.height, o.focal);
   const FlightOptions flight = FlightOverCity(o);
-  const std::vector<PlannedSequence> plan = PlanFlights(o);
+  CheckExtraViewOptions(o.extra);
+  std::vector<PlannedSequence> plan = PlanFlights(o);
   std::vector<Eigen::Vector3d> keep_out;
   for (size_t s = 0; s < plan.size(); ++s) {
     for (size_t i = 0; i < plan[s].frames.size(); ++i) {
@@ -123,6 +124,16 @@ SynthSummary RunSynth(const SynthOptions& o) {
     }
   }
   const Scene scene = GenerateCity(o.seed, o.city, keep_out, &summary.city);
+  std::vector<FlightSequence> flown;
+  for (const PlannedSequence& p : plan) {
+    if (p.train) flown.push_back(p.frames);
+  }
+  std::vector<FlightSequence> runs = PlanExtraViews(o.extra, flown, scene, o.city.keep_out_margin, o.seed);
+  for (size_t r = 0; r < runs.size(); ++r) {
+    plan.push_back({true, "extra views, run " + std::to_string(r + 1), std::move(runs[r]), true});
+    summary.extra_frames += static_cast<int>(plan.back().frames.size());
+  }
+  summary.extra_sequences = static_cast<int>(runs.size());
 
   DatasetWriter writer(o.format, o.out, summary.camera);
   std::unique_ptr<FrameStreamWriter> stream;
@@ -132,7 +143,7 @@ SynthSummary RunSynth(const SynthOptions& o) {
   }
   summary.threads =
       o.render.threads > 0 ? o.render.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-  util::Progress progress("synth: rendering", static_cast<int64_t>(keep_out.size()), "frame");
+  util::Progress progress("synth: rendering", static_cast<int64_t>(keep_out.size()) + summary.extra_frames, "frame");
   nlohmann::json sequences = nlohmann::json::array();
   int64_t done = 0;
   uint64_t stream_time_offset = 0;  // test sequences follow each other in the stream
@@ -142,9 +153,12 @@ SynthSummary RunSynth(const SynthOptions& o) {
     (p.train ? summary.train_sequences : summary.test_sequences)++;
     for (const FlightFrame& frame : p.frames) {
       const auto render_start = std::chrono::steady_clock::now();
-      const cv::Mat image = Render(scene, summary.camera, frame.pose, o.render);
-      summary.render_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - render_start).count();
-      writer.AddFrame(image, frame.pose);
+      cv::Mat depth;
+      const cv::Mat image = RenderWithDepth(scene, summary.camera, frame.pose, o.render, o.depth ? &depth : nullptr);
+      const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - render_start).count();
+      summary.render_seconds += seconds;
+      if (p.extra) summary.extra_render_seconds += seconds;
+      writer.AddFrame(image, frame.pose, o.depth ? &depth : nullptr);
       if (stream && !p.train) {
         stream->Add(image, stream_time_offset + static_cast<uint64_t>(frame.timestamp_us), &frame.pose);
       }
@@ -212,6 +226,17 @@ SynthSummary RunSynth(const SynthOptions& o) {
       {"sequences", sequences},
       {"train_frames", summary.train_frames},
       {"test_frames", summary.test_frames},
+      {"depth", o.depth},
+      {"extra_views",
+       {{"frames", summary.extra_frames},
+        {"sequences", summary.extra_sequences},
+        {"run_frames", o.extra.run},
+        {"lateral_m", o.extra.lateral_m},
+        {"along_m", o.extra.along_m},
+        {"altitude_offset_m", {o.extra.altitude_min_m, o.extra.altitude_max_m}},
+        {"pitch_deg", {o.extra.pitch_min_deg, o.extra.pitch_max_deg}},
+        {"roll_deg", o.extra.roll_deg},
+        {"yaw_deg", o.extra.yaw_deg}}},
   };
   if (stream) {
     summary.description["stream"] = {{"file", o.stream.filename().string()},
@@ -238,6 +263,7 @@ nlohmann::json SummaryJson(const SynthOptions& options, const SynthSummary& s) {
   j["threads"] = s.threads;
   j["seconds"] = s.seconds;
   j["render_seconds"] = s.render_seconds;
+  j["extra_render_seconds"] = s.extra_render_seconds;
   const int frames = s.train_frames + s.test_frames;
   j["frames_per_second"] = s.render_seconds > 0 ? frames / s.render_seconds : 0.0;
   return j;

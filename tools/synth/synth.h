@@ -15,6 +15,7 @@
 #include "tools/synth/camera.h"
 #include "tools/synth/city.h"
 #include "tools/synth/dataset_writer.h"
+#include "tools/synth/extra_views.h"
 #include "tools/synth/flight.h"
 #include "tools/synth/renderer.h"
 
@@ -39,7 +40,11 @@ struct SynthOptions {
   // Cambridge label files flown instead of the path types (both placed by one transform).
   std::filesystem::path train_trajectory;
   std::filesystem::path test_trajectory;
-  int max_frames = 0;            // per split, spread over its sequences (each truncated); 0: all
+  int max_frames = 0;  // per split, spread over its sequences (each truncated); 0: all
+  // Extra training-only views around the training flights (after max_frames, which they do not
+  // count against), written after the test sequences, one training sequence per run.
+  ExtraViewOptions extra;
+  bool depth = false;            // also write each frame's depth (DatasetWriter: X.depth.png)
   std::filesystem::path stream;  // empty: no frame stream
   PixelFormat stream_format = PixelFormat::kRgb888;
   int stream_row_alignment = 32;
@@ -49,27 +54,32 @@ struct PlannedSequence {
   bool train = true;
   std::string source;  // what is flown ("lanes", "<file> seq3", ...), for synth.json
   FlightSequence frames;
+  bool extra = false;  // extra views (training only)
 };
 
 // The flights RunSynth renders, in order: the training sequences, then the test sequences
-// (flight.area_size is the city's side).
+// (flight.area_size is the city's side). The extra views (PlanExtraViews) follow them, planned
+// once the city is built.
 std::vector<PlannedSequence> PlanFlights(const SynthOptions& options);
 
 struct SynthSummary {
   PinholeCamera camera;
   int train_frames = 0;
   int test_frames = 0;
-  int train_sequences = 0;
+  int train_sequences = 0;  // the extra views' included
   int test_sequences = 0;
+  int extra_frames = 0;  // of train_frames
+  int extra_sequences = 0;
   CityStats city;
   int64_t dataset_bytes = 0;
   int stream_frames = 0;
   int64_t stream_bytes = 0;
   uint32_t stream_stride_bytes = 0;
   int threads = 1;
-  double seconds = 0.0;         // everything
-  double render_seconds = 0.0;  // rendering alone
-  nlohmann::json description;   // what synth.json holds
+  double seconds = 0.0;               // everything
+  double render_seconds = 0.0;        // rendering alone
+  double extra_render_seconds = 0.0;  // of render_seconds, the extra views'
+  nlohmann::json description;         // what synth.json holds
 };
 
 SynthSummary RunSynth(const SynthOptions& options);
