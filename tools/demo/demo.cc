@@ -2,7 +2,9 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -10,6 +12,7 @@
 
 #include "tools/synth/synth.h"
 #include "trainer/data/dataset.h"
+#include "trainer/data/validation_split.h"
 #include "trainer/eval/metrics.h"
 #include "trainer/eval/plots.h"
 #include "trainer/export/compare.h"
@@ -49,7 +52,34 @@ nlohmann::json RunFwSim(const std::filesystem::path& binary, const std::filesyst
   return nlohmann::json::parse(in);
 }
 
+// The names of the last `count` training sequences of a Cambridge-layout synth output (the last
+// extra-view runs): synth numbers its sequences seq1, seq2, ... in the order it writes them.
+std::vector<std::string> LastSequences(const synth::SynthSummary& s, int count) {
+  std::vector<std::string> names;
+  const int last = s.train_sequences + s.test_sequences;
+  for (int n = last - count + 1; n <= last; ++n) names.push_back("seq" + std::to_string(n));
+  return names;
+}
+
+nlohmann::json Figures(const eval::ErrorSummary& e) {
+  return {{"median_position_m", e.median_position_m}, {"median_orientation_deg", e.median_orientation_deg}};
+}
+
 }  // namespace
+
+synth::ExtraViewOptions DefaultExtraViews() {
+  synth::ExtraViewOptions extra;
+  extra.views = 400;
+  extra.lateral_m = 4.0;
+  extra.along_m = 2.5;
+  extra.altitude_min_m = -1.0;
+  extra.altitude_max_m = 4.0;
+  extra.pitch_min_deg = 11.0;
+  extra.pitch_max_deg = 19.0;
+  extra.roll_deg = 6.0;
+  extra.yaw_deg = 10.0;
+  return extra;
+}
 
 nlohmann::json RunDemo(const DemoOptions& options) {
   const Clock::time_point start = Clock::now();
@@ -73,9 +103,14 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   synth_options.test_lane_offset = options.test_lane_offset;
   synth_options.test_altitude_offset = options.test_altitude_offset_m;
   synth_options.render.threads = options.threads;
+  synth_options.extra = options.extra;
+  synth_options.extra.run = options.sequence_length;
   const synth::SynthSummary scene_summary = synth::RunSynth(synth_options);
   summary["synth"] = {{"train_frames", scene_summary.train_frames},
                       {"test_frames", scene_summary.test_frames},
+                      {"extra_frames", scene_summary.extra_frames},
+                      {"extra_sequences", scene_summary.extra_sequences},
+                      {"extra_render_seconds", scene_summary.extra_render_seconds},
                       {"town_m", synth::CitySide(synth_options.city)},
                       {"image", std::to_string(options.image_width) + "x" + std::to_string(options.image_height)},
                       {"seconds", SecondsSince(t)}};
@@ -97,6 +132,17 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   config.seed = options.seed;
   config.threads = options.threads;
   config.eval_every_epochs = 1;
+  if (scene_summary.extra_sequences > 0) {
+    // Validation: the last runs of extra views, frames like the training views around the
+    // flights; the flights themselves are trained on whole.
+    if (!(options.validation_share > 0.0 && options.validation_share < 1.0)) {
+      throw std::invalid_argument("demo: validation share must lie in (0, 1)");
+    }
+    config.val_fraction = 0;
+    config.val_recordings = LastSequences(
+        scene_summary,
+        std::max(1, static_cast<int>(std::lround(options.validation_share * scene_summary.extra_sequences))));
+  }
   std::filesystem::remove_all(run);  // a fresh run each time: the demo shows training from scratch
   const train::TrainResult trained = train::Train(config, run);
   if (trained.outcome == train::TrainResult::Outcome::kNonFiniteLoss) {
@@ -135,15 +181,32 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   compare_json["layers"] = compared.layers.size();
   compare_json["seconds"] = SecondsSince(t);
   summary["compare"] = compare_json;
-  // What needs no learning, on the same test frames: the network must beat both.
-  const data::Dataset train_set = data::LoadDataset(scene, data::Split::kTrain);
+  // What needs no learning, on the same test frames: the network must beat both. They get the
+  // frames the network trained on (extra views included, the validation split not).
+  data::ValidationOptions validation;
+  validation.fraction = config.val_fraction;
+  validation.recordings = config.val_recordings;
+  validation.min_frames = config.sequence_length;
+  const data::TrainValidationSplit split =
+      data::SplitValidation(data::LoadDataset(scene, data::Split::kTrain), validation);
+  const data::Dataset& train_set = split.train;
   const data::Dataset test_set = data::LoadDataset(scene, data::Split::kTest);
   const std::vector<geometry::CameraPose> test_truth = eval::Poses(test_set);
-  summary["baselines"] = {
-      {"mean_pose", eval::ToJson(eval::Summarize(
-                        eval::ComputeFrameErrors(test_truth, eval::MeanPoseBaseline(train_set, test_set))))},
-      {"nearest_thumbnail", eval::ToJson(eval::Summarize(eval::ComputeFrameErrors(
-                                test_truth, eval::NearestThumbnailBaseline(train_set, test_set))))}};
+  summary["baselines"] = {{"mean_pose", eval::ToJson(eval::Summarize(eval::ComputeFrameErrors(
+                                            test_truth, eval::MeanPoseBaseline(train_set, test_set))))},
+                          {"nearest_thumbnail", eval::ToJson(eval::Summarize(eval::ComputeFrameErrors(
+                                                    test_truth, eval::NearestThumbnailBaseline(train_set, test_set))))},
+                          {"training_frames", train_set.frames.size()}};
+  // The same comparison on the validation split: what the demo's settings were chosen on.
+  if (!split.validation.frames.empty() && trained.best) {
+    const eval::ErrorSummary thumbnail = eval::Summarize(eval::ComputeFrameErrors(
+        eval::Poses(split.validation), eval::NearestThumbnailBaseline(train_set, split.validation)));
+    summary["validation"] = {{"frames", split.validation.frames.size()},
+                             {"float_best",
+                              {{"median_position_m", trained.best->val_position_m},
+                               {"median_orientation_deg", trained.best->val_orientation_deg}}},
+                             {"nearest_thumbnail", Figures(thumbnail)}};
+  }
   eval::PlotTrajectory(eval::Poses(train_set), compared.truth, compared.int_poses, options.out / "trajectory_int8.png",
                        "test flight: int8 runtime vs ground truth (top view)");
 
@@ -175,6 +238,12 @@ std::string SummaryTable(const nlohmann::json& s) {
                 s.at("synth").at("train_frames").get<int>(), s.at("synth").at("test_frames").get<int>(),
                 s.at("synth").at("image").get<std::string>().c_str());
   out << line;
+  if (s.at("synth").value("extra_frames", 0) > 0) {
+    std::snprintf(line, sizeof(line), "  of the train frames %d extra views (%d runs), %.1f ms each to render\n",
+                  s.at("synth").at("extra_frames").get<int>(), s.at("synth").at("extra_sequences").get<int>(),
+                  1e3 * number(s.at("synth"), "extra_render_seconds") / s.at("synth").at("extra_frames").get<int>());
+    out << line;
+  }
   out << "                        median position   median orientation\n";
   std::snprintf(line, sizeof(line), "  float (libtorch)      %10.3f m       %10.2f deg\n",
                 number(c, "float_median_position_m"), number(c, "float_median_orientation_deg"));
@@ -186,6 +255,16 @@ std::string SummaryTable(const nlohmann::json& s) {
     const nlohmann::json& b = s.at("baselines").at(baseline);
     std::snprintf(line, sizeof(line), "  baseline: %-17s %7.3f m       %10.2f deg\n", baseline,
                   number(b, "median_position_m"), number(b, "median_orientation_deg"));
+    out << line;
+  }
+  if (s.contains("validation")) {
+    const nlohmann::json& v = s.at("validation");
+    std::snprintf(line, sizeof(line),
+                  "  validation (%d frames): float best.pt %.3f m / %.2f deg, nearest thumbnail %.3f m / %.2f deg\n",
+                  v.at("frames").get<int>(), number(v.at("float_best"), "median_position_m"),
+                  number(v.at("float_best"), "median_orientation_deg"),
+                  number(v.at("nearest_thumbnail"), "median_position_m"),
+                  number(v.at("nearest_thumbnail"), "median_orientation_deg"));
     out << line;
   }
   std::snprintf(line, sizeof(line), "  int8 / float          %10.3f x       %10.3f x\n",

@@ -1,10 +1,12 @@
 // `kestrel demo`: the whole product on data it makes itself, in one command.
 //
 //   1. synth     a synthetic town and flights (train and a different test flight), the test
-//                flight also as a raw frame stream;
+//                flight also as a raw frame stream, and extra training views rendered around
+//                the training flights (tools/synth/extra_views.h);
 //   2. train     a small configuration with the paper's three changes: whole field of view,
-//                rotation augmentation, LSTM head; the `cpu` preset's cosine schedule and
-//                validation split (the tail of each training flight) pick best.pt;
+//                rotation augmentation, LSTM head; the `cpu` preset's cosine schedule; the
+//                validation split that picks best.pt is a share of the extra-view runs (with
+//                no extra views: the preset's, the tail of each training flight);
 //   3. export    best.pt to int8, calibrated on the training frames, with golden vectors;
 //   4. compare   runtime vs integer reference (bit accuracy) and vs the float network on every
 //                test frame;
@@ -19,7 +21,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tools/synth/extra_views.h"
+
 namespace kestrel::demo {
+
+// The demo's extra views (their count, ranges and run length; docs/demo.md has the measurements).
+synth::ExtraViewOptions DefaultExtraViews();
 
 struct DemoOptions {
   std::filesystem::path out = "demo-out";
@@ -36,6 +43,12 @@ struct DemoOptions {
   double width_multiplier = 0.25;
   int sequence_length = 5;
   double augment_rotation_deg = 20;
+  // Extra training views around the training flights, in runs of sequence_length frames (one
+  // LSTM window each), drawn to cover the test flight's shift: across and along the flown
+  // heading, above and below it, the attitude near the flights'. The last validation_share of
+  // the runs are the validation split (never the test flight); 0 views: the flights' tails.
+  synth::ExtraViewOptions extra = DefaultExtraViews();
+  double validation_share = 0.1;
   // About 7 minutes of training on 2 idle cores (docs/demo.md).
   int epochs = 150;
   int batch_windows = 4;                // windows per step: 20 frames
