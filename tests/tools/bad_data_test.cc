@@ -58,7 +58,7 @@ BrokenDataset WriteBrokenDataset(const fs::path& dir) {
   d.train_bad = {train_list + ":3: image " + (dir / "broken/empty.jpg").string() + " is empty",
                  train_list + ":6: image " + (dir / "broken/truncated.jpg").string(),
                  train_list + ":9: image " + (dir / "broken/absent.jpg").string() + " does not exist",
-                 train_list + ":12: expected 'image x y z qw qx qy qz' (8 fields), found 4 fields"};
+                 train_list + ":12: expected 'image x y z qw qx qy qz [depth]' (8 or 9 fields), found 4 fields"};
   d.test_bad = {test_list + ":2: image " + (dir / "broken/garbage.jpg").string()};
   return d;
 }
