@@ -6,7 +6,9 @@
 #     find_package(KestrelRuntime), and run on a model and a raw RGB image;
 #  3. nm -u of the installed archive: no allocator, no exception symbols; no installed header
 #     includes a generated, FlatBuffers or gemmlowp header;
-#  4. the C example built by cc alone with pkg-config (kestrel-runtime.pc);
+#  4. the C example built by cc alone with pkg-config (kestrel-runtime.pc), and again with the
+#     model compiled in (kestrel testmodel --c-array, the flag kestrel export has too): the same
+#     poses as from the file;
 #  5. a parent project that add_subdirectory()s the repository (examples/onboard/subproject);
 #  6. with --aarch64: steps 1-3 cross-built for AArch64, the examples run under qemu-aarch64.
 # MODEL (default: build/bin/kestrel testmodel --arch tiny) is the model the examples run.
@@ -33,7 +35,7 @@ fi
 mkdir -p "$work/native" "$work/aarch64"
 if [ -z "$model" ]; then
   model=$work/model.kestrel
-  build/bin/kestrel testmodel --arch tiny --head lstm --input 64 --out "$model"
+  build/bin/kestrel testmodel --arch tiny --head lstm --input 64 --out "$model" --c-array "$work/model.c"
 fi
 # A 96x72 raw RGB888 image: a pattern of the bytes 0..255 (any camera frame as raw RGB works).
 image=$work/frame.rgb
@@ -72,6 +74,18 @@ echo "kestrel-runtime $(pkg-config --modversion kestrel-runtime): $(pkg-config -
 cc -std=c99 -Wall -Wextra -Werror -O2 examples/onboard/c/main.c $(pkg-config --cflags --libs kestrel-runtime) \
   -o "$work/native/kestrel_example_c_pkgconfig"
 "$work/native/kestrel_example_c_pkgconfig" "$model" 1
+if [ -f "$work/model.c" ]; then
+  echo "-- the model compiled in as a C array (kestrel testmodel --c-array): the poses of the model file"
+  # shellcheck disable=SC2046
+  cc -std=c99 -Wall -Wextra -Werror -O2 -DKESTREL_EXAMPLE_EMBEDDED_MODEL examples/onboard/c/main.c "$work/model.c" \
+    $(pkg-config --cflags --libs kestrel-runtime) -o "$work/native/kestrel_example_c_embedded"
+  "$work/native/kestrel_example_c_pkgconfig" "$model" 3 | tail -n +2 > "$work/native/poses_file.txt"
+  "$work/native/kestrel_example_c_embedded" "$model" 3 | tail -n +2 > "$work/native/poses_embedded.txt"
+  diff "$work/native/poses_file.txt" "$work/native/poses_embedded.txt"
+  cat "$work/native/poses_embedded.txt"
+else
+  echo "-- (--model given: no C array of it, the embedded-model build is skipped)"
+fi
 
 echo "-- parent project with add_subdirectory (examples/onboard/subproject)"
 cmake -S examples/onboard/subproject -B "$work/subproject" -G Ninja -DCMAKE_BUILD_TYPE=Release > "$work/subproject.log"

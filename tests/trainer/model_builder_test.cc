@@ -8,9 +8,11 @@
 #include <unistd.h>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "kestrel/model.h"
 #include "kestrel/preprocess.h"
@@ -107,6 +109,36 @@ TEST(ModelFile, AtomicWriteAndAlignedRead) {
   std::remove(path.c_str());
   EXPECT_THROW(ReadFileAligned(path), std::runtime_error);
   EXPECT_THROW(WriteFileAtomically("/nonexistent-dir/model.kestrel", first), std::runtime_error);
+}
+
+// The C array holds the model's bytes in order and nothing else, under the asked name, with its
+// size; a name that is not a C identifier is refused. (tools/onboard-examples.sh compiles one into
+// the C example and checks that it gives the model file's poses.)
+TEST(ModelFile, CSourceHoldsTheBytesUnderTheName) {
+  std::vector<uint8_t> bytes(1000);
+  for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<uint8_t>((i * 37 + 11) % 256);
+  const std::string source = ModelAsCSource(bytes.data(), bytes.size(), "flight_model");
+  EXPECT_NE(source.find("__attribute__((aligned(64)))"), std::string::npos);
+  const size_t open = source.find("const unsigned char flight_model[1000] = {");
+  ASSERT_NE(open, std::string::npos) << source.substr(0, 600);
+  const size_t close = source.find("};", open);
+  ASSERT_NE(close, std::string::npos);
+  std::vector<uint8_t> parsed;
+  const char* p = source.c_str() + source.find('{', open) + 1;
+  const char* end = source.c_str() + close;
+  while (p < end) {
+    char* next = nullptr;
+    const unsigned long value = std::strtoul(p, &next, 16);
+    if (next == p) break;
+    parsed.push_back(static_cast<uint8_t>(value));
+    p = next + 1;  // the comma
+  }
+  EXPECT_EQ(parsed, bytes);
+  EXPECT_NE(source.find("const size_t flight_model_size = 1000;", close), std::string::npos);
+  for (const char* bad : {"", "9lives", "model-bytes", "a b"}) {
+    EXPECT_THROW(ModelAsCSource(bytes.data(), bytes.size(), bad), std::invalid_argument) << bad;
+  }
+  EXPECT_THROW(ModelAsCSource(bytes.data(), 0, "empty"), std::invalid_argument);
 }
 
 TEST(ModelBuilder, FinishRejectsWhatTheRuntimeRejects) {

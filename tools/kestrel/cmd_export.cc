@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tools/kestrel/c_array_flags.h"
 #include "tools/kestrel/commands.h"
 #include "trainer/export/exporter.h"
 #include "trainer/export/model_file.h"
@@ -23,6 +24,7 @@ struct ExportArgs {
   std::string calibration = "percentile";
   std::string onnx_float;
   std::string onnx_qdq;
+  CArrayFlags c_array;
   exporter::ExportOptions options;
   std::string checkpoint = "best";
   bool json_output = false;
@@ -47,10 +49,15 @@ void RunExport(ExportArgs& args) {
   args.options.checkpoint = train::ParseCheckpointChoice(args.checkpoint);
   const exporter::ExportReport report =
       exporter::ExportRun(args.run_dir, args.calibration_data, args.options, args.out);
-  nlohmann::json onnx;
-  WriteOnnxCopies(args, &onnx);
+  nlohmann::json copies;  // the model in other forms: file name by key
+  WriteOnnxCopies(args, &copies);
+  if (args.c_array.asked()) {
+    const exporter::AlignedBytes written = exporter::ReadFileAligned(args.out);
+    args.c_array.Write(written.data(), written.size());
+    copies["c_array"] = args.c_array.path;
+  }
   if (args.json_output) {
-    nlohmann::json j = onnx;
+    nlohmann::json j = copies;
     j["model"] = report.model_file.string();
     j["model_bytes"] = report.model_bytes;
     j["checkpoint"] = report.checkpoint_file.string();
@@ -98,7 +105,7 @@ void RunExport(ExportArgs& args) {
     std::printf("wrote %s: %d golden frames, the runtime matches them bit for bit\n", report.golden_file.c_str(),
                 report.golden_frames);
   }
-  for (const auto& [key, path] : onnx.items())
+  for (const auto& [key, path] : copies.items())
     std::printf("wrote %s (%s)\n", path.get<std::string>().c_str(), key.c_str());
   if (report.clamped_biases > 0)
     std::printf("warning: %d biases clamped to the accumulator bound\n", report.clamped_biases);
@@ -133,6 +140,7 @@ void AddExportCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--onnx", args->onnx_float, "Also write the model as float ONNX (the dequantized network)");
   cmd->add_option("--onnx-qdq", args->onnx_qdq, "Also write it as QDQ int8 ONNX with Kestrel's scales");
+  args->c_array.AddTo(cmd);
   cmd->add_option("--threads", args->options.threads, "libtorch threads (default: every core)");
   cmd->add_flag("--skip-bad", args->options.skip_bad,
                 "Leave out calibration frames with a bad label or image (each is named) instead of failing");

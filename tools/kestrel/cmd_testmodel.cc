@@ -1,6 +1,6 @@
 // kestrel testmodel --arch googlenet|tiny --head fc|lstm --input 224 [--width 1.0] [--seed S]
 //                   [--sequence-length L] [--fc-units N] [--lstm-units N] [--no-packed-weights]
-//                   [--input-resample bilinear|area] --out FILE
+//                   [--input-resample bilinear|area] [--c-array FILE.c [--c-array-name NAME]] --out FILE
 //
 // Writes a valid model with random weights and realistic activations
 // (trainer/export/test_model.h says how), atomically.
@@ -9,6 +9,7 @@
 #include <memory>
 #include <string>
 
+#include "tools/kestrel/c_array_flags.h"
 #include "tools/kestrel/commands.h"
 #include "trainer/data/input_config.h"
 #include "trainer/export/model_file.h"
@@ -22,6 +23,7 @@ struct TestModelFlags {
   std::string head = "lstm";
   std::string resample = "bilinear";
   std::string out;
+  CArrayFlags c_array;
   exporter::TestModelOptions options;
 };
 
@@ -37,6 +39,10 @@ int GenerateTestModel(const TestModelFlags& flags) {
   std::printf("%s: %s %s head, input %d, width %g, seed %u: %zu bytes in %.2f s\n", flags.out.c_str(),
               flags.arch.c_str(), flags.head.c_str(), options.input_size, options.width, options.seed, bytes.size(),
               seconds);
+  if (flags.c_array.asked()) {
+    flags.c_array.Write(bytes.data(), bytes.size());
+    std::printf("%s: the same bytes as the C array %s\n", flags.c_array.path.c_str(), flags.c_array.symbol.c_str());
+  }
   return 0;
 }
 
@@ -73,6 +79,7 @@ void AddTestModelCommand(CLI::App& app) {
   command->add_flag("!--no-packed-weights", flags->options.packed_weights,
                     "store no packed weight copies (smaller file; the optimised kernels then run the reference code "
                     "for conv, FC and LSTM)");
+  flags->c_array.AddTo(command);
   command
       ->add_option("--input-resample", flags->resample,
                    "the input spec's resampling: bilinear (format 1) or area (box average on axes reduced by more "

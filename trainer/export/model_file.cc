@@ -1,5 +1,7 @@
 #include "trainer/export/model_file.h"
 
+#include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -40,6 +42,48 @@ AlignedBytes ReadFileAligned(const std::string& path) {
 
 void WriteFileAtomically(const std::string& path, const std::vector<uint8_t>& bytes) {
   util::WriteFileAtomically(path, bytes.data(), bytes.size());
+}
+
+std::string ModelAsCSource(const uint8_t* bytes, size_t size, const std::string& symbol) {
+  const bool identifier = !symbol.empty() && !std::isdigit(static_cast<unsigned char>(symbol[0])) &&
+                          std::all_of(symbol.begin(), symbol.end(),
+                                      [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; });
+  if (!identifier) throw std::invalid_argument("C array name '" + symbol + "' is not a C identifier");
+  if (size == 0) throw std::invalid_argument("no model bytes to write as a C array");
+  const std::string n = std::to_string(size);
+  std::string out;
+  out.reserve(size * 5 + 1024);
+  out += "/* A Kestrel model, " + n +
+         " bytes, written by kestrel (docs/integrating.md). Declare it with\n"
+         " *   extern const unsigned char " +
+         symbol +
+         "[];\n"
+         " *   extern const size_t " +
+         symbol +
+         "_size;\n"
+         " * and pass both to kestrel_model_load (C) or kestrel::Model::Load (C++). */\n"
+         "#include <stddef.h>\n\n"
+         "#if defined(__GNUC__) || defined(__clang__)\n"
+         "__attribute__((aligned(64)))\n"
+         "#elif defined(__STDC_VERSION__) && __STDC_VERSION__ >= 201112L\n"
+         "_Alignas(64)\n"
+         "#else\n"
+         "#error \"no way known to align the model array: it must be 16-byte aligned\"\n"
+         "#endif\n"
+         "const unsigned char " +
+         symbol + "[" + n + "] = {";
+  char hex[16];
+  for (size_t i = 0; i < size; ++i) {
+    std::snprintf(hex, sizeof hex, "%s0x%02x,", i % 16 == 0 ? "\n  " : " ", bytes[i]);
+    out += hex;
+  }
+  out += "\n};\nconst size_t " + symbol + "_size = " + n + ";\n";
+  return out;
+}
+
+void WriteModelCSource(const std::string& path, const uint8_t* bytes, size_t size, const std::string& symbol) {
+  const std::string text = ModelAsCSource(bytes, size, symbol);
+  util::WriteFileAtomically(path, text);
 }
 
 }  // namespace kestrel::exporter

@@ -3,12 +3,21 @@
  *   kestrel_example_c MODEL [FRAMES]                  synthetic 320x240 gradient frames (default 5)
  *   kestrel_example_c MODEL FRAMES RGB WIDTH HEIGHT   a raw RGB888 image file, FRAMES times
  *
- * Everything the runtime uses is memory this program owns, sized by asking the runtime. */
+ * Everything the runtime uses is memory this program owns, sized by asking the runtime.
+ *
+ * Built with -DKESTREL_EXAMPLE_EMBEDDED_MODEL and a file from `kestrel export --c-array`, it runs
+ * the model compiled into it (read in place from .rodata, as firmware would) and MODEL only
+ * names it. */
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 
 #include "kestrel/kestrel.h"
+
+#ifdef KESTREL_EXAMPLE_EMBEDDED_MODEL
+extern const unsigned char kestrel_model_bytes[];
+extern const size_t kestrel_model_bytes_size;
+#endif
 
 /* malloc'd memory rounded up to KESTREL_ALIGNMENT (C99 has no aligned_alloc). */
 typedef struct aligned_buffer {
@@ -57,7 +66,8 @@ static int fail(const char* what, const kestrel_status* status) {
 }
 
 int main(int argc, char** argv) {
-  aligned_buffer model_bytes, model_memory, session_buffer, pixels;
+  aligned_buffer model_bytes = {NULL, NULL}, model_memory, session_buffer, pixels;
+  const uint8_t* model_data;
   kestrel_model* model = NULL;
   kestrel_session* session = NULL;
   kestrel_session_options options = kestrel_session_default_options();
@@ -73,14 +83,20 @@ int main(int argc, char** argv) {
     fprintf(stderr, "usage: %s MODEL [FRAMES [RGB_FILE WIDTH HEIGHT]]\n", argv[0]);
     return 2;
   }
+#ifdef KESTREL_EXAMPLE_EMBEDDED_MODEL
+  model_data = kestrel_model_bytes;
+  model_size = kestrel_model_bytes_size;
+#else
   model_size = read_file(argv[1], &model_bytes);
   if (model_size == 0) {
     fprintf(stderr, "cannot read %s\n", argv[1]);
     return 1;
   }
+  model_data = model_bytes.data;
+#endif
   if (!aligned_buffer_make(&model_memory, kestrel_model_object_size())) return 1;
-  if (kestrel_model_load(model_memory.data, kestrel_model_object_size(), model_bytes.data, model_size, &model,
-                         &status) != KESTREL_OK) {
+  if (kestrel_model_load(model_memory.data, kestrel_model_object_size(), model_data, model_size, &model, &status) !=
+      KESTREL_OK) {
     return fail(argv[1], &status);
   }
   kestrel_model_input_shape(model, &input_width, &input_height, &input_channels);
