@@ -44,3 +44,9 @@ kestrel_add_gtest(tools_own_flight_test
   LIBS nlohmann_json::nlohmann_json
   LABELS tools)
 add_dependencies(tools_own_flight_test kestrel kestrel-fw-sim)
+# The README's main command, kestrel demo, made small: every step, figures that agree.
+kestrel_add_gtest(tools_demo_test
+  SOURCES demo_test.cc
+  LIBS nlohmann_json::nlohmann_json
+  LABELS tools)
+add_dependencies(tools_demo_test kestrel kestrel-fw-sim)

@@ -65,6 +65,16 @@ nlohmann::json Figures(const eval::ErrorSummary& e) {
   return {{"median_position_m", e.median_position_m}, {"median_orientation_deg", e.median_orientation_deg}};
 }
 
+// Root mean squares per axis (metres; degrees), from the variances the model stores.
+nlohmann::json StandardDeviations(const PoseVariances& v) {
+  nlohmann::json position = nlohmann::json::array(), orientation = nlohmann::json::array();
+  for (int axis = 0; axis < 3; ++axis) {
+    position.push_back(std::sqrt(v.position[axis]));
+    orientation.push_back(std::sqrt(v.orientation[axis]) * 180.0 / M_PI);
+  }
+  return {{"frames", v.held_out_frames}, {"position_sd_m", position}, {"orientation_sd_deg", orientation}};
+}
+
 }  // namespace
 
 synth::ExtraViewOptions DefaultExtraViews() {
@@ -181,6 +191,13 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   compare_json["layers"] = compared.layers.size();
   compare_json["seconds"] = SecondsSince(t);
   summary["compare"] = compare_json;
+  // The covariance the model carries (fitted by the exporter on the first test frames, as kestrel
+  // export does) beside the same root mean squares over every test frame.
+  if (exported.covariance.known) {
+    summary["covariance"] = {
+        {"stored", StandardDeviations(exported.covariance)},
+        {"int8_test_errors", StandardDeviations(exporter::PoseErrorVariances(compared.int_poses, compared.truth))}};
+  }
   // What needs no learning, on the same test frames: the network must beat both. They get the
   // frames the network trained on (extra views included, the validation split not).
   data::ValidationOptions validation;
@@ -270,6 +287,20 @@ std::string SummaryTable(const nlohmann::json& s) {
   std::snprintf(line, sizeof(line), "  int8 / float          %10.3f x       %10.3f x\n",
                 number(c, "int_over_float_position"), number(c, "int_over_float_orientation"));
   out << line;
+  if (s.contains("covariance")) {
+    for (const char* which : {"stored", "int8_test_errors"}) {
+      const nlohmann::json& v = s.at("covariance").at(which);
+      const nlohmann::json& p = v.at("position_sd_m");
+      const nlohmann::json& o = v.at("orientation_sd_deg");
+      std::snprintf(line, sizeof(line), "  %-21s x y z %.2f %.2f %.2f m, about the camera's x y z %.2f %.2f %.2f deg\n",
+                    std::string(which) == "stored" ? "covariance in model" : "int8 RMS error", p[0].get<double>(),
+                    p[1].get<double>(), p[2].get<double>(), o[0].get<double>(), o[1].get<double>(), o[2].get<double>());
+      out << line;
+    }
+    std::snprintf(line, sizeof(line), "    (the model's from its first %d test frames, the RMS over all %d)\n",
+                  s.at("covariance").at("stored").at("frames").get<int>(), c.at("frames").get<int>());
+    out << line;
+  }
   std::snprintf(line, sizeof(line),
                 "bit accuracy: %lld values in %lld layers over %d frames, %lld differ from the integer reference\n",
                 c.at("compared_values").get<long long>(), c.at("layers").get<long long>(), c.at("frames").get<int>(),
