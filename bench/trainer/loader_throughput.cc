@@ -3,7 +3,9 @@
 // come, so this is the most the loader can feed a training step.
 //
 //   loader_throughput --data ../shared/data/7scenes-redkitchen --workers 1,2 [--size 224]
-//                     [--rotation 20] [--cache] [--json]
+//                     [--rotation 20] [--pan 15 --tilt 10] [--views 1 --view-translation 0.3
+//                     --view-rotation 5] [--fill black|border|mean] [--cache] [--json]
+// Frames counts every sample the loader hands out: a window's rotated copy and new views too.
 #include <chrono>
 #include <cstdio>
 #include <ctime>
@@ -15,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include "trainer/data/batch_loader.h"
+#include "trainer/data/unknown_fill.h"
 
 namespace {
 
@@ -58,6 +61,12 @@ int main(int argc, char** argv) {
   int size = 224;
   int batch_size = 8;
   double rotation = 0;
+  double pan = 0;
+  double tilt = 0;
+  int views = 0;
+  double view_translation = 0.3;
+  double view_rotation = 5;
+  std::string fill = "black";
   bool cache = false;
   bool json = false;
   app.add_option("--data", data, "dataset folder")->required();
@@ -66,6 +75,12 @@ int main(int argc, char** argv) {
   app.add_option("--size", size, "square network input side");
   app.add_option("--batch", batch_size, "batch size");
   app.add_option("--rotation", rotation, "rotation augmentation (deg); 0 = none");
+  app.add_option("--pan", pan, "pan range of the rotated copy (deg; needs intrinsics)");
+  app.add_option("--tilt", tilt, "tilt range of the rotated copy (deg; needs intrinsics)");
+  app.add_option("--views", views, "depth-warped views per window (needs intrinsics and depth)");
+  app.add_option("--view-translation", view_translation, "their camera moved up to this far (m)");
+  app.add_option("--view-rotation", view_rotation, "and turned up to this about each axis (deg)");
+  app.add_option("--fill", fill, "what fills pixels a new view never saw: black, border or mean");
   app.add_flag("--cache", cache, "measure with every decoded image cached (a warm second epoch)");
   app.add_flag("--json", json, "print JSON");
   CLI11_PARSE(app, argc, argv);
@@ -78,6 +93,12 @@ int main(int argc, char** argv) {
       options.batch_size = batch_size;
       options.workers = w;
       options.augment_rotation_deg = rotation;
+      options.augment_pan_deg = pan;
+      options.augment_tilt_deg = tilt;
+      options.augment_views = views;
+      options.view_translation_m = view_translation;
+      options.view_rotation_deg = view_rotation;
+      options.augment_fill = kestrel::data::ParseUnknownFill(fill);
       options.input.width = size;
       options.input.height = size;
       const Measurement m = Measure(dataset, options, cache);
@@ -90,15 +111,25 @@ int main(int argc, char** argv) {
                          {"consumer_wait_seconds", m.wait_seconds}});
       if (!json) {
         std::printf(
-            "workers %d: %lld frames in %.2f s = %.1f frames/s, %.2f CPU ms/frame (%dx%d, rotation %g deg, %s)\n",
+            "workers %d: %lld frames in %.2f s = %.1f frames/s, %.2f CPU ms/frame (%dx%d, rotation %g deg, pan %g, "
+            "tilt %g, %d views, %s)\n",
             m.workers, static_cast<long long>(m.frames), m.seconds, rate, 1000 * m.cpu_seconds / double(m.frames), size,
-            size, rotation, cache ? "cached decode" : "decoding every frame");
+            size, rotation, pan, tilt, views, cache ? "cached decode" : "decoding every frame");
       }
     }
     if (json) {
-      std::cout << nlohmann::json{{"data", data},        {"size", size},
-                                  {"batch", batch_size}, {"rotation_deg", rotation},
-                                  {"cache", cache},      {"results", results}}
+      std::cout << nlohmann::json{{"data", data},
+                                  {"size", size},
+                                  {"batch", batch_size},
+                                  {"rotation_deg", rotation},
+                                  {"pan_deg", pan},
+                                  {"tilt_deg", tilt},
+                                  {"views", views},
+                                  {"view_translation_m", view_translation},
+                                  {"view_rotation_deg", view_rotation},
+                                  {"fill", fill},
+                                  {"cache", cache},
+                                  {"results", results}}
                        .dump(2)
                 << "\n";
     }
