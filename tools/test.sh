@@ -31,6 +31,11 @@ if [ ! -d bench/peers/node_modules/onnxruntime-node ]; then
   (cd bench/peers && ONNXRUNTIME_NODE_INSTALL_CUDA=skip ONNXRUNTIME_NODE_INSTALL=skip npm ci --no-audit --no-fund)
 fi
 done_step
+step "node-mavlink for the MAVLink round-trip test (tests/mavlink/node_modules, npm registry)"
+if [ ! -d tests/mavlink/node_modules/node-mavlink ]; then
+  (cd tests/mavlink && npm ci --no-audit --no-fund)
+fi
+done_step
 step "tests (build/)"
 ctest --preset release
 done_step
