@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -304,6 +305,48 @@ TEST(BatchLoaderTest, AbandonedEpochAndDropLast) {
     EXPECT_EQ(resumed[i].orientations, expected[i].orientations);
   }
   EXPECT_FALSE(loader.Next(&batch)) << "stays at the end until the next StartEpoch";
+}
+
+// BatchNorm cannot train on a batch of one frame, so an epoch never ends on one: 10 samples in
+// batches of 3 are 3, 3 and 4, every sample once, the same in every shard split.
+TEST(BatchLoaderTest, ALoneLastSampleJoinsTheBatchBefore) {
+  const Dataset dataset = RedKitchen(10);
+  LoaderOptions options;
+  options.batch_size = 3;
+  options.input.width = 32;
+  options.input.height = 32;
+  BatchLoader loader(dataset, MakeSequences(dataset, 1, 1), options);
+  EXPECT_EQ(loader.BatchesPerEpoch(), 3);
+  const std::vector<Batch> batches = WholeEpoch(loader, 2);
+  ASSERT_EQ(batches.size(), 3u);
+  std::vector<size_t> frames;
+  for (const Batch& batch : batches) {
+    for (const FrameRef& frame : batch.frames) frames.push_back(frame.frame_index);
+  }
+  EXPECT_EQ(batches[0].batch, 3);
+  EXPECT_EQ(batches[1].batch, 3);
+  EXPECT_EQ(batches[2].batch, 4);
+  EXPECT_EQ(batches[2].whole_batch, 4);
+  std::sort(frames.begin(), frames.end());
+  EXPECT_EQ(frames, (std::vector<size_t>{0, 1, 2, 3, 4, 5, 6, 7, 8, 9}));
+
+  // Two shards cut the merged batch as they cut any: 2 + 2.
+  options.shards = 2;
+  options.shard = 1;
+  BatchLoader shard(dataset, MakeSequences(dataset, 1, 1), options);
+  const std::vector<Batch> parts = WholeEpoch(shard, 2);
+  ASSERT_EQ(parts.size(), 3u);
+  EXPECT_EQ(parts[2].batch, 2);
+  EXPECT_EQ(parts[2].whole_batch, 4);
+  EXPECT_EQ(parts[2].frames[0].frame_index, batches[2].frames[2].frame_index);
+
+  // Remainders other than one stay a smaller last batch; one batch of one sample stays one.
+  options.shards = 1;
+  options.shard = 0;
+  options.batch_size = 4;
+  EXPECT_EQ(BatchLoader(dataset, MakeSequences(dataset, 1, 1), options).BatchesPerEpoch(), 3);  // 4, 4, 2
+  const Dataset one = RedKitchen(1);
+  EXPECT_EQ(BatchLoader(one, MakeSequences(one, 1, 1), options).BatchesPerEpoch(), 1);
 }
 
 // Sum of the per-batch waits; a consumer slower than the workers hardly waits at all, while

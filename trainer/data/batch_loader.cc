@@ -7,6 +7,7 @@
 #include <map>
 #include <mutex>
 #include <stdexcept>
+#include <system_error>
 #include <thread>
 
 #include <opencv2/core.hpp>
@@ -130,24 +131,26 @@ class BatchLoader::Impl {
     frame_values_ = size_t(transform_.width) * size_t(transform_.height) * size_t(OutputChannels(transform_));
     cache_.resize(dataset_.frames.size());
     depth_cache_.resize(dataset_.frames.size());
-    for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this] { WorkerLoop(); });
+    try {
+      for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this] { WorkerLoop(); });
+    } catch (const std::system_error& e) {
+      // The workers already started must end before the loader is gone.
+      StopWorkers();
+      throw std::runtime_error("loader: cannot start worker thread " + std::to_string(workers_.size() + 1) + " of " +
+                               std::to_string(options_.workers) + ": " + e.what());
+    }
   }
 
-  ~Impl() {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      stop_ = true;
-    }
-    work_ready_.notify_all();
-    for (std::thread& worker : workers_) worker.join();
-  }
+  ~Impl() { StopWorkers(); }
 
   int64_t SamplesPerEpoch() const { return int64_t(windows_.size()) * CopiesPerWindow(); }
 
   int64_t BatchesPerEpoch() const {
     const int64_t samples = SamplesPerEpoch();
-    return options_.drop_last ? samples / options_.batch_size
-                              : (samples + options_.batch_size - 1) / options_.batch_size;
+    if (options_.drop_last) return samples / options_.batch_size;
+    const int64_t batches = (samples + options_.batch_size - 1) / options_.batch_size;
+    // A lone last sample joins the batch before it (batch_loader.h).
+    return batches > 1 && samples % options_.batch_size == 1 ? batches - 1 : batches;
   }
 
   void StartEpoch(int64_t epoch) {
@@ -285,6 +288,15 @@ class BatchLoader::Impl {
     return plan;
   }
 
+  void StopWorkers() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    work_ready_.notify_all();
+    for (std::thread& worker : workers_) worker.join();
+  }
+
   void WorkerLoop() {
     std::unique_lock<std::mutex> lock(mutex_);
     while (true) {
@@ -318,7 +330,11 @@ class BatchLoader::Impl {
 
   void MakeBatch(const Plan& plan, int64_t index, Batch* batch) {
     const size_t whole_begin = size_t(index) * size_t(options_.batch_size);
-    const size_t whole = std::min(plan.samples.size(), whole_begin + size_t(options_.batch_size)) - whole_begin;
+    // The last batch holds the rest: fewer samples than batch_size, or one more (a lone sample).
+    const bool last = index + 1 == BatchesPerEpoch();
+    const size_t whole_end =
+        last && !options_.drop_last ? plan.samples.size() : whole_begin + size_t(options_.batch_size);
+    const size_t whole = whole_end - whole_begin;
     const size_t shards = size_t(options_.shards);
     const size_t begin = whole_begin + whole * size_t(options_.shard) / shards;
     const size_t end = whole_begin + whole * size_t(options_.shard + 1) / shards;

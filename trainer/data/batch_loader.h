@@ -48,7 +48,12 @@ struct LoaderOptions {
   double view_rotation_deg = 0;                    // ... and turned by up to this about each of its axes
   bool random_crop = true;                         // InputResize::kCrop: random (true) or centred (false) crops
   InputConfig input;
-  bool drop_last = false;                // drop the last, smaller batch of an epoch
+  // Drop the last, smaller batch of an epoch. Without it the last batch holds the rest, and an
+  // epoch never ends on a batch of one sample: a lone last sample joins the batch before it
+  // (batch_size + 1 samples), because BatchNorm in training mode needs more than one value per
+  // channel, which one frame at a 1x1 feature map does not give. The plan stays a function of
+  // (seed, epoch) alone, so a resumed epoch replays the same batches.
+  bool drop_last = false;
   size_t cache_bytes = size_t{2} << 30;  // decoded images kept in memory, at most
   // Data-parallel training: every batch of n samples (batch_size, or fewer at an epoch's end)
   // is cut into `shards` contiguous parts, part k holding its samples [k n / shards,
@@ -92,7 +97,7 @@ class BatchLoader {
   // All windows must have the same length. The loader keeps references to `dataset`; it must
   // outlive the loader. Throws std::invalid_argument for bad options or windows, and for new
   // views of frames that lack what they need (intrinsics for pan and tilt; intrinsics and depth
-  // for augment_views).
+  // for augment_views); std::runtime_error when the system refuses a worker thread.
   BatchLoader(const Dataset& dataset, std::vector<Window> windows, LoaderOptions options);
   ~BatchLoader();
   BatchLoader(const BatchLoader&) = delete;
@@ -108,6 +113,7 @@ class BatchLoader {
 
   // Windows times (1 + 1 with a rotated copy + augment_views).
   int64_t SamplesPerEpoch() const;
+  // Whole batches of batch_size, the rest in one more (LoaderOptions::drop_last).
   int64_t BatchesPerEpoch() const;
   // Seconds Next spent waiting for data in the current epoch (sum of Batch::wait_seconds).
   double EpochWaitSeconds() const;
