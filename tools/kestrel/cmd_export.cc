@@ -1,6 +1,7 @@
 // kestrel export: a trained run becomes an int8 Kestrel model file with golden vectors.
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <utility>
@@ -13,6 +14,8 @@
 #include "trainer/export/exporter.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/onnx_export.h"
+#include "trainer/train/checkpoint_files.h"
+#include "trainer/util/output_paths.h"
 
 namespace kestrel::tools {
 namespace {
@@ -43,7 +46,27 @@ void WriteOnnxCopies(const ExportArgs& args, nlohmann::json* j) {
   }
 }
 
+// The run's own files and the calibration data are what export reads; the model, its golden
+// file and its copies are what it writes.
+void RequireOutputsApart(const ExportArgs& args) {
+  const std::filesystem::path run = args.run_dir;
+  util::RequireOutputsApartFromInputs(
+      {{"--out", args.out},
+       {"the golden file of --out",
+        args.options.golden_frames > 0 ? exporter::GoldenPathFor(args.out) : std::filesystem::path()},
+       {"--onnx", args.onnx_float},
+       {"--onnx-qdq", args.onnx_qdq},
+       {"--c-array", args.c_array.path}},
+      {{"--checkpoint", run},
+       {"--checkpoint's checkpoint.pt", train::CheckpointPath(run)},
+       {"--checkpoint's best.pt", train::BestCheckpointPath(run)},
+       {"--checkpoint's config.json", run / "config.json"},
+       {"--checkpoint's log.csv", run / "log.csv"},
+       {"--calib-data", args.calibration_data, /*folder_contents=*/true}});
+}
+
 void RunExport(ExportArgs& args) {
+  RequireOutputsApart(args);
   args.options.calibration = exporter::ParseCalibrationMethod(args.calibration);
   args.options.progress = !args.json_output;
   args.options.checkpoint = train::ParseCheckpointChoice(args.checkpoint);

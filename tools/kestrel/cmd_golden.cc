@@ -16,6 +16,7 @@
 #include "tools/kestrel/session_flags.h"
 #include "trainer/export/golden.h"
 #include "trainer/export/model_file.h"
+#include "trainer/util/output_paths.h"
 
 namespace kestrel::tools {
 namespace {
@@ -37,6 +38,7 @@ std::vector<uint8_t> ReadModelBytes(const std::string& path) {
 }
 
 int Generate(const GoldenFlags& flags) {
+  util::RequireOutputsApartFromInputs({{"--out", flags.out}}, {{"--model", flags.model}});
   const std::vector<uint8_t> model = ReadModelBytes(flags.model);
   const exporter::HeadMode mode =
       flags.session.mode == "carried" ? exporter::HeadMode::kCarriedState : exporter::HeadMode::kSlidingWindow;

@@ -10,6 +10,7 @@
 #include "tools/kestrel/commands.h"
 #include "trainer/import/colmap_import.h"
 #include "trainer/import/video_import.h"
+#include "trainer/util/output_paths.h"
 
 namespace kestrel::tools {
 namespace {
@@ -67,6 +68,8 @@ struct ColmapFlags {
 };
 
 void RunColmap(ColmapFlags& f) {
+  util::RequireOutputsApartFromInputs({{"--out", f.options.out}},
+                                      {{"--model", f.options.model}, {"--images", f.options.images}});
   f.options.split = f.split.split;
   f.options.skip_bad = f.split.skip_bad;
   const import::ColmapImportReport r = import::ImportColmap(f.options);
@@ -144,6 +147,8 @@ struct VideoFlags {
 };
 
 void RunVideo(VideoFlags& f) {
+  util::RequireOutputsApartFromInputs({{"--out", f.options.out}},
+                                      {{"--video", f.options.video}, {"--poses", f.options.poses}});
   import::VideoImportOptions& o = f.options;
   o.split = f.split.split;
   o.skip_bad = f.split.skip_bad;

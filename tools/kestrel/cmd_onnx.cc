@@ -11,6 +11,7 @@
 #include "tools/kestrel/commands.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/onnx_export.h"
+#include "trainer/util/output_paths.h"
 
 namespace kestrel::tools {
 namespace {
@@ -24,6 +25,7 @@ struct OnnxFlags {
 };
 
 int ExportOnnx(const OnnxFlags& flags) {
+  util::RequireOutputsApartFromInputs({{"--out", flags.out}}, {{"--model", flags.model}});
   const exporter::AlignedBytes bytes = exporter::ReadFileAligned(flags.model);
   const exporter::OnnxFlavour flavour = flags.qdq ? exporter::OnnxFlavour::kQdq : exporter::OnnxFlavour::kFloat;
   exporter::OnnxOptions options;

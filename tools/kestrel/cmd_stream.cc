@@ -12,6 +12,7 @@
 #include "tools/synth/frame_stream.h"
 #include "trainer/data/camera_intrinsics.h"
 #include "trainer/data/dataset.h"
+#include "trainer/util/output_paths.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::tools {
@@ -34,6 +35,7 @@ PixelFormat ParsePixelFormat(const std::string& name) {
 }
 
 void Run(const StreamFlags& f) {
+  util::RequireOutputsApartFromInputs({{"--out", f.out}}, {{"--data", f.data, /*folder_contents=*/true}});
   data::LoadOptions load;
   load.skip_bad = f.skip_bad;
   data::Dataset dataset =

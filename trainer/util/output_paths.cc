@@ -1,0 +1,53 @@
+#include "trainer/util/output_paths.h"
+
+#include <stdexcept>
+
+namespace kestrel::util {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path Canonical(const fs::path& path) {
+  std::error_code error;
+  const fs::path canonical = fs::weakly_canonical(fs::absolute(path), error);
+  return error ? fs::absolute(path).lexically_normal() : canonical;
+}
+
+bool IsBelow(const fs::path& path, const fs::path& folder) {
+  auto p = path.begin();
+  for (auto f = folder.begin(); f != folder.end(); ++f, ++p) {
+    if (f->empty()) continue;  // the empty element of a trailing separator
+    if (p == path.end() || *p != *f) return false;
+  }
+  return p != path.end();
+}
+
+}  // namespace
+
+void RequireOutputsApartFromInputs(const std::vector<FlagPath>& outputs, const std::vector<FlagPath>& inputs) {
+  for (size_t i = 0; i < outputs.size(); ++i) {
+    const FlagPath& output = outputs[i];
+    if (output.path.empty()) continue;
+    const fs::path target = Canonical(output.path);
+    for (const FlagPath& input : inputs) {
+      if (input.path.empty()) continue;
+      const fs::path source = Canonical(input.path);
+      if (source == target) {
+        throw std::invalid_argument(output.flag + " " + output.path.string() + " is " + input.flag + " (" +
+                                    input.path.string() + "): a command never writes over what it reads");
+      }
+      if (input.folder_contents && fs::exists(target) && IsBelow(target, source)) {
+        throw std::invalid_argument(output.flag + " " + output.path.string() + " is a file of " + input.flag + " " +
+                                    input.path.string() + ", which this command reads: write it elsewhere");
+      }
+    }
+    for (size_t j = 0; j < i; ++j) {
+      if (!outputs[j].path.empty() && Canonical(outputs[j].path) == target) {
+        throw std::invalid_argument(output.flag + " " + output.path.string() + " is also " + outputs[j].flag +
+                                    ": each output needs its own file");
+      }
+    }
+  }
+}
+
+}  // namespace kestrel::util
