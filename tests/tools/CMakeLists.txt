@@ -24,7 +24,7 @@ kestrel_add_gtest(tools_thread_pool_test
 # Crash safety (SIGKILL during train and export, damaged model files) and bad datasets, through
 # the command line (docs/reliability.md).
 kestrel_add_gtest(tools_reliability_test
-  SOURCES crash_safety_test.cc bad_data_test.cc
+  SOURCES crash_safety_test.cc bad_data_test.cc training_guards_test.cc
   LIBS kestrel_export kestrel_atomic_file opencv_imgcodecs nlohmann_json::nlohmann_json
   LABELS tools
   TIMEOUT 600)

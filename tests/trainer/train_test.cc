@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <sstream>
 
@@ -425,6 +426,39 @@ TEST(TrainConfigTest, RoundTripsThroughJsonAndNamesBadKeys) {
   TrainConfig fc_window = config;
   fc_window.head = model::HeadKind::kFc;
   EXPECT_THROW(Validate(fc_window), std::invalid_argument);
+}
+
+// Every floating-point key, lists included, refuses infinity and NaN naming the key and the
+// source: such a value would otherwise be stored as null in config.json and the checkpoint.
+TEST(TrainConfigTest, NonFiniteValuesAreRefusedNamingTheKey) {
+  const double inf = std::numeric_limits<double>::infinity();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (const auto& [key, value] :
+       std::vector<std::pair<std::string, nlohmann::json>>{{"width_multiplier", inf},
+                                                           {"learning_rate", -inf},
+                                                           {"sx_init", nan},
+                                                           {"intrinsics", {500.0, 500.0, inf, 240.0}},
+                                                           {"input_mean", {0.5, nan, 0.5}}}) {
+    try {
+      ApplyJson(TrainConfig{}, {{key, value}}, "run.json");
+      FAIL() << key << " accepted " << value;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("run.json: key '" + key + "': must be a finite number, not "),
+                std::string::npos)
+          << e.what();
+    }
+  }
+  EXPECT_EQ(ApplyJson(TrainConfig{}, {{"width_multiplier", 0.5}}, "run.json").width_multiplier, 0.5);
+}
+
+TEST(EngineTest, RefusesMoreThreadsThanCores) {
+  try {
+    ConfigureEngine({1000, false, "cpu"});
+    FAIL() << "1000 threads accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("threads 1000: this process may use"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(ConfigureEngine({-1, false, "cpu"}), std::invalid_argument);
 }
 
 // New runs take the area rule; a configuration stored before input_resample existed meant bilinear

@@ -16,6 +16,7 @@
 #include "tools/kestrel/commands.h"
 #include "trainer/train/presets.h"
 #include "trainer/train/trainer.h"
+#include "trainer/util/output_paths.h"
 
 namespace kestrel::tools {
 namespace {
@@ -106,12 +107,15 @@ void RunTrain(const TrainArgs& args) {
       json file;
       try {
         file = json::parse(in);
-      } catch (const json::parse_error& e) {
+      } catch (const json::exception& e) {  // a syntax error, or a number beyond double (1e999)
         throw std::invalid_argument(args.config_file + ": " + e.what());
       }
       config = train::ApplyJson(config, file, args.config_file);
     }
     config = train::ApplyJson(config, args.flags, "command line");
+    util::RequireOutputsApartFromInputs({{"--out", args.out}}, {{"--data", config.data, /*folder_contents=*/true},
+                                                                {"--config", args.config_file},
+                                                                {"--pretrained", config.pretrained}});
     result = train::Train(config, args.out, distributed);
   }
   if (args.json_output) {

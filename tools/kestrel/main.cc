@@ -1,6 +1,9 @@
 // kestrel: the command line around the trainer and the runtime.
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
+#include <string>
 
 #include "tools/kestrel/commands.h"
 
@@ -9,6 +12,28 @@ int& ExitCode() {
   static int code = 0;
   return code;
 }
+
+namespace {
+
+// Every floating-point flag of every subcommand takes finite numbers only: CLI11 reads "inf",
+// "nan" and "1e999" as numbers, and no Kestrel setting means any of them.
+void RefuseNonFiniteNumbers(CLI::App* command) {
+  const CLI::Validator finite(
+      [](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double value = std::strtod(text.c_str(), &end);
+        // Text that is no number at all is CLI11's to refuse, as for any number flag.
+        if (end == text.c_str() || std::isfinite(value)) return {};
+        return "must be a finite number, not " + text;
+      },
+      /*validator_desc=*/"");
+  for (CLI::Option* option : command->get_options()) {
+    if (option->get_type_name().rfind("FLOAT", 0) == 0) option->check(finite);
+  }
+  for (CLI::App* subcommand : command->get_subcommands({})) RefuseNonFiniteNumbers(subcommand);
+}
+
+}  // namespace
 }  // namespace kestrel::tools
 
 int main(int argc, char** argv) {
@@ -32,6 +57,7 @@ int main(int argc, char** argv) {
   kestrel::tools::AddStreamCommand(app);
   kestrel::tools::AddDemoCommand(app);
   kestrel::tools::AddExperimentsCommand(app);
+  kestrel::tools::RefuseNonFiniteNumbers(&app);
 
   try {
     app.parse(argc, argv);

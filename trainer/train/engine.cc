@@ -7,6 +7,7 @@
 #include <mutex>
 #include <optional>
 #include <stdexcept>
+#include <string>
 #include <thread>
 
 namespace kestrel::train {
@@ -53,7 +54,14 @@ torch::Device ParseDevice(const std::string& name) {
 Engine ConfigureEngine(const EngineSettings& settings) {
   Engine engine;
   engine.device = ParseDevice(settings.device);
-  engine.threads = settings.threads > 0 ? settings.threads : UsableCores();
+  // More intra-op threads than cores only fight over them (1000 on 2 cores stalls the machine).
+  const int cores = UsableCores();
+  if (settings.threads < 0 || settings.threads > cores) {
+    throw std::invalid_argument("threads " + std::to_string(settings.threads) + ": this process may use " +
+                                std::to_string(cores) + " cores; give 1 to " + std::to_string(cores) +
+                                " (0: every core)");
+  }
+  engine.threads = settings.threads > 0 ? settings.threads : cores;
   // The inter-op pool can be sized once per process, before its first use.
   // Training runs no inter-op parallel work, so a pool someone else started first is harmless.
   static std::once_flag interop_once;

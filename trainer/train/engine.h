@@ -25,7 +25,8 @@ struct Engine {
 // runs inside libtorch's parallel regions; two pools on the same cores only fight), and
 // deterministic algorithms when asked (also cuDNN's, and CUBLAS_WORKSPACE_CONFIG for cuBLAS; an
 // op that has no deterministic kernel on the device warns).
-// Throws std::invalid_argument for a device libtorch cannot use, naming it.
+// Throws std::invalid_argument for a device libtorch cannot use, naming it, and for more threads
+// than the cores this process may run on.
 Engine ConfigureEngine(const EngineSettings& settings);
 
 // The default generators' states (CPU and, on a CUDA device, that device's), for checkpoints.

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <set>
 #include <stdexcept>
+#include <string>
 #include <type_traits>
 
 namespace kestrel::train {
@@ -47,13 +48,31 @@ void Decode(const json& j, LossNorm* v) { *v = ParseLossNorm(j.get<std::string>(
 void Decode(const json& j, LrSchedule* v) { *v = ParseLrSchedule(j.get<std::string>()); }
 void Decode(const json& j, TrainCrop* v) { *v = ParseTrainCrop(j.get<std::string>()); }
 void Decode(const json& j, data::UnknownFill* v) { *v = data::ParseUnknownFill(j.get<std::string>()); }
+template <typename T, typename = void>
+struct IsNumberList : std::false_type {};
+template <typename T>
+struct IsNumberList<T, std::enable_if_t<std::is_floating_point_v<typename T::value_type>>> : std::true_type {};
+
+// No key means infinity or NaN, and JSON cannot say them (nlohmann reads 1e999 as infinity; a
+// flag gives what it parsed), so a value that is not finite is refused, not stored as null.
+template <typename T>
+void RequireFinite(const T& value) {
+  if constexpr (std::is_floating_point_v<T>) {
+    if (!std::isfinite(value)) throw std::invalid_argument("must be a finite number, not " + std::to_string(value));
+  } else if constexpr (IsNumberList<T>::value) {
+    for (const auto& element : value) RequireFinite(element);
+  }
+}
+
 template <typename T>
 void Decode(const json& j, T* v) {
   // nlohmann converts between number types silently; a fraction for an integer key is an error.
   if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
     if (!j.is_number_integer()) throw std::invalid_argument("expected an integer, got " + j.dump());
   }
-  *v = j.get<T>();
+  T value = j.get<T>();
+  RequireFinite(value);
+  *v = std::move(value);
 }
 
 // The one list of (key, member): both directions walk it.
@@ -240,7 +259,8 @@ void Validate(const TrainConfig& c) {
   Require(c.intrinsics.empty() || (c.intrinsics.size() == 4 && c.intrinsics[0] > 0 && c.intrinsics[1] > 0 &&
                                    std::isfinite(c.intrinsics[2]) && std::isfinite(c.intrinsics[3])),
           "intrinsics: fx,fy,cx,cy (pixels, fx and fy > 0)");
-  Require(c.workers >= 0, "workers must be >= 0");
+  Require(c.workers >= 0 && c.workers <= kMaxWorkers, "workers must lie in [0, " + std::to_string(kMaxWorkers) +
+                                                          "] (loader threads), not " + std::to_string(c.workers));
   Require(c.sequence_stride >= 1, "sequence_stride must be >= 1");
   Require(c.width_multiplier > 0, "width_multiplier must be > 0");
   Require(c.sequence_length >= 1, "sequence_length must be >= 1");
@@ -271,7 +291,7 @@ void Validate(const TrainConfig& c) {
           "a validation split needs eval_every_epochs > 0 (it is evaluated then)");
   Require(c.max_steps >= 0 && c.checkpoint_every_steps >= 0 && c.eval_every_epochs >= 0,
           "max_steps, checkpoint_every_steps and eval_every_epochs must be >= 0");
-  Require(c.threads >= 0, "threads must be >= 0");
+  Require(c.threads >= 0, "threads must be >= 0 (0: every core)");
   Require(c.pretrained_mean.size() == c.pretrained_std.size() &&
               (c.pretrained_mean.empty() || c.pretrained_mean.size() == 3),
           "pretrained_mean and pretrained_std: three values each, or neither");

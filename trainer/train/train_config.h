@@ -40,6 +40,10 @@ LossNorm ParseLossNorm(const std::string& name);
 LrSchedule ParseLrSchedule(const std::string& name);
 TrainCrop ParseTrainCrop(const std::string& name);
 
+// Loader threads decode and preprocess frames; beyond this many they only wait for each other
+// (and a thousand exhaust what the system grants a process).
+inline constexpr int kMaxWorkers = 64;
+
 struct TrainConfig {
   // Data.
   std::string data;  // dataset folder (trainer/data/dataset.h)
@@ -59,7 +63,7 @@ struct TrainConfig {
   // fx, fy, cx, cy (pixels at the images' own size) of frames the dataset has no intrinsics for
   // (data::LoadOptions::camera); empty: none.
   std::vector<double> intrinsics;
-  int workers = 2;                            // loader threads
+  int workers = 2;                            // loader threads, at most kMaxWorkers
   int sequence_stride = 1;                    // training windows start every `sequence_stride` frames
   TrainCrop crop_train = TrainCrop::kRandom;  // crop mode only
   // Validation split carved from the training split (data/validation_split.h): the last

@@ -122,7 +122,10 @@ class Session {
   TrainResult Run();
 
  private:
+  // Everything that can refuse the configuration or the data; creates nothing.
   void Prepare();
+  // A new run's directory, config.json and log.csv; the group's common start.
+  void OpenRun();
   // One optimiser step; false when the loss is not finite (nothing is changed then).
   bool Step(const data::Batch& batch, double* loss_value, std::vector<eval::FrameError>* errors);
   bool ModelFinite();
@@ -246,11 +249,14 @@ void Session::Prepare() {
                    CheckpointPath(run_dir_).c_str(), static_cast<long long>(state_.epoch + 1),
                    static_cast<long long>(state_.step_in_epoch), static_cast<long long>(state_.global_step));
     }
-  } else if (IsRoot()) {
+  } else if (IsRoot() && fs::exists(CheckpointPath(run_dir_))) {
+    throw std::invalid_argument(run_dir_.string() + " already holds a run (continue it with --resume)");
+  }
+}
+
+void Session::OpenRun() {
+  if (!resume_ && IsRoot()) {
     fs::create_directories(run_dir_);
-    if (fs::exists(CheckpointPath(run_dir_))) {
-      throw std::invalid_argument(run_dir_.string() + " already holds a run (continue it with --resume)");
-    }
     util::WriteFileAtomically(run_dir_ / kConfigFile, ToJson(config_).dump(2) + "\n");
     log_.Create();
   }
@@ -407,6 +413,12 @@ TrainResult Session::Run() {
   }
   const size_t window_count = windows.size();
   data::BatchLoader loader(*train_set_, std::move(windows), loader_options);
+  if (loader.SamplesPerEpoch() * config_.sequence_length < 2) {
+    throw std::invalid_argument(config_.data +
+                                ": the training split gives one frame per epoch; training needs at least two in a "
+                                "batch (BatchNorm)");
+  }
+  OpenRun();
   const int64_t steps_per_epoch = loader.BatchesPerEpoch();
   steps_per_epoch_ = steps_per_epoch;
   int64_t total_steps = config_.epochs * steps_per_epoch;
@@ -458,6 +470,18 @@ TrainResult Session::Run() {
                       std::to_string(best_ ? best_->epoch : 0) + " (best.pt)");
   };
   if (patience_spent()) return stop_early();  // a resumed run that had already stopped
+  // A resumed run that had already ended: nothing to train, nothing written.
+  if (config_.max_steps > 0 && state_.global_step >= config_.max_steps) {
+    return finish(TrainResult::Outcome::kReachedMaxSteps,
+                  "nothing to do: " + run_dir_.string() + " already stopped after " +
+                      std::to_string(state_.global_step) + " steps (max_steps " + std::to_string(config_.max_steps) +
+                      "); give a larger --max-steps to train on");
+  }
+  if (state_.epoch >= config_.epochs) {
+    return finish(TrainResult::Outcome::kFinished,
+                  "nothing to do: " + run_dir_.string() + " already finished " + std::to_string(state_.epoch) +
+                      " epochs (" + std::to_string(state_.global_step) + " steps); give a larger --epochs to train on");
+  }
   auto stop_non_finite = [&](double loss_value) {
     char text[256];
     std::snprintf(text, sizeof(text),
@@ -652,7 +676,7 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, con
       nlohmann::json stored;
       try {
         stored = nlohmann::json::parse(in);
-      } catch (const nlohmann::json::parse_error& e) {
+      } catch (const nlohmann::json::exception& e) {
         throw std::runtime_error(config_file.string() + ": " + e.what());
       }
       if (util::Progress::Enabled()) {
