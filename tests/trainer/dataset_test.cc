@@ -276,6 +276,43 @@ TEST(DatasetTest, CambridgeErrorsNameFileAndLine) {
             std::string::npos);
 }
 
+// A position the model's Q15.16 output cannot hold (1e300 overflows the loss; 40 km is past
+// +-kMaxPositionCoordinate) is a bad label in every format, named with file and line.
+TEST(DatasetBadItemsTest, ImplausiblePositionsAreBadLabelsInEveryFormat) {
+  LoadOptions labels_only;
+  labels_only.require_images = false;
+  {
+    ScratchDir dir;
+    dir.Write("poses.txt", "a/0001.jpg 1 2 3 1 0 0 0\na/0002.jpg 1 1e300 3 1 0 0 0\na/0003.jpg -40000 2 3 1 0 0 0\n");
+    const std::string file = (dir.path() / "poses.txt").string();
+    const std::string error = ErrorOf([&] { LoadDataset(dir.path(), Split::kAll, DatasetFormat::kAuto, labels_only); });
+    EXPECT_NE(error.find(file + ":2: position y = 1e+300 m lies outside +-30000 m"), std::string::npos) << error;
+    EXPECT_NE(error.find(file + ":3: position x = -40000 m lies outside +-30000 m"), std::string::npos) << error;
+    LoadOptions skip = labels_only;
+    skip.skip_bad = true;
+    EXPECT_EQ(LoadDataset(dir.path(), Split::kAll, DatasetFormat::kAuto, skip).frames.size(), 1u);
+  }
+  {
+    ScratchDir dir;
+    dir.Write("dataset_train.txt",
+              "Visual Landmark Dataset V1\nImageFile, Camera Position [X Y Z W P Q R]\n\n"
+              "seq1/frame00001.png 1 2 3 1 0 0 0\nseq1/frame00002.png 1 2 30000.5 1 0 0 0\n");
+    EXPECT_NE(ErrorOf([&] {
+                LoadDataset(dir.path(), Split::kTrain, DatasetFormat::kAuto, labels_only);
+              }).find("dataset_train.txt:5: position z = 30000.5 m lies outside"),
+              std::string::npos);
+  }
+  {
+    ScratchDir dir;
+    WriteSevenScenes(dir, 2);
+    dir.Write("seq-01/frame-000001.pose.txt", "1 0 0 0\n0 1 0 5e4\n0 0 1 0\n0 0 0 1\n");
+    EXPECT_NE(ErrorOf([&] {
+                LoadDataset(dir.path(), Split::kTrain);
+              }).find("frame-000001.pose.txt: position y = 50000 m lies outside +-30000 m"),
+              std::string::npos);
+  }
+}
+
 TEST(DatasetTest, PoseListFormat) {
   ScratchDir dir;
   dir.Write("poses_train.txt",

@@ -85,6 +85,21 @@ double ParseNumber(const std::string& token, const fs::path& file, int line, con
   return value;
 }
 
+// A camera centre the model's position output can hold (kMaxPositionCoordinate).
+Eigen::Vector3d PlausiblePosition(const Eigen::Vector3d& position, const fs::path& file, int line) {
+  for (int axis = 0; axis < 3; ++axis) {
+    if (std::abs(position[axis]) > kMaxPositionCoordinate) {
+      std::ostringstream what;
+      what << "position "
+           << "xyz"[axis] << " = " << position[axis] << " m lies outside +-" << kMaxPositionCoordinate
+           << " m, the range the model's Q15.16 position output holds (about +-32768 m): recentre the coordinates "
+              "(subtract a local origin near the scene)";
+      FailItem(BadItemKind::kBadLabel, file, line, what.str());
+    }
+  }
+  return position;
+}
+
 Eigen::Quaterniond ParseQuaternion(const std::vector<std::string>& tokens, size_t first, const fs::path& file,
                                    int line) {
   const Eigen::Quaterniond q(ParseNumber(tokens[first], file, line, "quaternion w"),
@@ -312,6 +327,7 @@ geometry::CameraPose ReadSevenScenesPose(const fs::path& file) {
   if ((singular.array() - 1.0).abs().maxCoeff() > kRotationTolerance || t.topLeftCorner<3, 3>().determinant() < 0) {
     bad(0, "the 3x3 block of the pose matrix is not a rotation");
   }
+  PlausiblePosition(t.topRightCorner<3, 1>(), file, 0);
   return geometry::PoseFromCameraToWorld(t);
 }
 
@@ -464,8 +480,10 @@ void LoadCambridgeFile(const fs::path& root, const fs::path& file, Loaded* loade
         FailItem(BadItemKind::kBadLabel, file, line,
                  "image '" + tokens[0] + "' is not of the form seqN/frameNNNNN.png");
       }
-      const Eigen::Vector3d centre(ParseNumber(tokens[1], file, line, "X"), ParseNumber(tokens[2], file, line, "Y"),
-                                   ParseNumber(tokens[3], file, line, "Z"));
+      const Eigen::Vector3d centre = PlausiblePosition(
+          Eigen::Vector3d(ParseNumber(tokens[1], file, line, "X"), ParseNumber(tokens[2], file, line, "Y"),
+                          ParseNumber(tokens[3], file, line, "Z")),
+          file, line);
       frame.pose = geometry::PoseFromCambridge(centre, ParseQuaternion(tokens, 4, file, line));
       loaded->frames.push_back(std::move(labelled));
     } catch (const ItemError& error) {
@@ -523,9 +541,10 @@ void LoadPoseListFile(const fs::path& root, const fs::path& file, bool require_i
           FailItem(BadItemKind::kMissingImage, file, line, "depth image " + frame.depth.string() + " does not exist");
         }
       }
-      frame.pose.position =
+      frame.pose.position = PlausiblePosition(
           Eigen::Vector3d(ParseNumber(tokens[1], file, line, "x"), ParseNumber(tokens[2], file, line, "y"),
-                          ParseNumber(tokens[3], file, line, "z"));
+                          ParseNumber(tokens[3], file, line, "z")),
+          file, line);
       frame.pose.orientation = geometry::CanonicalQuaternion(ParseQuaternion(tokens, 4, file, line));
       loaded->frames.push_back(std::move(labelled));
     } catch (const ItemError& error) {

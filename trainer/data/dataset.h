@@ -28,6 +28,11 @@ enum class Split { kTrain, kTest, kAll };
 
 enum class DatasetFormat { kAuto, kSevenScenes, kCambridge, kPoseList };
 
+// Largest |coordinate| a label's position may have: the runtime's Q15.16 position output reaches
+// +-32768 m, and the margin leaves the network room to predict past the frames it saw. A label
+// beyond it (or one like 1e300, which overflows the training loss) is a bad label.
+constexpr double kMaxPositionCoordinate = 30000.0;
+
 struct FrameRecord {
   std::filesystem::path image;  // absolute or relative to the working directory, ready to open
   geometry::CameraPose pose;    // camera centre and q_wc (w >= 0)

@@ -69,9 +69,8 @@ struct ExportReport {
   PoseVariances covariance;  // what the file carries (known = false without held-out frames)
 };
 
-// Largest |coordinate| a position may have: the output's Q15.16 reaches +-32768 m; the margin
-// leaves the network room to predict past the frames it saw.
-constexpr double kMaxPositionCoordinate = 30000.0;
+// Largest |coordinate| a position may have (dataset.h: the loaders refuse labels beyond it).
+using data::kMaxPositionCoordinate;
 
 // Throws std::runtime_error naming the frame and the axis when a ground-truth position of
 // `dataset` lies outside +-kMaxPositionCoordinate (the message says to recentre the coordinates).
