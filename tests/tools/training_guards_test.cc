@@ -150,6 +150,42 @@ TEST(OwnInputTest, NoCommandWritesOverWhatItReads) {
       << twice.err;
 }
 
+// Export writes the model, its golden file and copies (ONNX, C array): an output it cannot write
+// stops it before the first, so no model is left without the copies asked for.
+TEST(OwnInputTest, AnUnwritableOutputStopsExportBeforeItWritesAny) {
+  test_support::ScratchDir dir;
+  const fs::path data = testing::WriteKitchenDataset(dir.path() / "data");
+  const fs::path run = testing::TrainShortRun(data, dir);
+  const fs::path model = dir.path() / "model.kestrel";
+  const fs::path not_a_folder = dir.path() / "plain-file";
+  testing::WriteFile(not_a_folder, "a file, not a folder");
+  fs::create_directories(dir.path() / "a-folder");
+  const std::vector<std::string> export_args = {"export",      "--checkpoint", run.string(),  "--calib-data",
+                                                data.string(), "--golden",     "2",           "--threads",
+                                                "1",           "--out",        model.string()};
+  struct Case {
+    std::string flag;
+    fs::path path;
+    std::string message;
+  };
+  for (const Case& c : {Case{"--onnx", not_a_folder / "model.onnx", "does not exist or is not a folder"},
+                        Case{"--onnx-qdq", dir.path() / "a-folder", "is a folder: give a file name"},
+                        Case{"--c-array", dir.path() / "absent" / "model.c", "does not exist or is not a folder"}}) {
+    const CommandResult r = Kestrel(dir, Concat(export_args, {c.flag, c.path.string()}));
+    EXPECT_EQ(r.exit_code, 1) << c.flag << "\n" << r.err;
+    EXPECT_NE(r.err.find(c.flag + " " + c.path.string()), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(c.message), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(model)) << c.flag << ": the model was written although " << c.flag << " cannot be";
+    EXPECT_FALSE(fs::exists(dir.path() / "model.golden")) << c.flag;
+  }
+  const CommandResult good = Kestrel(dir, Concat(export_args, {"--onnx", (dir.path() / "model.onnx").string(),
+                                                               "--c-array", (dir.path() / "model.c").string()}));
+  EXPECT_EQ(good.exit_code, 0) << good.err;
+  for (const char* name : {"model.kestrel", "model.golden", "model.onnx", "model.c"}) {
+    EXPECT_TRUE(fs::exists(dir.path() / name)) << name;
+  }
+}
+
 TEST(FlagBoundsTest, ThreadAndWorkerCountsAreBounded) {
   test_support::ScratchDir dir;
   const fs::path data = TenFrames(dir.path() / "data");

@@ -47,26 +47,27 @@ void WriteOnnxCopies(const ExportArgs& args, nlohmann::json* j) {
 }
 
 // The run's own files and the calibration data are what export reads; the model, its golden
-// file and its copies are what it writes.
-void RequireOutputsApart(const ExportArgs& args) {
+// file and its copies are what it writes, all checked before the first is written.
+void CheckOutputsBeforeWriting(const ExportArgs& args) {
   const std::filesystem::path run = args.run_dir;
-  util::RequireOutputsApartFromInputs(
-      {{"--out", args.out},
-       {"the golden file of --out",
-        args.options.golden_frames > 0 ? exporter::GoldenPathFor(args.out) : std::filesystem::path()},
-       {"--onnx", args.onnx_float},
-       {"--onnx-qdq", args.onnx_qdq},
-       {"--c-array", args.c_array.path}},
-      {{"--checkpoint", run},
-       {"--checkpoint's checkpoint.pt", train::CheckpointPath(run)},
-       {"--checkpoint's best.pt", train::BestCheckpointPath(run)},
-       {"--checkpoint's config.json", run / "config.json"},
-       {"--checkpoint's log.csv", run / "log.csv"},
-       {"--calib-data", args.calibration_data, /*folder_contents=*/true}});
+  const std::vector<util::FlagPath> outputs = {
+      {"--out", args.out},
+      {"the golden file of --out",
+       args.options.golden_frames > 0 ? exporter::GoldenPathFor(args.out) : std::filesystem::path()},
+      {"--onnx", args.onnx_float},
+      {"--onnx-qdq", args.onnx_qdq},
+      {"--c-array", args.c_array.path}};
+  util::RequireOutputsApartFromInputs(outputs, {{"--checkpoint", run},
+                                                {"--checkpoint's checkpoint.pt", train::CheckpointPath(run)},
+                                                {"--checkpoint's best.pt", train::BestCheckpointPath(run)},
+                                                {"--checkpoint's config.json", run / "config.json"},
+                                                {"--checkpoint's log.csv", run / "log.csv"},
+                                                {"--calib-data", args.calibration_data, /*folder_contents=*/true}});
+  util::RequireWritableOutputs(outputs);
 }
 
 void RunExport(ExportArgs& args) {
-  RequireOutputsApart(args);
+  CheckOutputsBeforeWriting(args);
   args.options.calibration = exporter::ParseCalibrationMethod(args.calibration);
   args.options.progress = !args.json_output;
   args.options.checkpoint = train::ParseCheckpointChoice(args.checkpoint);

@@ -1,5 +1,9 @@
 #include "trainer/util/output_paths.h"
 
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 #include <stdexcept>
 
 namespace kestrel::util {
@@ -46,6 +50,23 @@ void RequireOutputsApartFromInputs(const std::vector<FlagPath>& outputs, const s
         throw std::invalid_argument(output.flag + " " + output.path.string() + " is also " + outputs[j].flag +
                                     ": each output needs its own file");
       }
+    }
+  }
+}
+
+void RequireWritableOutputs(const std::vector<FlagPath>& outputs) {
+  for (const FlagPath& output : outputs) {
+    if (output.path.empty()) continue;
+    const fs::path target = fs::absolute(output.path);
+    const std::string named = output.flag + " " + output.path.string();
+    std::error_code error;
+    if (fs::is_directory(target, error)) throw std::invalid_argument(named + " is a folder: give a file name");
+    const fs::path folder = target.parent_path();
+    if (!fs::is_directory(folder, error)) {
+      throw std::invalid_argument(named + ": its folder " + folder.string() + " does not exist or is not a folder");
+    }
+    if (::access(folder.c_str(), W_OK) != 0) {
+      throw std::invalid_argument(named + ": cannot write into " + folder.string() + ": " + std::strerror(errno));
     }
   }
 }

@@ -26,6 +26,12 @@ struct FlagPath {
 // among `outputs`.
 void RequireOutputsApartFromInputs(const std::vector<FlagPath>& outputs, const std::vector<FlagPath>& inputs);
 
+// A command that writes several files checks them all before it writes the first, so a bad
+// last output does not leave the others written: each (non-empty) output must not be a folder,
+// and its folder must exist and be writable. Throws std::invalid_argument naming the flag.
+// (An error only the write itself meets, such as a full disk, can still stop it part way.)
+void RequireWritableOutputs(const std::vector<FlagPath>& outputs);
+
 }  // namespace kestrel::util
 
 #endif  // KESTREL_TRAINER_UTIL_OUTPUT_PATHS_H_
