@@ -40,7 +40,7 @@ target_include_directories(kestrel PRIVATE "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(kestrel PRIVATE KESTREL_VERSION="${PROJECT_VERSION}")
 target_link_libraries(kestrel PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json kestrel_progress kestrel_warnings
   kestrel_runtime kestrel_model_builder kestrel_test_model kestrel_synth kestrel_demo kestrel_train kestrel_export
-  kestrel_experiments kestrel_import kestrel_output_paths
+  kestrel_experiments kestrel_import kestrel_output_paths kestrel_jpeg_check
   kestrel_onnx_export kestrel_bench_support opencv_core
   opencv_imgcodecs)
 add_dependencies(kestrel kestrel-fw-sim)  # `kestrel demo` runs it

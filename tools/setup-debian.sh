@@ -9,7 +9,7 @@ packages=(
   # runtime dependencies (header-only for the onboard library)
   libflatbuffers-dev flatbuffers-compiler libgemmlowp-dev
   # host side: trainer, tools, tests
-  libtorch-dev libopenblas0-pthread libopencv-dev libeigen3-dev
+  libtorch-dev libopenblas0-pthread libopencv-dev libjpeg-dev libeigen3-dev
   libcli11-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
   libgloo-dev libonnx-dev libprotobuf-dev
   # the benchmark's ONNX Runtime peer runs in node (bench/run_peers.sh installs onnxruntime-node with npm)

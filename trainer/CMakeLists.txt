@@ -67,12 +67,18 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_link_libraries(kestrel_geometry PUBLIC Eigen3::Eigen PRIVATE kestrel_warnings)
 
   # Dataset loaders, input configuration, batch loader (OpenCV + runtime preprocessing).
+  # libjpeg directly (OpenCV decodes through it too) to hear its warnings: data/jpeg_check.h.
+  find_package(JPEG REQUIRED)
+  add_library(kestrel_jpeg_check STATIC data/jpeg_check.cc)
+  target_include_directories(kestrel_jpeg_check PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_jpeg_check PRIVATE JPEG::JPEG kestrel_warnings)
+
   add_library(kestrel_data STATIC data/camera_intrinsics.cc data/dataset.cc data/unknown_fill.cc data/view_synthesis.cc data/batch_loader.cc data/text_file.cc data/validation_split.cc)
   target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_data
     PUBLIC kestrel_geometry kestrel_input_config kestrel_runtime
-    PRIVATE kestrel_progress opencv_core opencv_imgproc opencv_imgcodecs opencv_photo Threads::Threads
-            nlohmann_json::nlohmann_json kestrel_warnings)
+    PRIVATE kestrel_progress kestrel_jpeg_check opencv_core opencv_imgproc opencv_imgcodecs opencv_photo
+            Threads::Threads nlohmann_json::nlohmann_json kestrel_warnings)
 
   # Imports into Kestrel's pose list: COLMAP models (text and binary), video with a pose log.
   add_library(kestrel_import STATIC import/bad_rows.cc import/colmap_import.cc import/colmap_model.cc

@@ -139,5 +139,28 @@ TEST(BadDataTest, EveryCommandNamesBadItemsOrSkipsThemWithACount) {
   EXPECT_EQ(clean.err.find("skipped"), std::string::npos) << clean.err;
 }
 
+// OpenCV decodes a truncated JPEG (grey where the data ran out) and one with bytes cut from its
+// middle with only a libjpeg warning; `kestrel run` gives no pose for either and exits 1, after
+// the good frame before it.
+TEST(BadDataTest, KestrelRunPrintsNoPoseForATruncatedOrDamagedJpeg) {
+  test_support::ScratchDir dir;
+  const fs::path model = dir.path() / "tiny.kestrel";
+  ASSERT_EQ(Kestrel(dir, {"testmodel", "--arch", "tiny", "--out", model.string()}).exit_code, 0);
+  const std::string jpeg = ReadFile(testing::KitchenTrainSplit().frames[5].image);
+  const fs::path good = dir.path() / "good.jpg";
+  testing::WriteFile(good, jpeg);
+  const fs::path truncated = dir.path() / "truncated.jpg";
+  testing::WriteFile(truncated, jpeg.substr(0, jpeg.size() * 3 / 4));
+  const fs::path damaged = dir.path() / "damaged.jpg";
+  testing::WriteFile(damaged, jpeg.substr(0, jpeg.size() / 2) + jpeg.substr(jpeg.size() / 2 + 2000));
+  for (const fs::path& bad : {truncated, damaged}) {
+    const CommandResult r = Kestrel(dir, {"run", model.string(), good.string(), bad.string()});
+    EXPECT_EQ(r.exit_code, 1) << bad << "\n" << r.out;
+    EXPECT_NE(r.out.find(good.string() + "  position"), std::string::npos) << r.out;
+    EXPECT_EQ(r.out.find(bad.string()), std::string::npos) << "a pose for " << bad << ":\n" << r.out;
+    EXPECT_NE(r.err.find("image '" + bad.string() + "' is a corrupt JPEG: libjpeg: "), std::string::npos) << r.err;
+  }
+}
+
 }  // namespace
 }  // namespace kestrel

@@ -14,7 +14,8 @@ kestrel_add_gtest(trainer_test_model_test
 
 # Data side of the trainer (no libtorch): pose conventions, dataset loaders, batch loader, evaluation.
 kestrel_add_gtest(trainer_pose_test SOURCES pose_test.cc LIBS kestrel_geometry opencv_imgproc LABELS trainer)
-kestrel_add_gtest(trainer_dataset_test SOURCES dataset_test.cc validation_split_test.cc LIBS kestrel_data LABELS trainer)
+kestrel_add_gtest(trainer_dataset_test SOURCES dataset_test.cc validation_split_test.cc
+  LIBS kestrel_data opencv_core opencv_imgcodecs LABELS trainer)
 kestrel_add_gtest(trainer_lr_schedule_test SOURCES lr_schedule_test.cc LIBS kestrel_train_config LABELS trainer)
 kestrel_add_gtest(trainer_input_config_test SOURCES input_config_test.cc LIBS kestrel_data LABELS trainer)
 kestrel_add_gtest(trainer_batch_loader_test SOURCES batch_loader_test.cc view_synthesis_test.cc

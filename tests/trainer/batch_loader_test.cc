@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <stdexcept>
 #include <thread>
@@ -347,6 +349,34 @@ TEST(BatchLoaderTest, ALoneLastSampleJoinsTheBatchBefore) {
   EXPECT_EQ(BatchLoader(dataset, MakeSequences(dataset, 1, 1), options).BatchesPerEpoch(), 3);  // 4, 4, 2
   const Dataset one = RedKitchen(1);
   EXPECT_EQ(BatchLoader(one, MakeSequences(one, 1, 1), options).BatchesPerEpoch(), 1);
+}
+
+// Without skip_bad the loader decodes a frame only when a batch needs it: a JPEG that OpenCV
+// decodes with a libjpeg warning (2000 bytes cut from its middle) stops the batch, naming it.
+TEST(BatchLoaderTest, AJpegThatDecodesWithAWarningIsAnError) {
+  ScratchDir dir;
+  Dataset dataset = RedKitchen(3);
+  std::ifstream in(dataset.frames[1].image, std::ios::binary);
+  const std::string jpeg((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const fs::path damaged =
+      dir.Write("damaged.jpg", jpeg.substr(0, jpeg.size() / 2) + jpeg.substr(jpeg.size() / 2 + 2000));
+  ASSERT_FALSE(cv::imread(damaged.string(), cv::IMREAD_COLOR).empty()) << "OpenCV refuses it outright now";
+  dataset.frames[1].image = damaged;
+  LoaderOptions options;
+  options.batch_size = 3;
+  options.workers = 0;
+  options.input.width = 32;
+  options.input.height = 32;
+  BatchLoader loader(dataset, MakeSequences(dataset, 1, 1), options);
+  Batch batch;
+  try {
+    loader.Next(&batch);
+    FAIL() << "a damaged JPEG made a batch";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(damaged.string() + ": corrupt JPEG (libjpeg: Corrupt JPEG data"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 // Sum of the per-batch waits; a consumer slower than the workers hardly waits at all, while

@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "tests/trainer/test_data.h"
 
 namespace kestrel::data {
@@ -589,6 +591,33 @@ TEST(DatasetBadItemsTest, CambridgeLinesAndImages) {
   labels_only.require_images = false;
   labels_only.skip_bad = true;
   EXPECT_EQ(LoadDataset(dir.path(), Split::kTrain, DatasetFormat::kAuto, labels_only).skipped.size(), 5u);
+}
+
+// A JPEG with 2000 bytes cut from its middle keeps its start and end markers, and OpenCV
+// returns a picture for it (grey below the cut) with only a libjpeg warning on stderr: with
+// skip_bad it is a corrupt image, named with libjpeg's message.
+TEST(DatasetBadItemsTest, AJpegWithADamagedMiddleIsCorrupt) {
+  ScratchDir dir;
+  const std::string jpeg = RealJpeg();
+  const std::string damaged = jpeg.substr(0, jpeg.size() / 2) + jpeg.substr(jpeg.size() / 2 + 2000);
+  dir.Write("a/0001.jpg", jpeg);
+  dir.Write("a/0002.jpg", damaged);
+  dir.Write("a/0003.jpg", jpeg);
+  ASSERT_FALSE(cv::imread((dir.path() / "a/0002.jpg").string(), cv::IMREAD_COLOR).empty())
+      << "OpenCV no longer decodes the damaged JPEG: the case this test guards is gone";
+  dir.Write("poses.txt", "a/0001.jpg 1 2 3 1 0 0 0\na/0002.jpg 1 2 3 1 0 0 0\na/0003.jpg 1 2 3 1 0 0 0\n");
+  LoadOptions skip;
+  skip.skip_bad = true;
+  const Dataset dataset = LoadDataset(dir.path(), Split::kAll, DatasetFormat::kAuto, skip);
+  ASSERT_EQ(dataset.frames.size(), 2u);
+  ASSERT_EQ(dataset.skipped.size(), 1u);
+  EXPECT_EQ(dataset.skipped[0].kind, BadItemKind::kCorruptImage);
+  EXPECT_NE(dataset.skipped[0].message.find((dir.path() / "poses.txt").string() + ":2: image " +
+                                            (dir.path() / "a/0002.jpg").string()),
+            std::string::npos)
+      << dataset.skipped[0].message;
+  EXPECT_NE(dataset.skipped[0].message.find("does not decode cleanly (libjpeg: Corrupt JPEG data"), std::string::npos)
+      << dataset.skipped[0].message;
 }
 
 TEST(DatasetBadItemsTest, PoseListLinesAndImages) {

@@ -12,6 +12,7 @@
 #include "tools/synth/frame_stream.h"
 #include "trainer/data/camera_intrinsics.h"
 #include "trainer/data/dataset.h"
+#include "trainer/data/jpeg_check.h"
 #include "trainer/util/output_paths.h"
 #include "trainer/util/progress.h"
 
@@ -69,6 +70,9 @@ void Run(const StreamFlags& f) {
   int64_t periods = 0;
   for (size_t i = 0; i < dataset.frames.size(); ++i, ++periods) {
     const data::FrameRecord& frame = dataset.frames[i];
+    // OpenCV decodes a damaged JPEG with a warning only; the stream gets no such frame.
+    const std::string jpeg_problem = data::JpegFileProblem(frame.image);
+    if (!jpeg_problem.empty()) throw std::runtime_error(frame.image.string() + ": corrupt JPEG (" + jpeg_problem + ")");
     const cv::Mat image = i == 0 ? first : cv::imread(frame.image.string(), cv::IMREAD_COLOR);
     if (image.empty()) throw std::runtime_error(frame.image.string() + ": does not decode");
     if (image.cols != camera.width || image.rows != camera.height) {

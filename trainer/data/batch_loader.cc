@@ -15,6 +15,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "trainer/data/bgr_frame.h"
+#include "trainer/data/jpeg_check.h"
 #include "trainer/data/view_synthesis.h"
 
 namespace kestrel::data {
@@ -381,6 +382,13 @@ class BatchLoader::Impl {
       if (cache_[frame_index]) return cache_[frame_index];
     }
     const std::string path = dataset_.frames[frame_index].image.string();
+    // OpenCV returns a damaged JPEG's picture with only a warning on stderr.
+    const std::string jpeg_problem = JpegFileProblem(path);
+    if (!jpeg_problem.empty()) {
+      throw std::runtime_error(path + ": corrupt JPEG (" + jpeg_problem +
+                               "); skip_bad / --skip-bad decodes every image while loading the dataset and leaves "
+                               "such frames out");
+    }
     auto image = std::make_shared<cv::Mat>(cv::imread(path, cv::IMREAD_COLOR));
     if (image->empty()) {
       throw std::runtime_error(path +

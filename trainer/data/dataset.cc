@@ -17,6 +17,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "trainer/data/jpeg_check.h"
 #include "trainer/data/text_file.h"
 #include "trainer/util/progress.h"
 
@@ -172,6 +173,12 @@ bool ImageProblem(const fs::path& image, bool decode, BadItemKind* kind, std::st
     }
   }
   if (decode) {
+    // A JPEG that OpenCV decodes with libjpeg warnings (a damaged middle) is corrupt too.
+    const std::string jpeg_problem = JpegFileProblem(image);
+    if (!jpeg_problem.empty()) {
+      *what = corrupt + "does not decode cleanly (" + jpeg_problem + ")";
+      return true;
+    }
     bool decoded = false;
     try {
       decoded = !cv::imread(image.string(), cv::IMREAD_REDUCED_GRAYSCALE_8).empty();

@@ -1,0 +1,72 @@
+#include "trainer/data/jpeg_check.h"
+
+#include <csetjmp>
+#include <cstdio>
+#include <fstream>
+#include <iterator>
+
+#include <jpeglib.h>
+
+namespace kestrel::data {
+namespace {
+
+struct ErrorTrap {
+  jpeg_error_mgr manager;  // first: libjpeg hands back a pointer to it
+  std::jmp_buf escape;
+  char message[JMSG_LENGTH_MAX] = {};
+};
+
+// An error: keep its text and leave the decode (libjpeg must not return to its caller).
+void ExitOnError(j_common_ptr info) {
+  ErrorTrap* trap = reinterpret_cast<ErrorTrap*>(info->err);
+  if (trap->message[0] == '\0') info->err->format_message(info, trap->message);
+  std::longjmp(trap->escape, 1);
+}
+
+// msg_level -1 is a warning (corrupt data libjpeg worked around); higher levels are trace
+// messages, which say nothing about the data.
+void KeepFirstWarning(j_common_ptr info, int msg_level) {
+  ErrorTrap* trap = reinterpret_cast<ErrorTrap*>(info->err);
+  if (msg_level < 0 && trap->message[0] == '\0') info->err->format_message(info, trap->message);
+}
+
+}  // namespace
+
+bool LooksLikeJpeg(const void* bytes, size_t size) {
+  const auto* b = static_cast<const unsigned char*>(bytes);
+  return size >= 2 && b[0] == 0xFF && b[1] == 0xD8;
+}
+
+std::string JpegDecodeProblem(const void* bytes, size_t size) {
+  jpeg_decompress_struct info{};  // zeroed: jpeg_destroy_decompress is safe at any point
+  ErrorTrap trap;
+  info.err = jpeg_std_error(&trap.manager);
+  trap.manager.error_exit = ExitOnError;
+  trap.manager.emit_message = KeepFirstWarning;
+  // Between setjmp and the longjmp that may return to it only libjpeg's own memory changes (the
+  // row buffer is its pool's), so nothing is left half-updated when an error comes back here.
+  if (setjmp(trap.escape) == 0) {
+    jpeg_create_decompress(&info);
+    jpeg_mem_src(&info, static_cast<const unsigned char*>(bytes), static_cast<unsigned long>(size));
+    jpeg_read_header(&info, TRUE);
+    info.scale_num = 1;
+    info.scale_denom = 8;
+    info.out_color_space = JCS_GRAYSCALE;
+    jpeg_start_decompress(&info);
+    JSAMPARRAY row = (*info.mem->alloc_sarray)(reinterpret_cast<j_common_ptr>(&info), JPOOL_IMAGE,
+                                               info.output_width * JDIMENSION(info.output_components), 1);
+    while (info.output_scanline < info.output_height) jpeg_read_scanlines(&info, row, 1);
+    jpeg_finish_decompress(&info);
+  }
+  jpeg_destroy_decompress(&info);
+  return trap.message[0] == '\0' ? std::string() : std::string("libjpeg: ") + trap.message;
+}
+
+std::string JpegFileProblem(const std::filesystem::path& image) {
+  std::ifstream in(image, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (!LooksLikeJpeg(bytes.data(), bytes.size())) return {};
+  return JpegDecodeProblem(bytes.data(), bytes.size());
+}
+
+}  // namespace kestrel::data
