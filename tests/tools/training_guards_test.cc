@@ -129,6 +129,7 @@ TEST(OwnInputTest, NoCommandWritesOverWhatItReads) {
       {{"golden", "--model", model.string(), "--out", model.string()}, model},
       {{"onnx", "--model", model.string(), "--out", model.string()}, model},
       {{"stream", "--data", data.string(), "--out", labels.string()}, labels},
+      {{"stream", "--data", data.string() + "/", "--out", labels.string()}, labels},
       {Concat({"train", "--out", data.string()}, testing::TinyTrainFlags(data)), labels},
   };
   for (const Case& c : cases) {

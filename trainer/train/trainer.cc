@@ -122,7 +122,7 @@ class Session {
   TrainResult Run();
 
  private:
-  // Everything that can refuse the configuration or the data; creates nothing.
+  // Everything that can refuse the configuration or the data; a new run creates no file yet.
   void Prepare();
   // A new run's directory, config.json and log.csv; the group's common start.
   void OpenRun();

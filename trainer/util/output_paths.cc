@@ -5,6 +5,7 @@
 #include <cerrno>
 #include <cstring>
 #include <stdexcept>
+#include <string>
 
 namespace kestrel::util {
 namespace {
@@ -17,13 +18,12 @@ fs::path Canonical(const fs::path& path) {
   return error ? fs::absolute(path).lexically_normal() : canonical;
 }
 
+// Both canonical: `path` lies below `folder` when it starts with the folder and a separator
+// (the folder may already end with one: "data/").
 bool IsBelow(const fs::path& path, const fs::path& folder) {
-  auto p = path.begin();
-  for (auto f = folder.begin(); f != folder.end(); ++f, ++p) {
-    if (f->empty()) continue;  // the empty element of a trailing separator
-    if (p == path.end() || *p != *f) return false;
-  }
-  return p != path.end();
+  std::string prefix = folder.string();
+  if (prefix.empty() || prefix.back() != fs::path::preferred_separator) prefix += fs::path::preferred_separator;
+  return path.string().compare(0, prefix.size(), prefix) == 0;
 }
 
 }  // namespace
