@@ -247,6 +247,54 @@ TEST(FlagBoundsTest, NonFiniteNumbersAreRefusedNamingTheFlagOrKey) {
   EXPECT_FALSE(fs::exists(run));
 }
 
+// Resume promises the uninterrupted run bit for bit, so it must be the same frames and the same
+// run: --data with other frames, and a checkpoint another run wrote beside this run's
+// config.json, are refused unless --resume-anyway; a moved copy of the same frames is fine.
+TEST(TrainingGuardTest, ResumeRefusesOtherFramesAndAnotherRunsCheckpoint) {
+  test_support::ScratchDir dir;
+  const fs::path data = TenFrames(dir.path() / "data");
+  const fs::path other = dir.path() / "other";
+  testing::WritePoseList(other / "poses_train.txt", 20, 10);
+  testing::WritePoseList(other / "poses_test.txt", 200, 4);
+  const fs::path moved = dir.path() / "moved";
+  fs::copy(data, moved);
+  const std::vector<std::string> flags =
+      Concat(SmallNetworkFlags(data), {"--batch", "5", "--epochs", "2", "--eval-every", "0", "--max-steps", "1"});
+  const fs::path run = dir.path() / "run";
+  ASSERT_EQ(Kestrel(dir, Concat({"train", "--out", run.string()}, flags)).exit_code, 0);
+  const std::string checkpoint = ReadFile(run / "checkpoint.pt");
+
+  const CommandResult refused =
+      Kestrel(dir, {"train", "--resume", run.string(), "--data", other.string(), "--max-steps", "2"});
+  EXPECT_EQ(refused.exit_code, 1);
+  EXPECT_NE(refused.err.find("--resume: " + other.string() + " gives other training or validation frames"),
+            std::string::npos)
+      << refused.err;
+  EXPECT_NE(refused.err.find("give --resume-anyway"), std::string::npos) << refused.err;
+  EXPECT_TRUE(ReadFile(run / "checkpoint.pt") == checkpoint) << "a refused resume changed the checkpoint";
+
+  // Another run's checkpoint (another seed) beside this run's config.json.
+  const fs::path stranger = dir.path() / "stranger";
+  ASSERT_EQ(Kestrel(dir, Concat({"train", "--out", stranger.string()}, With(flags, "--seed", "4"))).exit_code, 0);
+  const fs::path mixed = dir.path() / "mixed";
+  fs::create_directories(mixed);
+  fs::copy_file(run / "config.json", mixed / "config.json");
+  fs::copy_file(stranger / "checkpoint.pt", mixed / "checkpoint.pt");
+  const CommandResult foreign = Kestrel(dir, {"train", "--resume", mixed.string(), "--max-steps", "2"});
+  EXPECT_EQ(foreign.exit_code, 1);
+  EXPECT_NE(foreign.err.find("has seed = 4 where " + (mixed / "config.json").string() + " has 3: it is another run's"),
+            std::string::npos)
+      << foreign.err;
+
+  // The same frames elsewhere resume; other frames go on only when asked to, and say so.
+  EXPECT_EQ(Kestrel(dir, {"train", "--resume", run.string(), "--data", moved.string(), "--max-steps", "2"}).exit_code,
+            0);
+  const CommandResult anyway = Kestrel(
+      dir, {"train", "--resume", run.string(), "--data", other.string(), "--max-steps", "3", "--resume-anyway"});
+  EXPECT_EQ(anyway.exit_code, 0) << anyway.err;
+  EXPECT_NE(anyway.err.find("going on with them (--resume-anyway)"), std::string::npos) << anyway.err;
+}
+
 TEST(TrainingGuardTest, AConfigurationErrorLeavesNoRunBehind) {
   test_support::ScratchDir dir;
   const fs::path data = TenFrames(dir.path() / "data");

@@ -28,6 +28,7 @@ struct TrainArgs {
   std::string preset;
   std::string out;
   std::string resume;
+  bool resume_anyway = false;
   bool json_output = false;
   json flags = json::object();  // key of train_config.h -> value given on the command line
   train::DistributedFlags distributed;
@@ -94,7 +95,7 @@ void RunTrain(const TrainArgs& args) {
     if (!args.out.empty() || !args.config_file.empty() || !args.preset.empty()) {
       throw std::invalid_argument("--resume continues a run as configured: no --out, --config or --preset with it");
     }
-    result = train::Resume(args.resume, args.flags, distributed);
+    result = train::Resume(args.resume, args.flags, distributed, args.resume_anyway);
   } else {
     if (args.out.empty() && distributed.rank == 0) throw std::invalid_argument("give the run directory: --out RUN_DIR");
     train::TrainConfig config;
@@ -139,7 +140,12 @@ void AddTrainCommand(CLI::App& app) {
     presets += " '" + name + "': " + train::PresetSummary(name) + ".";
   cmd->add_option("--preset", a->preset, presets);
   cmd->add_option("--config", a->config_file, "JSON file of training settings (keys as in config.json)");
-  cmd->add_option("--resume", a->resume, "Continue the run in this directory exactly where it stopped");
+  CLI::Option* resume =
+      cmd->add_option("--resume", a->resume, "Continue the run in this directory exactly where it stopped");
+  cmd->add_flag("--resume-anyway", a->resume_anyway,
+                "With --resume: go on although the data gives other frames than the checkpoint was trained on, or "
+                "the checkpoint's configuration differs from the run's config.json")
+      ->needs(resume);
   cmd->add_flag("--json", a->json_output, "Print the result as JSON");
   // Data-parallel training (each flag wins over its environment variable).
   cmd->add_option_function<int>(

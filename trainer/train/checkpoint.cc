@@ -39,7 +39,8 @@ PoseLossOptions LossOptions(const TrainConfig& c) {
 }
 
 void SaveCheckpoint(const fs::path& file, const TrainConfig& config, model::PoseNet& model, PoseLoss& loss,
-                    torch::optim::Optimizer& optimizer, const TrainingState& state, const torch::Device& device) {
+                    torch::optim::Optimizer& optimizer, const TrainingState& state, const torch::Device& device,
+                    const std::string& data_fingerprint) {
   torch::serialize::OutputArchive archive;
   torch::serialize::OutputArchive model_archive, loss_archive, optimizer_archive;
   model->save(model_archive);
@@ -64,6 +65,7 @@ void SaveCheckpoint(const fs::path& file, const TrainConfig& config, model::Pose
   archive.write("rng_cpu", generators.cpu);
   if (generators.device.defined()) archive.write("rng_device", generators.device);
   archive.write("config", c10::IValue(ToJson(config).dump()));
+  archive.write("data_fingerprint", c10::IValue(data_fingerprint));
 
   std::string bytes;
   archive.save_to([&bytes](const void* data, size_t size) {
@@ -81,6 +83,18 @@ TrainConfig ReadCheckpointConfig(const fs::path& file) {
     c10::IValue config;
     archive.read("config", config);
     return ApplyStoredJson(nlohmann::json::parse(config.toStringRef()), file.string());
+  } catch (const c10::Error& e) {
+    throw std::runtime_error(file.string() + ": not a Kestrel checkpoint: " + e.what_without_backtrace());
+  }
+}
+
+std::string ReadCheckpointFingerprint(const fs::path& file) {
+  if (!fs::exists(file)) throw std::runtime_error("no checkpoint " + file.string());
+  try {
+    torch::serialize::InputArchive archive;
+    archive.load_from(file.string(), torch::kCPU);
+    c10::IValue fingerprint;
+    return archive.try_read("data_fingerprint", fingerprint) ? fingerprint.toStringRef() : std::string();
   } catch (const c10::Error& e) {
     throw std::runtime_error(file.string() + ": not a Kestrel checkpoint: " + e.what_without_backtrace());
   }

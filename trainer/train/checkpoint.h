@@ -11,6 +11,8 @@
 //                     the loss saw in the epoch so far (both absent in older checkpoints)
 //   "rng_cpu", "rng_device"                    generator states (rng_device on CUDA only)
 //   "config"          the TrainConfig as a JSON string (train_config.h)
+//   "data_fingerprint"  the frames the run trains and validates on, as a string (trainer.cc;
+//                     absent in older checkpoints): a resume on other frames is refused
 // It is written atomically (trainer/util/atomic_file.h): a crash never leaves a half-written
 // checkpoint.
 #ifndef KESTREL_TRAINER_TRAIN_CHECKPOINT_H_
@@ -18,6 +20,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <string>
 #include <vector>
 
 #include <torch/torch.h>
@@ -47,7 +50,12 @@ struct TrainingState {
 };
 
 void SaveCheckpoint(const std::filesystem::path& file, const TrainConfig& config, model::PoseNet& model, PoseLoss& loss,
-                    torch::optim::Optimizer& optimizer, const TrainingState& state, const torch::Device& device);
+                    torch::optim::Optimizer& optimizer, const TrainingState& state, const torch::Device& device,
+                    const std::string& data_fingerprint);
+
+// The data fingerprint stored in a checkpoint; empty for one written before they were. Throws
+// std::runtime_error naming the file.
+std::string ReadCheckpointFingerprint(const std::filesystem::path& file);
 
 // The config stored in a checkpoint. Throws std::runtime_error naming the file.
 TrainConfig ReadCheckpointConfig(const std::filesystem::path& file);

@@ -97,6 +97,31 @@ std::optional<model::InputNormalisation> FileNormalisation(const TrainConfig& c)
   return n;
 }
 
+// What the run's outcome depends on in its data: every training and validation frame's place
+// (recording, frame number) and label, in order, hashed (FNV-1a, 64 bits). Image paths are left
+// out, so a dataset folder that moved (resume may change `data`) keeps its fingerprint.
+std::string FrameFingerprint(const data::Dataset& train, const std::optional<data::Dataset>& validation) {
+  uint64_t hash = 14695981039346656037ull;
+  auto add = [&hash](const std::string& text) {
+    for (const unsigned char c : text) hash = (hash ^ c) * 1099511628211ull;
+  };
+  for (const data::Dataset* split : {&train, validation ? &*validation : nullptr}) {
+    if (split == nullptr) continue;
+    add("split " + std::to_string(split->frames.size()) + "\n");
+    for (const data::FrameRecord& f : split->frames) {
+      const Eigen::Quaterniond& q = f.pose.orientation;
+      char line[320];
+      std::snprintf(line, sizeof(line), "%s %lld %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n", f.recording.c_str(),
+                    static_cast<long long>(f.frame_number), f.pose.position.x(), f.pose.position.y(),
+                    f.pose.position.z(), q.w(), q.x(), q.y(), q.z());
+      add(line);
+    }
+  }
+  char hex[17];
+  std::snprintf(hex, sizeof(hex), "%016llx", static_cast<unsigned long long>(hash));
+  return hex;
+}
+
 // An empty part of a batch (a batch smaller than the group) still runs the forward and backward
 // passes, whose synchronised BatchNorms are collectives, with a loss that adds nothing.
 torch::Tensor ZeroLoss(const model::PoseNetOutput& output) {
@@ -109,10 +134,11 @@ torch::Tensor ZeroLoss(const model::PoseNetOutput& output) {
 // (data_parallel.h), of which rank 0 alone reads and writes the run directory.
 class Session {
  public:
-  Session(TrainConfig config, fs::path run_dir, bool resume, TrainingGroup* group)
+  Session(TrainConfig config, fs::path run_dir, bool resume, TrainingGroup* group, bool resume_anyway = false)
       : config_(std::move(config)),
         run_dir_(std::move(run_dir)),
         resume_(resume),
+        resume_anyway_(resume_anyway),
         group_(group),
         engine_(ConfigureEngine({config_.threads, config_.deterministic, config_.device})),
         log_(run_dir_ / "log.csv") {
@@ -142,6 +168,7 @@ class Session {
   TrainConfig config_;
   fs::path run_dir_;
   bool resume_;
+  bool resume_anyway_;  // go on although the frames differ from the checkpoint's
   TrainingGroup* group_;
   Engine engine_;
   RunLog log_;
@@ -150,6 +177,7 @@ class Session {
   std::optional<data::Dataset> train_set_;
   std::optional<data::Dataset> test_set_;
   std::optional<data::Dataset> val_set_;
+  std::string data_fingerprint_;      // FrameFingerprint of the frames this session trains on
   eval::ErrorSummary val_reference_;  // the mean-pose baseline on the validation frames
   std::optional<LogRow> best_;        // the log row of the epoch best.pt holds
   int evaluations_since_best_ = 0;
@@ -204,6 +232,7 @@ void Session::Prepare() {
     ReportSkipped(*test_set_);
   }
 
+  data_fingerprint_ = FrameFingerprint(*train_set_, val_set_);
   model_ = model::PoseNet(ModelOptions(config_));
   loss_ = PoseLoss(LossOptions(config_));
   if (!resume_ && !config_.pretrained.empty() && IsRoot()) {  // a group gets it from rank 0
@@ -240,6 +269,19 @@ void Session::Prepare() {
                                                                      .eps(config_.adam_eps)
                                                                      .weight_decay(config_.weight_decay));
   if (resume_ && IsRoot()) {
+    // Bit for bit only on the frames it was trained on (a checkpoint from before fingerprints has none).
+    const std::string trained_on = ReadCheckpointFingerprint(CheckpointPath(run_dir_));
+    if (!trained_on.empty() && trained_on != data_fingerprint_) {
+      const std::string what = config_.data + " gives other training or validation frames (data fingerprint " +
+                               data_fingerprint_ + ") than " + CheckpointPath(run_dir_).string() + " was trained on (" +
+                               trained_on + ")";
+      if (!resume_anyway_) {
+        throw std::invalid_argument("--resume: " + what +
+                                    ", so the run would not continue the same training; give --resume-anyway to go "
+                                    "on with these frames");
+      }
+      std::fprintf(stderr, "resume: %s; going on with them (--resume-anyway)\n", what.c_str());
+    }
     state_ = LoadCheckpoint(CheckpointPath(run_dir_), model_, &loss_, optimizer_.get(), engine_.device);
     log_.Load(state_.epoch);
     log_.Rewrite();
@@ -337,7 +379,7 @@ bool Session::Step(const data::Batch& batch, double* loss_value, std::vector<eva
 bool Session::ModelFinite() { return AllFinite(model_->parameters()) && AllFinite(model_->buffers()); }
 
 void Session::SaveTo(const fs::path& file) {
-  if (IsRoot()) SaveCheckpoint(file, config_, model_, loss_, *optimizer_, state_, engine_.device);
+  if (IsRoot()) SaveCheckpoint(file, config_, model_, loss_, *optimizer_, state_, engine_.device, data_fingerprint_);
 }
 
 std::vector<geometry::CameraPose> Session::EvaluateTest(eval::ErrorSummary* summary) {
@@ -635,8 +677,9 @@ nlohmann::json GivenKeys(const TrainConfig& config) {
   return given;
 }
 
-TrainResult RunInGroup(TrainingGroup& group, const TrainConfig& config, const fs::path& run_dir, bool resume) {
-  TrainResult result = Session(config, run_dir, resume, &group).Run();
+TrainResult RunInGroup(TrainingGroup& group, const TrainConfig& config, const fs::path& run_dir, bool resume,
+                       bool resume_anyway = false) {
+  TrainResult result = Session(config, run_dir, resume, &group, resume_anyway).Run();
   group.Barrier();  // nobody closes its connections while another rank still needs them
   return result;
 }
@@ -649,19 +692,57 @@ TrainResult Train(const TrainConfig& config, const fs::path& run_dir, const Dist
   return RunInGroup(group, AgreeOnConfig(group, config, GivenKeys(config)), run_dir, /*resume=*/false);
 }
 
-TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, const DistributedSettings& distributed) {
-  static const std::set<std::string> kMayChange = {"epochs",
-                                                   "max_steps",
-                                                   "threads",
-                                                   "device",
-                                                   "workers",
-                                                   "data",
-                                                   "checkpoint_every_steps",
-                                                   "eval_every_epochs",
-                                                   "skip_bad",
-                                                   "early_stop_patience"};
+namespace {
+
+// What a resume may change: what does not change the result (and skip_bad, trainer.h).
+const std::set<std::string>& KeysAResumeMayChange() {
+  static const std::set<std::string> keys = {"epochs",
+                                             "max_steps",
+                                             "threads",
+                                             "device",
+                                             "workers",
+                                             "data",
+                                             "checkpoint_every_steps",
+                                             "eval_every_epochs",
+                                             "skip_bad",
+                                             "early_stop_patience"};
+  return keys;
+}
+
+nlohmann::json ReadConfigFile(const fs::path& config_file) {
+  std::ifstream in(config_file);
+  try {
+    return nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(config_file.string() + ": " + e.what());
+  }
+}
+
+// config.json is written once, when the run starts: a checkpoint whose configuration differs from
+// it in a key a resume may not change is another run's.
+void RequireCheckpointOfThisRun(const fs::path& run_dir, const TrainConfig& checkpoint_config, bool resume_anyway) {
+  const fs::path config_file = run_dir / kConfigFile;
+  if (!fs::is_regular_file(config_file)) return;
+  const nlohmann::json started = ToJson(ApplyStoredJson(ReadConfigFile(config_file), config_file.string()));
+  const nlohmann::json checkpoint = ToJson(checkpoint_config);
+  for (const auto& [key, value] : checkpoint.items()) {
+    if (KeysAResumeMayChange().count(key) != 0 || started.at(key) == value) continue;
+    const std::string what = CheckpointPath(run_dir).string() + " has " + key + " = " + value.dump() + " where " +
+                             config_file.string() + " has " + started.at(key).dump() + ": it is another run's";
+    if (!resume_anyway) {
+      throw std::invalid_argument("--resume: " + what + "; give --resume-anyway to go on from it");
+    }
+    std::fprintf(stderr, "resume: %s; going on from it (--resume-anyway)\n", what.c_str());
+    return;
+  }
+}
+
+}  // namespace
+
+TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, const DistributedSettings& distributed,
+                   bool resume_anyway) {
   for (const auto& [key, value] : overrides.items()) {
-    if (kMayChange.count(key) == 0) {
+    if (KeysAResumeMayChange().count(key) == 0) {
       throw std::invalid_argument("--resume: '" + key +
                                   "' cannot change in a resumed run (it would not continue "
                                   "the same training); start a new run instead");
@@ -672,13 +753,7 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, con
     if (!fs::exists(CheckpointPath(run_dir)) && fs::is_regular_file(config_file)) {
       // Stopped before its first checkpoint: nothing to continue, so the run starts again as
       // configured (config.json is written atomically before anything else).
-      std::ifstream in(config_file);
-      nlohmann::json stored;
-      try {
-        stored = nlohmann::json::parse(in);
-      } catch (const nlohmann::json::exception& e) {
-        throw std::runtime_error(config_file.string() + ": " + e.what());
-      }
+      const nlohmann::json stored = ReadConfigFile(config_file);
       if (util::Progress::Enabled()) {
         std::fprintf(stderr, "resume: %s has no checkpoint yet; starting the run again from step 0\n", run_dir.c_str());
       }
@@ -687,14 +762,19 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, con
       return Session(config, run_dir, /*resume=*/false, nullptr).Run();
     }
     const TrainConfig stored = ReadCheckpointConfig(CheckpointPath(run_dir));
-    return Session(ApplyJson(stored, overrides, "--resume overrides"), run_dir, /*resume=*/true, nullptr).Run();
+    RequireCheckpointOfThisRun(run_dir, stored, resume_anyway);
+    return Session(ApplyJson(stored, overrides, "--resume overrides"), run_dir, /*resume=*/true, nullptr, resume_anyway)
+        .Run();
   }
   // Only rank 0 reads the run directory; the others get its configuration and state.
   TrainingGroup group(distributed);
-  const TrainConfig own =
-      group.is_root() ? ApplyJson(ReadCheckpointConfig(CheckpointPath(run_dir)), overrides, "--resume overrides")
-                      : TrainConfig{};
-  return RunInGroup(group, AgreeOnConfig(group, own, overrides), run_dir, /*resume=*/true);
+  TrainConfig own;
+  if (group.is_root()) {
+    const TrainConfig stored = ReadCheckpointConfig(CheckpointPath(run_dir));
+    RequireCheckpointOfThisRun(run_dir, stored, resume_anyway);
+    own = ApplyJson(stored, overrides, "--resume overrides");
+  }
+  return RunInGroup(group, AgreeOnConfig(group, own, overrides), run_dir, /*resume=*/true, resume_anyway);
 }
 
 EvalResult Evaluate(const EvalOptions& options) {

@@ -69,8 +69,14 @@ TrainResult Train(const TrainConfig& config, const std::filesystem::path& run_di
 // again from step 0, as configured there.
 // In a group rank 0 reads the checkpoint and sends its state to the others; the world size
 // may differ from the interrupted run's (batch_size stays the whole group's).
+//
+// The checkpoint holds a fingerprint of the training and validation frames (their recordings,
+// frame numbers and labels): a resume whose data gives other frames throws
+// std::invalid_argument, and so does a checkpoint whose configuration differs from the run's
+// config.json in a key that may not change (another run's checkpoint), unless `resume_anyway`
+// (then it says so on stderr and goes on; the result no longer equals an uninterrupted run).
 TrainResult Resume(const std::filesystem::path& run_dir, const nlohmann::json& overrides,
-                   const DistributedSettings& distributed = {});
+                   const DistributedSettings& distributed = {}, bool resume_anyway = false);
 
 struct EvalOptions {
   std::filesystem::path run_dir;
