@@ -437,21 +437,10 @@ class BatchLoader::Impl {
     // A roll alone needs no intrinsics: about the image centre, taken as the principal point
     // (7-Scenes: (320, 240)).
     const cv::Point2f centre(decoded.cols / 2.0f, decoded.rows / 2.0f);
-    int border = cv::BORDER_CONSTANT;
-    cv::Scalar value = cv::Scalar::all(0);
-    switch (options_.augment_fill) {
-      case UnknownFill::kBlack:
-        break;
-      case UnknownFill::kBorder:
-        border = cv::BORDER_REPLICATE;
-        break;
-      case UnknownFill::kMean:
-        value = cv::mean(decoded);
-        break;
-    }
+    const WarpBorder border = WarpBorderFor(options_.augment_fill, decoded);
     cv::Mat rolled;
     cv::warpAffine(decoded, rolled, cv::getRotationMatrix2D(centre, sample.rotation_deg, 1.0), decoded.size(),
-                   cv::INTER_LINEAR, border, value);
+                   cv::INTER_LINEAR, border.mode, border.value);
     return rolled;
   }
 

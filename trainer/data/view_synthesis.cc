@@ -58,26 +58,31 @@ Eigen::Matrix3d CameraMatrix(const CameraIntrinsics& camera, int width, int heig
   return k;
 }
 
+WarpBorder WarpBorderFor(UnknownFill fill, const cv::Mat& image) {
+  WarpBorder border{cv::BORDER_CONSTANT, cv::Scalar::all(0)};
+  switch (fill) {
+    case UnknownFill::kBlack:
+      break;
+    case UnknownFill::kBorder:
+      border.mode = cv::BORDER_REPLICATE;
+      break;
+    case UnknownFill::kMean:
+      border.value = MeanColour(image);
+      break;
+  }
+  return border;
+}
+
 cv::Mat RotateView(const cv::Mat& image, const CameraIntrinsics& camera, const Eigen::Matrix3d& rotation,
                    UnknownFill fill) {
   const Eigen::Matrix3d k = CameraMatrix(camera, image.cols, image.rows);
   const Eigen::Matrix3d h = k * rotation * k.inverse();  // new pixel -> old pixel
   cv::Mat map;
   cv::eigen2cv(h, map);
-  int border = cv::BORDER_CONSTANT;
-  cv::Scalar value = cv::Scalar::all(0);
-  switch (fill) {
-    case UnknownFill::kBlack:
-      break;
-    case UnknownFill::kBorder:
-      border = cv::BORDER_REPLICATE;
-      break;
-    case UnknownFill::kMean:
-      value = MeanColour(image);
-      break;
-  }
+  const WarpBorder border = WarpBorderFor(fill, image);
   cv::Mat rotated;
-  cv::warpPerspective(image, rotated, map, image.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, border, value);
+  cv::warpPerspective(image, rotated, map, image.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, border.mode,
+                      border.value);
   return rotated;
 }
 

@@ -23,6 +23,14 @@ namespace kestrel::data {
 // K (pixels) of `camera` for an image of width x height (ForImageSize).
 Eigen::Matrix3d CameraMatrix(const CameraIntrinsics& camera, int width, int height);
 
+// How an OpenCV warp of `image` (warpAffine, warpPerspective) fills the pixels outside it, as
+// `fill` says: the constant 0, the image's border repeated, or the image's mean colour.
+struct WarpBorder {
+  int mode = 0;  // cv::BorderTypes
+  cv::Scalar value;
+};
+WarpBorder WarpBorderFor(UnknownFill fill, const cv::Mat& image);
+
 // The view of the camera turned by `rotation` about its centre (geometry::MoveCamera with no
 // translation: R_wc' = R_wc R): pixel p' shows the old image at H p', H = K R K^-1,
 // interpolated bilinearly; pixels whose H p' lies outside the old image are unknown.
