@@ -13,6 +13,7 @@
 #include <utility>
 #include <vector>
 
+#include "tests/runtime/input_transform_for_test.h"
 #include "tools/thread_pool/thread_pool.h"
 
 namespace kestrel {
@@ -61,18 +62,10 @@ double ReferenceSample(const Frame& f, ChannelOrder order, int c, double sx, dou
          ay * ((1 - ax) * channel(x0, y1) + ax * channel(x1, y1));
 }
 
+// ImageNet-like folding: q = p * a + b with a about 0.9 and b about -120.
 InputTransform MakeTransform(int width, int height, ChannelOrder order, ResizeMode mode, int shorter) {
-  InputTransform t;
-  t.width = width;
-  t.height = height;
-  t.order = order;
-  t.mode = mode;
-  t.resize_shorter_side = shorter;
-  // ImageNet-like folding: q = p * a + b with a about 0.9 and b about -120.
-  const int32_t multipliers[3] = {58000, 61000, 60500};
-  const int32_t offsets[3] = {-120 * 65536, -118 * 65536, -101 * 65536};
-  for (int c = 0; c < 3; ++c) t.pixel_multiplier_q16[c] = multipliers[c], t.pixel_offset_q16[c] = offsets[c];
-  return t;
+  return test_support::TransformWithFold(width, height, order, mode, shorter, ResampleFilter::kBilinear,
+                                         {58000, 61000, 60500}, {-120 * 65536, -118 * 65536, -101 * 65536});
 }
 
 TEST(Preprocess, MatchesDoubleReferenceWithinOneStep) {

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "kestrel/preprocess.h"
+#include "tests/runtime/input_transform_for_test.h"
 #include "tools/thread_pool/thread_pool.h"
 
 namespace kestrel {
@@ -186,18 +187,11 @@ Frame RgbFrame(const std::vector<uint8_t>& rgb, int width, int height) {
   return Frame{rgb.data(), rgb.size(), width, height, width * 3, PixelFormat::kRgb888};
 }
 
+// q = p - 128: one int8 step is one pixel level.
 InputTransform MakeTransform(int width, int height, ChannelOrder order, ResizeMode mode, int shorter,
                              ResampleFilter resample) {
-  InputTransform t;
-  t.width = width;
-  t.height = height;
-  t.order = order;
-  t.mode = mode;
-  t.resize_shorter_side = shorter;
-  t.resample = resample;
-  // q = p - 128: one int8 step is one pixel level.
-  for (int c = 0; c < 3; ++c) t.pixel_multiplier_q16[c] = 65536, t.pixel_offset_q16[c] = -128 * 65536;
-  return t;
+  return test_support::TransformWithFold(width, height, order, mode, shorter, resample, {65536, 65536, 65536},
+                                         {-128 * 65536, -128 * 65536, -128 * 65536});
 }
 
 std::vector<int8_t> Preprocessed(const Frame& frame, const InputTransform& t, WorkerPool* pool) {
