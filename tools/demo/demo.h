@@ -49,9 +49,9 @@ struct DemoOptions {
   // the runs are the validation split (never the test flight); 0 views: the flights' tails.
   synth::ExtraViewOptions extra = DefaultExtraViews();
   double validation_share = 0.1;
-  // The steps 150 epochs of the flights alone took (57 steps an epoch with the extra views
-  // against 19), which fit the demo's 10 minutes on 2 idle cores (docs/demo.md has the run).
-  int epochs = 50;
+  // 8550 steps (57 an epoch with the extra views): 7 minutes in all on 2 idle cores
+  // (docs/demo.md).
+  int epochs = 150;
   int batch_windows = 4;                // windows per step: 20 frames
   double learning_rate = 2e-3;          // the preset's warm-up and cosine apply
   int threads = 0;                      // 0: every core
