@@ -185,15 +185,26 @@ TEST(SynthRender, RolledPoseRendersTheRotatedImage) {
   }
 }
 
+// The view the new-view geometry tests start from: a camera over a generated town, its
+// intrinsics for the trainer's warps, and the render settings.
+struct TownView {
+  geometry::CameraPose pose = Pose(Vector3d(-40, -70, 22), 35, 14, 0);
+  Scene scene = GenerateCity(4, CityOptions{}, {pose.position});
+  PinholeCamera camera = PinholeCamera::Centred(200, 150);
+  data::CameraIntrinsics intrinsics = data::Pinhole(camera.fx, camera.fy, camera.cx, camera.cy);
+  RenderOptions options{2, 2};
+};
+
 // The 3-D rotation augmentation's geometry, checked by pixels: rendering the camera turned by R
 // about its centre (geometry::MoveCamera) gives the unturned render warped by H = K R K^-1
 // (data::RotateView) inside the part the unturned camera saw, for pan, tilt and roll alone.
 TEST(SynthRender, TurnedPoseRendersTheHomographyWarp) {
-  const geometry::CameraPose pose = Pose(Vector3d(-40, -70, 22), 35, 14, 0);
-  const Scene scene = GenerateCity(4, CityOptions{}, {pose.position});
-  const PinholeCamera camera = PinholeCamera::Centred(200, 150);
-  const data::CameraIntrinsics intrinsics = data::Pinhole(camera.fx, camera.fy, camera.cx, camera.cy);
-  const RenderOptions options{2, 2};
+  const TownView town;
+  const geometry::CameraPose& pose = town.pose;
+  const Scene& scene = town.scene;
+  const PinholeCamera& camera = town.camera;
+  const data::CameraIntrinsics& intrinsics = town.intrinsics;
+  const RenderOptions& options = town.options;
   const cv::Mat original = Render(scene, camera, pose, options);
   const cv::Mat white(original.size(), CV_8UC3, cv::Scalar::all(255));
   struct Turn {
@@ -360,11 +371,12 @@ TEST(SynthDepth, ARoofIsNearerThanTheGroundByTheBuildingsHeight) {
 // the renderer's image at that camera wherever source pixels landed (edges of objects aside:
 // the known mask is eroded by a pixel). The unwarped image is the yardstick.
 TEST(SynthDepth, DepthWarpToAMovedCameraRendersItsView) {
-  const geometry::CameraPose pose = Pose(Vector3d(-40, -70, 22), 35, 14, 0);
-  const Scene scene = GenerateCity(4, CityOptions{}, {pose.position});
-  const PinholeCamera camera = PinholeCamera::Centred(200, 150);
-  const data::CameraIntrinsics intrinsics = data::Pinhole(camera.fx, camera.fy, camera.cx, camera.cy);
-  const RenderOptions options{2, 2};
+  const TownView town;
+  const geometry::CameraPose& pose = town.pose;
+  const Scene& scene = town.scene;
+  const PinholeCamera& camera = town.camera;
+  const data::CameraIntrinsics& intrinsics = town.intrinsics;
+  const RenderOptions& options = town.options;
   cv::Mat depth;
   const cv::Mat original = RenderWithDepth(scene, camera, pose, options, &depth);
   struct Move {

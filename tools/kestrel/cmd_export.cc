@@ -33,17 +33,24 @@ struct ExportArgs {
   bool json_output = false;
 };
 
-// The exported model as ONNX too (trainer/export/onnx_export.h), for other runtimes.
-void WriteOnnxCopies(const ExportArgs& args, nlohmann::json* j) {
-  if (args.onnx_float.empty() && args.onnx_qdq.empty()) return;
+// The exported model in other forms, from the file just written (read once): ONNX for other
+// runtimes (trainer/export/onnx_export.h) and a C array for firmware. Returns file name by key.
+nlohmann::json WriteCopies(const ExportArgs& args) {
+  nlohmann::json copies;
+  if (args.onnx_float.empty() && args.onnx_qdq.empty() && !args.c_array.asked()) return copies;
   const exporter::AlignedBytes file = exporter::ReadFileAligned(args.out);
   const std::vector<uint8_t> bytes(file.data(), file.data() + file.size());
   for (const auto& [path, flavour] : {std::pair{args.onnx_float, exporter::OnnxFlavour::kFloat},
                                       std::pair{args.onnx_qdq, exporter::OnnxFlavour::kQdq}}) {
     if (path.empty()) continue;
     exporter::WriteOnnx(bytes, flavour, path);
-    (*j)[std::string("onnx_") + exporter::OnnxFlavourName(flavour)] = path;
+    copies[std::string("onnx_") + exporter::OnnxFlavourName(flavour)] = path;
   }
+  if (args.c_array.asked()) {
+    args.c_array.Write(file.data(), file.size());
+    copies["c_array"] = args.c_array.path;
+  }
+  return copies;
 }
 
 // The run's own files and the calibration data are what export reads; the model, its golden
@@ -73,13 +80,7 @@ void RunExport(ExportArgs& args) {
   args.options.checkpoint = train::ParseCheckpointChoice(args.checkpoint);
   const exporter::ExportReport report =
       exporter::ExportRun(args.run_dir, args.calibration_data, args.options, args.out);
-  nlohmann::json copies;  // the model in other forms: file name by key
-  WriteOnnxCopies(args, &copies);
-  if (args.c_array.asked()) {
-    const exporter::AlignedBytes written = exporter::ReadFileAligned(args.out);
-    args.c_array.Write(written.data(), written.size());
-    copies["c_array"] = args.c_array.path;
-  }
+  const nlohmann::json copies = WriteCopies(args);
   if (args.json_output) {
     nlohmann::json j = copies;
     j["model"] = report.model_file.string();
