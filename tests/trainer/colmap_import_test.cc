@@ -281,8 +281,14 @@ TEST(ColmapImport, DepthMapsAreListedWithTheirScale) {
   const nlohmann::json table = nlohmann::json::parse(std::ifstream(options.out / data::kCameraTableFile));
   const nlohmann::json& maps = table.at("depth_maps");
   ASSERT_EQ(maps.size(), 2u);
-  const std::string first = fs::absolute(RedKitchen() / rows[0].name).lexically_normal().generic_string();
-  ASSERT_TRUE(maps.contains(first)) << maps.dump();
+  // Keyed by the image as the pose list names it: relative to the output folder, or absolute
+  // when the two share no top folder (where the checkout and the temporary folder lie decides).
+  std::string first;
+  for (const auto& [name, entry] : maps.items()) {
+    const fs::path listed = fs::path(name).is_absolute() ? fs::path(name) : options.out / name;
+    if (fs::equivalent(listed, RedKitchen() / rows[0].name)) first = name;
+  }
+  ASSERT_FALSE(first.empty()) << maps.dump();
   EXPECT_EQ(maps.at(first).at("file"), "../dense/stereo/depth_maps/" + rows[0].name + ".geometric.bin");  // as images
   EXPECT_EQ(maps.at(first).at("scale"), 0.25);
   EXPECT_TRUE(fs::equivalent(options.out / maps.at(first).at("file").get<std::string>(),
