@@ -58,6 +58,7 @@ BitflipReport RunBitflipTrials(const BitflipOptions& options) {
   Model pristine;
   report.status = pristine.Load(bytes, size);
   if (!report.status.ok()) return report;
+  report.coverage = pristine.integrity_coverage();
 
   // The weights region and its value bytes, from the pristine model's buffers.
   uint64_t begin = size, end = 0;
@@ -93,8 +94,9 @@ BitflipReport RunBitflipTrials(const BitflipOptions& options) {
 
   double last_progress = start;
   StartCountingAllocations();
-  for (int64_t t = 0; t < options.trials; ++t) {
-    const uint64_t bit = begin * 8 + random.Below((end - begin) * 8);
+  const int64_t trials = options.every_bit ? static_cast<int64_t>((end - begin) * 8) : options.trials;
+  for (int64_t t = 0; t < trials; ++t) {
+    const uint64_t bit = begin * 8 + (options.every_bit ? static_cast<uint64_t>(t) : random.Below((end - begin) * 8));
     const uint64_t byte = bit / 8;
     const uint8_t mask = static_cast<uint8_t>(1u << (bit % 8));
     FlipOutcomes& outcomes = InValue(pristine, byte) ? report.in_values : report.outside_values;
@@ -102,7 +104,7 @@ BitflipReport RunBitflipTrials(const BitflipOptions& options) {
     bytes[byte] ^= mask;
     Model flipped;
     const Status loaded = flipped.Load(bytes, size);
-    if (loaded.code() == StatusCode::kCorruptWeights) {
+    if (loaded.code() == StatusCode::kCorruptWeights || loaded.code() == StatusCode::kCorruptModel) {
       ++outcomes.detected_by_crc;
     } else if (!loaded.ok()) {
       ++outcomes.rejected_by_verifier;
@@ -121,7 +123,7 @@ BitflipReport RunBitflipTrials(const BitflipOptions& options) {
     ++report.trials;
     if (options.progress && NowSeconds() - last_progress > 5.0) {
       last_progress = NowSeconds();
-      std::fprintf(stderr, "kestrel-fw-sim: bit-flip trials %" PRId64 "/%" PRId64 "\n", t + 1, options.trials);
+      std::fprintf(stderr, "kestrel-fw-sim: bit-flip trials %" PRId64 "/%" PRId64 "\n", t + 1, trials);
     }
   }
   StopCountingAllocations();

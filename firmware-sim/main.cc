@@ -5,7 +5,7 @@
 //                  [--inject bitflip-weights|truncate-frame|drop-frame|stale-state]
 //                  [--inject-rate R] [--seed S] [--recheck-every N]
 //                  [--arena-limit BYTES] [--max-frames N]
-//   kestrel-fw-sim --model M --bitflip-trials N [--bitflip-region weights|file] [--seed S] [--json]
+//   kestrel-fw-sim --model M --bitflip-trials N|all [--bitflip-region weights|file] [--seed S] [--json]
 //
 // The command line is parsed here by hand: firmware-sim links nothing but the runtime and
 // follows its rules (no exceptions, no heap), which rules out CLI11.
@@ -40,7 +40,7 @@ char g_csv_buffer[1 << 16];
 
 constexpr const char* kUsage =
     "usage: kestrel-fw-sim --model FILE --stream FILE [options]\n"
-    "       kestrel-fw-sim --model FILE --bitflip-trials N [--bitflip-region weights|file] [--seed S] [--json]\n"
+    "       kestrel-fw-sim --model FILE --bitflip-trials N|all [--bitflip-region weights|file] [--seed S] [--json]\n"
     "\n"
     "Runs a Kestrel model on a raw frame stream (docs/frame-stream.md) as the onboard computer would:\n"
     "static memory only, frame by frame at the camera rate, with latency, deadline, memory, heap and\n"
@@ -66,7 +66,8 @@ constexpr const char* kUsage =
     "  --recheck-every N     re-verify the weights (CRC) before every N-th frame; reload on failure (0: never)\n"
     "  --arena-limit BYTES   use at most this much of the static arena (default: all of it)\n"
     "  --max-frames N        stop after N records of the stream (0: all)\n"
-    "  --bitflip-trials N    flip N random single bits of the model, one at a time, and load each\n"
+    "  --bitflip-trials N    flip N random single bits of the model, one at a time, and load each;\n"
+    "                        'all': every bit of the region in turn\n"
     "  --bitflip-region R    where the trials flip: weights (first to last weight buffer) or file\n"
     "  --mavlink udp:A.B.C.D:PORT  send one MAVLink v2 message per valid pose (docs/mavlink.md)\n"
     "  --mavlink-message M   odometry (ODOMETRY #331, the default) or vision (VISION_POSITION_ESTIMATE #102)\n"
@@ -78,6 +79,7 @@ struct CommandLine {
   bool json = false;
   bool quiet = false;
   int64_t bitflip_trials = 0;
+  bool bitflip_every_bit = false;  // --bitflip-trials all
   FlipRegion region = FlipRegion::kWeights;
   const char* mavlink_target = nullptr;
   const char* mavlink_frames = nullptr;
@@ -197,8 +199,12 @@ int Parse(int argc, char** argv, CommandLine* c) {
       if (!ParseInteger(value, 0, &c->sim.max_frames))
         return UsageError("--max-frames: '%s' is not a count >= 0", value);
     } else if (std::strcmp(flag, "--bitflip-trials") == 0) {
-      if (!ParseInteger(value, 1, &c->bitflip_trials))
-        return UsageError("--bitflip-trials: '%s' is not a count > 0", value);
+      if (std::strcmp(value, "all") == 0) {
+        c->bitflip_every_bit = true;
+        c->bitflip_trials = 1;
+      } else if (!ParseInteger(value, 1, &c->bitflip_trials)) {
+        return UsageError("--bitflip-trials: '%s' is not a count > 0 or 'all'", value);
+      }
     } else if (std::strcmp(flag, "--bitflip-region") == 0) {
       if (std::strcmp(value, "weights") == 0) {
         c->region = FlipRegion::kWeights;
@@ -242,6 +248,7 @@ int RunTrials(const CommandLine& c) {
   BitflipOptions options;
   options.model_path = c.sim.model_path;
   options.trials = c.bitflip_trials;
+  options.every_bit = c.bitflip_every_bit;
   options.seed = c.sim.seed;
   options.region = c.region;
   options.progress = !c.quiet && std::getenv("KESTREL_QUIET") == nullptr;
@@ -258,6 +265,7 @@ int RunTrials(const CommandLine& c) {
     json.String("model", c.sim.model_path);
     json.String("region", c.region == FlipRegion::kWeights ? "weights" : "file");
     json.Integer("seed", static_cast<int64_t>(c.sim.seed));
+    json.String("integrity", IntegrityCoverageName(r.coverage));
     json.Integer("trials", r.trials);
     json.Integer("region_begin", static_cast<int64_t>(r.region_begin));
     json.Integer("region_end", static_cast<int64_t>(r.region_end));
@@ -268,11 +276,13 @@ int RunTrials(const CommandLine& c) {
     json.Number("crc_detection_rate", Share(r.in_values.detected_by_crc, r.in_values.flips));
     json.Number("detection_rate", Share(detected, r.trials));
     json.Integer("silent_corruptions", r.in_values.loaded_different_output + r.outside_values.loaded_different_output);
+    json.Integer("loaded_undetected", r.trials - detected);
     json.Integer("heap_allocations", r.heap_allocations);
     json.Number("seconds", r.seconds);
   } else {
-    std::printf("%" PRId64 " single-bit flips in bytes %" PRIu64 "..%" PRIu64 " of %s (%.1f s)\n", r.trials,
-                r.region_begin, r.region_end, c.sim.model_path, r.seconds);
+    std::printf("%" PRId64 " single-bit flips%s in bytes %" PRIu64 "..%" PRIu64 " of %s (%.1f s; its CRCs cover %s)\n",
+                r.trials, c.bitflip_every_bit ? " (every bit)" : "", r.region_begin, r.region_end, c.sim.model_path,
+                r.seconds, IntegrityCoverageName(r.coverage));
     const struct {
       const char* label;
       const FlipOutcomes& o;
@@ -283,8 +293,9 @@ int RunTrials(const CommandLine& c) {
                   row.label, row.o.flips, row.o.detected_by_crc, row.o.rejected_by_verifier, row.o.loaded_same_output,
                   row.o.loaded_different_output);
     }
-    std::printf("CRC detection rate of flips in weight values: %.4f; detected overall: %.4f\n",
-                Share(r.in_values.detected_by_crc, r.in_values.flips), Share(detected, r.trials));
+    std::printf(
+        "CRC detection rate of flips in weight values: %.4f; detected overall: %.4f; loaded undetected: %" PRId64 "\n",
+        Share(r.in_values.detected_by_crc, r.in_values.flips), Share(detected, r.trials), r.trials - detected);
   }
   return kExitOk;
 }

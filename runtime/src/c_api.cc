@@ -70,6 +70,8 @@ kestrel_status_code CodeOf(kestrel::StatusCode code) {
       return KESTREL_BUFFER_TOO_SMALL;
     case kestrel::StatusCode::kInternal:
       return KESTREL_INTERNAL;
+    case kestrel::StatusCode::kCorruptModel:
+      return KESTREL_CORRUPT_MODEL;
   }
   return KESTREL_INTERNAL;
 }
@@ -161,6 +163,8 @@ const char* kestrel_status_code_name(kestrel_status_code code) {
       return "buffer too small";
     case KESTREL_INTERNAL:
       return "internal";
+    case KESTREL_CORRUPT_MODEL:
+      return "corrupt model";
   }
   return "unknown";
 }

@@ -112,6 +112,34 @@ const fb::Operator& Model::op(Stage stage, int32_t index) const {
 
 uint32_t Model::ComputeWeightsCrc() const { return WeightsCrc(*model_); }
 
+bool Model::ComputeFileCrc(uint32_t* crc) const {
+  const uint8_t* field = FileCrcField(data_);
+  if (field == nullptr) return false;
+  *crc = FileCrc32(data_, size_, static_cast<size_t>(field - data_));
+  return true;
+}
+
+IntegrityCoverage Model::integrity_coverage() const {
+  return model_->file_crc32().has_value() ? IntegrityCoverage::kWholeFile : IntegrityCoverage::kWeightsOnly;
+}
+
+const char* IntegrityCoverageName(IntegrityCoverage coverage) {
+  switch (coverage) {
+    case IntegrityCoverage::kWholeFile:
+      return "whole file";
+    case IntegrityCoverage::kWeightsOnly:
+      return "weights only";
+  }
+  return "unknown";
+}
+
+uint32_t FileCrc32(const uint8_t* data, size_t size, size_t field_offset) {
+  static constexpr uint8_t kZeros[4] = {0, 0, 0, 0};
+  uint32_t crc = Crc32(data, field_offset);
+  crc = Crc32(kZeros, sizeof(kZeros), crc);
+  return Crc32(data + field_offset + sizeof(kZeros), size - field_offset - sizeof(kZeros), crc);
+}
+
 PoseVariances Model::pose_variances() const {
   PoseVariances v;
   const fb::PoseCovariance* covariance = model_ != nullptr ? model_->pose_covariance() : nullptr;

@@ -364,6 +364,38 @@ class ModelChecker {
       return TensorError(index, "the input tensor cannot be a constant or a state tensor");
     }
     if (!IsPerTensor(t)) return TensorError(index, "the input tensor needs per-tensor quantization");
+    return CheckPixelTransform(spec, t);
+  }
+
+  // The pixel multipliers and offsets are derived from the mean, std and the input tensor's
+  // quantization; when the file stores those too, each pair must be what FoldPixelNormalisation
+  // makes of them (within 1 in Q16, the rounding of a double computed on another host).
+  Status CheckPixelTransform(const fb::InputSpec& spec, const fb::Tensor& input) const {
+    const FloatVector* mean = spec.mean();
+    const FloatVector* std_dev = spec.std();
+    if (mean == nullptr || std_dev == nullptr || mean->size() == 0 || std_dev->size() == 0) return Status::Ok();
+    for (uint32_t c = 0; c < mean->size(); ++c) {
+      int32_t multiplier = 0, offset = 0;
+      if (!FoldPixelNormalisation(mean->Get(c), std_dev->Get(c), Scale(input), ZeroPoint(input), &multiplier,
+                                  &offset)) {
+        return Invalid("input: mean[%" PRIu32 "] = %g and std[%" PRIu32
+                       "] = %g with input scale %g give no int32 "
+                       "pixel transform",
+                       c, double(mean->Get(c)), c, double(std_dev->Get(c)), double(Scale(input)));
+      }
+      const int32_t stored[2] = {spec.pixel_multiplier_q16()->Get(c), spec.pixel_offset_q16()->Get(c)};
+      const int32_t derived[2] = {multiplier, offset};
+      const char* names[2] = {"pixel_multiplier_q16", "pixel_offset_q16"};
+      for (int k = 0; k < 2; ++k) {
+        if (int64_t{stored[k]} < int64_t{derived[k]} - 1 || int64_t{stored[k]} > int64_t{derived[k]} + 1) {
+          return Invalid("input: %s[%" PRIu32 "] = %" PRId32
+                         ", but mean %g, std %g, input scale %g and zero point "
+                         "%" PRId32 " give %" PRId32,
+                         names[k], c, stored[k], double(mean->Get(c)), double(std_dev->Get(c)), double(Scale(input)),
+                         ZeroPoint(input), derived[k]);
+        }
+      }
+    }
     return Status::Ok();
   }
 
@@ -1042,11 +1074,45 @@ Status CheckTopLevel(const fb::Model& model) {
 
 uint32_t WeightsCrc(const fb::Model& model) {
   uint32_t crc = 0;
+  if (model.buffers() == nullptr) return crc;  // refused by CheckTopLevel; the file CRC asks first
   for (const fb::Buffer* buffer : *model.buffers()) {
     if (buffer->data() != nullptr) crc = Crc32(buffer->data()->data(), buffer->data()->size(), crc);
   }
   return crc;
 }
+
+const uint8_t* FileCrcField(const uint8_t* data) {
+  return flatbuffers::GetRoot<flatbuffers::Table>(data)->GetAddressOf(fb::Model::VT_FILE_CRC32);
+}
+
+namespace {
+
+// Model.file_crc32 (schema/kestrel_model.fbs), before anything else reads a value: damage anywhere
+// in a format-3 file is reported as such, not as whatever check the damaged value trips first.
+Status CheckFileCrc(const uint8_t* data, size_t size, const fb::Model& root) {
+  const uint8_t* field = FileCrcField(data);
+  if (field == nullptr) {
+    if (root.format_version() < Model::kFileCrcFormatVersion) return Status::Ok();  // weights only
+    return Status::Error(StatusCode::kCorruptModel,
+                         "model: format_version %" PRIu32
+                         " requires file_crc32 and the file has none (its version, "
+                         "its root table or the table's vtable is damaged)",
+                         root.format_version());
+  }
+  const uint32_t crc = FileCrc32(data, size, static_cast<size_t>(field - data));
+  const uint32_t stored = *root.file_crc32();
+  if (crc == stored) return Status::Ok();
+  // Whether the weights are among the damage decides the code, so that kCorruptWeights keeps its
+  // meaning across formats.
+  const bool weights_changed = WeightsCrc(root) != root.weights_crc32();
+  return Status::Error(weights_changed ? StatusCode::kCorruptWeights : StatusCode::kCorruptModel,
+                       "file CRC-32 is 0x%08" PRIx32 ", the model says 0x%08" PRIx32 " (%s)", crc, stored,
+                       weights_changed ? "the weights' CRC-32 does not match either"
+                                       : "the weights' CRC-32 matches: "
+                                         "a byte outside them changed");
+}
+
+}  // namespace
 
 Status VerifyModel(const uint8_t* data, size_t size, const LoadOptions& options, const fb::Model** model) {
   if (data == nullptr) return Status::Error(StatusCode::kInvalidArgument, "model: data is null");
@@ -1076,6 +1142,7 @@ Status VerifyModel(const uint8_t* data, size_t size, const LoadOptions& options,
         kMaxDepth, kMaxTables);
   }
   const fb::Model& root = *fb::GetModel(data);
+  if (options.check_file_crc) KESTREL_RETURN_IF_ERROR(CheckFileCrc(data, size, root));
   KESTREL_RETURN_IF_ERROR(CheckTopLevel(root));
   // Damaged weights are reported as such, before the checks that read their values.
   if (options.check_weights_crc) {

@@ -1,6 +1,7 @@
 #include "kestrel/preprocess.h"
 
 #include <cinttypes>
+#include <cmath>
 #include <cstdint>
 
 #include "kernels/optimized/parallel.h"
@@ -697,6 +698,19 @@ Status Preprocess(const Frame& frame, const InputTransform& transform, CropOffse
   }
   kernels::optimized::RunTasks(workers, job.row_parts, task, &job);
   return Status::Ok();
+}
+
+bool FoldPixelNormalisation(float mean, float std_dev, float scale, int32_t zero_point, int32_t* multiplier_q16,
+                            int32_t* offset_q16) {
+  const double per_unit = 1.0 / (double(std_dev) * double(scale));  // q per unit of n
+  if (!(double(std_dev) * double(scale) > 0) || !std::isfinite(per_unit) || !std::isfinite(mean)) return false;
+  const double multiplier = std::round(65536.0 * per_unit / 255.0);
+  const double offset = std::round(65536.0 * (double(zero_point) - double(mean) * per_unit));
+  constexpr double kLimit = 2147483647.0;
+  if (!(std::fabs(multiplier) <= kLimit) || !(std::fabs(offset) <= kLimit)) return false;
+  *multiplier_q16 = static_cast<int32_t>(multiplier);
+  *offset_q16 = static_cast<int32_t>(offset);
+  return true;
 }
 
 }  // namespace kestrel

@@ -21,6 +21,8 @@ const char* StatusCodeName(StatusCode code) {
       return "arena too small";
     case StatusCode::kInternal:
       return "internal error";
+    case StatusCode::kCorruptModel:
+      return "corrupt model";
   }
   return "unknown status";
 }

@@ -268,5 +268,34 @@ TEST(BitflipTrials, WholeFileOutcomesAddUp) {
   EXPECT_EQ(j["heap_allocations"], 0);
 }
 
+// Every single bit of a format-3 file, one at a time: none loads (before the file CRC, flips in
+// the tables outside the buffers loaded and changed the pose). The model is the smallest with
+// every operator kind (18 KB, 144 thousand loads, 5 s).
+TEST(BitflipTrials, EveryBitOfTheFileIsDetected) {
+  const ScratchDir dir;
+  exporter::TestModelOptions options;
+  options.arch = exporter::TestArch::kTiny;
+  options.head = TestHead::kLstm;
+  options.input_size = 16;
+  options.width = 0.25;
+  options.fc_units = 8;
+  options.lstm_units = 4;
+  options.packed_weights = false;
+  options.progress = false;
+  const std::string model = dir.File("small.kestrel");
+  testing::WriteBytes(model, exporter::GenerateTestModel(options));
+  const auto run = RunFwSim(dir, "--model " + model + " --bitflip-trials all --bitflip-region file --json");
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const auto j = run.json();
+  EXPECT_EQ(j["integrity"], "whole file");
+  EXPECT_EQ(j["region_begin"], 0);
+  EXPECT_EQ(j["trials"].get<int64_t>(), 8 * j["region_end"].get<int64_t>());
+  EXPECT_EQ(j["loaded_undetected"], 0);
+  EXPECT_EQ(j["value_detected_by_crc"], j["value_flips"]);
+  EXPECT_EQ(j["outside_loaded_same_output"], 0);
+  EXPECT_EQ(j["outside_loaded_different_output"], 0);
+  EXPECT_EQ(j["detection_rate"], 1.0);
+}
+
 }  // namespace
 }  // namespace kestrel::fwsim

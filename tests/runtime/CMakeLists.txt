@@ -7,7 +7,7 @@ kestrel_add_gtest(runtime_kernel_test
   LIBS kestrel_runtime
   LABELS runtime)
 kestrel_add_gtest(runtime_model_test
-  SOURCES crc32_test.cc memory_planner_test.cc model_reverify_test.cc model_verifier_test.cc session_test.cc
+  SOURCES crc32_test.cc memory_planner_test.cc model_integrity_test.cc model_reverify_test.cc model_verifier_test.cc session_test.cc
   LIBS kestrel_runtime kestrel_test_model
   LABELS runtime)
 # Its own binary: the firmware simulator's heap counter replaces its allocator.

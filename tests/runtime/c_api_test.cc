@@ -262,7 +262,8 @@ TEST(CApi, StatusCodeNames) {
   EXPECT_STREQ(kestrel_status_code_name(KESTREL_UNSUPPORTED), "unsupported");
   EXPECT_STREQ(kestrel_status_code_name(KESTREL_BUFFER_TOO_SMALL), "buffer too small");
   EXPECT_STREQ(kestrel_status_code_name(KESTREL_INTERNAL), "internal");
-  EXPECT_STREQ(kestrel_status_code_name(static_cast<kestrel_status_code>(7)), "unknown");  // in the enum's range
+  EXPECT_STREQ(kestrel_status_code_name(KESTREL_CORRUPT_MODEL), "corrupt model");
+  EXPECT_STREQ(kestrel_status_code_name(static_cast<kestrel_status_code>(8)), "unknown");  // in the enum's range
 }
 
 TEST(CApi, NoHeap) {

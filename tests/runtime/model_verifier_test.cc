@@ -150,8 +150,8 @@ TEST(ModelVerifier, RejectsWrongIdentifier) {
 }
 
 TEST(ModelVerifier, RejectsUnknownFormatVersions) {
-  EXPECT_REJECTED(LoadMutated([](fb::ModelT& m) { m.format_version = 3; }), StatusCode::kUnsupported,
-                  "format_version 3, this runtime reads versions 1..2");
+  EXPECT_REJECTED(LoadMutated([](fb::ModelT& m) { m.format_version = 4; }), StatusCode::kUnsupported,
+                  "format_version 4, this runtime reads versions 1..3");
   EXPECT_REJECTED(LoadMutated([](fb::ModelT& m) { m.format_version = 0; }), StatusCode::kInvalidModel,
                   "format_version 0");
 }
@@ -341,17 +341,22 @@ TEST(ModelVerifier, ChecksThePoseCovariance) {
 }
 
 TEST(ModelVerifier, ChecksTheResampleFilterAndItsFormat) {
-  // The generated model is format 1 with the default (bilinear) rule; format 2 reads it the same.
+  // The generated model is format 3 with the default (bilinear) rule; formats 1 and 2 read it the
+  // same (the file CRC is checked whenever it is present).
   const auto original = Unpack(LstmModel());
-  EXPECT_EQ(original->format_version, 1u);
+  EXPECT_EQ(original->format_version, 3u);
   EXPECT_EQ(original->input->resample, fb::ResampleFilter::BILINEAR);
   EXPECT_TRUE(LoadMutated([](fb::ModelT& m) { m.format_version = 2; }).ok());
+  EXPECT_TRUE(LoadMutated([](fb::ModelT& m) { m.format_version = 1; }).ok());
   EXPECT_TRUE(LoadMutated([](fb::ModelT& m) {
                 m.format_version = 2;
                 m.input->resample = fb::ResampleFilter::AREA_WHEN_REDUCING;
               }).ok());
   // A format-1 runtime would ignore the field and resize bilinearly.
-  EXPECT_REJECTED(LoadMutated([](fb::ModelT& m) { m.input->resample = fb::ResampleFilter::AREA_WHEN_REDUCING; }),
+  EXPECT_REJECTED(LoadMutated([](fb::ModelT& m) {
+                    m.format_version = 1;
+                    m.input->resample = fb::ResampleFilter::AREA_WHEN_REDUCING;
+                  }),
                   StatusCode::kInvalidModel, "resample AREA_WHEN_REDUCING needs format_version 2, the file says 1");
   EXPECT_REJECTED(LoadMutated([](fb::ModelT& m) {
                     m.format_version = 2;

@@ -58,7 +58,10 @@ TEST(KestrelInspect, ShowsTheResampleRuleAndItsFormat) {
     ASSERT_EQ(made.exit_code, 0) << made.err;
     const nlohmann::json j = InspectJson(dir, model);
     EXPECT_EQ(j.at("input").at("resample"), rule == "area" ? "AREA_WHEN_REDUCING" : "BILINEAR");
-    EXPECT_EQ(j.at("format_version"), rule == "area" ? 2 : 1);
+    EXPECT_EQ(j.at("format_version"), 3);
+    EXPECT_EQ(j.at("integrity"), "whole file");
+    EXPECT_TRUE(j.at("file_crc_ok").get<bool>());
+    EXPECT_EQ(j.at("file_crc_stored"), j.at("file_crc_computed"));
     const CommandResult text = RunKestrel(dir, "inspect '" + model + "'");
     EXPECT_NE(text.out.find(rule == "area" ? "resample AREA_WHEN_REDUCING" : "resample BILINEAR"), std::string::npos)
         << text.out;
@@ -91,6 +94,37 @@ TEST(KestrelInspect, BrokenFilesFail) {
   const CommandResult run = RunKestrel(dir, "run '" + corrupt + "' /nonexistent.png");
   EXPECT_NE(run.exit_code, 0);
   EXPECT_NE(run.err.find("corrupt weights"), std::string::npos) << run.err;
+
+  // The lowest bit of the pixel multiplier (outside the weights, and within the 1 the verifier
+  // allows between it and the value it derives from the mean, std and input quantization): the
+  // file CRC says the model is damaged, the weights' CRC that they are not. A higher bit (one
+  // used to pass inspect and turn run's orientation by 22 deg) breaks that derivation as well.
+  bytes[weights_at] = static_cast<char>(bytes[weights_at] ^ 0x01);
+  const auto* multiplier = fb::GetModel(bytes.data())->input()->pixel_multiplier_q16();
+  const size_t multiplier_at =
+      size_t(reinterpret_cast<const uint8_t*>(multiplier->data()) - reinterpret_cast<const uint8_t*>(bytes.data()));
+  bytes[multiplier_at + 1] = static_cast<char>(bytes[multiplier_at + 1] ^ 0x04);
+  const std::string high_bit = dir.File("high_bit.kestrel");
+  std::ofstream(high_bit, std::ios::binary) << bytes;
+  const CommandResult derived = RunKestrel(dir, "inspect '" + high_bit + "'");
+  EXPECT_EQ(derived.exit_code, 1);
+  EXPECT_NE(derived.err.find("pixel_multiplier_q16[0] = "), std::string::npos) << derived.err;
+  const CommandResult run_high = RunKestrel(dir, "run '" + high_bit + "' /nonexistent.png");
+  EXPECT_NE(run_high.err.find("corrupt model"), std::string::npos) << run_high.err;
+  bytes[multiplier_at + 1] = static_cast<char>(bytes[multiplier_at + 1] ^ 0x04);
+  bytes[multiplier_at] = static_cast<char>(bytes[multiplier_at] ^ 0x01);
+  const std::string input_changed = dir.File("input_changed.kestrel");
+  std::ofstream(input_changed, std::ios::binary) << bytes;
+  const nlohmann::json changed = InspectJson(dir, input_changed, 2);
+  EXPECT_TRUE(changed.at("crc_ok").get<bool>());
+  EXPECT_FALSE(changed.at("file_crc_ok").get<bool>());
+  const CommandResult text = RunKestrel(dir, "inspect '" + input_changed + "'");
+  EXPECT_EQ(text.exit_code, 2);
+  EXPECT_NE(text.out.find("file CRC-32"), std::string::npos) << text.out;
+  EXPECT_NE(text.err.find("corrupt model"), std::string::npos) << text.err;
+  const CommandResult refused = RunKestrel(dir, "run '" + input_changed + "' /nonexistent.png");
+  EXPECT_NE(refused.exit_code, 0);
+  EXPECT_NE(refused.err.find("corrupt model"), std::string::npos) << refused.err;
 }
 
 TEST(KestrelRun, PosesOnRealFrames) {

@@ -78,9 +78,8 @@ TEST(MakeInputSpec, CopiesTheFoldedTransform) {
   EXPECT_EQ(MakeInputSpec(config).resample, fb::ResampleFilter::BILINEAR);
 }
 
-// A file is stamped with the oldest format that holds it: 2 only for the area rule, which a
-// format-1 runtime would ignore.
-TEST(ModelBuilder, TheAreaRuleMakesAFormat2File) {
+// Every file is format 3 (its file CRC is required), whichever resample rule it holds.
+TEST(ModelBuilder, EveryFileIsFormat3WithItsFileCrc) {
   TestModelOptions options;
   options.arch = TestArch::kTiny;
   options.head = TestHead::kFullyConnected;
@@ -91,7 +90,15 @@ TEST(ModelBuilder, TheAreaRuleMakesAFormat2File) {
     const std::vector<uint8_t> bytes = GenerateTestModel(options);
     const fb::Model* model = fb::GetModel(bytes.data());
     const bool area = resample == ResampleFilter::kAreaWhenReducing;
-    EXPECT_EQ(model->format_version(), area ? 2u : 1u);
+    EXPECT_EQ(model->format_version(), 3u);
+    ASSERT_TRUE(model->file_crc32().has_value());
+    const exporter::AlignedBytes aligned(bytes);
+    Model loaded;
+    ASSERT_TRUE(loaded.Load(aligned.data(), aligned.size()).ok());
+    uint32_t crc = 0;
+    ASSERT_TRUE(loaded.ComputeFileCrc(&crc));
+    EXPECT_EQ(crc, *model->file_crc32());
+    EXPECT_EQ(loaded.integrity_coverage(), IntegrityCoverage::kWholeFile);
     EXPECT_EQ(model->input()->resample(), area ? fb::ResampleFilter::AREA_WHEN_REDUCING : fb::ResampleFilter::BILINEAR);
   }
 }

@@ -77,7 +77,8 @@ int Inspect(const InspectFlags& flags) {
   const exporter::AlignedBytes bytes = exporter::ReadFileAligned(flags.model);
   Model model;
   LoadOptions load;
-  load.check_weights_crc = false;  // reported below instead
+  load.check_weights_crc = false;  // both reported below instead
+  load.check_file_crc = false;
   const Status status = model.Load(bytes.data(), bytes.size(), load);
   if (!status.ok()) {
     std::fprintf(stderr, "kestrel inspect: %s: %s: %s\n", flags.model.c_str(), StatusCodeName(status.code()),
@@ -86,6 +87,12 @@ int Inspect(const InspectFlags& flags) {
   }
   const uint32_t crc = model.ComputeWeightsCrc();
   const bool crc_ok = crc == model.fb().weights_crc32();
+  // A format-3 file without its file CRC is damaged (Model::kFileCrcFormatVersion).
+  uint32_t file_crc = 0;
+  const bool has_file_crc = model.ComputeFileCrc(&file_crc);
+  const bool file_crc_ok =
+      has_file_crc ? file_crc == *model.fb().file_crc32() : model.fb().format_version() < Model::kFileCrcFormatVersion;
+  const char* integrity = IntegrityCoverageName(model.integrity_coverage());
   const ModelStats stats = ComputeModelStats(model);
 
   const SessionOptions session_options = flags.session.ToOptions();
@@ -150,6 +157,10 @@ int Inspect(const InspectFlags& flags) {
                           {"crc_ok", crc_ok},
                           {"crc_stored", model.fb().weights_crc32()},
                           {"crc_computed", crc},
+                          {"integrity", integrity},
+                          {"file_crc_ok", file_crc_ok},
+                          {"file_crc_stored", has_file_crc ? nlohmann::json(*model.fb().file_crc32()) : nullptr},
+                          {"file_crc_computed", has_file_crc ? nlohmann::json(file_crc) : nullptr},
                           {"metadata", metadata},
                           {"ops", ops}};
     std::printf("%s\n", out.dump(2).c_str());
@@ -188,6 +199,14 @@ int Inspect(const InspectFlags& flags) {
     } else {
       std::printf("weights CRC-32  0x%08x MISMATCH (the file says 0x%08x)\n", crc, model.fb().weights_crc32());
     }
+    if (!has_file_crc) {
+      std::printf("file CRC-32     none%s\n", file_crc_ok ? " (a file before format 3: the weights alone are checked)"
+                                                          : ", MISSING (format 3 requires it)");
+    } else if (file_crc_ok) {
+      std::printf("file CRC-32     0x%08x ok (every byte)\n", file_crc);
+    } else {
+      std::printf("file CRC-32     0x%08x MISMATCH (the file says 0x%08x)\n", file_crc, *model.fb().file_crc32());
+    }
     for (const auto& [key, value] : metadata.items()) {
       std::printf("metadata        %s = %s\n", key.c_str(), value.get<std::string>().c_str());
     }
@@ -195,6 +214,12 @@ int Inspect(const InspectFlags& flags) {
   if (!crc_ok) {
     std::fprintf(stderr, "kestrel inspect: %s: corrupt weights: CRC-32 0x%08x, the file says 0x%08x\n",
                  flags.model.c_str(), crc, model.fb().weights_crc32());
+    return 2;
+  }
+  if (!file_crc_ok) {
+    std::fprintf(stderr, "kestrel inspect: %s: corrupt model: %s\n", flags.model.c_str(),
+                 has_file_crc ? "the file CRC-32 does not match (a byte outside the weights changed)"
+                              : "format 3 without its file CRC-32");
     return 2;
   }
   return 0;

@@ -6,18 +6,6 @@
 #include <stdexcept>
 
 namespace kestrel::data {
-namespace {
-
-int32_t RoundToInt32(double value, const char* what, int channel) {
-  const double rounded = std::round(value);
-  if (!(std::abs(rounded) <= double(std::numeric_limits<int32_t>::max()))) {
-    throw std::invalid_argument(std::string("input config: ") + what + " of channel " + std::to_string(channel) +
-                                " does not fit int32 (" + std::to_string(value) + ")");
-  }
-  return static_cast<int32_t>(rounded);
-}
-
-}  // namespace
 
 InputQuantization FitInputQuantization(const std::array<float, 3>& mean, const std::array<float, 3>& std_dev,
                                        int channels) {
@@ -52,16 +40,18 @@ InputTransform MakeInputTransform(const InputConfig& config) {
   transform.mode = config.resize == InputResize::kWholeView ? ResizeMode::kWholeView : ResizeMode::kCenterCrop;
   transform.resize_shorter_side = config.resize == InputResize::kCrop ? CropResizeShorterSide(config) : 0;
   transform.resample = config.resample;
-  const double scale = config.quantization.scale;
   for (int c = 0; c < config.Channels(); ++c) {
     if (!(config.std_dev[c] > 0)) {
       throw std::invalid_argument("input config: std of channel " + std::to_string(c) + " <= 0");
     }
-    // q = n / scale + zp with n = (p / 255 - mean) / std (input_config.h).
-    const double per_unit = 1.0 / (double(config.std_dev[c]) * scale);
-    transform.pixel_multiplier_q16[c] = RoundToInt32(65536.0 * per_unit / 255.0, "pixel multiplier", c);
-    transform.pixel_offset_q16[c] =
-        RoundToInt32(65536.0 * (config.quantization.zero_point - config.mean[c] * per_unit), "pixel offset", c);
+    if (!FoldPixelNormalisation(config.mean[c], config.std_dev[c], config.quantization.scale,
+                                config.quantization.zero_point, &transform.pixel_multiplier_q16[c],
+                                &transform.pixel_offset_q16[c])) {
+      throw std::invalid_argument("input config: the pixel multiplier or offset of channel " + std::to_string(c) +
+                                  " does not fit int32 (mean " + std::to_string(config.mean[c]) + ", std " +
+                                  std::to_string(config.std_dev[c]) + ", input scale " +
+                                  std::to_string(config.quantization.scale) + ")");
+    }
   }
   return transform;
 }

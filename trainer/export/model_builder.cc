@@ -75,11 +75,21 @@ uint32_t WeightsCrc(const fb::ModelT& model) {
 std::vector<uint8_t> Serialize(const fb::ModelT& model) {
   flatbuffers::FlatBufferBuilder fbb(1 << 20);
   fb::FinishModelBuffer(fbb, fb::Model::Pack(fbb, &model));
-  return std::vector<uint8_t>(fbb.GetBufferPointer(), fbb.GetBufferPointer() + fbb.GetSize());
+  std::vector<uint8_t> bytes(fbb.GetBufferPointer(), fbb.GetBufferPointer() + fbb.GetSize());
+  if (model.file_crc32.has_value()) {
+    const uint8_t* field =
+        flatbuffers::GetRoot<flatbuffers::Table>(bytes.data())->GetAddressOf(fb::Model::VT_FILE_CRC32);
+    const size_t offset = static_cast<size_t>(field - bytes.data());
+    const uint32_t crc = FileCrc32(bytes.data(), bytes.size(), offset);
+    for (int i = 0; i < 4; ++i) bytes[offset + size_t(i)] = static_cast<uint8_t>(crc >> (8 * i));  // little endian
+  }
+  return bytes;
 }
 
 ModelBuilder::ModelBuilder(const ModelBuilderOptions& options) : options_(options) {
-  model_.format_version = Model::kOldestFormatVersion;
+  // Every file this builder writes is checked whole (format 3 requires it).
+  model_.format_version = Model::kFileCrcFormatVersion;
+  model_.file_crc32 = 0;                                      // sealed by Serialize
   model_.buffers.push_back(std::make_unique<fb::BufferT>());  // buffers[0]: no data
   model_.input_tensor = model_.feature_tensor = model_.output_tensor = -1;
 }
@@ -263,9 +273,6 @@ void ModelBuilder::SetInput(const fb::InputSpecT& spec, int tensor) {
   CheckTensorIndex(tensor);
   model_.input = std::make_unique<fb::InputSpecT>(spec);
   model_.input_tensor = tensor;
-  // The oldest format that holds the file, so that older runtimes read every file they can.
-  model_.format_version =
-      spec.resample == fb::ResampleFilter::BILINEAR ? Model::kOldestFormatVersion : Model::kAreaResampleFormatVersion;
 }
 
 void ModelBuilder::SetFeatureTensor(int tensor) {

@@ -43,8 +43,10 @@ struct WindowGeometry {
 
 // The stored CRC-32 of a model's buffers (what Model.weights_crc32 must hold).
 uint32_t WeightsCrc(const fb::ModelT& model);
-// Packs `model` with the file identifier, buffers 64-byte aligned; no checks, no CRC update
-// (tests use it to write deliberately broken files).
+// Packs `model` with the file identifier, buffers 64-byte aligned; no checks and no update of the
+// weights' CRC (tests use it to write deliberately broken files). When `model.file_crc32` has a
+// value (any: it is a placeholder), the packed file is sealed: the field gets the file's CRC
+// (kestrel::FileCrc32), so a change made to the table before packing is not mistaken for damage.
 std::vector<uint8_t> Serialize(const fb::ModelT& model);
 
 struct ModelBuilderOptions {

@@ -43,7 +43,8 @@ typedef enum kestrel_status_code {
   KESTREL_CORRUPT_WEIGHTS = 3,  /* the weights' CRC does not match */
   KESTREL_UNSUPPORTED = 4,      /* a valid model asks for something this build cannot do */
   KESTREL_BUFFER_TOO_SMALL = 5, /* the caller's memory cannot hold the object or the plan */
-  KESTREL_INTERNAL = 6          /* a broken invariant inside the runtime */
+  KESTREL_INTERNAL = 6,         /* a broken invariant inside the runtime */
+  KESTREL_CORRUPT_MODEL = 7     /* the file's CRC does not match, the weights' does: damage outside them */
 } kestrel_status_code;
 
 typedef struct kestrel_status {
@@ -69,8 +70,9 @@ kestrel_status_code kestrel_model_load(void* memory, size_t memory_size, const u
 /* The size a frame is resized to, and its channels (3: colour, 1: gray). */
 void kestrel_model_input_shape(const kestrel_model* model, int32_t* width, int32_t* height, int32_t* channels);
 
-/* Recomputes the weights' CRC over the bytes the model views: KESTREL_CORRUPT_WEIGHTS when a bit
- * changed since the load (a periodic check between frames; costs about as much as the load). */
+/* Verifies the bytes the model views again, their CRCs included: KESTREL_CORRUPT_WEIGHTS when a
+ * weight bit changed since the load, KESTREL_CORRUPT_MODEL when another byte did (a periodic check
+ * between frames; costs about as much as the load). */
 kestrel_status_code kestrel_model_reverify(const kestrel_model* model, kestrel_status* status);
 
 /* ---- Session: camera frame in, pose out ---- */

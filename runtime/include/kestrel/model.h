@@ -1,11 +1,11 @@
 // A Kestrel model: a verified, zero-copy view over model bytes the caller owns.
 //
 // Loading is verification (docs/model-format.md, "What the verifier checks"): FlatBuffers'
-// Verifier for the structure, then the runtime's semantic checks for everything a kernel or the
-// planner relies on, then the weights' CRC-32. Any byte string gives either a model every other
-// part of the runtime can use without further checks, or an error Status that names the
-// operator, tensor and field at fault. Nothing is copied and nothing is allocated: the bytes
-// must stay alive and unchanged while the Model (and any Session on it) is in use.
+// Verifier for the structure, the CRC-32 of the whole file (format 3 on) and of the weights, then
+// the runtime's semantic checks for everything a kernel or the planner relies on. Any byte string gives either a model
+// every other part of the runtime can use without further checks, or an error Status that names the operator, tensor
+// and field at fault. Nothing is copied and nothing is allocated: the bytes must stay alive and unchanged while the
+// Model (and any Session on it) is in use.
 #ifndef KESTREL_MODEL_H_
 #define KESTREL_MODEL_H_
 
@@ -48,20 +48,34 @@ struct PoseVariances {
   int32_t held_out_frames = 0;
 };
 
+// Tools that report the CRC status themselves (kestrel inspect) and fuzzers that need mutated
+// files to reach the semantic checks turn these off; a runtime that is going to execute the
+// model never should.
 struct LoadOptions {
-  // Tools that report the CRC status themselves (kestrel inspect) turn this off; a runtime that
-  // is going to execute the model never should.
   bool check_weights_crc = true;
+  // Model.file_crc32 over every byte, and, from format 3, that the field is there at all.
+  bool check_file_crc = true;
 };
+
+// What the CRCs of a loaded model cover: every byte (format 3 and later), or only the weight
+// values (older files, which have no file CRC; docs/reliability.md says what that leaves open).
+enum class IntegrityCoverage : uint8_t { kWholeFile, kWeightsOnly };
+const char* IntegrityCoverageName(IntegrityCoverage coverage);  // "whole file", "weights only"
+
+// The CRC-32 of `size` bytes at `data` with the four at `field_offset` (where file_crc32 is
+// stored) read as zero: what Model.file_crc32 must hold. The model writer seals files with it.
+uint32_t FileCrc32(const uint8_t* data, size_t size, size_t field_offset);
 
 class Model {
  public:
   // The newest format this runtime reads; it reads every one from kOldestFormatVersion. Format 2
   // adds InputSpec.resample = AREA_WHEN_REDUCING, which a format-1 runtime would ignore (and
-  // resize bilinearly); a file that resamples bilinearly stays format 1, readable everywhere.
-  static constexpr uint32_t kFormatVersion = 2;
+  // resize bilinearly). Format 3 requires Model.file_crc32: a format-3 file without it is
+  // damaged, which is what lets one flipped bit never pass for an older, weights-only file.
+  static constexpr uint32_t kFormatVersion = 3;
   static constexpr uint32_t kOldestFormatVersion = 1;
   static constexpr uint32_t kAreaResampleFormatVersion = 2;  // the first with AREA_WHEN_REDUCING
+  static constexpr uint32_t kFileCrcFormatVersion = 3;       // the first that requires file_crc32
   // Bounds that keep verification and planning cheap and every count inside int32.
   static constexpr int32_t kMaxTensors = 4096;
   static constexpr int32_t kMaxOperators = 4096;  // the three lists together
@@ -101,10 +115,15 @@ class Model {
 
   // The CRC-32 of every buffer's data in buffer order (what weights_crc32 must hold).
   uint32_t ComputeWeightsCrc() const;
+  // FileCrc32 of the viewed bytes (what file_crc32 must hold); false when the file has no
+  // file_crc32 field.
+  bool ComputeFileCrc(uint32_t* crc) const;
+  IntegrityCoverage integrity_coverage() const;
 
-  // Runs Load's verification again over the bytes this model views, with the CRC check on:
-  // kCorruptWeights when a weight bit changed since Load, kInvalidModel when the structure or
-  // another checked field did (the structure is verified before the CRC walks it, so damage
+  // Runs Load's verification again over the bytes this model views, with the CRC checks on:
+  // kCorruptWeights when a weight bit changed since Load, kCorruptModel when another byte of a
+  // format-3 file did, kInvalidModel when the structure or another checked field of an older one
+  // did (the structure is verified before the CRC walks it, so damage
   // anywhere cannot send the check out of bounds). A periodic check between frames catches
   // memory faults in weights that are read in place; it costs about as much as Load.
   Status Reverify() const;

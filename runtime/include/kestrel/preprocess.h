@@ -131,6 +131,14 @@ struct InputTransform {
 
 inline int OutputChannels(const InputTransform& transform) { return transform.order == ChannelOrder::kGray ? 1 : 3; }
 
+// One channel's pixel_multiplier_q16 and pixel_offset_q16: the normalisation n = (p / 255 - mean)
+// / std_dev and the input quantization q = n / scale + zero_point folded into one affine map of
+// the 8-bit pixel p, rounded half away from zero. The trainer computes the values it exports with
+// it and the verifier recomputes them from the mean, std and input quantization stored beside
+// them. False when std_dev * scale is not positive and finite, or a value does not fit int32.
+bool FoldPixelNormalisation(float mean, float std_dev, float scale, int32_t zero_point, int32_t* multiplier_q16,
+                            int32_t* offset_q16);
+
 // Where the crop window starts in the resized image (kCenterCrop); the trainer passes random
 // offsets for its random crops.
 struct CropOffset {

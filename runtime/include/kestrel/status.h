@@ -17,6 +17,7 @@ enum class StatusCode : uint8_t {
   kUnsupported,      // a valid model asks for something this build cannot do
   kArenaTooSmall,    // the caller's arena cannot hold the plan
   kInternal,         // a broken invariant inside the runtime
+  kCorruptModel,     // the file's CRC does not match, and the weights' does: a byte outside them changed
 };
 
 const char* StatusCodeName(StatusCode code);
