@@ -143,7 +143,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_compile_definitions(kestrel_export PRIVATE KESTREL_PROJECT_VERSION="${PROJECT_VERSION}")
   target_link_libraries(kestrel_export
     PUBLIC kestrel_train kestrel_integer_reference kestrel_model_builder
-    PRIVATE kestrel_data kestrel_progress kestrel_warnings)
+    PRIVATE kestrel_data kestrel_progress opencv_core opencv_imgcodecs kestrel_warnings)
   target_precompile_headers(kestrel_export REUSE_FROM kestrel_model)
 
   # `kestrel experiments`: the paper's ablation grid through the training, evaluation, export

@@ -10,12 +10,16 @@
 
 #include <cstdint>
 #include <cstdlib>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "kestrel/kernels/select.h"
+#include "kestrel/model.h"
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "tools/thread_pool/thread_pool.h"
 #include "trainer/export/golden.h"
+#include "trainer/export/model_builder.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/test_model.h"
 
@@ -94,6 +98,45 @@ TEST(GoldenFixture, EveryTableReplaysTheCommittedVectorsExactly) {
 #if defined(__aarch64__)
   EXPECT_TRUE(kernels::KernelChoiceAvailable(KernelChoice::kNeon));  // every AArch64 CPU: an optimised table ran
 #endif
+}
+
+// The fixture's model as it was committed before format 3 (same weights and tables, no file CRC):
+// it still loads, flagged as checked in its weights only, and replays today's vectors exactly.
+TEST(GoldenFixture, AFormat1FileLoadsWithItsWeightsCheckedOnlyAndReplays) {
+  const std::vector<uint8_t> old = ReadFixture("tiny_lstm_32_format1.kestrel");
+  const exporter::AlignedBytes aligned(old);
+  Model model;
+  const Status loaded = model.Load(aligned.data(), aligned.size());
+  ASSERT_TRUE(loaded.ok()) << loaded.message();
+  EXPECT_EQ(model.fb().format_version(), 1u);
+  EXPECT_EQ(model.integrity_coverage(), IntegrityCoverage::kWeightsOnly);
+  const exporter::GoldenSet golden = exporter::ParseGolden(ReadFixture(kGoldenFiles[0].name), old);
+  const exporter::GoldenReplay r = exporter::ReplayGolden(old, golden);
+  EXPECT_EQ(r.frames, kFrames);
+  EXPECT_EQ(r.mismatched_values, 0) << r.first_mismatch;
+}
+
+// The first golden frame is a camera frame: replaying it runs the model file's own InputSpec, so
+// a model whose pixel transform changed after the vectors were made (here without the mean and
+// std the verifier would derive it from, and sealed again, as a writer's bug would leave it)
+// differs from its input tensor on.
+TEST(GoldenFixture, TheReplayPreprocessesTheCameraFrameThroughTheModelsInputSpec) {
+  const std::vector<uint8_t> model = ReadFixture(kModelFile);
+  const exporter::GoldenSet golden = exporter::ParseGolden(ReadFixture(kGoldenFiles[0].name), model);
+  ASSERT_FALSE(golden.frames.at(0).camera.empty());
+  EXPECT_EQ(golden.frames.at(0).camera.width, 3 * 32 + 1);
+  EXPECT_EQ(exporter::ReplayGolden(model, golden).mismatched_values, 0);
+
+  std::unique_ptr<fb::ModelT> changed(fb::GetModel(model.data())->UnPack());
+  changed->input->mean.clear();
+  changed->input->std.clear();
+  changed->input->pixel_multiplier_q16.at(0) += 64;
+  const std::vector<uint8_t> bytes = exporter::Serialize(*changed);
+  const exporter::GoldenReplay r = exporter::ReplayGolden(bytes, golden);
+  EXPECT_GT(r.mismatched_values, 0);
+  EXPECT_NE(r.first_mismatch.find("frame 0, input tensor (the model's InputSpec on the camera frame)"),
+            std::string::npos)
+      << r.first_mismatch;
 }
 
 }  // namespace

@@ -33,7 +33,7 @@ add_dependencies(tools_reliability_test kestrel)
 # train -> export -> compare on real frames: 0 mismatched values.
 kestrel_add_gtest(tools_export_compare_test
   SOURCES export_compare_test.cc
-  LIBS nlohmann_json::nlohmann_json
+  LIBS nlohmann_json::nlohmann_json kestrel_model_builder
   LABELS tools
   TIMEOUT 600)
 add_dependencies(tools_export_compare_test kestrel)

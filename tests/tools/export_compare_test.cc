@@ -4,9 +4,14 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
+#include <memory>
 #include <string>
+#include <vector>
 
+#include "kestrel/schema/kestrel_model_generated.h"
 #include "tests/support/command.h"
+#include "trainer/export/model_builder.h"
 
 namespace kestrel {
 namespace {
@@ -61,6 +66,40 @@ TEST_P(ExportCompare, TrainedModelIsBitExactOnRealFrames) {
   }
   // The int8 network tracks the float one closely even untrained: within 5 cm.
   EXPECT_LT(c.at("float_vs_int_position_m_median").get<double>(), 0.05);
+
+  // The runtime preprocesses through the model file's own InputSpec. One flipped bit of a pixel
+  // multiplier is refused as a corrupt model; the same change written into the file by a writer
+  // (sealed, and without the mean and std the verifier derives the multiplier from) shows from the
+  // input tensor on.
+  std::string bytes = test_support::ReadText(model);
+  const auto* multiplier = fb::GetModel(bytes.data())->input()->pixel_multiplier_q16();
+  const size_t at = size_t(reinterpret_cast<const char*>(multiplier->data()) - bytes.data()) + 1;
+  bytes[at] = static_cast<char>(bytes[at] ^ 0x04);
+  const std::string flipped = dir.File("flipped.kestrel");
+  std::ofstream(flipped, std::ios::binary) << bytes;
+  const auto refused =
+      RunKestrel(dir, "compare --model '" + flipped + "' --data '" + RedKitchen() + "' --frames 2 --json");
+  EXPECT_NE(refused.exit_code, 0);
+  EXPECT_NE(refused.err.find("corrupt model"), std::string::npos) << refused.err;
+
+  std::unique_ptr<fb::ModelT> written(fb::GetModel(bytes.data())->UnPack());
+  written->input->mean.clear();
+  written->input->std.clear();
+  const std::vector<uint8_t> sealed = exporter::Serialize(*written);
+  const std::string rewritten = dir.File("rewritten.kestrel");
+  std::ofstream(rewritten, std::ios::binary)
+      .write(reinterpret_cast<const char*>(sealed.data()), std::streamsize(sealed.size()));
+  const auto differs =
+      RunKestrel(dir, "compare --model '" + rewritten + "' --data '" + RedKitchen() + "' --frames 2 --json");
+  EXPECT_EQ(differs.exit_code, 2) << differs.err;
+  const auto d = differs.json();
+  EXPECT_GT(d.at("mismatched_values").get<int64_t>(), 0);
+  int64_t input_mismatches = -1;
+  for (const auto& layer : d.at("layers")) {
+    if (layer.at("name").get<std::string>().find("the model's InputSpec vs the training input") != std::string::npos)
+      input_mismatches = layer.at("mismatched_values").get<int64_t>();
+  }
+  EXPECT_GT(input_mismatches, 0) << "the input tensor is not among the compared layers, or equal";
 }
 
 INSTANTIATE_TEST_SUITE_P(Heads, ExportCompare,

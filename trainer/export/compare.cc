@@ -8,7 +8,10 @@
 #include <optional>
 #include <stdexcept>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "trainer/data/batch_loader.h"
+#include "trainer/data/bgr_frame.h"
 #include "trainer/export/integer_reference.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/recording_session.h"
@@ -93,7 +96,10 @@ CompareReport Compare(const CompareOptions& options) {
   const std::vector<geometry::CameraPose> float_poses =
       train::PredictPoses(net, dataset, config, torch::kCPU, options.progress ? "float" : "");
 
-  // Runtime and integer reference, frame by frame.
+  // Runtime and integer reference, frame by frame: the runtime preprocesses each camera frame
+  // through the model file's own InputSpec, as onboard; the reference gets the trainer's
+  // preprocessing (the checkpoint's input configuration), so a model whose input transform is
+  // not the training one differs from its input tensor on.
   data::LoaderOptions loader_options;
   loader_options.batch_size = 1;
   loader_options.shuffle = false;
@@ -119,7 +125,9 @@ CompareReport Compare(const CompareOptions& options) {
       reference.Reset();
     }
     previous = &frame;
-    const std::array<int32_t, 7> raw = runtime.Push(batch.images);
+    const cv::Mat camera = cv::imread(frame.image.string(), cv::IMREAD_COLOR);
+    if (camera.empty()) throw std::runtime_error("compare: " + frame.image.string() + " does not decode");
+    const std::array<int32_t, 7> raw = runtime.PushFrame(data::BgrFrame(camera));
     reference.Push(batch.images);
     for (const auto& [index, values] : runtime.tensors()) {
       const std::vector<int64_t>& expected = reference.tensor(index);
@@ -127,6 +135,7 @@ CompareReport Compare(const CompareOptions& options) {
       layer.tensor = index;
       const fb::Tensor& t = *model.tensors()->Get(uint32_t(index));
       layer.name = t.name() ? t.name()->str() : std::to_string(index);
+      if (index == model.input_tensor()) layer.name += " (the model's InputSpec vs the training input)";
       if (expected.size() != values.size()) {
         throw std::runtime_error("compare: tensor '" + layer.name + "' has " + std::to_string(values.size()) +
                                  " values in the runtime, " + std::to_string(expected.size()) + " in the reference");

@@ -5,7 +5,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <map>
+#include <opencv2/imgcodecs.hpp>
 #include <optional>
 #include <stdexcept>
 
@@ -305,6 +307,20 @@ data::LoaderOptions EvaluationLoader(const train::TrainConfig& config, int batch
   return options;
 }
 
+// The image at `path` decoded as the loader decodes it (8-bit BGR), rows packed.
+GoldenCamera DecodeCamera(const std::filesystem::path& path) {
+  const cv::Mat bgr = cv::imread(path.string(), cv::IMREAD_COLOR);
+  if (bgr.empty()) throw std::runtime_error("export: golden frame " + path.string() + " does not decode");
+  GoldenCamera camera;
+  camera.width = bgr.cols;
+  camera.height = bgr.rows;
+  camera.bgr.resize(size_t(bgr.cols) * size_t(bgr.rows) * 3);
+  for (int y = 0; y < bgr.rows; ++y) {
+    std::memcpy(camera.bgr.data() + size_t(y) * size_t(bgr.cols) * 3, bgr.ptr(y), size_t(bgr.cols) * 3);
+  }
+  return camera;
+}
+
 // Spreads `windows` to at most `wanted` of them over the whole set rather than its first recording.
 std::vector<data::Window> Spread(std::vector<data::Window> windows, size_t wanted) {
   if (windows.size() <= wanted) return windows;
@@ -554,7 +570,9 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
   report.model_bytes = bytes.size();
 
   if (options.golden_frames > 0) {
-    // The first frames of the calibration data's first recording, in order.
+    // The first frames of the calibration data's first recording, in order, preprocessed as the
+    // trainer does; the first one's camera frame goes with it, so that every replay (this one
+    // first) checks that the model's own InputSpec gives the trainer's input bit for bit.
     std::vector<std::vector<int8_t>> inputs;
     std::vector<std::string> sources;
     data::BatchLoader loader(calibration_set, data::MakeSequences(calibration_set, 1, 1), EvaluationLoader(config, 1));
@@ -563,7 +581,9 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
       inputs.push_back(batch.images);
       sources.push_back(calibration_set.frames[batch.frames[0].frame_index].image.string());
     }
-    const GoldenSet golden = MakeGolden(bytes, HeadMode::kSlidingWindow, length, inputs, sources);
+    std::vector<GoldenCamera> cameras;
+    if (!sources.empty()) cameras.push_back(DecodeCamera(sources[0]));
+    const GoldenSet golden = MakeGolden(bytes, HeadMode::kSlidingWindow, length, inputs, sources, cameras);
     const GoldenReplay replay = ReplayGolden(bytes, golden);
     if (replay.mismatched_values != 0) {
       throw std::runtime_error("export: the runtime disagrees with the integer reference on the golden frames (" +

@@ -39,10 +39,32 @@ std::vector<uint8_t> Encode(const std::vector<int64_t>& values, fb::ElementType 
   return out;
 }
 
+const fb::Model& VerifiedModel(const std::vector<uint8_t>& model_bytes) {
+  flatbuffers::Verifier verifier(model_bytes.data(), model_bytes.size());
+  if (!fb::VerifyModelBuffer(verifier)) throw std::runtime_error("golden: the model bytes are not a Kestrel model");
+  return *fb::GetModel(model_bytes.data());
+}
+
 }  // namespace
 
+Frame GoldenCamera::AsFrame() const {
+  Frame frame;
+  frame.pixels = bgr.data();
+  frame.size_bytes = bgr.size();
+  frame.width = width;
+  frame.height = height;
+  frame.stride_bytes = 3 * width;
+  frame.format = PixelFormat::kBgr888;
+  return frame;
+}
+
 GoldenSet MakeGolden(const std::vector<uint8_t>& model_bytes, HeadMode mode, int window,
-                     const std::vector<std::vector<int8_t>>& inputs, const std::vector<std::string>& sources) {
+                     const std::vector<std::vector<int8_t>>& inputs, const std::vector<std::string>& sources,
+                     const std::vector<GoldenCamera>& cameras) {
+  if (cameras.size() > inputs.size()) {
+    throw std::invalid_argument("golden: " + std::to_string(cameras.size()) + " camera frames for " +
+                                std::to_string(inputs.size()) + " inputs");
+  }
   IntegerReference reference(model_bytes, mode, window);
   const fb::ModelT& model = reference.model();
   GoldenSet golden;
@@ -60,6 +82,7 @@ GoldenSet MakeGolden(const std::vector<uint8_t>& model_bytes, HeadMode mode, int
   for (size_t f = 0; f < inputs.size(); ++f) {
     GoldenFrame frame;
     frame.input = inputs[f];
+    if (f < cameras.size()) frame.camera = cameras[f];
     frame.pose = reference.Push(inputs[f]);
     frame.source = f < sources.size() ? sources[f] : "";
     for (size_t i = 0; i < model.tensors.size(); ++i) {
@@ -76,9 +99,7 @@ GoldenSet MakeGolden(const std::vector<uint8_t>& model_bytes, HeadMode mode, int
 std::vector<std::vector<int8_t>> DeterministicInputs(const std::vector<uint8_t>& model_bytes, int frames,
                                                      uint32_t seed) {
   if (frames < 0) throw std::invalid_argument("golden: frames must not be negative, got " + std::to_string(frames));
-  flatbuffers::Verifier verifier(model_bytes.data(), model_bytes.size());
-  if (!fb::VerifyModelBuffer(verifier)) throw std::runtime_error("golden: the model bytes are not a Kestrel model");
-  const fb::Model* model = fb::GetModel(model_bytes.data());
+  const fb::Model* model = &VerifiedModel(model_bytes);
   if (model->tensors() == nullptr || model->input_tensor() < 0 ||
       static_cast<uint32_t>(model->input_tensor()) >= model->tensors()->size()) {
     throw std::runtime_error("golden: the model has no input tensor");
@@ -92,18 +113,43 @@ std::vector<std::vector<int8_t>> DeterministicInputs(const std::vector<uint8_t>&
   return inputs;
 }
 
+GoldenCamera DeterministicCamera(const std::vector<uint8_t>& model_bytes, uint32_t seed) {
+  const fb::InputSpec* spec = VerifiedModel(model_bytes).input();
+  if (spec == nullptr) throw std::runtime_error("golden: the model has no input spec");
+  GoldenCamera camera;
+  camera.width = 3 * spec->width() + 1;
+  camera.height = 2 * spec->height() + 3;
+  camera.bgr.resize(size_t(camera.width) * size_t(camera.height) * 3);
+  std::mt19937 random(seed);
+  for (uint8_t& value : camera.bgr) value = static_cast<uint8_t>(random() >> 24);
+  return camera;
+}
+
 GoldenSet MakeDeterministicGolden(const std::vector<uint8_t>& model_bytes, HeadMode mode, int window, int frames,
                                   uint32_t seed) {
   std::vector<std::string> sources;
   for (int f = 0; f < frames; ++f)
     sources.push_back("mt19937 seed " + std::to_string(seed) + " frame " + std::to_string(f));
-  return MakeGolden(model_bytes, mode, window, DeterministicInputs(model_bytes, frames, seed), sources);
+  std::vector<std::vector<int8_t>> inputs = DeterministicInputs(model_bytes, frames, seed);
+  std::vector<GoldenCamera> cameras;
+  if (frames > 0) {
+    cameras.push_back(DeterministicCamera(model_bytes, seed));
+    const AlignedBytes aligned(model_bytes);
+    Model model;
+    const Status loaded = model.Load(aligned.data(), aligned.size());
+    if (!loaded.ok()) throw std::runtime_error(std::string("golden: the model does not load: ") + loaded.message());
+    const Status status =
+        Preprocess(cameras[0].AsFrame(), ModelInputTransform(model), CropOffset(), inputs[0].data(), inputs[0].size());
+    if (!status.ok())
+      throw std::runtime_error(std::string("golden: preprocessing the camera frame: ") + status.message());
+    sources[0] = "mt19937 seed " + std::to_string(seed) + " camera frame " + std::to_string(cameras[0].width) + "x" +
+                 std::to_string(cameras[0].height) + " through the model's input spec";
+  }
+  return MakeGolden(model_bytes, mode, window, inputs, sources, cameras);
 }
 
 std::vector<uint8_t> SerializeGolden(const GoldenSet& golden, const std::vector<uint8_t>& model_bytes) {
-  flatbuffers::Verifier verifier(model_bytes.data(), model_bytes.size());
-  if (!fb::VerifyModelBuffer(verifier)) throw std::runtime_error("golden: the model bytes are not a Kestrel model");
-  const fb::Model* model = fb::GetModel(model_bytes.data());
+  const fb::Model* model = &VerifiedModel(model_bytes);
   fb::GoldenT g;
   g.format_version = kGoldenFormatVersion;
   g.model_weights_crc32 = golden.model_weights_crc32;
@@ -115,6 +161,11 @@ std::vector<uint8_t> SerializeGolden(const GoldenSet& golden, const std::vector<
     f->input = frame.input;
     f->pose.assign(frame.pose.begin(), frame.pose.end());
     f->source = frame.source;
+    if (!frame.camera.empty()) {
+      f->camera_width = frame.camera.width;
+      f->camera_height = frame.camera.height;
+      f->camera_bgr = frame.camera.bgr;
+    }
     for (const auto& [index, values] : frame.tensors) {
       auto t = std::make_unique<fb::TensorValuesT>();
       t->tensor = index;
@@ -158,6 +209,18 @@ GoldenSet ParseGolden(const std::vector<uint8_t>& bytes, const std::vector<uint8
     if (!f->pose() || f->pose()->size() != 7) throw std::runtime_error("golden: a frame lacks its 7 pose values");
     for (uint32_t i = 0; i < 7; ++i) frame.pose[i] = f->pose()->Get(i);
     if (f->source()) frame.source = f->source()->str();
+    if (f->camera_bgr() != nullptr) {
+      const int64_t width = f->camera_width(), height = f->camera_height();
+      if (width < 1 || height < 1 || width > kMaxImageSide || height > kMaxImageSide ||
+          int64_t(f->camera_bgr()->size()) != width * height * 3) {
+        throw std::runtime_error("golden: frame " + std::to_string(golden.frames.size()) + "'s camera frame is " +
+                                 std::to_string(width) + "x" + std::to_string(height) + " with " +
+                                 std::to_string(f->camera_bgr()->size()) + " bytes, expected 3 per pixel");
+      }
+      frame.camera.width = int32_t(width);
+      frame.camera.height = int32_t(height);
+      frame.camera.bgr.assign(f->camera_bgr()->begin(), f->camera_bgr()->end());
+    }
     if (f->tensors()) {
       for (const fb::TensorValues* t : *f->tensors()) {
         if (t->tensor() < 0 || static_cast<uint32_t>(t->tensor()) >= tensor_count || !t->data()) {
@@ -187,7 +250,8 @@ GoldenReplay ReplayGolden(const std::vector<uint8_t>& model_bytes, const GoldenS
   replay.kernels = session.kernel_table().name;
   for (size_t f = 0; f < golden.frames.size(); ++f) {
     const GoldenFrame& frame = golden.frames[f];
-    const std::array<int32_t, 7> pose = session.Push(frame.input);
+    const std::array<int32_t, 7> pose =
+        frame.camera.empty() ? session.Push(frame.input) : session.PushFrame(frame.camera.AsFrame());
     auto compare = [&](const std::string& what, int64_t expected, int64_t actual) {
       ++replay.compared_values;
       if (expected == actual) return;
@@ -198,6 +262,19 @@ GoldenReplay ReplayGolden(const std::vector<uint8_t>& model_bytes, const GoldenS
                                 ", runtime " + std::to_string(actual);
       }
     };
+    if (!frame.camera.empty()) {
+      // What the model's InputSpec made of the camera frame against what the maker's did.
+      const std::vector<int64_t>& input = session.tensors().at(session.model().input_tensor());
+      if (input.size() != frame.input.size()) {
+        throw std::runtime_error("golden replay: frame " + std::to_string(f) + " stores " +
+                                 std::to_string(frame.input.size()) + " input values, the model's input has " +
+                                 std::to_string(input.size()));
+      }
+      for (size_t e = 0; e < input.size(); ++e) {
+        compare("input tensor (the model's InputSpec on the camera frame) element " + std::to_string(e), frame.input[e],
+                input[e]);
+      }
+    }
     for (const auto& [index, expected] : frame.tensors) {
       const fb::Tensor& t = session.model().tensor(index);
       const std::string name = "tensor '" + std::string(t.name() ? t.name()->c_str() : "?") + "'";

@@ -26,7 +26,9 @@ int64_t LoadElement(const uint8_t* p, fb::ElementType type) {
 }
 
 void Check(const Status& status, const char* what) {
-  if (!status.ok()) throw std::runtime_error(std::string(what) + ": " + status.message());
+  if (!status.ok()) {
+    throw std::runtime_error(std::string(what) + ": " + StatusCodeName(status.code()) + ": " + status.message());
+  }
 }
 
 }  // namespace
@@ -70,9 +72,15 @@ RecordingSession::RecordingSession(const std::vector<uint8_t>& model_bytes, Head
   session_.set_observer(OperatorObserver{&RecordingSession::AfterOperator, this});
 }
 
-void RecordingSession::AfterOperator(void* context, Stage, int32_t, int32_t output_tensor, const void* data,
-                                     int32_t pixel_stride) {
+void RecordingSession::AfterOperator(void* context, Stage stage, int32_t op_index, int32_t output_tensor,
+                                     const void* data, int32_t pixel_stride) {
   auto* self = static_cast<RecordingSession*>(context);
+  // The planner may give the input's bytes to a later tensor: read it after the first operator.
+  if (self->record_input_ && stage == Stage::kBackbone && op_index == 0) {
+    const int32_t input = self->model_.input_tensor();
+    self->tensors_[input] =
+        ReadTensorValues(self->model_.tensor(input), self->session_.interpreter().tensor_data(input), 0);
+  }
   self->tensors_[output_tensor] = ReadTensorValues(self->model_.tensor(output_tensor), data, pixel_stride);
 }
 
@@ -80,6 +88,20 @@ std::array<int32_t, 7> RecordingSession::Push(const std::vector<int8_t>& input, 
   tensors_.clear();
   Pose result;
   Check(session_.PushInput(input.data(), input.size(), &result), "running a frame");
+  return Finish(result, pose);
+}
+
+std::array<int32_t, 7> RecordingSession::PushFrame(const Frame& frame, Pose* pose) {
+  tensors_.clear();
+  Pose result;
+  record_input_ = true;
+  const Status status = session_.Push(frame, &result);
+  record_input_ = false;
+  Check(status, "running a camera frame");
+  return Finish(result, pose);
+}
+
+std::array<int32_t, 7> RecordingSession::Finish(const Pose& result, Pose* pose) {
   // State tensors change in place; the observer sees the operators' outputs only.
   for (int32_t i = 0; i < model_.tensor_count(); ++i) {
     if (model_.tensor(i).is_state()) {

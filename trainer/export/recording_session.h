@@ -28,6 +28,9 @@ class RecordingSession {
 
   // One frame's int8 input tensor; returns the raw pose (Q15.16 metres, Q1.30 quaternion).
   std::array<int32_t, 7> Push(const std::vector<int8_t>& input, Pose* pose = nullptr);
+  // One camera frame, preprocessed by the session through the model's InputSpec; the input
+  // tensor it made is recorded with the rest.
+  std::array<int32_t, 7> PushFrame(const Frame& frame, Pose* pose = nullptr);
   void Reset();
 
   // Every activation the last frame wrote (its last write, for the LSTM cells of a window) and
@@ -37,6 +40,8 @@ class RecordingSession {
   const kernels::KernelTable& kernel_table() const { return session_.kernel_table(); }
 
  private:
+  // Records the state tensors and returns the raw pose.
+  std::array<int32_t, 7> Finish(const Pose& result, Pose* pose);
   static void AfterOperator(void* context, Stage stage, int32_t op_index, int32_t output_tensor, const void* data,
                             int32_t pixel_stride);
 
@@ -45,6 +50,7 @@ class RecordingSession {
   AlignedBytes arena_;
   Session session_;
   std::map<int, std::vector<int64_t>> tensors_;
+  bool record_input_ = false;  // PushFrame: the input tensor too, while the first operator has it
 };
 
 // Values of `tensor` at `data` (an NHWC view whose pixels are `pixel_stride` elements apart, or
