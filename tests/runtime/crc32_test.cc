@@ -28,5 +28,23 @@ TEST(Crc32, ChainsAcrossPieces) {
   }
 }
 
+// The sliced loop against the definition, one bit at a time, at every length and alignment
+// around its 8-byte steps.
+TEST(Crc32, EqualsTheBitwiseDefinition) {
+  std::vector<uint8_t> bytes(300);
+  uint32_t state = 12345;
+  for (uint8_t& b : bytes) b = static_cast<uint8_t>((state = state * 1103515245u + 12345u) >> 24);
+  for (size_t offset = 0; offset < 9; ++offset) {
+    for (size_t size = 0; offset + size <= bytes.size(); size += 7) {
+      uint32_t r = 0xFFFFFFFFu;
+      for (size_t i = 0; i < size; ++i) {
+        r ^= bytes[offset + i];
+        for (int bit = 0; bit < 8; ++bit) r = (r & 1u) ? (r >> 1) ^ 0xEDB88320u : r >> 1;
+      }
+      EXPECT_EQ(Crc32(bytes.data() + offset, size), ~r) << "offset " << offset << ", size " << size;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace kestrel

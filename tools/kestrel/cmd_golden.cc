@@ -2,10 +2,11 @@
 // kestrel golden --model MODEL --replay GOLDEN [--kernels NAME] [--threads N] [--json]
 //
 // Golden vectors without data: the integer reference (trainer/export/integer_reference.h) runs
-// deterministic inputs (golden.h, DeterministicInputs: the same bytes on every platform) from a
-// reset and stores every tensor it computed (schema/kestrel_golden.fbs). --replay pushes a golden
-// file's inputs through the runtime and compares every tensor and the pose: exit code 2 on any
-// difference. tests/fixtures/golden/ holds a committed pair made this way.
+// deterministic inputs (golden.h, DeterministicInputs: the same bytes on every platform; frame 0
+// a DeterministicCamera frame through the model's InputSpec) from a reset and stores every tensor
+// it computed (schema/kestrel_golden.fbs). --replay pushes a golden file's frames through the
+// runtime (the camera frame through Session::Push) and compares every tensor and the pose: exit
+// code 2 on any difference. tests/fixtures/golden/ holds a committed pair made this way.
 #include <cstdio>
 #include <memory>
 #include <nlohmann/json.hpp>
