@@ -39,6 +39,18 @@ size_t PixelMultiplierOffset(const std::vector<uint8_t>& bytes) {
   return size_t(reinterpret_cast<const uint8_t*>(multiplier->data()) - bytes.data());
 }
 
+// `bytes` with the bits of `mask` flipped in byte `at`.
+std::vector<uint8_t> Flipped(std::vector<uint8_t> bytes, size_t at, uint8_t mask) {
+  bytes.at(at) = static_cast<uint8_t>(bytes.at(at) ^ mask);
+  return bytes;
+}
+
+// Byte offset of the first weight value in `bytes`.
+size_t FirstWeightOffset(const std::vector<uint8_t>& bytes) {
+  const auto* weights = fb::GetModel(bytes.data())->buffers()->Get(1)->data();
+  return size_t(weights->data() - bytes.data());
+}
+
 // The same model as a file before format 3: no file CRC.
 std::vector<uint8_t> AsFormat(uint32_t version, const std::vector<uint8_t>& bytes) {
   auto model = Unpack(bytes);
@@ -48,20 +60,13 @@ std::vector<uint8_t> AsFormat(uint32_t version, const std::vector<uint8_t>& byte
 }
 
 TEST(ModelIntegrity, AFlipOutsideTheWeightsIsACorruptModelAndInsideThemCorruptWeights) {
-  std::vector<uint8_t> bytes = LstmModel();
+  const std::vector<uint8_t>& bytes = LstmModel();
   ASSERT_TRUE(LoadBytes(bytes).ok());
-  const size_t multiplier_at = PixelMultiplierOffset(bytes);
-  bytes[multiplier_at] ^= 0x10;
-  const Status outside = LoadBytes(bytes);
+  const Status outside = LoadBytes(Flipped(bytes, PixelMultiplierOffset(bytes), 0x10));
   EXPECT_EQ(outside.code(), StatusCode::kCorruptModel) << outside.message();
   EXPECT_NE(std::strstr(outside.message(), "file CRC-32"), nullptr) << outside.message();
   EXPECT_NE(std::strstr(outside.message(), "outside them"), nullptr) << outside.message();
-  bytes[multiplier_at] ^= 0x10;
-
-  const auto* weights = fb::GetModel(bytes.data())->buffers()->Get(1)->data();
-  const size_t weights_at = size_t(weights->data() - bytes.data());
-  bytes[weights_at] ^= 0x01;
-  const Status inside = LoadBytes(bytes);
+  const Status inside = LoadBytes(Flipped(bytes, FirstWeightOffset(bytes), 0x01));
   EXPECT_EQ(inside.code(), StatusCode::kCorruptWeights) << inside.message();
 }
 
@@ -97,10 +102,10 @@ TEST(ModelIntegrity, APresentFileCrcIsCheckedWhateverTheVersion) {
   for (const uint32_t version : {1u, 2u}) {
     auto model = Unpack(LstmModel());
     model->format_version = version;
-    std::vector<uint8_t> bytes = exporter::Serialize(*model);  // sealed: file_crc32 has a value
+    const std::vector<uint8_t> bytes = exporter::Serialize(*model);  // sealed: file_crc32 has a value
     ASSERT_TRUE(LoadBytes(bytes).ok()) << version;
-    bytes[PixelMultiplierOffset(bytes)] ^= 0x01;
-    EXPECT_EQ(LoadBytes(bytes).code(), StatusCode::kCorruptModel) << version;
+    EXPECT_EQ(LoadBytes(Flipped(bytes, PixelMultiplierOffset(bytes), 0x01)).code(), StatusCode::kCorruptModel)
+        << version;
   }
 }
 
@@ -122,8 +127,8 @@ TEST(ModelIntegrity, OlderFilesLoadWithTheirWeightsCheckedOnly) {
 }
 
 TEST(ModelIntegrity, TheFileCheckCanBeTurnedOffForToolsAndFuzzers) {
-  std::vector<uint8_t> bytes = LstmModel();
-  bytes[PixelMultiplierOffset(bytes)] ^= 0x01;  // within the verifier's tolerance
+  // Within the verifier's tolerance of the derived value.
+  const std::vector<uint8_t> bytes = Flipped(LstmModel(), PixelMultiplierOffset(LstmModel()), 0x01);
   LoadOptions no_file_crc;
   no_file_crc.check_file_crc = false;
   EXPECT_TRUE(LoadBytes(bytes, no_file_crc).ok());
