@@ -82,8 +82,7 @@ void AddTestModelCommand(CLI::App& app) {
   flags->c_array.AddTo(command);
   command
       ->add_option("--input-resample", flags->resample,
-                   "the input spec's resampling: bilinear (format 1) or area (box average on axes reduced by more "
-                   "than 2; format 2)")
+                   "the input spec's resampling: bilinear or area (box average on axes reduced by more than 2)")
       ->check(CLI::IsMember({"bilinear", "area"}))
       ->capture_default_str();
   command->add_option("--out", flags->out, "model file to write")->required();

@@ -47,8 +47,8 @@ struct TestModelOptions {
   int lstm_units = 64;
   bool progress = true;        // a progress line on stderr (trainer/util/progress.h)
   bool packed_weights = true;  // ModelBuilderOptions::packed_weights
-  // The input spec's rule; bilinear (format 1) unless asked, so that test models and the
-  // committed fixtures made from them stay as they were.
+  // The input spec's rule; bilinear unless asked, so that test models and the committed
+  // fixtures made from them compute as they did.
   ResampleFilter resample = ResampleFilter::kBilinear;
 };
 
