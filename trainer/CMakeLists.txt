@@ -73,11 +73,20 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_include_directories(kestrel_jpeg_check PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_jpeg_check PRIVATE JPEG::JPEG kestrel_warnings)
 
+  # Every image a user gives is decoded through data/image_file.h: its size read from the header
+  # (libpng, libjpeg: what OpenCV decodes with) and bounded before a pixel is decoded.
+  find_package(PNG REQUIRED)
+  add_library(kestrel_image_file STATIC data/image_file.cc)
+  target_include_directories(kestrel_image_file PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_image_file
+    PUBLIC opencv_core
+    PRIVATE kestrel_jpeg_check PNG::PNG JPEG::JPEG opencv_imgcodecs kestrel_warnings)
+
   add_library(kestrel_data STATIC data/camera_intrinsics.cc data/dataset.cc data/unknown_fill.cc data/view_synthesis.cc data/batch_loader.cc data/text_file.cc data/validation_split.cc)
   target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_data
     PUBLIC kestrel_geometry kestrel_input_config kestrel_runtime
-    PRIVATE kestrel_progress kestrel_jpeg_check opencv_core opencv_imgproc opencv_imgcodecs opencv_photo
+    PRIVATE kestrel_progress kestrel_jpeg_check kestrel_image_file opencv_core opencv_imgproc opencv_imgcodecs opencv_photo
             Threads::Threads nlohmann_json::nlohmann_json kestrel_warnings)
 
   # Imports into Kestrel's pose list: COLMAP models (text and binary), video with a pose log.
@@ -86,15 +95,15 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_include_directories(kestrel_import PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_import
     PUBLIC kestrel_data kestrel_geometry
-    PRIVATE kestrel_progress kestrel_atomic_file nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs
-            opencv_videoio kestrel_warnings)
+    PRIVATE kestrel_progress kestrel_atomic_file kestrel_image_file nlohmann_json::nlohmann_json opencv_core
+            opencv_imgcodecs opencv_videoio kestrel_warnings)
 
   # Metrics, baselines, per-frame CSV, plots.
   add_library(kestrel_eval STATIC eval/metrics.cc eval/plots.cc)
   target_include_directories(kestrel_eval PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_eval
     PUBLIC kestrel_data nlohmann_json::nlohmann_json
-    PRIVATE kestrel_progress kestrel_atomic_file opencv_core opencv_imgproc opencv_imgcodecs kestrel_warnings)
+    PRIVATE kestrel_progress kestrel_atomic_file kestrel_image_file opencv_core opencv_imgproc opencv_imgcodecs kestrel_warnings)
 
   # The libtorch network (backbone, heads) and its pretrained initialisation. It owns the
   # precompiled libtorch header every other libtorch target reuses (REUSE_FROM kestrel_model):

@@ -158,7 +158,7 @@ TEST(BadDataTest, KestrelRunPrintsNoPoseForATruncatedOrDamagedJpeg) {
     EXPECT_EQ(r.exit_code, 1) << bad << "\n" << r.out;
     EXPECT_NE(r.out.find(good.string() + "  position"), std::string::npos) << r.out;
     EXPECT_EQ(r.out.find(bad.string()), std::string::npos) << "a pose for " << bad << ":\n" << r.out;
-    EXPECT_NE(r.err.find("image '" + bad.string() + "' is a corrupt JPEG: libjpeg: "), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(bad.string() + ": corrupt JPEG (libjpeg: "), std::string::npos) << r.err;
   }
 }
 

@@ -8,6 +8,8 @@
 #include <random>
 #include <stdexcept>
 
+#include "trainer/data/image_file.h"
+
 namespace kestrel::bench {
 namespace {
 
@@ -28,8 +30,7 @@ std::vector<cv::Mat> ReadImages(const std::vector<std::string>& files, int count
   std::vector<cv::Mat> images;
   for (const std::string& file : files) {
     if (static_cast<int>(images.size()) >= count) break;
-    cv::Mat image = cv::imread(file, cv::IMREAD_COLOR);
-    if (!image.empty()) images.push_back(image);
+    images.push_back(data::ReadImageFile(file, cv::IMREAD_COLOR));  // its size bounded, a JPEG checked
   }
   return images;
 }

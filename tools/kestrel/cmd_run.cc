@@ -19,7 +19,7 @@
 #include "tools/kestrel/commands.h"
 #include "tools/kestrel/session_flags.h"
 #include "trainer/data/bgr_frame.h"
-#include "trainer/data/jpeg_check.h"
+#include "trainer/data/image_file.h"
 #include "trainer/export/model_file.h"
 
 namespace kestrel::tools {
@@ -57,12 +57,9 @@ int Run(const RunFlags& flags) {
   const auto run_start = std::chrono::steady_clock::now();
   for (size_t index = 0; index < flags.images.size(); ++index) {
     const std::string& path = flags.images[index];
-    // OpenCV returns a truncated or damaged JPEG's picture (grey where the data ran out) with a
-    // warning only: no pose is better than a pose of that.
-    const std::string jpeg_problem = data::JpegFileProblem(path);
-    if (!jpeg_problem.empty()) throw std::runtime_error("image '" + path + "' is a corrupt JPEG: " + jpeg_problem);
-    const cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
-    if (image.empty()) throw std::runtime_error("cannot read image '" + path + "'");
+    // A damaged JPEG (which OpenCV decodes with a warning only) or an image too large to
+    // decode stops the run: no pose is better than a pose of that.
+    const cv::Mat image = data::ReadImageFile(path, cv::IMREAD_COLOR);
     const Frame frame = data::BgrFrame(image);
     Pose pose;
     const auto start = std::chrono::steady_clock::now();

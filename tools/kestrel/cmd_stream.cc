@@ -12,7 +12,7 @@
 #include "tools/synth/frame_stream.h"
 #include "trainer/data/camera_intrinsics.h"
 #include "trainer/data/dataset.h"
-#include "trainer/data/jpeg_check.h"
+#include "trainer/data/image_file.h"
 #include "trainer/util/output_paths.h"
 #include "trainer/util/progress.h"
 
@@ -37,6 +37,7 @@ PixelFormat ParsePixelFormat(const std::string& name) {
 
 void Run(const StreamFlags& f) {
   util::RequireOutputsApartFromInputs({{"--out", f.out}}, {{"--data", f.data, /*folder_contents=*/true}});
+  util::RequireWritableOutputs({{"--out", f.out}});
   data::LoadOptions load;
   load.skip_bad = f.skip_bad;
   data::Dataset dataset =
@@ -45,8 +46,7 @@ void Run(const StreamFlags& f) {
   if (!skipped.empty()) std::fprintf(stderr, "%s\n", skipped.c_str());
   if (f.max_frames > 0 && dataset.frames.size() > size_t(f.max_frames)) dataset.frames.resize(size_t(f.max_frames));
 
-  const cv::Mat first = cv::imread(dataset.frames[0].image.string(), cv::IMREAD_COLOR);
-  if (first.empty()) throw std::runtime_error(dataset.frames[0].image.string() + ": does not decode");
+  const cv::Mat first = data::ReadImageFile(dataset.frames[0].image, cv::IMREAD_COLOR);
   synth::PinholeCamera camera = synth::PinholeCamera::Centred(first.cols, first.rows);
   std::string intrinsics_from = "default (7-Scenes' field of view, centred)";
   if (!f.intrinsics.empty()) {
@@ -70,11 +70,8 @@ void Run(const StreamFlags& f) {
   int64_t periods = 0;
   for (size_t i = 0; i < dataset.frames.size(); ++i, ++periods) {
     const data::FrameRecord& frame = dataset.frames[i];
-    // OpenCV decodes a damaged JPEG with a warning only; the stream gets no such frame.
-    const std::string jpeg_problem = data::JpegFileProblem(frame.image);
-    if (!jpeg_problem.empty()) throw std::runtime_error(frame.image.string() + ": corrupt JPEG (" + jpeg_problem + ")");
-    const cv::Mat image = i == 0 ? first : cv::imread(frame.image.string(), cv::IMREAD_COLOR);
-    if (image.empty()) throw std::runtime_error(frame.image.string() + ": does not decode");
+    // A damaged JPEG (OpenCV decodes it with a warning only) stops the stream.
+    const cv::Mat image = i == 0 ? first : data::ReadImageFile(frame.image, cv::IMREAD_COLOR);
     if (image.cols != camera.width || image.rows != camera.height) {
       throw std::runtime_error(frame.image.string() + ": " + std::to_string(image.cols) + "x" +
                                std::to_string(image.rows) + ", the stream's frames are " +

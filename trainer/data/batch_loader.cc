@@ -15,7 +15,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "trainer/data/bgr_frame.h"
-#include "trainer/data/jpeg_check.h"
+#include "trainer/data/image_file.h"
 #include "trainer/data/view_synthesis.h"
 
 namespace kestrel::data {
@@ -381,19 +381,13 @@ class BatchLoader::Impl {
       std::lock_guard<std::mutex> lock(cache_mutex_);
       if (cache_[frame_index]) return cache_[frame_index];
     }
-    const std::string path = dataset_.frames[frame_index].image.string();
-    // OpenCV returns a damaged JPEG's picture with only a warning on stderr.
-    const std::string jpeg_problem = JpegFileProblem(path);
-    if (!jpeg_problem.empty()) {
-      throw std::runtime_error(path + ": corrupt JPEG (" + jpeg_problem +
-                               "); skip_bad / --skip-bad decodes every image while loading the dataset and leaves "
+    std::shared_ptr<cv::Mat> image;
+    try {
+      image = std::make_shared<cv::Mat>(ReadImageFile(dataset_.frames[frame_index].image, cv::IMREAD_COLOR));
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(std::string(e.what()) +
+                               "; skip_bad / --skip-bad decodes every image while loading the dataset and leaves "
                                "such frames out");
-    }
-    auto image = std::make_shared<cv::Mat>(cv::imread(path, cv::IMREAD_COLOR));
-    if (image->empty()) {
-      throw std::runtime_error(path +
-                               ": cannot read or decode the image (skip_bad / --skip-bad decodes every image "
-                               "while loading the dataset and leaves such frames out)");
     }
     const size_t bytes = image->total() * image->elemSize();
     std::lock_guard<std::mutex> lock(cache_mutex_);

@@ -17,6 +17,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "trainer/data/image_file.h"
 #include "trainer/data/jpeg_check.h"
 #include "trainer/data/text_file.h"
 #include "trainer/util/progress.h"
@@ -129,7 +130,8 @@ std::string Tail(const fs::path& file, size_t size, size_t count) {
 
 // What is wrong with the image file of a frame (false when nothing): it exists, is not empty,
 // OpenCV recognises its signature, a JPEG ends with its EOI marker (after any zero padding) and
-// a PNG with its IEND chunk, and, with `decode`, it decodes (at 1/8 size, which still reads
+// a PNG with its IEND chunk, its header reads and claims a size within image_file.h's bounds,
+// and, with `decode`, it decodes (at 1/8 size, which still reads
 // every byte of the compressed data).
 bool ImageProblem(const fs::path& image, bool decode, BadItemKind* kind, std::string* what) {
   std::error_code error;
@@ -171,6 +173,13 @@ bool ImageProblem(const fs::path& image, bool decode, BadItemKind* kind, std::st
       *what = corrupt + "is a PNG without its IEND chunk at the end (truncated)";
       return true;
     }
+  }
+  // The size its header claims, before anything decodes it (image_file.h): a few kilobytes
+  // can claim 32000 x 32000 pixels.
+  const std::string header_problem = ImageHeaderProblem(image);
+  if (!header_problem.empty()) {
+    *what = corrupt + header_problem;
+    return true;
   }
   if (decode) {
     // A JPEG that OpenCV decodes with libjpeg warnings (a damaged middle) is corrupt too.

@@ -9,6 +9,7 @@
 #include <opencv2/photo.hpp>
 #include <stdexcept>
 #include <vector>
+#include "trainer/data/image_file.h"
 
 namespace kestrel::data {
 namespace {
@@ -87,8 +88,7 @@ cv::Mat RotateView(const cv::Mat& image, const CameraIntrinsics& camera, const E
 }
 
 cv::Mat ReadDepthPng(const std::filesystem::path& file) {
-  const cv::Mat raw = cv::imread(file.string(), cv::IMREAD_ANYDEPTH);
-  if (raw.empty()) throw std::runtime_error(file.string() + ": cannot read or decode the depth image");
+  const cv::Mat raw = ReadImageFile(file, cv::IMREAD_ANYDEPTH);
   if (raw.type() != CV_16UC1) {
     throw std::runtime_error(file.string() + ": a depth image must be a 16-bit single-channel PNG (millimetres)");
   }

@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "trainer/data/image_file.h"
 #include "trainer/util/atomic_file.h"
 #include "trainer/util/progress.h"
 
@@ -32,8 +33,8 @@ double Mean(const std::vector<double>& values) {
 
 // The gray thumbnail of an image, shifted to zero mean.
 Eigen::VectorXd Thumbnail(const std::filesystem::path& image, const ThumbnailOptions& options) {
-  const cv::Mat gray = cv::imread(image.string(), cv::IMREAD_GRAYSCALE);
-  if (gray.empty()) throw std::runtime_error(image.string() + ": cannot read or decode the image");
+  // Through image_file.h as every decode of a user's image: its size bounded, a JPEG checked.
+  const cv::Mat gray = data::ReadImageFile(image, cv::IMREAD_GRAYSCALE);
   cv::Mat small;
   cv::resize(gray, small, cv::Size(options.width, options.height), 0, 0, cv::INTER_AREA);
   Eigen::VectorXd values(options.width * options.height);

@@ -6,6 +6,7 @@
 #include <opencv2/videoio.hpp>
 #include <sstream>
 
+#include "trainer/data/image_file.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::import {
@@ -15,6 +16,13 @@ namespace {
 cv::VideoCapture Open(const fs::path& file) {
   cv::VideoCapture video(file.string());
   if (!video.isOpened()) throw std::runtime_error(file.string() + ": OpenCV cannot open the video");
+  // The frame size from the container, before a frame is decoded (image_file.h's bounds).
+  const auto width = static_cast<int64_t>(video.get(cv::CAP_PROP_FRAME_WIDTH));
+  const auto height = static_cast<int64_t>(video.get(cv::CAP_PROP_FRAME_HEIGHT));
+  if (width > 0 && height > 0) {
+    const std::string problem = data::ImageSizeProblem(width, height);
+    if (!problem.empty()) throw std::runtime_error(file.string() + ": frames of " + problem);
+  }
   return video;
 }
 
