@@ -28,7 +28,7 @@ add_library(kestrel_output_paths STATIC util/output_paths.cc)
 target_include_directories(kestrel_output_paths PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_output_paths PRIVATE kestrel_warnings)
 
-add_library(kestrel_model_spec STATIC model/googlenet_spec.cc model/head_kind.cc)
+add_library(kestrel_model_spec STATIC model/googlenet_spec.cc model/head_kind.cc model/network_size.cc)
 target_include_directories(kestrel_model_spec PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_model_spec PRIVATE kestrel_warnings)
 

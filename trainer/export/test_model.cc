@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -14,6 +15,7 @@
 #include "trainer/data/input_config.h"
 #include "trainer/export/input_spec.h"
 #include "trainer/export/model_builder.h"
+#include "trainer/model/network_size.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::exporter {
@@ -549,12 +551,57 @@ std::vector<model::Stage> TinyStages(double width) {
   return stages;
 }
 
+namespace {
+
+// The model's sizes (model/network_size.h) before anything is allocated: a large --width or
+// unit count would otherwise allocate for tens of seconds and end in std::bad_alloc.
+void RequireSizesWithinBounds(const TestModelOptions& options) {
+  const std::string width = "--width " + model::CountText(options.width);
+  if (options.width > model::kMaxWidthMultiplier) {
+    throw std::invalid_argument("test model: " + width + ": at most " + model::CountText(model::kMaxWidthMultiplier));
+  }
+  const std::vector<model::Stage> stages =
+      options.arch == TestArch::kTiny ? TinyStages(options.width) : model::GoogLeNetStages(options.width);
+  model::NetworkSize size = model::EstimateBackbone(stages, 3, options.input_size, options.input_size);
+  const double features = stages.back().inception.out_channels();
+  std::string head;
+  if (options.head == TestHead::kLstm) {
+    model::AddLstmHead(features, options.lstm_units, &size);
+    head = "--lstm-units " + std::to_string(options.lstm_units);
+  } else {
+    model::AddFcHead(features, options.fc_units, &size);
+    head = "--fc-units " + std::to_string(options.fc_units);
+  }
+  const std::string network = width + ", --input " + std::to_string(options.input_size);
+  if (size.parameters > model::kMaxParameters) {
+    throw std::invalid_argument("test model: " + network + ", " + head + ": the model would have " +
+                                model::CountText(size.parameters) + " parameters, more than the bound of " +
+                                model::CountText(model::kMaxParameters) + " (2^28; docs/reliability.md)");
+  }
+  const double tensor_bound = double(Model::kMaxTensorElements);
+  if (size.largest_weight > tensor_bound) {
+    throw std::invalid_argument("test model: " + network + ", " + head + ": weight tensor " + size.largest_weight_name +
+                                " would have " + model::CountText(size.largest_weight) +
+                                " elements, more than a model's tensor may have (" + model::CountText(tensor_bound) +
+                                ", Model::kMaxTensorElements)");
+  }
+  if (size.largest_activation > tensor_bound) {
+    throw std::invalid_argument("test model: " + network + ": activation " + size.largest_activation_name +
+                                " would have " + model::CountText(size.largest_activation) +
+                                " elements, more than a model's tensor may have (" + model::CountText(tensor_bound) +
+                                ", Model::kMaxTensorElements)");
+  }
+}
+
+}  // namespace
+
 std::vector<uint8_t> GenerateTestModel(const TestModelOptions& options) {
   if (options.width <= 0.0 || options.fc_units < 1 || options.lstm_units < 1 || options.sequence_length < 0 ||
       options.sequence_length > Model::kMaxSequenceLength) {
     throw std::invalid_argument("test model: width, fc_units and lstm_units must be positive, sequence_length in 0.." +
                                 std::to_string(Model::kMaxSequenceLength));
   }
+  RequireSizesWithinBounds(options);
   return Generator(options).Build();
 }
 

@@ -1,6 +1,11 @@
 #include "trainer/train/train_config.h"
 
+#include "kestrel/model.h"
+
+#include <unistd.h>
+
 #include <cmath>
+#include <cstdio>
 #include <set>
 #include <stdexcept>
 #include <string>
@@ -150,6 +155,42 @@ void Require(bool ok, const std::string& message) {
   if (!ok) throw std::invalid_argument("training config: " + message);
 }
 
+// The network's sizes (model/network_size.h) against their bounds, before anything is
+// allocated: a width of 100 would otherwise allocate for tens of seconds and end in
+// std::bad_alloc. The keys named are those the size grows with (the flag in brackets).
+void RequireSizesWithinBounds(const TrainConfig& c) {
+  const model::NetworkSize size = EstimateNetworkSize(c);
+  const std::string network = "width_multiplier (--width) " + model::CountText(c.width_multiplier) + ", input " +
+                              std::to_string(c.input.width) + " x " + std::to_string(c.input.height) +
+                              " (input_width, input_height: --input-size, --input-width, --input-height)";
+  Require(size.problem.empty(), network + ": " + size.problem);
+  const std::string head = c.head == model::HeadKind::kLstm
+                               ? "lstm_hidden (--lstm-hidden) " + std::to_string(c.lstm_hidden)
+                               : "fc_features (--fc-features) " + std::to_string(c.fc_features);
+  Require(size.parameters <= model::kMaxParameters,
+          network + ", " + head + ": the network would have " + model::CountText(size.parameters) + " parameters (" +
+              model::ByteText(4 * size.parameters) + " as float), more than the bound of " +
+              model::CountText(model::kMaxParameters) + " (2^28; docs/reliability.md)");
+  const double tensor_bound = double(Model::kMaxTensorElements);
+  Require(size.largest_weight <= tensor_bound,
+          network + ", " + head + ": weight tensor " + size.largest_weight_name + " would have " +
+              model::CountText(size.largest_weight) + " elements, more than the " + model::CountText(tensor_bound) +
+              " (2^28) a tensor of an exported model may have (Model::kMaxTensorElements)");
+  Require(size.largest_activation <= tensor_bound,
+          network + ": activation " + size.largest_activation_name + " would have " +
+              model::CountText(size.largest_activation) + " elements per frame, more than the " +
+              model::CountText(tensor_bound) +
+              " (2^28) a tensor of an exported model may have (Model::kMaxTensorElements)");
+  if (c.device != "cpu") return;  // a GPU's memory is libtorch's to report
+  const double memory = double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGE_SIZE));
+  const double needed = TrainingBytesEstimate(c, size);
+  Require(memory <= 0 || needed <= memory, network + ", " + head + ", batch_size (--batch) " +
+                                               std::to_string(c.batch_size) + ", sequence_length (--sequence-length) " +
+                                               std::to_string(c.sequence_length) + ": training would need about " +
+                                               model::ByteText(needed) + ", more than this machine's " +
+                                               model::ByteText(memory) + " of memory");
+}
+
 }  // namespace
 
 std::string ToString(LossKind kind) { return kind == LossKind::kLearnable ? "learnable" : "beta"; }
@@ -262,7 +303,9 @@ void Validate(const TrainConfig& c) {
   Require(c.workers >= 0 && c.workers <= kMaxWorkers, "workers must lie in [0, " + std::to_string(kMaxWorkers) +
                                                           "] (loader threads), not " + std::to_string(c.workers));
   Require(c.sequence_stride >= 1, "sequence_stride must be >= 1");
-  Require(c.width_multiplier > 0, "width_multiplier must be > 0");
+  Require(c.width_multiplier > 0 && c.width_multiplier <= model::kMaxWidthMultiplier,
+          "width_multiplier (--width) must lie in (0, " + model::CountText(model::kMaxWidthMultiplier) + "], not " +
+              model::CountText(c.width_multiplier));
   Require(c.sequence_length >= 1, "sequence_length must be >= 1");
   Require(c.sequence_length == 1 || c.head == model::HeadKind::kLstm,
           "sequence_length > 1 needs head 'lstm' (the fc head sees one frame)");
@@ -300,6 +343,26 @@ void Validate(const TrainConfig& c) {
       c.pretrained_channel_order.empty() || c.pretrained_channel_order == "rgb" || c.pretrained_channel_order == "bgr",
       "pretrained_channel_order must be rgb or bgr");
   Require(c.device == "cpu" || c.device.rfind("cuda", 0) == 0, "device must be cpu, cuda or cuda:N");
+  RequireSizesWithinBounds(c);
+}
+
+model::NetworkSize EstimateNetworkSize(const TrainConfig& c) {
+  model::NetworkSize size = model::EstimateBackbone(model::GoogLeNetStages(c.width_multiplier), c.input.Channels(),
+                                                    c.input.height, c.input.width);
+  const double features = model::GoogLeNetFeatureChannels(c.width_multiplier);
+  if (c.head == model::HeadKind::kLstm) {
+    model::AddLstmHead(features, c.lstm_hidden, &size);
+  } else {
+    model::AddFcHead(features, c.fc_features, &size);
+  }
+  return size;
+}
+
+double TrainingBytesEstimate(const TrainConfig& c, const model::NetworkSize& size) {
+  // Weights, gradients and Adam's two moments; per frame of a batch, what the backward pass
+  // keeps and the loader's copy of the input.
+  const double input = double(c.input.Channels()) * c.input.width * c.input.height;
+  return 4 * (4 * size.parameters + double(c.batch_size) * c.sequence_length * (size.training_values + input));
 }
 
 }  // namespace kestrel::train

@@ -14,6 +14,7 @@
 #include "trainer/data/input_config.h"
 #include "trainer/data/unknown_fill.h"
 #include "trainer/model/head_kind.h"
+#include "trainer/model/network_size.h"
 
 namespace kestrel::train {
 
@@ -137,9 +138,18 @@ TrainConfig ApplyJson(const TrainConfig& base, const nlohmann::json& json, const
 // A configuration a run stored (config.json, a checkpoint): ApplyJson on the defaults, except
 // that a key the file predates keeps the meaning it had then (no input_resample: bilinear).
 TrainConfig ApplyStoredJson(const nlohmann::json& json, const std::string& source);
-// Checks the combination (sizes > 0, L > 1 only with the LSTM head, ...); throws
-// std::invalid_argument saying which key is wrong.
+// Checks the combination (sizes > 0, L > 1 only with the LSTM head, ...) and the network's size
+// (EstimateNetworkSize: at most model::kMaxParameters parameters, no weight or per-frame
+// activation beyond Model::kMaxTensorElements, and on the CPU a TrainingBytesEstimate within the
+// machine's memory); throws std::invalid_argument saying which key (and flag) is wrong.
 void Validate(const TrainConfig& config);
+
+// The network `config` builds, counted from its description (no allocation); the auxiliary
+// heads (training only, 2.3 million parameters at width 1) are left out.
+model::NetworkSize EstimateNetworkSize(const TrainConfig& config);
+// About what training keeps in memory at once (float32): weights, gradients, Adam's moments,
+// and per frame of a batch what the backward pass keeps and the loader's input.
+double TrainingBytesEstimate(const TrainConfig& config, const model::NetworkSize& size);
 
 }  // namespace kestrel::train
 
