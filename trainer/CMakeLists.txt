@@ -161,7 +161,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_include_directories(kestrel_experiments PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_experiments
     PUBLIC kestrel_train kestrel_export nlohmann_json::nlohmann_json
-    PRIVATE kestrel_eval kestrel_data kestrel_progress kestrel_warnings)
+    PRIVATE kestrel_eval kestrel_data kestrel_progress kestrel_atomic_file kestrel_warnings)
 
   # The model as ONNX (float, or QDQ int8 with Kestrel's quantization): interop
   # and the benchmark's peers (no libtorch)

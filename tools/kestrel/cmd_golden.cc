@@ -39,6 +39,7 @@ std::vector<uint8_t> ReadModelBytes(const std::string& path) {
 
 int Generate(const GoldenFlags& flags) {
   util::RequireOutputsApartFromInputs({{"--out", flags.out}}, {{"--model", flags.model}});
+  util::RequireWritableOutputs({{"--out", flags.out}});
   const std::vector<uint8_t> model = ReadModelBytes(flags.model);
   const exporter::HeadMode mode =
       flags.session.mode == "carried" ? exporter::HeadMode::kCarriedState : exporter::HeadMode::kSlidingWindow;

@@ -26,6 +26,7 @@ struct OnnxFlags {
 
 int ExportOnnx(const OnnxFlags& flags) {
   util::RequireOutputsApartFromInputs({{"--out", flags.out}}, {{"--model", flags.model}});
+  util::RequireWritableOutputs({{"--out", flags.out}});
   const exporter::AlignedBytes bytes = exporter::ReadFileAligned(flags.model);
   const exporter::OnnxFlavour flavour = flags.qdq ? exporter::OnnxFlavour::kQdq : exporter::OnnxFlavour::kFloat;
   exporter::OnnxOptions options;

@@ -14,6 +14,7 @@
 #include "trainer/data/input_config.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/test_model.h"
+#include "trainer/util/output_paths.h"
 
 namespace kestrel::tools {
 namespace {
@@ -28,6 +29,9 @@ struct TestModelFlags {
 };
 
 int GenerateTestModel(const TestModelFlags& flags) {
+  // Both outputs checked before either is written.
+  util::RequireOutputsApartFromInputs({{"--out", flags.out}, {"--c-array", flags.c_array.path}}, {});
+  util::RequireWritableOutputs({{"--out", flags.out}, {"--c-array", flags.c_array.path}});
   exporter::TestModelOptions options = flags.options;
   options.arch = exporter::ParseTestArch(flags.arch);
   options.head = exporter::ParseTestHead(flags.head);

@@ -114,6 +114,7 @@ void RunTrain(const TrainArgs& args) {
       config = train::ApplyJson(config, file, args.config_file);
     }
     config = train::ApplyJson(config, args.flags, "command line");
+    util::RequireOwnOutputFolder({"--out", args.out}, "config.json", "training run");
     util::RequireOutputsApartFromInputs({{"--out", args.out}}, {{"--data", config.data, /*folder_contents=*/true},
                                                                 {"--config", args.config_file},
                                                                 {"--pretrained", config.pretrained}});
@@ -134,7 +135,9 @@ void AddTrainCommand(CLI::App& app) {
   auto args = std::make_shared<TrainArgs>();
   CLI::App* cmd = app.add_subcommand("train", "Train a pose network on a dataset folder");
   TrainArgs* a = args.get();
-  cmd->add_option("--out", a->out, "Run directory for config, checkpoints, log and plots");
+  cmd->add_option("--out", a->out,
+                  "Run directory for config, checkpoints, log and plots: a new or empty folder (or a run that "
+                  "stopped before its first checkpoint)");
   std::string presets = "Named settings under --config and the flags:";
   for (const std::string& name : train::PresetNames())
     presets += " '" + name + "': " + train::PresetSummary(name) + ".";

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "trainer/eval/plots.h"
+#include "trainer/util/atomic_file.h"
 
 namespace kestrel::experiments {
 namespace {
@@ -495,13 +496,7 @@ ReportFiles ReportWriter::Write() {
 
   ReportFiles files{out_ / "report.md", out_ / "report.json", figures_};
   for (const auto& [file, text] : {std::pair{files.markdown, md.str()}, std::pair{files.json, json_.dump(2) + "\n"}}) {
-    const fs::path tmp = file.string() + ".tmp";
-    {
-      std::ofstream f(tmp, std::ios::trunc);
-      f << text;
-      if (!f) throw std::runtime_error("cannot write " + tmp.string());
-    }
-    fs::rename(tmp, file);
+    util::WriteFileAtomically(file, text);
   }
   return files;
 }

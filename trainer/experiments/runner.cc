@@ -12,6 +12,7 @@
 #include "trainer/export/compare.h"
 #include "trainer/export/exporter.h"
 #include "trainer/train/trainer.h"
+#include "trainer/util/atomic_file.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::experiments {
@@ -46,16 +47,8 @@ json ReadJson(const fs::path& file) {
   }
 }
 
-// Written to a temporary file and renamed: a crash never leaves half a file.
-void WriteJsonAtomically(const fs::path& file, const json& j) {
-  const fs::path tmp = file.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::trunc);
-    out << j.dump(2) << "\n";
-    if (!out) throw std::runtime_error("cannot write " + tmp.string());
-  }
-  fs::rename(tmp, file);
-}
+// util/atomic_file.h: a crash never leaves half a file, a failure no temporary.
+void WriteJsonAtomically(const fs::path& file, const json& j) { util::WriteFileAtomically(file, j.dump(2) + "\n"); }
 
 json VariantJson(const Variant& v) {
   return {{"name", v.Name()},

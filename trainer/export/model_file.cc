@@ -5,6 +5,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <stdexcept>
 
 #include "trainer/util/atomic_file.h"
@@ -29,12 +30,22 @@ AlignedBytes::AlignedBytes(const std::vector<uint8_t>& bytes) : AlignedBytes(byt
 }
 
 AlignedBytes ReadFileAligned(const std::string& path) {
+  // fopen opens a folder too, whose "size" then asks for 2^63 bytes.
+  std::error_code error;
+  if (std::filesystem::is_directory(path, error)) {
+    throw std::runtime_error("cannot read '" + path + "': it is a folder, not a file");
+  }
   std::FILE* file = std::fopen(path.c_str(), "rb");
   if (file == nullptr) Fail("cannot open", path);
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> closer(file, &std::fclose);
   if (std::fseek(file, 0, SEEK_END) != 0) Fail("cannot seek in", path);
   const long size = std::ftell(file);
   if (size < 0 || std::fseek(file, 0, SEEK_SET) != 0) Fail("cannot size", path);
+  if (static_cast<uint64_t>(size) > kMaxReadFileBytes) {
+    throw std::runtime_error("cannot read '" + path + "': " + std::to_string(size) +
+                             " bytes, more than a model or golden file can be (" + std::to_string(kMaxReadFileBytes) +
+                             " bytes: FlatBuffers' 32-bit offsets)");
+  }
   AlignedBytes bytes(static_cast<size_t>(size));
   if (std::fread(bytes.data(), 1, bytes.size(), file) != bytes.size()) Fail("cannot read", path);
   return bytes;

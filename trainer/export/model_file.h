@@ -33,7 +33,11 @@ class AlignedBytes {
   size_t size_ = 0;
 };
 
-// Reads a whole file; throws std::runtime_error naming the path and the reason.
+// FlatBuffers address at most 2 GiB, so no model or golden file is larger.
+inline constexpr uint64_t kMaxReadFileBytes = uint64_t{1} << 31;
+
+// Reads a whole file; throws std::runtime_error naming the path and the reason (a folder, a
+// file larger than kMaxReadFileBytes).
 AlignedBytes ReadFileAligned(const std::string& path);
 
 // Writes `bytes` to `path` so that a crash leaves either the old file or the new one

@@ -45,6 +45,11 @@ void WriteAll(int fd, const void* data, size_t size, const fs::path& path) {
 }  // namespace
 
 void WriteFileAtomically(const fs::path& path, const void* data, size_t size) {
+  // rename() cannot put a file where a folder is: say so before a byte is written.
+  std::error_code error;
+  if (fs::is_directory(path, error)) {
+    throw std::runtime_error("cannot write '" + path.string() + "': it is a folder; give a file name");
+  }
   fs::path temporary = path;
   temporary += std::string(kTemporaryInfix) + std::to_string(::getpid());
   const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);

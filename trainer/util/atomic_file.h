@@ -14,7 +14,8 @@
 
 namespace kestrel::util {
 
-// Throws std::runtime_error naming the file and the system's reason.
+// Throws std::runtime_error naming the file and the system's reason (a `path` that is a folder
+// before anything is written); the temporary is removed on every failure.
 void WriteFileAtomically(const std::filesystem::path& path, const void* data, size_t size);
 inline void WriteFileAtomically(const std::filesystem::path& path, std::string_view text) {
   WriteFileAtomically(path, text.data(), text.size());

@@ -71,4 +71,17 @@ void RequireWritableOutputs(const std::vector<FlagPath>& outputs) {
   }
 }
 
+void RequireOwnOutputFolder(const FlagPath& output, const std::string& marker, const std::string& what) {
+  if (output.path.empty()) return;
+  const std::string named = output.flag + " " + output.path.string();
+  std::error_code error;
+  if (!fs::exists(output.path, error)) return;
+  if (!fs::is_directory(output.path, error)) {
+    throw std::invalid_argument(named + " is a file, not a folder: give a new folder for the " + what);
+  }
+  if (fs::is_empty(output.path, error) || fs::is_regular_file(output.path / marker, error)) return;
+  throw std::invalid_argument(named + " is a folder of other files, not a " + what + " (it has no " + marker +
+                              "): give a new or empty folder");
+}
+
 }  // namespace kestrel::util
