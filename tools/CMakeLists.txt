@@ -16,7 +16,7 @@ add_subdirectory(synth)
 add_library(kestrel_demo STATIC demo/demo.cc)
 target_include_directories(kestrel_demo PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_demo PUBLIC nlohmann_json::nlohmann_json
-  PRIVATE kestrel_synth kestrel_export kestrel_train kestrel_eval kestrel_atomic_file kestrel_warnings)
+  PRIVATE kestrel_synth kestrel_export kestrel_train kestrel_eval kestrel_atomic_file kestrel_cores kestrel_warnings)
 
 add_executable(kestrel
   kestrel/cmd_bench.cc
@@ -40,7 +40,7 @@ target_include_directories(kestrel PRIVATE "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(kestrel PRIVATE KESTREL_VERSION="${PROJECT_VERSION}")
 target_link_libraries(kestrel PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json kestrel_progress kestrel_warnings
   kestrel_runtime kestrel_model_builder kestrel_test_model kestrel_synth kestrel_demo kestrel_train kestrel_export
-  kestrel_experiments kestrel_import kestrel_output_paths kestrel_image_file
+  kestrel_experiments kestrel_import kestrel_output_paths kestrel_image_file kestrel_cores
   kestrel_onnx_export kestrel_bench_support opencv_core
   opencv_imgcodecs)
 add_dependencies(kestrel kestrel-fw-sim)  # `kestrel demo` runs it

@@ -23,6 +23,11 @@ add_library(kestrel_atomic_file STATIC util/atomic_file.cc)
 target_include_directories(kestrel_atomic_file PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_atomic_file PRIVATE kestrel_warnings)
 
+# The cores this process may use, and thread-count flags bounded by them.
+add_library(kestrel_cores STATIC util/cores.cc)
+target_include_directories(kestrel_cores PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_cores PRIVATE kestrel_warnings)
+
 # The commands' check that no output is one of their inputs.
 add_library(kestrel_output_paths STATIC util/output_paths.cc)
 target_include_directories(kestrel_output_paths PUBLIC "${PROJECT_SOURCE_DIR}")
@@ -130,7 +135,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_include_directories(kestrel_train PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_train
     PUBLIC kestrel_train_config kestrel_eval kestrel_model
-    PRIVATE kestrel_data kestrel_progress kestrel_atomic_file ${CMAKE_DL_LIBS} kestrel_warnings)
+    PRIVATE kestrel_data kestrel_progress kestrel_atomic_file kestrel_cores ${CMAKE_DL_LIBS} kestrel_warnings)
   target_precompile_headers(kestrel_train REUSE_FROM kestrel_model)
   # Data-parallel training on libtorch's c10d (train/training_group.cc). libtorch's targets
   # define USE_C10D_GLOO (and, in CUDA builds with NCCL, USE_C10D_NCCL); Gloo's headers come

@@ -20,6 +20,7 @@
 #include "trainer/train/presets.h"
 #include "trainer/train/trainer.h"
 #include "trainer/util/atomic_file.h"
+#include "trainer/util/cores.h"
 
 namespace kestrel::demo {
 namespace {
@@ -91,10 +92,41 @@ synth::ExtraViewOptions DefaultExtraViews() {
   return extra;
 }
 
+namespace {
+
+// The preset for this kind of machine (schedule, validation split, best.pt), then the demo's own
+// settings; the validation recordings are the scene's to say.
+train::TrainConfig DemoTrainConfig(const DemoOptions& options, const std::filesystem::path& scene) {
+  train::TrainConfig config = train::ApplyJson(train::TrainConfig{}, train::PresetSettings("cpu"), "preset 'cpu'");
+  config.data = scene.string();
+  config.input.width = config.input.height = options.input_size;
+  config.augment_rotation_deg = options.augment_rotation_deg;
+  config.width_multiplier = options.width_multiplier;
+  config.head = model::HeadKind::kLstm;
+  config.sequence_length = options.sequence_length;
+  config.sequence_stride = options.sequence_length;  // every frame once per epoch (and once rotated)
+  config.epochs = options.epochs;
+  config.batch_size = options.batch_windows;
+  config.learning_rate = options.learning_rate;
+  config.seed = options.seed;
+  config.threads = options.threads;
+  config.eval_every_epochs = 1;
+  return config;
+}
+
+}  // namespace
+
 nlohmann::json RunDemo(const DemoOptions& options) {
   const Clock::time_point start = Clock::now();
-  std::filesystem::create_directories(options.out);
   const std::filesystem::path scene = options.out / "scene";
+  // Every setting checked before the town is rendered (minutes) or a folder is made: the
+  // training configuration and its network's size, the thread count the renderer uses too.
+  util::CheckedThreadCount("--threads", options.threads);
+  train::Validate(DemoTrainConfig(options, scene));
+  if (options.extra.views > 0 && !(options.validation_share > 0.0 && options.validation_share < 1.0)) {
+    throw std::invalid_argument("demo: --validation-share must lie in (0, 1)");
+  }
+  std::filesystem::create_directories(options.out);
   const std::filesystem::path stream = scene / "test.kstream";
   const std::filesystem::path run = options.out / "run";
   const std::filesystem::path model = options.out / "model.kestrel";
@@ -127,27 +159,10 @@ nlohmann::json RunDemo(const DemoOptions& options) {
 
   Banner(2, "training: whole view + rotation augmentation + LSTM head (kestrel train)");
   t = Clock::now();
-  // The preset for this kind of machine (schedule, validation split, best.pt), then the demo's own.
-  train::TrainConfig config = train::ApplyJson(train::TrainConfig{}, train::PresetSettings("cpu"), "preset 'cpu'");
-  config.data = scene.string();
-  config.input.width = config.input.height = options.input_size;
-  config.augment_rotation_deg = options.augment_rotation_deg;
-  config.width_multiplier = options.width_multiplier;
-  config.head = model::HeadKind::kLstm;
-  config.sequence_length = options.sequence_length;
-  config.sequence_stride = options.sequence_length;  // every frame once per epoch (and once rotated)
-  config.epochs = options.epochs;
-  config.batch_size = options.batch_windows;
-  config.learning_rate = options.learning_rate;
-  config.seed = options.seed;
-  config.threads = options.threads;
-  config.eval_every_epochs = 1;
+  train::TrainConfig config = DemoTrainConfig(options, scene);
   if (scene_summary.extra_sequences > 0) {
     // Validation: the last runs of extra views, frames like the training views around the
     // flights; the flights themselves are trained on whole.
-    if (!(options.validation_share > 0.0 && options.validation_share < 1.0)) {
-      throw std::invalid_argument("demo: validation share must lie in (0, 1)");
-    }
     config.val_fraction = 0;
     config.val_recordings = LastSequences(
         scene_summary,

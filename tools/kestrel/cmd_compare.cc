@@ -1,12 +1,14 @@
 // kestrel compare: bit accuracy of the runtime against the integer reference, and both against
 // the float network, on real frames.
 #include <cstdio>
+#include <limits>
 #include <memory>
 #include <string>
 
 #include "tools/bench/kernel_choice.h"
 #include "tools/kestrel/commands.h"
 #include "trainer/export/compare.h"
+#include "trainer/util/cores.h"
 
 namespace kestrel::tools {
 namespace {
@@ -27,6 +29,7 @@ void RunCompare(CompareArgs& args) {
   args.options.split = data::ParseSplit(args.split);
   args.options.progress = !args.json_output;
   args.options.kernels = bench::ChooseKernels(args.kernels);
+  util::CheckedThreadCount("--kernel-threads", args.kernel_threads);  // more threads than cores only fight
   const std::unique_ptr<tools::ThreadPool> workers = bench::MakeWorkers(args.kernel_threads);
   args.options.kernel_workers = workers.get();
   const exporter::CompareReport r = exporter::Compare(args.options);
@@ -80,6 +83,7 @@ void AddCompareCommand(CLI::App& app) {
                   "Run directory of the float network (default: the model's metadata)");
   cmd->add_option("--split", args->split, "train, test or all")->capture_default_str();
   cmd->add_option("--frames", args->options.frames, "Frames to compare, from the start of the split (0: all)")
+      ->check(CLI::Range(0, std::numeric_limits<int>::max()))
       ->capture_default_str();
   cmd->add_option("--threads", args->options.threads, "libtorch threads (default: every core)");
   cmd->add_option("--kernels", args->kernels, "the runtime's kernel table: " + bench::KernelNamesHelp())

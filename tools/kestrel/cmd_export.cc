@@ -2,6 +2,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <memory>
 #include <string>
 #include <utility>
@@ -160,6 +161,7 @@ void AddExportCommand(CLI::App& app) {
   cmd->add_option("--covariance-frames", args->options.covariance_frames,
                   "Held-out frames (the calibration data's test split) that fit the pose covariance stored in the "
                   "model (0: none, the covariance stays unknown)")
+      ->check(CLI::Range(0, std::numeric_limits<int>::max()))
       ->capture_default_str();
   cmd->add_option("--golden", args->options.golden_frames, "Golden frames to store beside the model (0: none)")
       ->capture_default_str();

@@ -7,6 +7,8 @@
 
 #include "tools/kestrel/commands.h"
 #include "tools/synth/synth.h"
+#include "trainer/util/cores.h"
+#include "trainer/util/output_paths.h"
 
 namespace kestrel::tools {
 namespace {
@@ -35,6 +37,8 @@ std::vector<synth::PathType> PathTypes(const std::vector<std::string>& names) {
 
 void Run(SynthArguments& a) {
   synth::SynthOptions& o = a.options;
+  util::CheckedThreadCount("--threads", o.render.threads);  // 1000 render threads on 2 cores stall the machine
+  util::RequireOwnOutputFolder({"--out", o.out}, "synth.json", "synthetic dataset");
   synth::ParseDatasetFormat(a.format, &o.format);
   o.train_paths = PathTypes(a.train_paths);
   o.test_paths = PathTypes(a.test_paths);
@@ -77,7 +81,10 @@ void AddSynthCommand(CLI::App& app) {
       "into a dataset in the Cambridge Landmarks or 7-Scenes layout, with exact poses. Same options and seed, same "
       "bytes (the thread count only changes the speed). Writes synth.json (what was generated) and "
       "camera-intrinsics.txt beside the frames. See docs/synth.md.");
-  cmd->add_option("--out", o.out, "Output directory (created if needed)")->required();
+  cmd->add_option(
+         "--out", o.out,
+         "Output directory: a new or empty folder, or an earlier synth's (it holds synth.json; created if needed)")
+      ->required();
   cmd->add_option("--seed", o.seed, "Seed of the scene, flights and textures")->capture_default_str();
   cmd->add_option("--format", args->format, "Dataset layout")
       ->check(CLI::IsMember({"cambridge", "7scenes"}))
@@ -100,7 +107,9 @@ void AddSynthCommand(CLI::App& app) {
       ->group(camera)
       ->check(CLI::Range(1, 16))
       ->capture_default_str();
-  cmd->add_option("--threads", o.render.threads, "Render threads; 0: all cores (the output does not depend on it)")
+  cmd->add_option(
+         "--threads", o.render.threads,
+         "Render threads, at most the cores this process may use; 0: all of them (the output does not depend on it)")
       ->group(camera)
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();

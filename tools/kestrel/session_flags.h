@@ -10,6 +10,7 @@
 #include "kestrel/session.h"
 #include "tools/bench/kernel_choice.h"
 #include "tools/thread_pool/thread_pool.h"
+#include "trainer/util/cores.h"
 
 namespace kestrel::tools {
 
@@ -41,15 +42,16 @@ struct KernelFlags {
 
   void AddTo(CLI::App* command) {
     command->add_option("--kernels", kernels, "kernel table: " + bench::KernelNamesHelp())->capture_default_str();
-    command->add_option("--threads", threads, "threads the kernels use")
+    command->add_option("--threads", threads, "threads the kernels use, at most the cores this process may use")
         ->check(CLI::Range(1, 256))
         ->capture_default_str();
   }
 
   // Sets options->kernels and, for more than one thread, creates the pool options->workers points
   // to (the caller keeps it alive as long as the session). Throws std::invalid_argument for
-  // kernels this build or CPU cannot run.
+  // kernels this build or CPU cannot run and for more threads than cores.
   std::unique_ptr<tools::ThreadPool> Apply(SessionOptions* options) const {
+    util::CheckedThreadCount("--threads", threads);  // more threads than cores only fight over them
     options->kernels = bench::ChooseKernels(kernels);
     std::unique_ptr<tools::ThreadPool> workers = bench::MakeWorkers(threads);
     options->workers = workers.get();

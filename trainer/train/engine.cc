@@ -1,7 +1,8 @@
 #include "trainer/train/engine.h"
 
+#include "trainer/util/cores.h"
+
 #include <dlfcn.h>
-#include <sched.h>
 
 #include <cstdlib>
 #include <mutex>
@@ -12,12 +13,6 @@
 
 namespace kestrel::train {
 namespace {
-
-int UsableCores() {
-  cpu_set_t set;
-  if (sched_getaffinity(0, sizeof(set), &set) == 0) return CPU_COUNT(&set);
-  return static_cast<int>(std::thread::hardware_concurrency());
-}
 
 // OpenBLAS is whatever libblas.so.3 resolves to (Debian's alternatives), so look the setter up
 // at run time instead of linking against it: the reference BLAS has none and needs none.
@@ -55,13 +50,7 @@ Engine ConfigureEngine(const EngineSettings& settings) {
   Engine engine;
   engine.device = ParseDevice(settings.device);
   // More intra-op threads than cores only fight over them (1000 on 2 cores stalls the machine).
-  const int cores = UsableCores();
-  if (settings.threads < 0 || settings.threads > cores) {
-    throw std::invalid_argument("threads " + std::to_string(settings.threads) + ": this process may use " +
-                                std::to_string(cores) + " cores; give 1 to " + std::to_string(cores) +
-                                " (0: every core)");
-  }
-  engine.threads = settings.threads > 0 ? settings.threads : cores;
+  engine.threads = util::CheckedThreadCount("threads", settings.threads);
   // The inter-op pool can be sized once per process, before its first use.
   // Training runs no inter-op parallel work, so a pool someone else started first is harmless.
   static std::once_flag interop_once;
