@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
+#include <new>
 #include <string>
 
 #include "tools/kestrel/commands.h"
@@ -31,6 +32,16 @@ void RefuseNonFiniteNumbers(CLI::App* command) {
     if (option->get_type_name().rfind("FLOAT", 0) == 0) option->check(finite);
   }
   for (CLI::App* subcommand : command->get_subcommands({})) RefuseNonFiniteNumbers(subcommand);
+}
+
+// The command being run, as typed ("import video"): the chain of parsed subcommands.
+std::string CommandName(const CLI::App& app) {
+  std::string name;
+  for (const CLI::App* command = &app; !command->get_subcommands().empty();) {
+    command = command->get_subcommands().front();
+    name += (name.empty() ? "" : " ") + command->get_name();
+  }
+  return name.empty() ? "kestrel" : name;
 }
 
 }  // namespace
@@ -63,6 +74,15 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const std::bad_alloc&) {
+    // The last line of defence: the commands check sizes up front (docs/reliability.md), so
+    // this is memory the machine did not have for a size within the bounds.
+    std::fprintf(stderr,
+                 "kestrel: error: %s: out of memory (std::bad_alloc): the machine, or the process's limit (ulimit "
+                 "-v), has less memory than the command needs; use smaller sizes (images, --width, --input, --batch) "
+                 "or a machine with more memory\n",
+                 kestrel::tools::CommandName(app).c_str());
+    return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "kestrel: error: %s\n", e.what());
     return 1;
