@@ -114,10 +114,10 @@ void RunTrain(const TrainArgs& args) {
       config = train::ApplyJson(config, file, args.config_file);
     }
     config = train::ApplyJson(config, args.flags, "command line");
-    util::RequireOwnOutputFolder({"--out", args.out}, "config.json", "training run");
     util::RequireOutputsApartFromInputs({{"--out", args.out}}, {{"--data", config.data, /*folder_contents=*/true},
                                                                 {"--config", args.config_file},
                                                                 {"--pretrained", config.pretrained}});
+    util::RequireOwnOutputFolder({"--out", args.out}, "config.json", "training run");
     result = train::Train(config, args.out, distributed);
   }
   if (args.json_output) {
