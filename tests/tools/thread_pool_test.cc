@@ -1,6 +1,10 @@
 // The host WorkerPool: every task runs exactly once per ParallelFor, on several threads when the
 // pool has them, for any count, many calls in a row.
 #include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <cstdlib>
 
 #include <atomic>
 #include <chrono>
@@ -106,6 +110,28 @@ TEST(ThreadPoolTest, CallerStartsOnTheFirstShare) {
 }
 
 TEST(ThreadPoolTest, RejectsNoThreads) { EXPECT_THROW(ThreadPool(0), std::invalid_argument); }
+
+// Under a 256 MB address space (8 MB stacks), asks for 1000 threads; exits 0 when that is the
+// error it should be.
+[[noreturn]] void StartTooManyThreads() {
+  ::alarm(20);  // a hang ends the child (and fails the test) instead of the run
+  rlimit limit;
+  limit.rlim_cur = limit.rlim_max = rlim_t{256} << 20;
+  ::setrlimit(RLIMIT_AS, &limit);
+  try {
+    ThreadPool pool(1000);
+  } catch (const std::runtime_error& e) {
+    std::exit(std::string(e.what()).find("ThreadPool: the system refused thread ") == 0 ? 0 : 2);
+  }
+  std::exit(3);  // all 1000 started: the limit did not bite
+}
+
+// A thread the system refuses is an error once the started threads are joined. It used to hang
+// for ever in the condition variable's destructor, which the waiting workers held (kestrel run
+// --threads 256 under ulimit -v 2000000).
+TEST(ThreadPoolTest, AThreadTheSystemRefusesIsAnErrorNotAHang) {
+  EXPECT_EXIT(StartTooManyThreads(), ::testing::ExitedWithCode(0), "");
+}
 
 }  // namespace
 }  // namespace kestrel::tools

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <stdexcept>
 #include <string>
+#include <system_error>
 
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
@@ -36,17 +37,30 @@ uint64_t ClaimWord(uint32_t generation, int32_t index) {
 ThreadPool::ThreadPool(int32_t threads) : shares_(new Share[threads < 1 ? 1 : threads]) {
   if (threads < 1) throw std::invalid_argument("ThreadPool: threads must be >= 1, got " + std::to_string(threads));
   workers_.reserve(static_cast<size_t>(threads - 1));
-  for (int32_t slot = 1; slot < threads; ++slot) workers_.emplace_back([this, slot] { WorkerLoop(slot); });
+  try {
+    for (int32_t slot = 1; slot < threads; ++slot) workers_.emplace_back([this, slot] { WorkerLoop(slot); });
+  } catch (const std::system_error& e) {
+    // The system refused a thread: the started ones wait on wake_, whose destruction would then
+    // block for ever (and their std::thread objects would terminate the process), so stop and
+    // join them before saying so.
+    const size_t started = workers_.size();
+    Stop();
+    throw std::runtime_error("ThreadPool: the system refused thread " + std::to_string(started + 2) + " of " +
+                             std::to_string(threads) + " (" + e.what() + ")");
+  }
 }
 
-ThreadPool::~ThreadPool() {
+void ThreadPool::Stop() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     stop_.store(true);
   }
   wake_.notify_all();
   for (std::thread& worker : workers_) worker.join();
+  workers_.clear();
 }
+
+ThreadPool::~ThreadPool() { Stop(); }
 
 void ThreadPool::ParallelFor(int32_t count, Task task, void* context) {
   if (count <= 0) return;

@@ -31,6 +31,7 @@ namespace kestrel::tools {
 class ThreadPool final : public WorkerPool {
  public:
   // `threads` >= 1 counts the caller: ThreadPool(1) runs everything on the calling thread.
+  // Throws std::runtime_error, after joining the threads it started, when the system refuses one.
   explicit ThreadPool(int32_t threads);
   ~ThreadPool();
   ThreadPool(const ThreadPool&) = delete;
@@ -40,6 +41,7 @@ class ThreadPool final : public WorkerPool {
   int32_t thread_count() const override { return static_cast<int32_t>(workers_.size()) + 1; }
 
  private:
+  void Stop();  // wakes and joins the workers
   // One thread's share of the current job: `claim` holds the job's generation in its high 32 bits
   // and the next unclaimed index in its low 32, so a worker still holding an older generation can
   // never claim a task of a newer job. On its own cache line: the threads claim concurrently.
