@@ -21,11 +21,13 @@ kestrel_add_gtest(tools_thread_pool_test
   SOURCES thread_pool_test.cc
   LIBS kestrel_thread_pool
   LABELS tools)
-# Crash safety (SIGKILL during train and export, damaged model files) and bad datasets, through
-# the command line (docs/reliability.md).
+# Crash safety (SIGKILL during train and export, damaged model files), bad datasets, training
+# guards and size bounds, through the command line (docs/reliability.md).
+find_package(ZLIB REQUIRED)  # crc32, for the PNG headers size_bounds_test.cc patches
 kestrel_add_gtest(tools_reliability_test
-  SOURCES crash_safety_test.cc bad_data_test.cc training_guards_test.cc
-  LIBS kestrel_export kestrel_atomic_file opencv_imgcodecs nlohmann_json::nlohmann_json
+  SOURCES crash_safety_test.cc bad_data_test.cc training_guards_test.cc size_bounds_test.cc
+  LIBS kestrel_export kestrel_atomic_file kestrel_image_file kestrel_eval opencv_imgcodecs ZLIB::ZLIB
+       nlohmann_json::nlohmann_json
   LABELS tools
   TIMEOUT 600)
 target_precompile_headers(tools_reliability_test REUSE_FROM kestrel_model)
