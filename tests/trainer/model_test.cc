@@ -4,6 +4,7 @@
 
 #include <torch/torch.h>
 
+#include "trainer/model/network_size.h"
 #include "trainer/model/posenet.h"
 
 namespace kestrel::model {
@@ -42,6 +43,30 @@ TEST(PoseNetTest, FullSizeIsGoogLeNetAt150GigaMultiplyAdds) {
   EXPECT_EQ(ParameterCount(*net->backbone), 5599904);
   EXPECT_EQ(net->backbone->feature_channels(), 1024);
   EXPECT_EQ(net->backbone->aux_source_channels(), (std::vector<int64_t>{512, 528}));
+}
+
+// network_size.h counts what libtorch builds, before it is built (the size bounds of train and
+// testmodel rest on it).
+TEST(PoseNetTest, NetworkSizeCountsTheParametersLibtorchBuilds) {
+  const NetworkSize full = EstimateBackbone(GoogLeNetStages(1.0), 3, 224, 224);
+  EXPECT_EQ(full.parameters, 5599904.0);
+  EXPECT_EQ(full.largest_activation_name, "conv1");
+  EXPECT_EQ(full.largest_activation, 64.0 * 112 * 112);
+  for (const HeadKind head : {HeadKind::kFc, HeadKind::kLstm}) {
+    const PoseNetOptions o = SmallOptions(head);
+    PoseNet net(o);
+    NetworkSize size = EstimateBackbone(GoogLeNetStages(o.width_multiplier()), int(o.input_channels()),
+                                        int(o.input_height()), int(o.input_width()));
+    const double features = GoogLeNetFeatureChannels(o.width_multiplier());
+    if (head == HeadKind::kFc) {
+      AddFcHead(features, double(o.fc_features()), &size);
+    } else {
+      AddLstmHead(features, double(o.lstm_hidden()), &size);
+    }
+    EXPECT_EQ(size.parameters, double(ParameterCount(*net))) << ToString(head);
+    EXPECT_EQ(size.problem, "");
+  }
+  EXPECT_NE(EstimateBackbone(GoogLeNetStages(1.0), 3, 8, 8).problem, "");
 }
 
 TEST(PoseNetTest, ParameterNamesFollowTorchvision) {

@@ -37,10 +37,11 @@ void Activation(const std::string& name, const Shape& shape, double kept_copies,
   }
 }
 
-// A conv-BN-ReLU: weights, bias, BN scale and shift; its conv, BN and ReLU outputs are kept.
+// A conv-BN-ReLU: weights (no bias: BN follows), BN scale and shift; its conv, BN and ReLU
+// outputs are kept.
 Shape Conv(const std::string& name, const Shape& in, double out_channels, int kernel, int stride, int padding,
            NetworkSize* size) {
-  Weight(name, in.channels * out_channels * kernel * kernel, 3 * out_channels, size);
+  Weight(name, in.channels * out_channels * kernel * kernel, 2 * out_channels, size);
   const Shape out{out_channels, OutputSide(in.height, kernel, stride, padding, false),
                   OutputSide(in.width, kernel, stride, padding, false)};
   Activation(name, out, 3, size);

@@ -15,12 +15,12 @@
 namespace kestrel::model {
 
 // Widths beyond this would overflow the int channel counts of GoogLeNetStages; the parameter
-// bound refuses every width above about 6 anyway.
+// bound refuses every width above about 6.7 anyway.
 inline constexpr double kMaxWidthMultiplier = 1000;
 
 // At most this many parameters: 2^28, a 1 GiB float network, 4 GiB while training (weights,
 // gradients and Adam's two moments), 256 MiB of int8 weights in a model file. GoogLeNet at width
-// 1 with the FC head has 8.1 million.
+// 1 with the FC head has 7.7 million (5,599,904 in the backbone).
 inline constexpr double kMaxParameters = double(1 << 28);
 
 struct NetworkSize {

@@ -145,7 +145,7 @@ TrainConfig ApplyStoredJson(const nlohmann::json& json, const std::string& sourc
 void Validate(const TrainConfig& config);
 
 // The network `config` builds, counted from its description (no allocation); the auxiliary
-// heads (training only, 2.3 million parameters at width 1) are left out.
+// heads (training only, 2.2 million parameters each at width 1) are left out.
 model::NetworkSize EstimateNetworkSize(const TrainConfig& config);
 // About what training keeps in memory at once (float32): weights, gradients, Adam's moments,
 // and per frame of a batch what the backward pass keeps and the loader's input.
