@@ -233,8 +233,8 @@ TEST(OutputPathTest, AnOutputThatIsAFolderIsRefusedAndLeavesNoTemporary) {
   EXPECT_TRUE(fs::is_empty(folder));
 }
 
-// An existing --out folder that is not the command's own (train's run, synth's dataset), or a
-// file there: refused before anything is written into it.
+// An existing --out folder that is not the command's own (train's run, synth's dataset, an
+// experiment's runs, a demo's scene), or a file there: refused before anything is written into it.
 TEST(OutputPathTest, AnOutputFolderOfOtherFilesIsRefused) {
   test_support::ScratchDir dir;
   const fs::path data = dir.path() / "data";
@@ -246,6 +246,8 @@ TEST(OutputPathTest, AnOutputFolderOfOtherFilesIsRefused) {
     const std::vector<std::vector<std::string>> commands = {
         Concat({"train", "--out", out.string()}, testing::TinyTrainFlags(data)),
         {"synth", "--out", out.string(), "--width", "8", "--height", "8", "--max-frames", "1", "--threads", "1"},
+        {"experiments", "--data", data.string(), "--out", out.string(), "--threads", "1"},
+        {"demo", "--out", out.string(), "--threads", "1"},
     };
     for (const std::vector<std::string>& args : commands) {
       const CommandResult r = Bounded(dir, args);
@@ -307,6 +309,11 @@ TEST(InputPathTest, AFolderOrAnEmptyFileGivenAsAFileIsRefusedNamingIt) {
       {{"run", empty_model.string(), empty.string()}, empty_model.string()},
       {{"inspect", folder.string()}, folder.string()},
       {{"inspect", empty_model.string()}, empty_model.string()},
+      {{"golden", "--model", model.string(), "--replay", folder.string()}, folder.string() + "': it is a folder"},
+      {{"train", "--data", empty.string(), "--out", (dir.path() / "run").string()},
+       empty.string() + ": is a file, not a dataset folder"},
+      {{"train", "--data", folder.string(), "--out", (dir.path() / "run").string(), "--config", folder.string()},
+       "--config " + folder.string() + " is a folder, not a JSON file"},
   };
   for (const Case& c : cases) ExpectRefused(testing::Kestrel(dir, c.args), c.expected, testing::ShellWords(c.args));
 }

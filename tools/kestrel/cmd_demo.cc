@@ -6,6 +6,7 @@
 
 #include "tools/demo/demo.h"
 #include "tools/kestrel/commands.h"
+#include "trainer/util/output_paths.h"
 
 namespace kestrel::tools {
 
@@ -69,6 +70,7 @@ void AddDemoCommand(CLI::App& app) {
     options->extra.altitude_max_m = (*extra_altitude)[1];
     options->extra.pitch_min_deg = (*extra_pitch)[0];
     options->extra.pitch_max_deg = (*extra_pitch)[1];
+    util::RequireOwnOutputFolder({"--out", options->out}, "scene", "demo");  // or an earlier demo's
     const nlohmann::json summary = demo::RunDemo(*options);
     std::printf("%s", *json_output ? (summary.dump(2) + "\n").c_str() : ("\n" + demo::SummaryTable(summary)).c_str());
   });

@@ -10,6 +10,7 @@
 
 #include "tools/kestrel/commands.h"
 #include "trainer/experiments/runner.h"
+#include "trainer/util/output_paths.h"
 
 namespace kestrel::tools {
 namespace {
@@ -33,6 +34,7 @@ std::string CommandLine(const ExperimentsArgs& args) {
 }
 
 void RunExperimentsCommand(ExperimentsArgs& args) {
+  util::RequireOwnOutputFolder({"--out", args.out}, "runs", "experiment");  // or one to go on with
   args.options.data = args.data;
   args.options.out = args.out;
   args.options.seeds = args.seeds;

@@ -7,6 +7,7 @@
 // the process one rank of a data-parallel group (docs/distributed.md).
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <memory>
 #include <string>
@@ -103,6 +104,9 @@ void RunTrain(const TrainArgs& args) {
       config = train::ApplyJson(config, train::PresetSettings(args.preset), "preset '" + args.preset + "'");
     }
     if (!args.config_file.empty()) {
+      if (std::filesystem::is_directory(args.config_file)) {
+        throw std::invalid_argument("--config " + args.config_file + " is a folder, not a JSON file");
+      }
       std::ifstream in(args.config_file);
       if (!in) throw std::runtime_error("cannot read " + args.config_file);
       json file;

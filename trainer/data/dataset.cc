@@ -655,7 +655,9 @@ bool NaturalLess(const std::string& a, const std::string& b) {
 }
 
 DatasetFormat DetectFormat(const fs::path& root) {
-  if (!fs::is_directory(root)) Fail(root, 0, "dataset folder does not exist");
+  if (!fs::is_directory(root)) {
+    Fail(root, 0, fs::exists(root) ? "is a file, not a dataset folder" : "dataset folder does not exist");
+  }
   const auto exists = [&root](const char* name) { return fs::exists(root / name); };
   bool has_sequences = false;
   for (const fs::directory_entry& entry : fs::directory_iterator(root)) {

@@ -127,7 +127,7 @@ std::string ImageHeaderProblem(const fs::path& file, ImageHeader* header) {
   std::error_code error;
   if (fs::is_directory(file, error)) return "is a folder, not an image file";
   const File in(std::fopen(file.c_str(), "rb"));
-  if (!in) return std::string("cannot be read: ") + std::strerror(errno);
+  if (!in) return std::string("cannot read: ") + std::strerror(errno);
   unsigned char signature[8] = {};
   const size_t got = std::fread(signature, 1, sizeof(signature), in.get());
   if (got == 0) return "is empty (0 bytes)";

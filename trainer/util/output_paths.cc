@@ -79,7 +79,7 @@ void RequireOwnOutputFolder(const FlagPath& output, const std::string& marker, c
   if (!fs::is_directory(output.path, error)) {
     throw std::invalid_argument(named + " is a file, not a folder: give a new folder for the " + what);
   }
-  if (fs::is_empty(output.path, error) || fs::is_regular_file(output.path / marker, error)) return;
+  if (fs::is_empty(output.path, error) || fs::exists(output.path / marker, error)) return;
   throw std::invalid_argument(named + " is a folder of other files, not a " + what + " (it has no " + marker +
                               "): give a new or empty folder");
 }

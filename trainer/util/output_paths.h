@@ -32,12 +32,13 @@ void RequireOutputsApartFromInputs(const std::vector<FlagPath>& outputs, const s
 // (An error only the write itself meets, such as a full disk, can still stop it part way.)
 void RequireWritableOutputs(const std::vector<FlagPath>& outputs);
 
-// A command that fills a folder of its own (`kestrel train`'s run, `kestrel synth`'s dataset)
-// writes into `output.path` only when it does not exist yet, is an empty folder, or holds
-// `marker`, the file that command writes there (its own earlier output, which the command then
-// handles: train refuses to overwrite a run, synth rewrites its dataset). A file there, or a
-// folder of other things (a home folder, another dataset), is refused with std::invalid_argument
-// naming the flag, before anything is written.
+// A command that fills a folder of its own (`kestrel train`'s run, `synth`'s dataset,
+// `experiments`' runs, `demo`'s scene) writes into `output.path` only when it does not exist yet,
+// is an empty folder, or holds `marker`, the file or folder that command writes there first (its
+// own earlier output, which the command then handles: train refuses to overwrite a run, synth
+// rewrites its dataset, experiments go on). A file there, or a folder of other things (a home
+// folder, another dataset), is refused with std::invalid_argument naming the flag, before
+// anything is written.
 void RequireOwnOutputFolder(const FlagPath& output, const std::string& marker, const std::string& what);
 
 }  // namespace kestrel::util
