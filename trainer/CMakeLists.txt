@@ -78,6 +78,13 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_include_directories(kestrel_jpeg_check PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_jpeg_check PRIVATE JPEG::JPEG kestrel_warnings)
 
+  add_library(kestrel_data STATIC data/camera_intrinsics.cc data/dataset.cc data/unknown_fill.cc data/view_synthesis.cc data/batch_loader.cc data/text_file.cc data/validation_split.cc)
+  target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_data
+    PUBLIC kestrel_geometry kestrel_input_config kestrel_runtime
+    PRIVATE kestrel_progress kestrel_jpeg_check opencv_core opencv_imgproc opencv_imgcodecs opencv_photo
+            Threads::Threads nlohmann_json::nlohmann_json kestrel_warnings)
+
   # Every image a user gives is decoded through data/image_file.h: its size read from the header
   # (libpng, libjpeg: what OpenCV decodes with) and bounded before a pixel is decoded.
   find_package(PNG REQUIRED)
@@ -86,13 +93,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_link_libraries(kestrel_image_file
     PUBLIC opencv_core
     PRIVATE kestrel_jpeg_check PNG::PNG JPEG::JPEG opencv_imgcodecs kestrel_warnings)
-
-  add_library(kestrel_data STATIC data/camera_intrinsics.cc data/dataset.cc data/unknown_fill.cc data/view_synthesis.cc data/batch_loader.cc data/text_file.cc data/validation_split.cc)
-  target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
-  target_link_libraries(kestrel_data
-    PUBLIC kestrel_geometry kestrel_input_config kestrel_runtime
-    PRIVATE kestrel_progress kestrel_jpeg_check kestrel_image_file opencv_core opencv_imgproc opencv_imgcodecs opencv_photo
-            Threads::Threads nlohmann_json::nlohmann_json kestrel_warnings)
+  target_link_libraries(kestrel_data PRIVATE kestrel_image_file)  # the loader, the batch loader, depth maps
 
   # Imports into Kestrel's pose list: COLMAP models (text and binary), video with a pose log.
   add_library(kestrel_import STATIC import/bad_rows.cc import/colmap_import.cc import/colmap_model.cc

@@ -59,7 +59,7 @@ enum class BadItemKind : uint8_t {
   kBadLabel,         // a pose line or pose file that does not parse or is not a valid pose
   kMissingImage,     // the label's image does not exist
   kEmptyImage,       // the image file has 0 bytes
-  kCorruptImage,     // not an image, truncated, too large (image_file.h), or (skip_bad) does not decode
+  kCorruptImage,     // not an image, truncated, or (skip_bad) does not decode
   kUnlabelledImage,  // 7-Scenes: a frame image without its pose file
   kDuplicateFrame,   // two labels for one (recording, frame number): neither is trusted
 };
