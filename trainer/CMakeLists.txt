@@ -23,12 +23,17 @@ add_library(kestrel_atomic_file STATIC util/atomic_file.cc)
 target_include_directories(kestrel_atomic_file PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_atomic_file PRIVATE kestrel_warnings)
 
+# The cores this process may use, and thread-count flags bounded by them.
+add_library(kestrel_cores STATIC util/cores.cc)
+target_include_directories(kestrel_cores PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_cores PRIVATE kestrel_warnings)
+
 # The commands' check that no output is one of their inputs.
 add_library(kestrel_output_paths STATIC util/output_paths.cc)
 target_include_directories(kestrel_output_paths PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_output_paths PRIVATE kestrel_warnings)
 
-add_library(kestrel_model_spec STATIC model/googlenet_spec.cc model/head_kind.cc)
+add_library(kestrel_model_spec STATIC model/googlenet_spec.cc model/head_kind.cc model/network_size.cc)
 target_include_directories(kestrel_model_spec PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_model_spec PRIVATE kestrel_warnings)
 
@@ -80,21 +85,31 @@ if(NOT KESTREL_RUNTIME_ONLY)
     PRIVATE kestrel_progress kestrel_jpeg_check opencv_core opencv_imgproc opencv_imgcodecs opencv_photo
             Threads::Threads nlohmann_json::nlohmann_json kestrel_warnings)
 
+  # Every image a user gives is decoded through data/image_file.h: its size read from the header
+  # (libpng, libjpeg: what OpenCV decodes with) and bounded before a pixel is decoded.
+  find_package(PNG REQUIRED)
+  add_library(kestrel_image_file STATIC data/image_file.cc)
+  target_include_directories(kestrel_image_file PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_image_file
+    PUBLIC opencv_core
+    PRIVATE kestrel_jpeg_check PNG::PNG JPEG::JPEG opencv_imgcodecs kestrel_warnings)
+  target_link_libraries(kestrel_data PRIVATE kestrel_image_file)  # the loader, the batch loader, depth maps
+
   # Imports into Kestrel's pose list: COLMAP models (text and binary), video with a pose log.
   add_library(kestrel_import STATIC import/bad_rows.cc import/colmap_import.cc import/colmap_model.cc
     import/imported_dataset.cc import/pose_log.cc import/video_import.cc)
   target_include_directories(kestrel_import PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_import
     PUBLIC kestrel_data kestrel_geometry
-    PRIVATE kestrel_progress kestrel_atomic_file nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs
-            opencv_videoio kestrel_warnings)
+    PRIVATE kestrel_progress kestrel_atomic_file kestrel_image_file nlohmann_json::nlohmann_json opencv_core
+            opencv_imgcodecs opencv_videoio kestrel_warnings)
 
   # Metrics, baselines, per-frame CSV, plots.
   add_library(kestrel_eval STATIC eval/metrics.cc eval/plots.cc)
   target_include_directories(kestrel_eval PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_eval
     PUBLIC kestrel_data nlohmann_json::nlohmann_json
-    PRIVATE kestrel_progress kestrel_atomic_file opencv_core opencv_imgproc opencv_imgcodecs kestrel_warnings)
+    PRIVATE kestrel_progress kestrel_atomic_file kestrel_image_file opencv_core opencv_imgproc opencv_imgcodecs kestrel_warnings)
 
   # The libtorch network (backbone, heads) and its pretrained initialisation. It owns the
   # precompiled libtorch header every other libtorch target reuses (REUSE_FROM kestrel_model):
@@ -121,7 +136,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_include_directories(kestrel_train PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_train
     PUBLIC kestrel_train_config kestrel_eval kestrel_model
-    PRIVATE kestrel_data kestrel_progress kestrel_atomic_file ${CMAKE_DL_LIBS} kestrel_warnings)
+    PRIVATE kestrel_data kestrel_progress kestrel_atomic_file kestrel_cores ${CMAKE_DL_LIBS} kestrel_warnings)
   target_precompile_headers(kestrel_train REUSE_FROM kestrel_model)
   # Data-parallel training on libtorch's c10d (train/training_group.cc). libtorch's targets
   # define USE_C10D_GLOO (and, in CUDA builds with NCCL, USE_C10D_NCCL); Gloo's headers come
@@ -152,7 +167,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_include_directories(kestrel_experiments PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_experiments
     PUBLIC kestrel_train kestrel_export nlohmann_json::nlohmann_json
-    PRIVATE kestrel_eval kestrel_data kestrel_progress kestrel_warnings)
+    PRIVATE kestrel_eval kestrel_data kestrel_progress kestrel_atomic_file kestrel_warnings)
 
   # The model as ONNX (float, or QDQ int8 with Kestrel's quantization): interop
   # and the benchmark's peers (no libtorch)

@@ -7,6 +7,7 @@
 // the process one rank of a data-parallel group (docs/distributed.md).
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <memory>
 #include <string>
@@ -103,6 +104,9 @@ void RunTrain(const TrainArgs& args) {
       config = train::ApplyJson(config, train::PresetSettings(args.preset), "preset '" + args.preset + "'");
     }
     if (!args.config_file.empty()) {
+      if (std::filesystem::is_directory(args.config_file)) {
+        throw std::invalid_argument("--config " + args.config_file + " is a folder, not a JSON file");
+      }
       std::ifstream in(args.config_file);
       if (!in) throw std::runtime_error("cannot read " + args.config_file);
       json file;
@@ -117,6 +121,7 @@ void RunTrain(const TrainArgs& args) {
     util::RequireOutputsApartFromInputs({{"--out", args.out}}, {{"--data", config.data, /*folder_contents=*/true},
                                                                 {"--config", args.config_file},
                                                                 {"--pretrained", config.pretrained}});
+    util::RequireOwnOutputFolder({"--out", args.out}, "config.json", "training run");
     result = train::Train(config, args.out, distributed);
   }
   if (args.json_output) {
@@ -134,7 +139,9 @@ void AddTrainCommand(CLI::App& app) {
   auto args = std::make_shared<TrainArgs>();
   CLI::App* cmd = app.add_subcommand("train", "Train a pose network on a dataset folder");
   TrainArgs* a = args.get();
-  cmd->add_option("--out", a->out, "Run directory for config, checkpoints, log and plots");
+  cmd->add_option("--out", a->out,
+                  "Run directory for config, checkpoints, log and plots: a new or empty folder (or a run that "
+                  "stopped before its first checkpoint)");
   std::string presets = "Named settings under --config and the flags:";
   for (const std::string& name : train::PresetNames())
     presets += " '" + name + "': " + train::PresetSummary(name) + ".";
