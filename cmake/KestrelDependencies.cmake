@@ -14,6 +14,16 @@ if(NOT KESTREL_RUNTIME_ONLY)
   # config names protobuf::libprotobuf without finding it, so Protobuf comes first.
   find_package(Protobuf REQUIRED)
   find_package(ONNX REQUIRED)
+elseif(NOT CMAKE_CROSSCOMPILING)
+  # The dataset label parsers (kestrel_labels: Eigen and nlohmann_json headers only) in the
+  # runtime-only host builds, for their fuzz targets; the fuzz preset must have them.
+  if(KESTREL_FUZZ)
+    set(kestrel_labels_required REQUIRED)
+  else()
+    set(kestrel_labels_required QUIET)
+  endif()
+  find_package(Eigen3 3.4 ${kestrel_labels_required} NO_MODULE)
+  find_package(nlohmann_json 3 ${kestrel_labels_required})
 endif()
 
 if(KESTREL_BUILD_TESTS)

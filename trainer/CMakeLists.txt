@@ -7,11 +7,13 @@
 #   kestrel_test_model        - random-weight models with realistic activations
 #   kestrel_integer_reference - the integer reference and golden vectors
 #   kestrel_geometry          - pose conventions (Eigen)
+#   kestrel_labels            - the dataset label and camera files parsed from their bytes (Eigen, JSON)
 #   kestrel_data, kestrel_eval, kestrel_train_config - datasets, metrics, plots, configuration (OpenCV)
 #   kestrel_import            - datasets from a COLMAP reconstruction or a video with a pose log
 #   kestrel_model, kestrel_train, kestrel_export      - the libtorch network, training, export
 # KESTREL_RUNTIME_ONLY builds (sanitizers, cross) use the libtorch-free writers and the integer
-# reference for the runtime tests; whatever needs Eigen, OpenCV or libtorch sits in the
+# reference for the runtime tests, and where Eigen and nlohmann_json are found (host builds) the
+# label parsers for their fuzz targets; whatever needs OpenCV or libtorch sits in the
 # if(NOT KESTREL_RUNTIME_ONLY) block below.
 
 add_library(kestrel_progress STATIC util/progress.cc)
@@ -61,10 +63,19 @@ target_link_libraries(kestrel_integer_reference
   PUBLIC kestrel_schema kestrel_runtime
   PUBLIC kestrel_model_builder PRIVATE kestrel_warnings)
 
-if(NOT KESTREL_RUNTIME_ONLY)
+if(TARGET Eigen3::Eigen AND TARGET nlohmann_json::nlohmann_json)
   add_library(kestrel_geometry STATIC geometry/pose.cc)
   target_include_directories(kestrel_geometry PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_geometry PUBLIC Eigen3::Eigen PRIVATE kestrel_warnings)
+
+  # The label files of every dataset format, split files and camera files, parsed from their
+  # bytes (no OpenCV, no libtorch: tests/fuzz/ fuzzes them in the runtime-only fuzz preset).
+  add_library(kestrel_labels STATIC data/label_parse.cc data/text_file.cc data/camera_intrinsics.cc)
+  target_include_directories(kestrel_labels PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_link_libraries(kestrel_labels PUBLIC kestrel_geometry PRIVATE nlohmann_json::nlohmann_json kestrel_warnings)
+endif()
+
+if(NOT KESTREL_RUNTIME_ONLY)
 
   # Dataset loaders, input configuration, batch loader (OpenCV + runtime preprocessing).
   # libjpeg directly (OpenCV decodes through it too) to hear its warnings: data/jpeg_check.h.
@@ -73,10 +84,10 @@ if(NOT KESTREL_RUNTIME_ONLY)
   target_include_directories(kestrel_jpeg_check PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_jpeg_check PRIVATE JPEG::JPEG kestrel_warnings)
 
-  add_library(kestrel_data STATIC data/camera_intrinsics.cc data/dataset.cc data/unknown_fill.cc data/view_synthesis.cc data/batch_loader.cc data/text_file.cc data/validation_split.cc)
+  add_library(kestrel_data STATIC data/dataset.cc data/unknown_fill.cc data/view_synthesis.cc data/batch_loader.cc data/validation_split.cc)
   target_include_directories(kestrel_data PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_data
-    PUBLIC kestrel_geometry kestrel_input_config kestrel_runtime
+    PUBLIC kestrel_labels kestrel_geometry kestrel_input_config kestrel_runtime
     PRIVATE kestrel_progress kestrel_jpeg_check opencv_core opencv_imgproc opencv_imgcodecs opencv_photo
             Threads::Threads nlohmann_json::nlohmann_json kestrel_warnings)
 

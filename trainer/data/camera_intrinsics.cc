@@ -2,9 +2,11 @@
 
 #include <Eigen/Core>
 #include <cmath>
-#include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <stdexcept>
+
+#include "trainer/data/text_file.h"
 
 namespace kestrel::data {
 namespace fs = std::filesystem;
@@ -53,11 +55,13 @@ const CameraIntrinsics* CameraTable::Find(const fs::path& root, const fs::path& 
 
 CameraTable ReadCameraTable(const fs::path& root) {
   const fs::path file = root / kCameraTableFile;
-  std::ifstream in(file);
-  if (!in) throw std::runtime_error(file.string() + ": cannot open file");
+  return ParseCameraTable(ReadText(file), file);
+}
+
+CameraTable ParseCameraTable(std::string_view text, const fs::path& file) {
   CameraTable table;
   try {
-    const nlohmann::json j = nlohmann::json::parse(in);
+    const nlohmann::json j = nlohmann::json::parse(text);
     for (const nlohmann::json& c : j.at("cameras")) {
       table.cameras.push_back(CameraIntrinsics{c.at("id"), c.at("model"), c.at("width"), c.at("height"),
                                                c.at("params").get<std::vector<double>>(), c.at("fx"), c.at("fy"),
@@ -70,9 +74,10 @@ CameraTable ReadCameraTable(const fs::path& root) {
   return table;
 }
 
-CameraIntrinsics ReadCameraMatrix(const fs::path& file) {
-  std::ifstream in(file);
-  if (!in) throw std::runtime_error(file.string() + ": cannot open file");
+CameraIntrinsics ReadCameraMatrix(const fs::path& file) { return ParseCameraMatrix(ReadText(file), file); }
+
+CameraIntrinsics ParseCameraMatrix(std::string_view text, const fs::path& file) {
+  std::istringstream in{std::string(text)};
   Eigen::Matrix3d k;
   for (int i = 0; i < 9; ++i) in >> k(i / 3, i % 3);
   if (!in || !k.allFinite() || k(0, 0) <= 0 || k(1, 1) <= 0 ||

@@ -18,6 +18,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace kestrel::data {
@@ -55,11 +56,14 @@ struct CameraTable {
 };
 // Throws naming the file (and what is wrong) when it does not parse.
 CameraTable ReadCameraTable(const std::filesystem::path& root);
+// The same from the file's bytes; `file` is the name errors give.
+CameraTable ParseCameraTable(std::string_view text, const std::filesystem::path& file);
 constexpr const char* kCameraTableFile = "cameras.json";
 constexpr const char* kCameraMatrixFile = "camera-intrinsics.txt";
 
 // Reads camera-intrinsics.txt; throws naming the file when it is not a camera matrix.
 CameraIntrinsics ReadCameraMatrix(const std::filesystem::path& file);
+CameraIntrinsics ParseCameraMatrix(std::string_view text, const std::filesystem::path& file);
 
 // The intrinsics of `image` of the dataset in `root`: from cameras.json when it has one (an
 // import's), else from camera-intrinsics.txt, else nullopt. `from` says which file. Throws when

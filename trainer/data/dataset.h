@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "trainer/data/camera_intrinsics.h"
+#include "trainer/data/label_parse.h"
 #include "trainer/geometry/pose.h"
 
 namespace kestrel::data {
@@ -27,51 +28,6 @@ namespace kestrel::data {
 enum class Split { kTrain, kTest, kAll };
 
 enum class DatasetFormat { kAuto, kSevenScenes, kCambridge, kPoseList };
-
-// Largest |coordinate| a label's position may have: the runtime's Q15.16 position output reaches
-// +-32768 m, and the margin leaves the network room to predict past the frames it saw. A label
-// beyond it (or one like 1e300, which overflows the training loss) is a bad label.
-constexpr double kMaxPositionCoordinate = 30000.0;
-
-struct FrameRecord {
-  std::filesystem::path image;  // absolute or relative to the working directory, ready to open
-  geometry::CameraPose pose;    // camera centre and q_wc (w >= 0)
-  std::string recording;        // "seq-01", "seq5", ...: sequences never cross recordings
-  int64_t frame_number = 0;     // order inside the recording
-  // Parts of a recording between frames left out as bad (LoadOptions::skip_bad) count from 0:
-  // a sequence never spans such a gap.
-  int segment = 0;
-  // The frame's depth image (7-Scenes' 16-bit millimetres), "" when it has none: 7-Scenes and
-  // Cambridge take X.depth.png beside X.color.png (X.png) when it exists, the pose list its
-  // optional ninth column.
-  std::filesystem::path depth;
-  // The camera's intrinsics, nullopt when unknown (Dataset::intrinsics_from says from where).
-  std::optional<CameraIntrinsics> camera;
-};
-
-// Whether frames `a` and `b` may sit in one sequence: one recording, no skipped frame between.
-inline bool InOneSequence(const FrameRecord& a, const FrameRecord& b) {
-  return a.recording == b.recording && a.segment == b.segment;
-}
-
-// Why a frame could not be used.
-enum class BadItemKind : uint8_t {
-  kBadLabel,         // a pose line or pose file that does not parse or is not a valid pose
-  kMissingImage,     // the label's image does not exist
-  kEmptyImage,       // the image file has 0 bytes
-  kCorruptImage,     // not an image, truncated, or (skip_bad) does not decode
-  kUnlabelledImage,  // 7-Scenes: a frame image without its pose file
-  kDuplicateFrame,   // two labels for one (recording, frame number): neither is trusted
-};
-constexpr int kBadItemKinds = 6;
-
-struct BadItem {
-  BadItemKind kind = BadItemKind::kBadLabel;
-  std::string message;  // "file:line: what" (line only where there is one)
-  // Where the frame sat, when the item says (-1: a line without a usable image name).
-  std::string recording;
-  int64_t frame_number = -1;
-};
 
 struct Dataset {
   std::filesystem::path root;
@@ -124,10 +80,6 @@ std::vector<Window> MakeSequences(const Dataset& dataset, int length, int stride
 // "skipped 3 of 453 items of DIR (train split): 2 bad labels, 1 corrupt image", then one line
 // per item; "" when nothing was skipped.
 std::string SkippedReport(const Dataset& dataset);
-
-// The number in a frame's file name: the last run of digits of the name without its extension
-// ("frame00042.png" -> 42, "frame-000042.color.png" -> 42). -1 when there is none.
-int64_t FrameNumberFromName(const std::filesystem::path& image);
 
 // Names with their digit runs compared as numbers: "seq2" < "seq10" (the order of recordings).
 // Ties ("seq01", "seq1") fall back to plain text order, so the order stays strict.
