@@ -81,7 +81,21 @@ Status FrameStreamReader::Open(const char* path) {
   struct stat info;
   if (::fstat(fd_, &info) != 0) return StreamError("cannot stat: %s", std::strerror(errno));
   file_bytes_ = static_cast<uint64_t>(info.st_size);
+  return ReadHeader();
+}
 
+Status FrameStreamReader::OpenBytes(const uint8_t* bytes, size_t size) {
+  Close();
+  header_ = StreamHeader();
+  next_ = 0;
+  previous_timestamp_us_ = 0;
+  memory_ = bytes;
+  memory_open_ = true;
+  file_bytes_ = size;
+  return ReadHeader();
+}
+
+Status FrameStreamReader::ReadHeader() {
   uint8_t h[kStreamHeaderBytes];
   if (file_bytes_ < kStreamHeaderBytes) {
     return StreamError("truncated header: the file ends at offset %" PRIu64
@@ -190,9 +204,20 @@ Status FrameStreamReader::Open(const char* path) {
 void FrameStreamReader::Close() {
   if (fd_ >= 0) ::close(fd_);
   fd_ = -1;
+  memory_ = nullptr;
+  memory_open_ = false;
 }
 
 Status FrameStreamReader::ReadAt(uint64_t offset, uint8_t* out, size_t bytes, const char* what, uint32_t record) const {
+  if (memory_open_) {
+    const size_t available = offset >= file_bytes_ ? 0 : static_cast<size_t>(file_bytes_ - offset);
+    if (available < bytes) {
+      return StreamError("offset %" PRIu64 " (record %u, %s): the file ends after %zu of %zu bytes", offset + available,
+                         record, what, available, bytes);
+    }
+    if (bytes > 0) std::memcpy(out, memory_ + offset, bytes);
+    return Status::Ok();
+  }
   size_t done = 0;
   while (done < bytes) {
     const ssize_t got = ::pread(fd_, out + done, bytes - done, static_cast<off_t>(offset + done));
@@ -211,7 +236,7 @@ Status FrameStreamReader::ReadAt(uint64_t offset, uint8_t* out, size_t bytes, co
 }
 
 Status FrameStreamReader::Next(uint8_t* pixels, size_t capacity, FrameRecord* record) {
-  if (fd_ < 0) return Status::Error(StatusCode::kInvalidArgument, "frame stream: not open");
+  if (!is_open()) return Status::Error(StatusCode::kInvalidArgument, "frame stream: not open");
   if (done()) return Status::Error(StatusCode::kInvalidArgument, "frame stream: no record after the last one");
   const uint32_t index = next_;
   const uint64_t offset = header_.header_bytes + uint64_t{index} * header_.record_bytes;

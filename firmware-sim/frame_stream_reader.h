@@ -54,6 +54,9 @@ class FrameStreamReader {
 
   // Opens `path` and checks the header against the file size.
   Status Open(const char* path);
+  // The same for a stream already in memory: `size` bytes at `bytes`, which must outlive the
+  // reader's use of them (until Close or the next Open).
+  Status OpenBytes(const uint8_t* bytes, size_t size);
   void Close();
 
   const StreamHeader& header() const { return header_; }
@@ -64,9 +67,14 @@ class FrameStreamReader {
   Status Next(uint8_t* pixels, size_t capacity, FrameRecord* record);
 
  private:
+  // Checks the header of the open file or bytes (file_bytes_ set).
+  Status ReadHeader();
   Status ReadAt(uint64_t offset, uint8_t* out, size_t bytes, const char* what, uint32_t record) const;
+  bool is_open() const { return fd_ >= 0 || memory_open_; }
 
   int fd_ = -1;
+  const uint8_t* memory_ = nullptr;  // OpenBytes: the stream instead of fd_
+  bool memory_open_ = false;
   uint64_t file_bytes_ = 0;
   StreamHeader header_;
   uint32_t next_ = 0;

@@ -197,6 +197,29 @@ TEST(FrameStreamReader, FrameBufferTooSmall) {
   ExpectError(reader.Next(g_pixels.data(), 100, &record), {"record 0", "KESTREL_FW_SIM_FRAME_BYTES"});
 }
 
+// The in-memory reader gives what the file reader gives.
+TEST(FrameStreamReader, OpenBytesReadsLikeOpen) {
+  ScratchDir dir;
+  StreamSpec spec;
+  spec.frames = 3;
+  const std::vector<uint8_t> bytes = StreamBytes(spec);
+  std::vector<FrameRecord> from_file;
+  ASSERT_TRUE(ReadAll(dir, bytes, &from_file).ok());
+  FrameStreamReader reader;
+  ASSERT_TRUE(reader.OpenBytes(bytes.data(), bytes.size()).ok());
+  std::vector<uint8_t> pixels(reader.header().pixel_bytes);
+  for (const FrameRecord& expected : from_file) {
+    FrameRecord record;
+    ASSERT_TRUE(reader.Next(pixels.data(), pixels.size(), &record).ok());
+    EXPECT_EQ(record.offset, expected.offset);
+    EXPECT_EQ(record.timestamp_us, expected.timestamp_us);
+    EXPECT_EQ(record.orientation[3], expected.orientation[3]);
+  }
+  EXPECT_TRUE(reader.done());
+  const std::vector<uint8_t> cut(bytes.begin(), bytes.end() - 1);
+  ExpectError(reader.OpenBytes(cut.data(), cut.size()), {"record 2", "frame_count"});
+}
+
 TEST(FrameStreamReader, MissingFile) {
   FrameStreamReader reader;
   ExpectError(reader.Open("/nonexistent/stream.kstream"), {"cannot open"});
