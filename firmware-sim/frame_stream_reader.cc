@@ -182,13 +182,15 @@ Status FrameStreamReader::ReadHeader() {
     s.frame_count = static_cast<uint32_t>(whole);
     s.frame_count_from_size = true;
   } else {
-    const uint64_t expected = uint64_t{declared} * s.record_bytes;
-    if (body < expected) {
-      const uint64_t record = body / s.record_bytes;
+    // declared * record_bytes can pass 2^64 (up to 2^32 records of up to 2^46 bytes): compare
+    // record counts, so a product that wraps around never matches the file's size.
+    const uint64_t whole = body / s.record_bytes;
+    if (whole < declared) {
       return StreamError("offset %" PRIu64 ", record %" PRIu64 ": the file ends %" PRIu64
                          " bytes into a record of %" PRIu64 "; frame_count (offset 32) says %u records",
-                         file_bytes_, record, body % s.record_bytes, s.record_bytes, declared);
+                         file_bytes_, whole, body % s.record_bytes, s.record_bytes, declared);
     }
+    const uint64_t expected = uint64_t{declared} * s.record_bytes;
     if (body > expected) {
       return StreamError("offset %" PRIu64 ": %" PRIu64
                          " bytes follow the last of the %u records that frame_count "

@@ -197,6 +197,23 @@ TEST(FrameStreamReader, FrameBufferTooSmall) {
   ExpectError(reader.Next(g_pixels.data(), 100, &record), {"record 0", "KESTREL_FW_SIM_FRAME_BYTES"});
 }
 
+// frame_count * record_bytes can pass 2^64: 2^24 declared records of 2^40 bytes wrap to 0 bytes,
+// which a 96-byte file (header only) used to match (found by fuzzing, tests/fuzz/corpus/frame_stream/).
+TEST(FrameStreamReader, RecordCountTimesSizePast64BitsIsRefused) {
+  ScratchDir dir;
+  StreamSpec spec;
+  spec.width = 100;
+  spec.height = 16384;
+  spec.pixel_format = 2;  // GRAY8
+  spec.stride_bytes = uint32_t((uint64_t{1} << 40) - (uint64_t{1} << 31)) / 16384;
+  spec.record_header_bytes = uint32_t{1} << 31;
+  spec.frame_count = int64_t{1} << 24;
+  spec.frames = 0;
+  const std::vector<uint8_t> bytes = StreamBytes(spec);
+  ASSERT_EQ(bytes.size(), 96u);
+  ExpectError(ReadAll(dir, bytes), {"offset 96", "record 0", "frame_count (offset 32) says 16777216 records"});
+}
+
 // The in-memory reader gives what the file reader gives.
 TEST(FrameStreamReader, OpenBytesReadsLikeOpen) {
   ScratchDir dir;
