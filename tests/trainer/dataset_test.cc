@@ -227,6 +227,17 @@ TEST(DatasetTest, SevenScenesErrorsNameFileAndLine) {
               std::string::npos);
   }
   {
+    // A number past int used to escape as std::out_of_range (found by fuzzing:
+    // tests/fuzz/corpus/seven_scenes_split/regression-number-past-int).
+    ScratchDir dir;
+    WriteSevenScenes(dir, 2);
+    dir.Write("TrainSplit.txt", "sequence1\nsequence00099999999999\n");
+    EXPECT_NE(ErrorOf([&] {
+                LoadDataset(dir.path(), Split::kTrain);
+              }).find("TrainSplit.txt:2: expected 'sequenceN' with N below 10^9, found 'sequence00099999999999'"),
+              std::string::npos);
+  }
+  {
     ScratchDir dir;
     WriteSevenScenes(dir, 2);
     dir.Write("TrainSplit.txt", "sequence1\nsequence3\n");

@@ -83,7 +83,14 @@ std::string SequenceFolder(const std::string& token, const fs::path& file, int l
       !std::all_of(token.begin() + prefix.size(), token.end(), [](unsigned char c) { return std::isdigit(c) != 0; })) {
     Fail(file, line, "expected 'sequenceN', found '" + token + "'");
   }
-  const int number = std::stoi(token.substr(prefix.size()));
+  // More digits than an int holds would make std::stoi throw std::out_of_range, which is no
+  // error of a file.
+  const std::string digits = token.substr(prefix.size());
+  const size_t first = std::min(digits.find_first_not_of('0'), digits.size() - 1);
+  if (digits.size() - first > 9) {
+    Fail(file, line, "expected 'sequenceN' with N below 10^9, found '" + token + "'");
+  }
+  const int number = std::stoi(digits.substr(first));
   char name[32];
   std::snprintf(name, sizeof(name), "seq-%02d", number);
   return name;
