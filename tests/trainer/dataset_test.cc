@@ -246,6 +246,40 @@ TEST(DatasetTest, SevenScenesErrorsNameFileAndLine) {
   }
 }
 
+// cameras.json values the frames' intrinsics cannot be: each error names the file and the field
+// (found by fuzzing: tests/fuzz/corpus/camera_intrinsics/regression-*; a width of 1e300 was
+// undefined behaviour in the conversion to int64).
+TEST(DatasetTest, CameraTableErrorsNameTheField) {
+  const std::string camera =
+      R"({"id": 1, "model": "PINHOLE", "width": 640, "height": 480, "params": [585, 585, 320, 240], )"
+      R"("fx": 585, "fy": 585, "cx": 320, "cy": 240})";
+  const auto table = [](const std::string& cameras, const std::string& images = "{}") {
+    return R"({"cameras": [)" + cameras + R"(], "images": )" + images + "}";
+  };
+  const auto error_of = [](const std::string& text) {
+    return ErrorOf([&] { ParseCameraTable(text, "d/cameras.json"); });
+  };
+  const auto with = [&camera](const std::string& field, const std::string& value) {
+    const size_t at = camera.find("\"" + field + "\": ") + field.size() + 4;
+    return camera.substr(0, at) + value + camera.substr(camera.find_first_of(",}", at));
+  };
+  EXPECT_EQ(error_of(table(camera, R"({"a.png": 1})")), "");
+  EXPECT_EQ(error_of(table(with("fx", "-585"))), "d/cameras.json: cameras[0].fx: -585 is not a positive finite number");
+  EXPECT_EQ(error_of(table(with("fy", "true"))), "d/cameras.json: cameras[0].fy: true is not a number");
+  EXPECT_EQ(error_of(table(with("width", "1e300"))), "d/cameras.json: cameras[0].width: 1e+300 is not an integer");
+  EXPECT_EQ(error_of(table(with("id", "18446744073709551615"))),
+            "d/cameras.json: cameras[0].id: 18446744073709551615 is not an integer");
+  EXPECT_EQ(error_of(table(with("height", "0"))),
+            "d/cameras.json: cameras[0].width, height: 640 x 0 is neither an image size nor 0 x 0 (the image's own)");
+  EXPECT_EQ(error_of(table(camera + ", " + camera)),
+            "d/cameras.json: cameras[1].id: 1 is the id of an earlier camera too");
+  EXPECT_EQ(error_of(table(camera, R"({"a.png": 2})")),
+            "d/cameras.json: images[\"a.png\"]: camera 2 is not in 'cameras'");
+  std::string scalar_params = camera;
+  scalar_params.replace(camera.find("[585, 585, 320, 240]"), 20, "5");
+  EXPECT_EQ(error_of(table(scalar_params)), "d/cameras.json: cameras[0].params: 5 is not an array");
+}
+
 TEST(DatasetTest, SevenScenesMissingImage) {
   ScratchDir dir;
   WriteSevenScenes(dir, 3);

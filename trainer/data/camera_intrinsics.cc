@@ -2,6 +2,8 @@
 
 #include <Eigen/Core>
 #include <cmath>
+#include <limits>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <stdexcept>
@@ -58,16 +60,71 @@ CameraTable ReadCameraTable(const fs::path& root) {
   return ParseCameraTable(ReadText(file), file);
 }
 
+namespace {
+
+[[noreturn]] void TableError(const fs::path& file, const std::string& field, const std::string& what) {
+  throw std::runtime_error(file.string() + ": " + field + ": " + what);
+}
+
+// get<int64_t> truncates a fractional number and is undefined past the int64 range.
+int64_t IntegerField(const nlohmann::json& value, const fs::path& file, const std::string& field) {
+  if (!value.is_number_integer() ||
+      (value.is_number_unsigned() && value.get<uint64_t>() > uint64_t(std::numeric_limits<int64_t>::max()))) {
+    TableError(file, field, value.dump() + " is not an integer");
+  }
+  return value.get<int64_t>();
+}
+
+// get<double> takes true and false as numbers too.
+double NumberField(const nlohmann::json& value, const fs::path& file, const std::string& field, bool positive) {
+  if (!value.is_number()) TableError(file, field, value.dump() + " is not a number");
+  const double number = value.get<double>();
+  if (!std::isfinite(number) || (positive && number <= 0)) {
+    TableError(file, field, value.dump() + (positive ? " is not a positive finite number" : " is not finite"));
+  }
+  return number;
+}
+
+}  // namespace
+
 CameraTable ParseCameraTable(std::string_view text, const fs::path& file) {
   CameraTable table;
   try {
     const nlohmann::json j = nlohmann::json::parse(text);
+    std::map<int64_t, size_t> index;  // camera id -> its place in `cameras`
     for (const nlohmann::json& c : j.at("cameras")) {
-      table.cameras.push_back(CameraIntrinsics{c.at("id"), c.at("model"), c.at("width"), c.at("height"),
-                                               c.at("params").get<std::vector<double>>(), c.at("fx"), c.at("fy"),
-                                               c.at("cx"), c.at("cy")});
+      const std::string at = "cameras[" + std::to_string(table.cameras.size()) + "].";
+      CameraIntrinsics camera;
+      camera.id = IntegerField(c.at("id"), file, at + "id");
+      camera.model = c.at("model").get<std::string>();
+      camera.width = IntegerField(c.at("width"), file, at + "width");
+      camera.height = IntegerField(c.at("height"), file, at + "height");
+      if (camera.width < 0 || camera.height < 0 || (camera.width == 0) != (camera.height == 0)) {
+        TableError(file, at + "width, height",
+                   std::to_string(camera.width) + " x " + std::to_string(camera.height) +
+                       " is neither an image size nor 0 x 0 (the image's own)");
+      }
+      const nlohmann::json& params = c.at("params");
+      if (!params.is_array()) TableError(file, at + "params", params.dump() + " is not an array");
+      for (size_t i = 0; i < params.size(); ++i) {
+        camera.params.push_back(NumberField(params[i], file, at + "params[" + std::to_string(i) + "]", false));
+      }
+      camera.fx = NumberField(c.at("fx"), file, at + "fx", true);
+      camera.fy = NumberField(c.at("fy"), file, at + "fy", true);
+      camera.cx = NumberField(c.at("cx"), file, at + "cx", false);
+      camera.cy = NumberField(c.at("cy"), file, at + "cy", false);
+      if (!index.emplace(camera.id, table.cameras.size()).second) {
+        TableError(file, at + "id", std::to_string(camera.id) + " is the id of an earlier camera too");
+      }
+      table.cameras.push_back(camera);
     }
-    for (const auto& [image, id] : j.at("images").items()) table.image_camera[image] = id.get<int64_t>();
+    for (const auto& [image, id] : j.at("images").items()) {
+      const int64_t camera = IntegerField(id, file, "images[\"" + image + "\"]");
+      if (index.count(camera) == 0) {
+        TableError(file, "images[\"" + image + "\"]", "camera " + std::to_string(camera) + " is not in 'cameras'");
+      }
+      table.image_camera[image] = camera;
+    }
   } catch (const nlohmann::json::exception& error) {
     throw std::runtime_error(file.string() + ": " + error.what());
   }
