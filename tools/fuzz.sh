@@ -18,9 +18,9 @@
 # build-fuzz/fuzz-corpus/TARGET first.
 #
 # --merge minimises what the runs found: build-fuzz/fuzz-merged/TARGET/ gets the committed seeds
-# plus, from build-fuzz/fuzz-corpus/TARGET, only the inputs that add coverage to them (libFuzzer
-# -merge=1), and the script lists those new inputs: copy them into tests/fuzz/corpus/TARGET/ to
-# commit them.
+# plus, from build-fuzz/fuzz-corpus/TARGET, only the inputs that reach edges the seeds do not
+# (libFuzzer -merge=1 -use_counters=0), and the script lists those new inputs: copy them into
+# tests/fuzz/corpus/TARGET/ to commit them.
 #
 # Environment: FUZZ_JOBS (parallel fuzzing processes per target, default 1), FUZZ_ARGS (more
 # libFuzzer flags). Prefix the command with `nice -n 10` on a shared machine.
@@ -68,9 +68,10 @@ if [ "$merge" -eq 1 ]; then
     mkdir -p "$merged" "$root/$build/fuzz-corpus/$target" "$root/$build/fuzz-logs"
     cp "$seeds"/* "$merged/"
     # -merge=1 keeps what is in the first folder and adds, from the others, only inputs with
-    # coverage the first one lacks.
-    "$root/$build/bin/fuzz_$target" -merge=1 "$merged" "$root/$build/fuzz-corpus/$target" \
-      >"$root/$build/fuzz-logs/$target.merge.log" 2>&1
+    # coverage the first one lacks; -use_counters=0 counts edges only, not hit counts, which
+    # keeps the committed corpus to tens of KB (a run's own corpus keeps the rest).
+    "$root/$build/bin/fuzz_$target" -merge=1 -use_counters=0 ${FUZZ_ARGS:-} "$merged" \
+      "$root/$build/fuzz-corpus/$target" >"$root/$build/fuzz-logs/$target.merge.log" 2>&1
     echo "$target: inputs that add coverage to the seeds (in $merged):"
     for file in "$merged"/*; do
       [ -e "$seeds/$(basename "$file")" ] || printf '  %s (%d bytes)\n' "$(basename "$file")" "$(stat -c %s "$file")"
