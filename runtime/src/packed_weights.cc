@@ -68,6 +68,24 @@ Status VerifyPackedWeights(const fb::Model& model, int32_t tensor_index, PackedW
                            " bytes, not the BLOCKED_16X4 layout of its weights",
                            tensor_index, TensorName(tensor), tensor.packed_buffer(), packed->size());
     }
+    // The kernels fold the zero point in as (z + d) * sum[o] in int32, exact only for a sum that
+    // K int8 weights can give (conv_driver.h): a copy taken from another buffer must not
+    // overflow it.
+    const int64_t depth = int64_t{shape.kernel_h} * shape.kernel_w * shape.in_channels;
+    const uint8_t* sums = packed->data() + layout.sums_offset;
+    for (int64_t channel = 0; channel < layout.blocks * kernels::kPackedBlockChannels; ++channel) {
+      const uint8_t* at = sums + 4 * channel;
+      const int32_t sum =
+          static_cast<int32_t>(uint32_t{at[0]} | uint32_t{at[1]} << 8 | uint32_t{at[2]} << 16 | uint32_t{at[3]} << 24);
+      const int64_t most = channel < shape.out_channels ? 128 * depth : 0;
+      if (sum < -most || sum > most) {
+        return Status::Error(StatusCode::kInvalidModel,
+                             "tensor %" PRId32 " '%s': packed_buffer %" PRIu32 ": channel sum %lld is %" PRId32
+                             ", outside the +-%lld its %lld int8 weights can give",
+                             tensor_index, TensorName(tensor), tensor.packed_buffer(), static_cast<long long>(channel),
+                             sum, static_cast<long long>(most), static_cast<long long>(depth));
+      }
+    }
     return Status::Ok();
   }
   const Status match = kernels::CheckPackedWeights(reinterpret_cast<const int8_t*>(canonical->data()), shape,

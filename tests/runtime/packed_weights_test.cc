@@ -220,6 +220,37 @@ TEST(PackedWeightsTest, LayoutOnlyCheckSkipsTheBytesButNotTheSize) {
   EXPECT_NE(std::string(status.message()).find("not the BLOCKED_16X4 layout"), std::string::npos) << status.message();
 }
 
+// Nor channel sums no K int8 weights give: the kernels' (z + d) * sum[o] overflowed int32 on one
+// (undefined behaviour found by the model fuzz target: a model whose packed_buffer index had
+// moved to another buffer, loaded without the CRC checks).
+TEST(PackedWeightsTest, LayoutOnlyCheckBoundsTheChannelSums) {
+  Random random(707);
+  const std::vector<int8_t> w = random.Int8s(16 * 2 * 2 * 4, -127, 127);
+  for (const int32_t sum : {128 * 16 + 1, -128 * 16 - 1, 134217769}) {
+    static int32_t g_sum;
+    g_sum = sum;
+    const std::vector<uint8_t> bytes = FilterModel(w, {16, 2, 2, 4}, true, [](fb::ModelT& m) {
+      std::vector<uint8_t>& data = m.buffers[2]->data;
+      for (int i = 0; i < 4; ++i) data[data.size() - 64 + i] = static_cast<uint8_t>(uint32_t(g_sum) >> (8 * i));
+    });
+    const Status status = VerifyPackedWeights(AsModel(bytes), 0, PackedWeightsCheck::kLayoutOnly);
+    ASSERT_FALSE(status.ok()) << sum;
+    EXPECT_NE(std::string(status.message()).find("channel sum 0 is " + std::to_string(sum) + ", outside the +-2048"),
+              std::string::npos)
+        << status.message();
+  }
+  // The largest sums 16 weights give pass (the bytes are not compared).
+  const std::vector<uint8_t> most = FilterModel(w, {16, 2, 2, 4}, true, [](fb::ModelT& m) {
+    std::vector<uint8_t>& data = m.buffers[2]->data;
+    const int32_t sums[2] = {-128 * 16, 128 * 16};
+    for (int c = 0; c < 2; ++c) {
+      for (int i = 0; i < 4; ++i)
+        data[data.size() - 64 + 4 * c + i] = static_cast<uint8_t>(uint32_t(sums[c]) >> (8 * i));
+    }
+  });
+  EXPECT_TRUE(VerifyPackedWeights(AsModel(most), 0, PackedWeightsCheck::kLayoutOnly).ok());
+}
+
 // A newer file may carry a layout this runtime does not know: the copy is ignored, the model
 // still loads, and the reference kernel runs for that operator.
 TEST(PackedWeightsTest, UnknownPackingIsIgnored) {

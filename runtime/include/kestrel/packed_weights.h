@@ -23,8 +23,9 @@ bool PackedWeightShape(const fb::Tensor& tensor, kernels::WeightShape* shape);
 // BLOCKED_16X4 needs an int8 constant of rank 4 or 2 and a packed_buffer index in range whose data
 // is exactly kernels::PackWeights of the canonical values (CheckPackedWeights; no allocation).
 // Errors are kInvalidModel and name the tensor and the field.
-// kLayoutOnly skips the byte comparison (the size and every other check remain, so the kernels
-// never read outside the copy): like the weights CRC it checks the weights' integrity, and tools
+// kLayoutOnly skips the byte comparison (the size, the channel sums' range and every other check
+// remain, so the kernels never read outside the copy nor overflow their int32 arithmetic): like
+// the weights CRC it checks the weights' integrity, and tools
 // that load without the CRC check (LoadOptions::check_weights_crc) skip it with the CRC.
 enum class PackedWeightsCheck : uint8_t { kLayoutAndContent, kLayoutOnly };
 Status VerifyPackedWeights(const fb::Model& model, int32_t tensor_index,
