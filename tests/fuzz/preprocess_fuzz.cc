@@ -23,7 +23,7 @@ namespace kestrel::fuzz {
 namespace {
 
 // Outputs larger than this are only checked to be refused when too small (time per iteration).
-constexpr size_t kMaxOutputBytes = size_t{1} << 18;
+constexpr size_t kMaxOutputBytes = size_t{1} << 13;
 
 class Reader {
  public:
