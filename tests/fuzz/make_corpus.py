@@ -3,9 +3,10 @@
 
   make_corpus.py OUT_DIR MODEL...
 
-OUT_DIR/model/ gets each MODEL (real models: `kestrel testmodel`, `kestrel export`) and, from
-the first one, hand-broken copies: truncated, a flipped weight byte, a changed file
-identifier, a root offset past the end, an empty file. OUT_DIR/preprocess/ gets frames and
+OUT_DIR/model/ gets each MODEL (real models: `kestrel testmodel`, `kestrel export`) behind
+model_fuzz.cc's selector byte, once running the least and once everything (a model over 64 KB
+only the second), and, from the first one, hand-broken copies: truncated, a flipped weight byte, a changed file identifier, a root
+offset past the end, nothing but the selector, an empty file. OUT_DIR/preprocess/ gets frames and
 input transforms in the input layout of preprocess_fuzz.cc: each colour format, both resize
 modes, explicit crops, a frame one byte short, an output one byte short, nonsense sizes.
 OUT_DIR/frame_stream/ gets small streams (each pixel format, padded rows, with and without
@@ -27,23 +28,39 @@ def write(path, data):
         f.write(data)
 
 
+# model_fuzz.cc's selector byte (the input's first): what to run on a model that loads.
+RUN_LEAST = 0x00  # one frame, sliding window, reference kernels
+RUN_ALL_SLIDING = 0x2F  # 4 frames, Reset, a camera frame, optimised kernels compared
+RUN_ALL_CARRIED = 0x3F  # the same with the LSTM state carried
+
+
+LARGE_MODEL_BYTES = 64 * 1024  # a larger model is a seed once, running everything
+
+
 def model_seeds(out_dir, models):
+    """Each model twice (selector RUN_LEAST and everything on), then broken copies of the first."""
     os.makedirs(out_dir, exist_ok=True)
     for model in models:
-        shutil.copyfile(model, os.path.join(out_dir, os.path.basename(model)))
+        data = open(model, "rb").read()
+        name = os.path.splitext(os.path.basename(model))[0]
+        everything = RUN_ALL_CARRIED if "lstm" in name else RUN_ALL_SLIDING
+        for selector in (RUN_LEAST, everything) if len(data) <= LARGE_MODEL_BYTES else (everything,):
+            write(os.path.join(out_dir, "%s@%02x" % (name, selector)), bytes([selector]) + data)
     base = open(models[0], "rb").read()
     name = os.path.splitext(os.path.basename(models[0]))[0]
-    write(os.path.join(out_dir, name + "-truncated-half"), base[: len(base) // 2])
-    write(os.path.join(out_dir, name + "-truncated-1"), base[:-1])
+    least = bytes([RUN_LEAST])
+    write(os.path.join(out_dir, name + "-truncated-half"), least + base[: len(base) // 2])
+    write(os.path.join(out_dir, name + "-truncated-1"), least + base[:-1])
     flipped = bytearray(base)
     flipped[len(base) * 3 // 4] ^= 0x10  # inside the weights buffer, which fills the file's tail
-    write(os.path.join(out_dir, name + "-weight-bit-flipped"), bytes(flipped))
+    write(os.path.join(out_dir, name + "-weight-bit-flipped"), least + bytes(flipped))
     identifier = bytearray(base)
     identifier[4:8] = b"XXXX"  # the FlatBuffers file identifier
-    write(os.path.join(out_dir, name + "-bad-identifier"), bytes(identifier))
+    write(os.path.join(out_dir, name + "-bad-identifier"), least + bytes(identifier))
     root = bytearray(base)
     root[0:4] = struct.pack("<I", len(base) + 64)
-    write(os.path.join(out_dir, name + "-root-past-end"), bytes(root))
+    write(os.path.join(out_dir, name + "-root-past-end"), least + bytes(root))
+    write(os.path.join(out_dir, "selector-only"), least)
     write(os.path.join(out_dir, "empty"), b"")
 
 
