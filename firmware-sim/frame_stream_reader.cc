@@ -81,7 +81,21 @@ Status FrameStreamReader::Open(const char* path) {
   struct stat info;
   if (::fstat(fd_, &info) != 0) return StreamError("cannot stat: %s", std::strerror(errno));
   file_bytes_ = static_cast<uint64_t>(info.st_size);
+  return ReadHeader();
+}
 
+Status FrameStreamReader::OpenBytes(const uint8_t* bytes, size_t size) {
+  Close();
+  header_ = StreamHeader();
+  next_ = 0;
+  previous_timestamp_us_ = 0;
+  memory_ = bytes;
+  memory_open_ = true;
+  file_bytes_ = size;
+  return ReadHeader();
+}
+
+Status FrameStreamReader::ReadHeader() {
   uint8_t h[kStreamHeaderBytes];
   if (file_bytes_ < kStreamHeaderBytes) {
     return StreamError("truncated header: the file ends at offset %" PRIu64
@@ -168,13 +182,15 @@ Status FrameStreamReader::Open(const char* path) {
     s.frame_count = static_cast<uint32_t>(whole);
     s.frame_count_from_size = true;
   } else {
-    const uint64_t expected = uint64_t{declared} * s.record_bytes;
-    if (body < expected) {
-      const uint64_t record = body / s.record_bytes;
+    // declared * record_bytes can pass 2^64 (up to 2^32 records of up to 2^46 bytes): compare
+    // record counts, so a product that wraps around never matches the file's size.
+    const uint64_t whole = body / s.record_bytes;
+    if (whole < declared) {
       return StreamError("offset %" PRIu64 ", record %" PRIu64 ": the file ends %" PRIu64
                          " bytes into a record of %" PRIu64 "; frame_count (offset 32) says %u records",
-                         file_bytes_, record, body % s.record_bytes, s.record_bytes, declared);
+                         file_bytes_, whole, body % s.record_bytes, s.record_bytes, declared);
     }
+    const uint64_t expected = uint64_t{declared} * s.record_bytes;
     if (body > expected) {
       return StreamError("offset %" PRIu64 ": %" PRIu64
                          " bytes follow the last of the %u records that frame_count "
@@ -190,9 +206,20 @@ Status FrameStreamReader::Open(const char* path) {
 void FrameStreamReader::Close() {
   if (fd_ >= 0) ::close(fd_);
   fd_ = -1;
+  memory_ = nullptr;
+  memory_open_ = false;
 }
 
 Status FrameStreamReader::ReadAt(uint64_t offset, uint8_t* out, size_t bytes, const char* what, uint32_t record) const {
+  if (memory_open_) {
+    const size_t available = offset >= file_bytes_ ? 0 : static_cast<size_t>(file_bytes_ - offset);
+    if (available < bytes) {
+      return StreamError("offset %" PRIu64 " (record %u, %s): the file ends after %zu of %zu bytes", offset + available,
+                         record, what, available, bytes);
+    }
+    if (bytes > 0) std::memcpy(out, memory_ + offset, bytes);
+    return Status::Ok();
+  }
   size_t done = 0;
   while (done < bytes) {
     const ssize_t got = ::pread(fd_, out + done, bytes - done, static_cast<off_t>(offset + done));
@@ -211,7 +238,7 @@ Status FrameStreamReader::ReadAt(uint64_t offset, uint8_t* out, size_t bytes, co
 }
 
 Status FrameStreamReader::Next(uint8_t* pixels, size_t capacity, FrameRecord* record) {
-  if (fd_ < 0) return Status::Error(StatusCode::kInvalidArgument, "frame stream: not open");
+  if (!is_open()) return Status::Error(StatusCode::kInvalidArgument, "frame stream: not open");
   if (done()) return Status::Error(StatusCode::kInvalidArgument, "frame stream: no record after the last one");
   const uint32_t index = next_;
   const uint64_t offset = header_.header_bytes + uint64_t{index} * header_.record_bytes;

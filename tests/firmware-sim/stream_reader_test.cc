@@ -197,6 +197,46 @@ TEST(FrameStreamReader, FrameBufferTooSmall) {
   ExpectError(reader.Next(g_pixels.data(), 100, &record), {"record 0", "KESTREL_FW_SIM_FRAME_BYTES"});
 }
 
+// frame_count * record_bytes can pass 2^64: 2^24 declared records of 2^40 bytes wrap to 0 bytes,
+// which a 96-byte file (header only) used to match (found by fuzzing, tests/fuzz/corpus/frame_stream/).
+TEST(FrameStreamReader, RecordCountTimesSizePast64BitsIsRefused) {
+  ScratchDir dir;
+  StreamSpec spec;
+  spec.width = 100;
+  spec.height = 16384;
+  spec.pixel_format = 2;  // GRAY8
+  spec.stride_bytes = uint32_t((uint64_t{1} << 40) - (uint64_t{1} << 31)) / 16384;
+  spec.record_header_bytes = uint32_t{1} << 31;
+  spec.frame_count = int64_t{1} << 24;
+  spec.frames = 0;
+  const std::vector<uint8_t> bytes = StreamBytes(spec);
+  ASSERT_EQ(bytes.size(), 96u);
+  ExpectError(ReadAll(dir, bytes), {"offset 96", "record 0", "frame_count (offset 32) says 16777216 records"});
+}
+
+// The in-memory reader gives what the file reader gives.
+TEST(FrameStreamReader, OpenBytesReadsLikeOpen) {
+  ScratchDir dir;
+  StreamSpec spec;
+  spec.frames = 3;
+  const std::vector<uint8_t> bytes = StreamBytes(spec);
+  std::vector<FrameRecord> from_file;
+  ASSERT_TRUE(ReadAll(dir, bytes, &from_file).ok());
+  FrameStreamReader reader;
+  ASSERT_TRUE(reader.OpenBytes(bytes.data(), bytes.size()).ok());
+  std::vector<uint8_t> pixels(reader.header().pixel_bytes);
+  for (const FrameRecord& expected : from_file) {
+    FrameRecord record;
+    ASSERT_TRUE(reader.Next(pixels.data(), pixels.size(), &record).ok());
+    EXPECT_EQ(record.offset, expected.offset);
+    EXPECT_EQ(record.timestamp_us, expected.timestamp_us);
+    EXPECT_EQ(record.orientation[3], expected.orientation[3]);
+  }
+  EXPECT_TRUE(reader.done());
+  const std::vector<uint8_t> cut(bytes.begin(), bytes.end() - 1);
+  ExpectError(reader.OpenBytes(cut.data(), cut.size()), {"record 2", "frame_count"});
+}
+
 TEST(FrameStreamReader, MissingFile) {
   FrameStreamReader reader;
   ExpectError(reader.Open("/nonexistent/stream.kstream"), {"cannot open"});
