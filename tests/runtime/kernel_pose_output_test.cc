@@ -17,7 +17,6 @@ namespace kestrel::kernels {
 namespace {
 
 using Quaternion = std::array<int32_t, 4>;
-constexpr int64_t kOne = int64_t{1} << 30;  // 1.0 in Q1.30
 
 Quaternion Normalise(const Quaternion& q) {
   int32_t pose[kPoseOutputSize] = {};
