@@ -29,22 +29,6 @@ namespace {
 // Bad items named in one error, at most (the count of the rest follows).
 constexpr size_t kMaxListedItems = 100;
 
-// "file:line", or "file" where there is no line.
-std::string Where(const fs::path& file, int line) {
-  return line > 0 ? file.string() + ":" + std::to_string(line) : file.string();
-}
-
-std::string Located(const fs::path& file, int line, const std::string& what) { return Where(file, line) + ": " + what; }
-
-// Something wrong that is not one frame's: loading stops.
-[[noreturn]] void Fail(const fs::path& file, int line, const std::string& what) {
-  throw std::runtime_error(Located(file, line, what));
-}
-
-[[noreturn]] void FailItem(BadItemKind kind, const fs::path& file, int line, const std::string& what) {
-  throw BadItemError(kind, Located(file, line, what));
-}
-
 using Labelled = LabelledFrame;
 using Loaded = ParsedLabels;
 

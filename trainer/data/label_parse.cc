@@ -12,6 +12,21 @@
 
 namespace kestrel::data {
 namespace fs = std::filesystem;
+
+std::string Where(const fs::path& file, int line) {
+  return line > 0 ? file.string() + ":" + std::to_string(line) : file.string();
+}
+
+std::string Located(const fs::path& file, int line, const std::string& what) { return Where(file, line) + ": " + what; }
+
+void Fail(const fs::path& file, int line, const std::string& what) {
+  throw std::runtime_error(Located(file, line, what));
+}
+
+void FailItem(BadItemKind kind, const fs::path& file, int line, const std::string& what) {
+  throw BadItemError(kind, Located(file, line, what));
+}
+
 namespace {
 
 // A quaternion in a label file further than this from unit length is taken as corrupt rather
@@ -19,22 +34,6 @@ namespace {
 constexpr double kQuaternionNormTolerance = 1e-3;
 // 7-Scenes rotation blocks: singular values this close to 1 (7-digit numbers: ~1e-7).
 constexpr double kRotationTolerance = 1e-3;
-
-// "file:line", or "file" where there is no line.
-std::string Where(const fs::path& file, int line) {
-  return line > 0 ? file.string() + ":" + std::to_string(line) : file.string();
-}
-
-std::string Located(const fs::path& file, int line, const std::string& what) { return Where(file, line) + ": " + what; }
-
-// Something wrong that is not one frame's: loading stops.
-[[noreturn]] void Fail(const fs::path& file, int line, const std::string& what) {
-  throw std::runtime_error(Located(file, line, what));
-}
-
-[[noreturn]] void FailItem(BadItemKind kind, const fs::path& file, int line, const std::string& what) {
-  throw BadItemError(kind, Located(file, line, what));
-}
 
 // A finite decimal number, the whole token (accepts "7.0352107e-001").
 double ParseNumber(const std::string& token, const fs::path& file, int line, const std::string& field) {

@@ -81,6 +81,15 @@ class BadItemError : public std::runtime_error {
   BadItemKind kind_;
 };
 
+// How every dataset error names its place: "file:line", or "file" where there is no line.
+std::string Where(const std::filesystem::path& file, int line);
+// "file:line: what".
+std::string Located(const std::filesystem::path& file, int line, const std::string& what);
+// Something wrong that is not one frame's: loading stops (std::runtime_error).
+[[noreturn]] void Fail(const std::filesystem::path& file, int line, const std::string& what);
+// One frame's problem, which --skip-bad may skip.
+[[noreturn]] void FailItem(BadItemKind kind, const std::filesystem::path& file, int line, const std::string& what);
+
 // A frame with the label line or pose file it came from (for messages about its image).
 struct LabelledFrame {
   FrameRecord frame;
