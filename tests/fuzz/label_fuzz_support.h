@@ -108,6 +108,14 @@ inline void CheckParsedLabels(const data::ParsedLabels& parsed, size_t lines, si
   }
 }
 
+// Runs `parse(text, lines)` (a description of what the parser gave, or of why it refused) twice:
+// the same bytes must give the same result.
+template <typename Lines, typename Parse>
+void CheckParsesTheSameTwice(std::string_view text, const Lines& lines, Parse parse) {
+  const std::string first = parse(text, lines);
+  FUZZ_CHECK(parse(text, lines) == first, "a second parse differs from the first: %s", first.c_str());
+}
+
 }  // namespace kestrel::fuzz
 
 #endif  // KESTREL_TESTS_FUZZ_LABEL_FUZZ_SUPPORT_H_

@@ -31,8 +31,7 @@ std::string Parse(std::string_view text, size_t lines) {
 void FuzzSevenScenesPose(const uint8_t* data, size_t size) {
   const std::string_view text = TextOf(data, size);
   const size_t lines = data::SplitLines(text).size();
-  const std::string first = Parse(text, lines);
-  FUZZ_CHECK(Parse(text, lines) == first, "a second parse differs from the first: %s", first.c_str());
+  CheckParsesTheSameTwice(text, lines, Parse);
 }
 
 }  // namespace

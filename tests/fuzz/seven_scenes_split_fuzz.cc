@@ -40,8 +40,7 @@ std::string Parse(std::string_view text, const std::vector<std::string>& lines) 
 void FuzzSevenScenesSplit(const uint8_t* data, size_t size) {
   const std::string_view text = TextOf(data, size);
   const std::vector<std::string> lines = data::SplitLines(text);
-  const std::string first = Parse(text, lines);
-  FUZZ_CHECK(Parse(text, lines) == first, "a second parse differs from the first: %s", first.c_str());
+  CheckParsesTheSameTwice(text, lines, Parse);
 }
 
 }  // namespace
