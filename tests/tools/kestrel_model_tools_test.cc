@@ -107,7 +107,8 @@ TEST(KestrelInspect, BrokenFilesFail) {
   const std::string high_bit = dir.File("high_bit.kestrel");
   std::ofstream(high_bit, std::ios::binary) << bytes;
   const CommandResult derived = RunKestrel(dir, "inspect '" + high_bit + "'");
-  EXPECT_EQ(derived.exit_code, 1);
+  EXPECT_EQ(derived.exit_code, 2);
+  EXPECT_NE(derived.err.find("corrupt model: file CRC-32"), std::string::npos) << derived.err;
   EXPECT_NE(derived.err.find("pixel_multiplier_q16[0] = "), std::string::npos) << derived.err;
   const CommandResult run_high = RunKestrel(dir, "run '" + high_bit + "' /nonexistent.png");
   EXPECT_NE(run_high.err.find("corrupt model"), std::string::npos) << run_high.err;

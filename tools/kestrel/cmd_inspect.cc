@@ -81,9 +81,19 @@ int Inspect(const InspectFlags& flags) {
   load.check_file_crc = false;
   const Status status = model.Load(bytes.data(), bytes.size(), load);
   if (!status.ok()) {
-    std::fprintf(stderr, "kestrel inspect: %s: %s: %s\n", flags.model.c_str(), StatusCodeName(status.code()),
-                 status.message());
-    return 1;
+    // Damage that also breaks a rule is damage first: a load with the CRCs checks them before
+    // any rule, so it says whether the bytes changed since they were written.
+    Model checked;
+    const Status with_crc = checked.Load(bytes.data(), bytes.size());
+    const bool corrupt = with_crc.code() == StatusCode::kCorruptModel || with_crc.code() == StatusCode::kCorruptWeights;
+    const Status& reported = corrupt ? with_crc : status;
+    std::fprintf(stderr, "kestrel inspect: %s: %s: %s\n", flags.model.c_str(), StatusCodeName(reported.code()),
+                 reported.message());
+    if (corrupt) {
+      std::fprintf(stderr, "kestrel inspect: %s: read without its CRCs it is an %s: %s\n", flags.model.c_str(),
+                   StatusCodeName(status.code()), status.message());
+    }
+    return corrupt ? 2 : 1;
   }
   const uint32_t crc = model.ComputeWeightsCrc();
   const bool crc_ok = crc == model.fb().weights_crc32();
