@@ -14,6 +14,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "trainer/data/jpeg_check.h"
+#include "trainer/data/jpeg_error_trap.h"
 
 namespace kestrel::data {
 namespace {
@@ -64,26 +65,14 @@ std::string ReadPngHeader(std::FILE* file, ImageHeader* header) {
   return trap.message[0] == '\0' ? std::string() : std::string("libpng: ") + trap.message;
 }
 
-struct JpegTrap {
-  jpeg_error_mgr manager;  // first: libjpeg hands back a pointer to it
-  std::jmp_buf escape;
-  char message[JMSG_LENGTH_MAX] = {};
-};
-
-void JpegError(j_common_ptr info) {
-  auto* trap = reinterpret_cast<JpegTrap*>(info->err);
-  info->err->format_message(info, trap->message);
-  std::longjmp(trap->escape, 1);
-}
-
 void JpegMessage(j_common_ptr, int) {}  // warnings: JpegFileProblem judges the whole file later
 
 // Reads the markers up to the first scan's (jpeg_read_header); returns libjpeg's error, if any.
 std::string ReadJpegHeader(std::FILE* file, ImageHeader* header) {
   jpeg_decompress_struct info{};  // zeroed: jpeg_destroy_decompress is safe at any point
-  JpegTrap trap;
+  JpegErrorTrap trap;
   info.err = jpeg_std_error(&trap.manager);
-  trap.manager.error_exit = JpegError;
+  trap.manager.error_exit = JpegExitOnError;
   trap.manager.emit_message = JpegMessage;
   if (setjmp(trap.escape) == 0) {
     jpeg_create_decompress(&info);

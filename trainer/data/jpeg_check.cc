@@ -5,28 +5,15 @@
 #include <fstream>
 #include <iterator>
 
-#include <jpeglib.h>
+#include "trainer/data/jpeg_error_trap.h"
 
 namespace kestrel::data {
 namespace {
 
-struct ErrorTrap {
-  jpeg_error_mgr manager;  // first: libjpeg hands back a pointer to it
-  std::jmp_buf escape;
-  char message[JMSG_LENGTH_MAX] = {};
-};
-
-// An error: keep its text and leave the decode (libjpeg must not return to its caller).
-void ExitOnError(j_common_ptr info) {
-  ErrorTrap* trap = reinterpret_cast<ErrorTrap*>(info->err);
-  if (trap->message[0] == '\0') info->err->format_message(info, trap->message);
-  std::longjmp(trap->escape, 1);
-}
-
 // msg_level -1 is a warning (corrupt data libjpeg worked around); higher levels are trace
 // messages, which say nothing about the data.
 void KeepFirstWarning(j_common_ptr info, int msg_level) {
-  ErrorTrap* trap = reinterpret_cast<ErrorTrap*>(info->err);
+  JpegErrorTrap* trap = reinterpret_cast<JpegErrorTrap*>(info->err);
   if (msg_level < 0 && trap->message[0] == '\0') info->err->format_message(info, trap->message);
 }
 
@@ -39,9 +26,9 @@ bool LooksLikeJpeg(const void* bytes, size_t size) {
 
 std::string JpegDecodeProblem(const void* bytes, size_t size) {
   jpeg_decompress_struct info{};  // zeroed: jpeg_destroy_decompress is safe at any point
-  ErrorTrap trap;
+  JpegErrorTrap trap;
   info.err = jpeg_std_error(&trap.manager);
-  trap.manager.error_exit = ExitOnError;
+  trap.manager.error_exit = JpegExitOnError;
   trap.manager.emit_message = KeepFirstWarning;
   // Between setjmp and the longjmp that may return to it only libjpeg's own memory changes (the
   // row buffer is its pool's), so nothing is left half-updated when an error comes back here.
