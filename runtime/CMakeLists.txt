@@ -17,6 +17,7 @@ endif()
 # fixedpoint.h only (DESIGN.md); tests/runtime/nm_check.cmake proves the no-heap rule on the archive.
 add_library(kestrel_runtime STATIC
   src/c_api.cc
+  src/check_support.cc
   src/crc32.cc
   src/interpreter.cc
   src/kernels/reference/conv2d.cc
@@ -30,6 +31,15 @@ add_library(kestrel_runtime STATIC
   src/model.cc
   src/model_stats.cc
   src/model_verifier.cc
+  src/ops/concat.cc
+  src/ops/conv2d.cc
+  src/ops/fully_connected.cc
+  src/ops/lstm_cell.cc
+  src/ops/operator_checker.cc
+  src/ops/operators.cc
+  src/ops/pool2d.cc
+  src/ops/pose_output.cc
+  src/ops/requantization.cc
   src/preprocess.cc
   src/session.cc
   src/status.cc

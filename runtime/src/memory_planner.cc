@@ -1,5 +1,6 @@
 #include "kestrel/memory_planner.h"
 #include "kestrel/schema/kestrel_model_generated.h"
+#include "ops/operator.h"
 
 #include <cinttypes>
 #include <cstdint>
@@ -90,20 +91,19 @@ void ComputeLifetimes(const Model& model, int32_t window_length, Record* records
   }
 }
 
-// A conv or pool output read only by one concat becomes that concat's channel slice; the concat
+// An output read only by one concat, of an operator that may write a channel slice
+// (OperatorDef::output_may_be_concat_slice), becomes that concat's channel slice; the concat
 // output then lives from the first slice's producer on.
 void PlaceConcatSlices(const Model& model, Record* records) {
   const int32_t special[] = {model.input_tensor(), model.feature_tensor(), model.output_tensor()};
   ForEachOperator(model, [&](int32_t, const fb::Operator& op) {
-    if (op.options_type() != fb::OperatorOptions::ConcatOptions) return;
+    if (ops::OperatorDefOf(op.options_type()) != &ops::kConcat) return;
     const int32_t output = op.outputs()->Get(0);
     int32_t channel = 0;
     for (const int32_t input : *op.inputs()) {
       Record& r = records[input];
-      const auto producer = static_cast<fb::OperatorOptions>(r.producer);
-      bool eligible =
-          r.uses == 1 && r.bytes > 0 &&
-          (producer == fb::OperatorOptions::Conv2DOptions || producer == fb::OperatorOptions::Pool2DOptions);
+      const ops::OperatorDef* producer = ops::OperatorDefOf(static_cast<fb::OperatorOptions>(r.producer));
+      bool eligible = r.uses == 1 && r.bytes > 0 && producer != nullptr && producer->output_may_be_concat_slice;
       for (const int32_t s : special) eligible = eligible && input != s;
       if (eligible) {
         r.slice_of = output;

@@ -3,6 +3,7 @@
 #include "kestrel/crc32.h"
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "model_verifier.h"
+#include "ops/operator.h"
 
 namespace kestrel {
 namespace {
@@ -34,23 +35,9 @@ const char* StageName(Stage stage) {
 }
 
 const char* OperatorTypeName(fb::OperatorOptions type) {
-  switch (type) {
-    case fb::OperatorOptions::Conv2DOptions:
-      return "Conv2D";
-    case fb::OperatorOptions::Pool2DOptions:
-      return "Pool2D";
-    case fb::OperatorOptions::ConcatOptions:
-      return "Concat";
-    case fb::OperatorOptions::FullyConnectedOptions:
-      return "FullyConnected";
-    case fb::OperatorOptions::LstmCellOptions:
-      return "LstmCell";
-    case fb::OperatorOptions::PoseOutputOptions:
-      return "PoseOutput";
-    case fb::OperatorOptions::NONE:
-      return "NONE";
-  }
-  return "unknown";
+  if (type == fb::OperatorOptions::NONE) return "NONE";
+  const ops::OperatorDef* def = ops::OperatorDefOf(type);
+  return def != nullptr ? def->name : "unknown";
 }
 
 size_t ElementBytes(fb::ElementType type) {

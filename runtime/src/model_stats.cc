@@ -1,5 +1,6 @@
 #include "kestrel/model_stats.h"
 #include "kestrel/schema/kestrel_model_generated.h"
+#include "ops/operator.h"
 
 namespace kestrel {
 
@@ -12,25 +13,14 @@ OperatorStats ComputeOperatorStats(const Model& model, const fb::Operator& op) {
     stats.params += ElementCount(t);
     stats.weight_bytes += static_cast<int64_t>(TensorBytes(t));
   }
-  const fb::Tensor& output = model.tensor(op.outputs()->Get(0));
-  switch (op.options_type()) {
-    case fb::OperatorOptions::Conv2DOptions: {
-      // Every output element is a dot product over kernel_h * kernel_w * in_channels (the filter's
-      // row; taps in the padding are counted too, as the usual GoogLeNet figure does).
-      const auto& filter = *model.tensor(inputs.Get(1)).shape();
-      stats.macs = ElementCount(output) * int64_t{filter.Get(1)} * filter.Get(2) * filter.Get(3);
-      break;
-    }
-    case fb::OperatorOptions::FullyConnectedOptions:
-      stats.macs = ElementCount(model.tensor(inputs.Get(1)));
-      break;
-    case fb::OperatorOptions::LstmCellOptions:
-      stats.macs = ElementCount(model.tensor(inputs.Get(1))) + ElementCount(model.tensor(inputs.Get(2)));
-      break;
-    default:
-      break;
-  }
+  stats.macs = ops::OperatorDefOf(op.options_type())->macs(model, op);
   return stats;
+}
+
+OperatorDescription DescribeOperator(const Model& model, const fb::Operator& op) {
+  OperatorDescription description;
+  ops::OperatorDefOf(op.options_type())->describe(model, op, description.text, sizeof description.text);
+  return description;
 }
 
 ModelStats ComputeModelStats(const Model& model) {

@@ -274,7 +274,7 @@ TEST(ModelVerifier, RejectsWrongRoles) {
                     // Both cells on one state.
                     m.head_recurrent.at(1)->inputs[4] = m.head_recurrent.at(0)->inputs[4];
                   }),
-                  StatusCode::kInvalidModel, "already the state of another cell");
+                  StatusCode::kInvalidModel, "already the state of another operator");
 }
 
 TEST(ModelVerifier, RejectsTensorsReadBeforeTheyAreWritten) {

@@ -40,39 +40,6 @@ std::string ShapeText(const fb::Tensor& t) {
   return text + "]";
 }
 
-std::string PadText(int32_t top, int32_t bottom, int32_t left, int32_t right) {
-  if (top == bottom && left == right && top == left) return top == 0 ? "" : " pad " + std::to_string(top);
-  return " pad " + std::to_string(top) + "," + std::to_string(bottom) + "," + std::to_string(left) + "," +
-         std::to_string(right);
-}
-
-// "3x3/2 pad 1 relu", "max 3x3/2 ceil", ... : what distinguishes one operator of a type.
-std::string Details(const Model& model, const fb::Operator& op) {
-  switch (op.options_type()) {
-    case fb::OperatorOptions::Conv2DOptions: {
-      const auto& o = *op.options_as_Conv2DOptions();
-      const auto& f = *model.tensor(op.inputs()->Get(1)).shape();
-      return std::to_string(f.Get(1)) + "x" + std::to_string(f.Get(2)) + "/" + std::to_string(o.stride_h()) +
-             PadText(o.pad_top(), o.pad_bottom(), o.pad_left(), o.pad_right()) +
-             (o.activation() == fb::Activation::RELU ? " relu" : "");
-    }
-    case fb::OperatorOptions::Pool2DOptions: {
-      const auto& o = *op.options_as_Pool2DOptions();
-      return std::string(o.kind() == fb::PoolKind::MAXIMUM ? "max " : "avg ") + std::to_string(o.filter_h()) + "x" +
-             std::to_string(o.filter_w()) + "/" + std::to_string(o.stride_h()) +
-             PadText(o.pad_top(), o.pad_bottom(), o.pad_left(), o.pad_right()) + (o.ceil_mode() ? " ceil" : "");
-    }
-    case fb::OperatorOptions::ConcatOptions:
-      return std::to_string(op.inputs()->size()) + " inputs";
-    case fb::OperatorOptions::FullyConnectedOptions:
-      return op.options_as_FullyConnectedOptions()->activation() == fb::Activation::RELU ? "relu" : "";
-    case fb::OperatorOptions::LstmCellOptions:
-      return "cell_integer_bits " + std::to_string(op.options_as_LstmCellOptions()->cell_integer_bits());
-    default:
-      return "";
-  }
-}
-
 int Inspect(const InspectFlags& flags) {
   const exporter::AlignedBytes bytes = exporter::ReadFileAligned(flags.model);
   Model model;
@@ -123,7 +90,7 @@ int Inspect(const InspectFlags& flags) {
                      {"index", i},
                      {"name", Name(op.name())},
                      {"type", OperatorTypeName(op.options_type())},
-                     {"details", Details(model, op)},
+                     {"details", DescribeOperator(model, op).text},
                      {"inputs", std::vector<int32_t>(op.inputs()->begin(), op.inputs()->end())},
                      {"output", op.outputs()->Get(0)},
                      {"output_shape", Shape(output)},

@@ -273,7 +273,12 @@ class CityBuilder {
         m.scale_v = floor_height;
         w.period_u = 0.0f;  // the panels are the windows
         break;
-      default:
+      case Pattern::kPlaster:
+      // A wall is never given a roof's or a plant's pattern; were it, it would be plaster.
+      case Pattern::kGravel:
+      case Pattern::kRoofTiles:
+      case Pattern::kMetalSeams:
+      case Pattern::kFoliage:
         m.colours[0] = Srgb(Uniform(0, 1), Uniform(0.05, 0.45), Uniform(0.55, 0.92));
         m.roughness = 0.12f;
         break;

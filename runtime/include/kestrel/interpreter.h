@@ -1,6 +1,7 @@
 // The interpreter: runs a stage's operators through a KernelTable on the tensors a MemoryPlan
-// placed. It translates each verified operator into the kernels' plain parameters; it checks
-// nothing itself (Model::Load did) and cannot fail.
+// placed. Each operator's unit (runtime/src/ops/) translates a verified operator into the
+// kernels' plain parameters through the accessors below; nothing here checks anything
+// (Model::Load did) and nothing can fail.
 #ifndef KESTREL_INTERPRETER_H_
 #define KESTREL_INTERPRETER_H_
 
@@ -33,24 +34,19 @@ class Interpreter {
   void Init(const Model& model, const MemoryPlan& plan, const kernels::KernelTable& kernels,
             WorkerPool* workers = nullptr);
   void set_observer(const OperatorObserver& observer) { observer_ = observer; }
-  WorkerPool* workers() const { return workers_; }
-
   void RunStage(Stage stage) const;
 
+  const Model& model() const { return *model_; }
+  const MemoryPlan& plan() const { return *plan_; }
+  const kernels::KernelTable& kernels() const { return *kernels_; }
+  WorkerPool* workers() const { return workers_; }
   // The memory of tensor `index`: the model's bytes for a constant, the arena otherwise.
   const uint8_t* tensor_data(int32_t index) const;
-
- private:
-  void RunConv2D(const fb::Operator& op) const;
-  void RunPool2D(const fb::Operator& op) const;
-  void RunConcat(const fb::Operator& op) const;
-  void RunFullyConnected(const fb::Operator& op) const;
-  void RunLstmCell(const fb::Operator& op) const;
-  void RunPoseOutput(const fb::Operator& op) const;
-
+  // An NHWC tensor as the kernels read and write it (the plan's pixel stride).
   kernels::ConstInt8View InputView(int32_t index) const;
   kernels::Int8View OutputView(int32_t index) const;
 
+ private:
   const Model* model_ = nullptr;
   const MemoryPlan* plan_ = nullptr;
   const kernels::KernelTable* kernels_ = nullptr;

@@ -1,4 +1,5 @@
-// What a model costs: multiply-adds, parameters and weight bytes, per operator and in total.
+// What a model's operators are and cost: a description of each, multiply-adds, parameters and
+// weight bytes, per operator and in total (runtime/src/ops/ defines them per operator kind).
 #ifndef KESTREL_MODEL_STATS_H_
 #define KESTREL_MODEL_STATS_H_
 
@@ -15,6 +16,13 @@ struct OperatorStats {
 };
 
 OperatorStats ComputeOperatorStats(const Model& model, const fb::Operator& op);
+
+// What tells `op` from other operators of its type: "3x3/2 pad 1 relu", "max 3x3/2 ceil",
+// "4 inputs" (empty where nothing does).
+struct OperatorDescription {
+  char text[64];
+};
+OperatorDescription DescribeOperator(const Model& model, const fb::Operator& op);
 
 struct ModelStats {
   // One frame with the recurrent head run once (carried state); a sliding window of L frames

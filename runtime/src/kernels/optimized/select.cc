@@ -112,7 +112,10 @@ Status SelectKernels(KernelChoice choice, const KernelTable** table) {
       }
       *table = &ReferenceKernels();
       return Status::Ok();
-    default:
+    case KernelChoice::kAvx2:
+    case KernelChoice::kAvx512Vnni:
+    case KernelChoice::kNeon:
+    case KernelChoice::kNeonDot:
       break;
   }
   const KernelTable* found = IsaTable(choice, &why);
