@@ -48,3 +48,10 @@ kestrel_add_gtest(runtime_session_threads_test
   SOURCES session_threads_test.cc
   LIBS kestrel_runtime kestrel_test_model Threads::Threads
   LABELS runtime)
+# Every operator kind of the schema has its runtime parts (docs/adding-an-operator.md): it reads
+# the runtime's internal operator table, so it sees runtime/src.
+kestrel_add_gtest(runtime_operator_completeness_test
+  SOURCES operator_completeness_test.cc
+  LIBS kestrel_runtime
+  LABELS runtime)
+target_include_directories(runtime_operator_completeness_test PRIVATE "${PROJECT_SOURCE_DIR}/runtime/src")

@@ -92,8 +92,12 @@ void Describe(const Model&, const fb::Operator& op, char* text, size_t size) {
                 o.filter_w(), o.stride_h(), pads, o.ceil_mode() ? " ceil" : "");
 }
 
+// One kernel for every pool kind of the schema.
 bool HasKernels(const kernels::KernelTable& table) {
-  return PoolKernel(table, fb::PoolKind::MAXIMUM) != nullptr && PoolKernel(table, fb::PoolKind::AVERAGE) != nullptr;
+  for (const fb::PoolKind kind : fb::EnumValuesPoolKind()) {
+    if (PoolKernel(table, kind) == nullptr) return false;
+  }
+  return true;
 }
 
 }  // namespace
