@@ -42,7 +42,7 @@ endif()
 add_library(kestrel_warnings INTERFACE)
 target_compile_options(kestrel_warnings INTERFACE -Wall -Wextra -Werror)
 
-# kestrel_embedded_flags: the onboard rules (DESIGN.md): no exceptions, no RTTI.
+# kestrel_embedded_flags: the onboard rules (docs/architecture.md, "The parts"): no exceptions, no RTTI.
 add_library(kestrel_embedded_flags INTERFACE)
 target_compile_options(kestrel_embedded_flags INTERFACE
   $<$<COMPILE_LANGUAGE:CXX>:-fno-exceptions -fno-rtti> -fno-asynchronous-unwind-tables)

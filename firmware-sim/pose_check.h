@@ -1,5 +1,5 @@
 // Pose checks and errors in plain C++ (firmware-sim links nothing but the runtime), following
-// DESIGN.md's conventions: position error |c1 - c2|; orientation error
+// docs/architecture.md's conventions: position error |c1 - c2|; orientation error
 // 2 acos(clamp(|<q1, q2>|, 0, 1)) in degrees, both quaternions normalised first.
 #ifndef KESTREL_FIRMWARE_SIM_POSE_CHECK_H_
 #define KESTREL_FIRMWARE_SIM_POSE_CHECK_H_

@@ -14,7 +14,7 @@ endif()
 
 # kestrel_runtime: the onboard library. C++17, integer kernels, no heap, no exceptions, no RTTI,
 # no iostream. It depends on the generated schema header, flatbuffers' headers and gemmlowp's
-# fixedpoint.h only (DESIGN.md); tests/runtime/nm_check.cmake proves the no-heap rule on the archive.
+# fixedpoint.h only (docs/architecture.md); tests/runtime/nm_check.cmake proves the no-heap rule on the archive.
 add_library(kestrel_runtime STATIC
   src/c_api.cc
   src/crc32.cc

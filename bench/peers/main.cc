@@ -89,7 +89,7 @@ double RelativeDifference(const Tensor& a, const Tensor& reference) {
   return scale > 0 ? diff / scale : diff;
 }
 
-// Position error (m) and orientation error (deg) between two [1, 7] poses (DESIGN.md's metrics).
+// Position error (m) and orientation error (deg) between two [1, 7] poses (docs/architecture.md, "Errors").
 std::pair<double, double> PoseError(const Tensor& a, const Tensor& b) {
   double position = 0, dot = 0;
   for (int i = 0; i < 3; ++i) position += std::pow(double(a.values[size_t(i)]) - b.values[size_t(i)], 2);

@@ -1,4 +1,4 @@
-// The pose conventions of trainer/geometry/pose.h (DESIGN.md, "Pose conventions").
+// The pose conventions of trainer/geometry/pose.h (docs/architecture.md, "Pose conventions").
 #include "trainer/geometry/pose.h"
 
 #include <gtest/gtest.h>
@@ -132,7 +132,7 @@ TEST(PoseTest, CanonicalQuaternionPicksTheUpperHemisphere) {
   }
 }
 
-// The rotation label (DESIGN.md): world points projected through the rolled label land where
+// The rotation label (docs/architecture.md): world points projected through the rolled label land where
 // OpenCV's getRotationMatrix2D moves their pixels in the original image. 7-Scenes intrinsics.
 TEST(PoseTest, RolledLabelProjectsWhereTheRotatedImageShowsThePoints) {
   const double f = 585;

@@ -1,4 +1,4 @@
-// Pose errors and their summary (DESIGN.md, "Errors"), the two learning-free baselines, and the
+// Pose errors and their summary (docs/architecture.md, "Errors"), the two learning-free baselines, and the
 // per-frame CSV of an evaluation.
 #ifndef KESTREL_TRAINER_EVAL_METRICS_H_
 #define KESTREL_TRAINER_EVAL_METRICS_H_

@@ -1,4 +1,4 @@
-// `kestrel compare`: the verification chain on real frames (DESIGN.md).
+// `kestrel compare`: the verification chain on real frames (docs/architecture.md).
 //
 //   trainer float (libtorch)  ~=  integer reference  ==  runtime
 //

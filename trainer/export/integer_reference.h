@@ -1,6 +1,6 @@
 // The integer reference: executes an exported model's integer arithmetic with its own code.
 //
-// It is the "==" of the verification chain (DESIGN.md): it produces the golden vectors and the
+// It is the "==" of the verification chain (docs/architecture.md): it produces the golden vectors and the
 // runtime must equal it bit for bit on every layer. It therefore shares no kernel code with the
 // runtime: every operator is written again here from docs/integer-arithmetic.md, as plain loops
 // over int64 values, with the rounding rules expressed as floor divisions rather than the

@@ -1,4 +1,4 @@
-// Camera poses and the conventions of DESIGN.md, in one place. All rotation maths uses Eigen.
+// Camera poses and the conventions of docs/architecture.md, in one place. All rotation maths uses Eigen.
 //
 // Camera frame: x right, y down, z forward (OpenCV). A pose is the camera centre c in world
 // coordinates (metres) and the unit quaternion q of the camera-to-world rotation R_wc, sign

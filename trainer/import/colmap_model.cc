@@ -185,7 +185,7 @@ class BinaryFile {
   T Read(const char* field) {
     Need(sizeof(T), field);
     T value;
-    std::memcpy(&value, bytes_.data() + offset_, sizeof(T));  // the host is little-endian (DESIGN.md targets)
+    std::memcpy(&value, bytes_.data() + offset_, sizeof(T));  // a little-endian host (docs/architecture.md, "Targets")
     offset_ += sizeof(T);
     return value;
   }
