@@ -1,8 +1,8 @@
 // The optimised convolution, fully connected layer and LSTM gate products, written once for
 // every ISA (gemmlowp's pattern): this file holds the algorithm (work split, im2col panels, depth chunks, the output
 // pipeline) and each isa_*.h supplies the primitives (panel conversion, the multiply-accumulate
-// micro-kernel, requantization lanes, stores). Included only by the per-ISA kernels_*.cc files,
-// which are compiled with that ISA's flags.
+// micro-kernel, the requantization lanes' primitives for requant_lanes.h, stores). Included only by the per-ISA
+// kernels_*.cc files, which are compiled with that ISA's flags.
 //
 // The computation, for output pixel p and channel o (docs/integer-arithmetic.md, "Conv 2D"):
 //   acc = bias[o] + sum over the taps inside the input of (x - z) * w
@@ -42,6 +42,7 @@
 #include "kernels/optimized/lstm_update.h"
 #include "kernels/optimized/panel_runs.h"
 #include "kernels/optimized/parallel.h"
+#include "kernels/optimized/requant_lanes.h"
 #include "kestrel/kernels/kernel_types.h"
 #include "kestrel/kernels/packed_layout.h"
 #include "kestrel/kernels/reference.h"
@@ -132,30 +133,20 @@ inline void ComputeBlockConstants(const ConvProblem& p, int64_t block, int32_t z
 
 // Output stage of one block for the n pixels of a tile: acc[n][16] + bias, requantized, stored
 // to out + i * p.out_pixel_stride (out: the block's first channel of the tile's first pixel; a
-// tile's pixels are consecutive output pixels). ISAs with Isa::kOneRounding requantize the lanes
-// that allow it in one rounding (the same values, fewer instructions).
+// tile's pixels are consecutive output pixels).
 template <class Isa, typename Out>
 void StoreBlock(const ConvProblem& p, const int32_t* acc, int32_t n, Out* out, const BlockConstants& c) {
   using Vec = typename Isa::Int32Vec;
   for (int32_t v = 0; v < c.count; v += Isa::kLanes) {
     const int32_t lanes = c.count - v < Isa::kLanes ? c.count - v : Isa::kLanes;
-    const typename Isa::RequantLanes q =
-        Isa::PrepareRequant(c.multiplier + v, c.shift + v, p.requant->output_zero_point, p.clamp_low, p.clamp_high,
-                            std::is_same<Out, int8_t>::value);
     const Vec bias = Isa::Load(c.bias + v);
-    auto store_pixels = [&](auto requantize) {
-      for (int32_t i = 0; i < n; ++i) {
-        const Vec x = Isa::Add(Isa::Load(acc + i * kPackedBlockChannels + v), bias);
-        Isa::Store(out + i * p.out_pixel_stride + v, requantize(x), lanes);
-      }
-    };
-    if constexpr (Isa::kOneRounding) {
-      if (q.one_rounding) {
-        store_pixels([&q](Vec x) { return Isa::RequantizeOnce(x, q); });
-        continue;
-      }
-    }
-    store_pixels([&q](Vec x) { return Isa::Requantize(x, q); });
+    WithRequantization<Isa, std::is_same<Out, int8_t>::value>(
+        c.multiplier + v, c.shift + v, p.requant->output_zero_point, p.clamp_low, p.clamp_high, [&](auto requantize) {
+          for (int32_t i = 0; i < n; ++i) {
+            const Vec x = Isa::Add(Isa::Load(acc + i * kPackedBlockChannels + v), bias);
+            Isa::Store(out + i * p.out_pixel_stride + v, requantize(x), lanes);
+          }
+        });
   }
 }
 

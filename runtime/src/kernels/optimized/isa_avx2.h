@@ -18,11 +18,47 @@
 
 #include "kernels/optimized/gemmlowp_local.h"
 #include "kernels/optimized/panel_runs.h"
+#include "kernels/optimized/requant_lanes.h"
 
 namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
 
-struct Avx2 {
+// The lane operations of the requantization steps (requant_lanes.h), on 8 int32 lanes. Masks are
+// vectors of all-ones lanes.
+struct Avx2Lanes {
+  using Int32Vec = __m256i;
+  using Mask = __m256i;
+  static constexpr int32_t kLanes = 8;
+
+  static __m256i Load(const int32_t* p) { return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)); }
+  static __m256i Dup(int32_t x) { return _mm256_set1_epi32(x); }
+  static __m256i Add(__m256i a, __m256i b) { return _mm256_add_epi32(a, b); }
+  static __m256i Sub(__m256i a, __m256i b) { return _mm256_sub_epi32(a, b); }
+  static __m256i Min(__m256i a, __m256i b) { return _mm256_min_epi32(a, b); }
+  static __m256i Max(__m256i a, __m256i b) { return _mm256_max_epi32(a, b); }
+  static __m256i And(__m256i a, __m256i b) { return _mm256_and_si256(a, b); }
+  static __m256i Xor(__m256i a, __m256i b) { return _mm256_xor_si256(a, b); }
+  static __m256i ShiftLeft(__m256i x, __m256i amounts) { return _mm256_sllv_epi32(x, amounts); }
+  static __m256i ShiftRight(__m256i x, __m256i amounts) { return _mm256_srav_epi32(x, amounts); }
+  static __m256i ShiftRightArithmetic(__m256i x, int bits) { return _mm256_srai_epi32(x, bits); }
+  static __m256i ShiftRightLogical(__m256i x, int bits) { return _mm256_srli_epi32(x, bits); }
+
+  static Mask MaskIfEqual(__m256i a, __m256i b) { return _mm256_cmpeq_epi32(a, b); }
+  static Mask MaskIfGreaterThan(__m256i a, __m256i b) { return _mm256_cmpgt_epi32(a, b); }
+  static bool Any(Mask m) { return _mm256_movemask_epi8(m) != 0; }
+  static __m256i Select(Mask m, __m256i a, __m256i b) { return _mm256_blendv_epi8(b, a, m); }
+  static __m256i IncrementWhere(Mask m, __m256i x) { return _mm256_sub_epi32(x, m); }  // m is -1 there
+
+  static __m256i MulEvenLanes(__m256i a, __m256i b) { return _mm256_mul_epi32(a, b); }
+  static __m256i OddLanesToEven(__m256i x) { return _mm256_srli_epi64(x, 32); }
+  static __m256i Add64(__m256i a, __m256i b) { return _mm256_add_epi64(a, b); }
+  static __m256i Dup64(int64_t x) { return _mm256_set1_epi64x(x); }
+  static __m256i Bits31To62(__m256i even, __m256i odd) {
+    return _mm256_blend_epi32(_mm256_srli_epi64(even, 31), _mm256_slli_epi64(odd, 1), 0xAA);
+  }
+};
+
+struct Avx2 : ComposedRequantSteps<Avx2Lanes> {
   // --- conv micro-kernel: one block (16 channels = 4 ymm of pair sums) x 2 pixels = 8
   // accumulators, 2 broadcasts, a widened weight quarter and a product in the 16 ymm registers
   // (3 pixels would need 17 and spill).
@@ -118,65 +154,7 @@ struct Avx2 {
   }
   static void StoreInt16Lanes(int16_t* p, Int16Lanes v) { _mm_storeu_si128(reinterpret_cast<__m128i*>(p), v.v); }
 
-  // --- requantization lanes (docs/integer-arithmetic.md, "Requantization"); the same steps as
-  // isa_avx512_vnni.h, with vector masks instead of mask registers.
-  using Int32Vec = __m256i;
-  static constexpr int32_t kLanes = 8;
-
-  static constexpr bool kOneRounding = false;
-  struct RequantLanes {
-    __m256i multiplier, multiplier_odd, left, right, remainder_mask, remainder_half, zero_point, low, high;
-    bool any_left;
-    bool any_min_multiplier;
-  };
-
-  static __m256i Load(const int32_t* p) { return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)); }
-  static __m256i Add(__m256i a, __m256i b) { return _mm256_add_epi32(a, b); }
-
-  static RequantLanes PrepareRequant(const int32_t* multiplier, const int32_t* shift, int32_t zero_point, int32_t low,
-                                     int32_t high, bool /*int8_store*/) {
-    RequantLanes q;
-    const __m256i zero = _mm256_setzero_si256();
-    const __m256i one = _mm256_set1_epi32(1);
-    const __m256i s = Load(shift);
-    q.multiplier = Load(multiplier);
-    q.multiplier_odd = _mm256_srli_epi64(q.multiplier, 32);
-    q.left = _mm256_max_epi32(s, zero);
-    q.right = _mm256_max_epi32(_mm256_sub_epi32(zero, s), zero);
-    q.remainder_mask = _mm256_sub_epi32(_mm256_sllv_epi32(one, q.right), one);
-    q.remainder_half = _mm256_srli_epi32(q.remainder_mask, 1);
-    q.zero_point = _mm256_set1_epi32(zero_point);
-    q.low = _mm256_set1_epi32(low);
-    q.high = _mm256_set1_epi32(high);
-    q.any_left = !_mm256_testz_si256(q.left, q.left);
-    q.any_min_multiplier = _mm256_movemask_epi8(_mm256_cmpeq_epi32(q.multiplier, _mm256_set1_epi32(INT32_MIN))) != 0;
-    return q;
-  }
-
-  static __m256i Requantize(__m256i x, const RequantLanes& q) {
-    if (q.any_left) {
-      const __m256i shifted = _mm256_sllv_epi32(x, q.left);
-      const __m256i kept = _mm256_cmpeq_epi32(_mm256_srav_epi32(shifted, q.left), x);
-      const __m256i saturated = _mm256_xor_si256(_mm256_srai_epi32(x, 31), _mm256_set1_epi32(INT32_MAX));
-      x = _mm256_blendv_epi8(saturated, shifted, kept);
-    }
-    const __m256i nudge = _mm256_set1_epi64x(int64_t{1} << 30);
-    const __m256i even = _mm256_add_epi64(_mm256_mul_epi32(x, q.multiplier), nudge);
-    const __m256i odd = _mm256_add_epi64(_mm256_mul_epi32(_mm256_srli_epi64(x, 32), q.multiplier_odd), nudge);
-    __m256i high = _mm256_blend_epi32(_mm256_srli_epi64(even, 31), _mm256_slli_epi64(odd, 1), 0xAA);
-    if (q.any_min_multiplier) {
-      const __m256i min = _mm256_set1_epi32(INT32_MIN);
-      const __m256i overflow = _mm256_and_si256(_mm256_cmpeq_epi32(x, min), _mm256_cmpeq_epi32(q.multiplier, min));
-      high = _mm256_blendv_epi8(high, _mm256_set1_epi32(INT32_MAX), overflow);
-    }
-    const __m256i remainder = _mm256_and_si256(high, q.remainder_mask);
-    const __m256i threshold = _mm256_add_epi32(q.remainder_half, _mm256_srli_epi32(high, 31));
-    // cmpgt is -1 where the result rounds up: subtracting it adds 1.
-    __m256i result = _mm256_sub_epi32(_mm256_srav_epi32(high, q.right), _mm256_cmpgt_epi32(remainder, threshold));
-    result = _mm256_min_epi32(_mm256_max_epi32(result, q.low), q.high);
-    return _mm256_add_epi32(result, q.zero_point);
-  }
-
+  // --- stores of requantized lanes
   static void Store(int8_t* dst, __m256i v, int32_t lanes) {
     // The values are inside [-128, 127] already: the saturating packs only narrow them.
     const __m128i words = _mm_packs_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));

@@ -25,11 +25,47 @@
 
 #include "kernels/optimized/gemmlowp_local.h"
 #include "kernels/optimized/panel_runs.h"
+#include "kernels/optimized/requant_lanes.h"
 
 namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
 
-struct Avx512Vnni {
+// The lane operations of the requantization steps (requant_lanes.h), on 16 int32 lanes. Masks are
+// mask registers.
+struct Avx512Lanes {
+  using Int32Vec = __m512i;
+  using Mask = __mmask16;
+  static constexpr int32_t kLanes = 16;
+
+  static __m512i Load(const int32_t* p) { return _mm512_loadu_si512(p); }
+  static __m512i Dup(int32_t x) { return _mm512_set1_epi32(x); }
+  static __m512i Add(__m512i a, __m512i b) { return _mm512_add_epi32(a, b); }
+  static __m512i Sub(__m512i a, __m512i b) { return _mm512_sub_epi32(a, b); }
+  static __m512i Min(__m512i a, __m512i b) { return _mm512_min_epi32(a, b); }
+  static __m512i Max(__m512i a, __m512i b) { return _mm512_max_epi32(a, b); }
+  static __m512i And(__m512i a, __m512i b) { return _mm512_and_si512(a, b); }
+  static __m512i Xor(__m512i a, __m512i b) { return _mm512_xor_si512(a, b); }
+  static __m512i ShiftLeft(__m512i x, __m512i amounts) { return _mm512_sllv_epi32(x, amounts); }
+  static __m512i ShiftRight(__m512i x, __m512i amounts) { return _mm512_srav_epi32(x, amounts); }
+  static __m512i ShiftRightArithmetic(__m512i x, int bits) { return _mm512_srai_epi32(x, bits); }
+  static __m512i ShiftRightLogical(__m512i x, int bits) { return _mm512_srli_epi32(x, bits); }
+
+  static Mask MaskIfEqual(__m512i a, __m512i b) { return _mm512_cmpeq_epi32_mask(a, b); }
+  static Mask MaskIfGreaterThan(__m512i a, __m512i b) { return _mm512_cmpgt_epi32_mask(a, b); }
+  static bool Any(Mask m) { return m != 0; }
+  static __m512i Select(Mask m, __m512i a, __m512i b) { return _mm512_mask_blend_epi32(m, b, a); }
+  static __m512i IncrementWhere(Mask m, __m512i x) { return _mm512_mask_add_epi32(x, m, x, Dup(1)); }
+
+  static __m512i MulEvenLanes(__m512i a, __m512i b) { return _mm512_mul_epi32(a, b); }
+  static __m512i OddLanesToEven(__m512i x) { return _mm512_srli_epi64(x, 32); }
+  static __m512i Add64(__m512i a, __m512i b) { return _mm512_add_epi64(a, b); }
+  static __m512i Dup64(int64_t x) { return _mm512_set1_epi64(x); }
+  static __m512i Bits31To62(__m512i even, __m512i odd) {
+    return _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 31), _mm512_slli_epi64(odd, 1));
+  }
+};
+
+struct Avx512Vnni : ComposedRequantSteps<Avx512Lanes> {
   // --- conv micro-kernel: tiles of up to 4 blocks (64 channels) x 6 pixels = 24 accumulators,
   // plus 4 weight registers and a broadcast; 4 + 6 loads per 24 vpdpbusd.
   static constexpr int kVectorBytes = 64;  // register width, for the vectorised pools
@@ -124,77 +160,11 @@ struct Avx512Vnni {
   }
   static void StoreInt16Lanes(int16_t* p, Int16Lanes v) { _mm_storeu_si128(reinterpret_cast<__m128i*>(p), v.v); }
 
-  // --- requantization lanes (docs/integer-arithmetic.md, "Requantization")
-  using Int32Vec = __m512i;
-  static constexpr int32_t kLanes = 16;
-
-  struct RequantLanes {
-    // The general form: left, right and the remainder lanes, and the clamp bounds relative to the
-    // zero point (see Requantize).
-    __m512i multiplier, multiplier_odd, left, right, remainder_mask, remainder_half, zero_point, low, high;
-    bool any_left;            // some lane shifts left (else the saturating shift is skipped)
-    bool any_min_multiplier;  // some multiplier is INT32_MIN (the one SRDHM overflow)
-    // The one-rounding form (RequantizeOnce) where it applies: low and high are then the output
-    // bounds themselves, and `clamp` says whether the int8 store's saturation does not already
-    // apply them.
-    bool one_rounding;
-    bool clamp;
-    __m512i offset_even, offset_odd, shift_even, shift_odd;
-  };
-
-  static __m512i Load(const int32_t* p) { return _mm512_loadu_si512(p); }
-  static __m512i Add(__m512i a, __m512i b) { return _mm512_add_epi32(a, b); }
-
-  // Right shifts up to this one take the one-rounding form (its int64 sum cannot overflow).
-  static constexpr int32_t kMaxOneRoundingRight = 23;
-  static constexpr bool kOneRounding = true;
-
-  // int8_store: the result goes to Store(int8_t*), which saturates to [-128, 127].
-  static RequantLanes PrepareRequant(const int32_t* multiplier, const int32_t* shift, int32_t zero_point, int32_t low,
-                                     int32_t high, bool int8_store) {
-    RequantLanes q;
-    const __m512i zero = _mm512_setzero_si512();
-    const __m512i s = _mm512_loadu_si512(shift);
-    q.multiplier = _mm512_loadu_si512(multiplier);
-    q.multiplier_odd = _mm512_srli_epi64(q.multiplier, 32);
-    // -23 <= s <= -1 exactly when s + 23, as unsigned, is at most 22.
-    q.one_rounding = int8_store && _mm512_cmple_epu32_mask(_mm512_add_epi32(s, _mm512_set1_epi32(kMaxOneRoundingRight)),
-                                                           _mm512_set1_epi32(kMaxOneRoundingRight - 1)) == 0xFFFF;
-    if (q.one_rounding) {
-      // right = -s, as the 64-bit lanes of the even and of the odd int32 lanes.
-      const __m512i right = _mm512_sub_epi32(zero, s);
-      const __m512i right_even = _mm512_and_si512(right, _mm512_set1_epi64(0xFFFFFFFF));
-      const __m512i right_odd = _mm512_srli_epi64(right, 32);
-      // offset = 2^30 + (1 + 2 zp) 2^(30 + right) (RequantizeOnce)
-      const __m512i scaled = _mm512_set1_epi64((1 + 2 * int64_t{zero_point}) * (int64_t{1} << 30));
-      const __m512i nudge = _mm512_set1_epi64(int64_t{1} << 30);
-      q.offset_even = _mm512_add_epi64(_mm512_sllv_epi64(scaled, right_even), nudge);
-      q.offset_odd = _mm512_add_epi64(_mm512_sllv_epi64(scaled, right_odd), nudge);
-      q.shift_even = _mm512_add_epi64(right_even, _mm512_set1_epi64(31));
-      q.shift_odd = _mm512_sub_epi64(right_odd, _mm512_set1_epi64(1));
-      // An int8 output's bounds lie in [-128, 127]: the sums do not overflow.
-      q.low = _mm512_set1_epi32(low + zero_point);
-      q.high = _mm512_set1_epi32(high + zero_point);
-      q.clamp = low + zero_point > -128 || high + zero_point < 127;
-      return q;
-    }
-    const __m512i one = _mm512_set1_epi32(1);
-    q.left = _mm512_max_epi32(s, zero);
-    q.right = _mm512_max_epi32(_mm512_sub_epi32(zero, s), zero);
-    q.remainder_mask = _mm512_sub_epi32(_mm512_sllv_epi32(one, q.right), one);  // 2^right - 1
-    q.remainder_half = _mm512_srli_epi32(q.remainder_mask, 1);
-    q.zero_point = _mm512_set1_epi32(zero_point);
-    q.low = _mm512_set1_epi32(low);
-    q.high = _mm512_set1_epi32(high);
-    q.any_left = _mm512_cmpgt_epi32_mask(q.left, zero) != 0;
-    q.any_min_multiplier = _mm512_cmpeq_epi32_mask(q.multiplier, _mm512_set1_epi32(INT32_MIN)) != 0;
-    return q;
-  }
-
-  // The same value as the general form below, with one rounding instead of two, for right shifts
-  // e of 1..23. SRDHM gives h = floor((P + 2^30) / 2^31), P = x * multiplier in int64; RDBPOT
-  // then gives r = floor((h + 2^(e-1) - [h < 0]) / 2^e) (ties away from zero). As
-  // floor((floor(a / b) + c) / d) = floor((a + c b) / (b d)) for integers a, c and b, d > 0,
+  // --- the one-rounding form of requantization (requant_lanes.h, HasOneRounding): the same
+  // value as the general form, with one rounding instead of two, for int8 outputs where every
+  // lane shifts right by e = 1..23. SRDHM gives h = floor((P + 2^30) / 2^31), P = x * multiplier
+  // in int64; RDBPOT then gives r = floor((h + 2^(e-1) - [h < 0]) / 2^e) (ties away from zero).
+  // As floor((floor(a / b) + c) / d) = floor((a + c b) / (b d)) for integers a, c and b, d > 0,
   //   r + zp = floor((P + 2^30 + (1 + 2 zp) 2^(30+e) - [h < 0] 2^31) / 2^(31+e)),
   // one int64 sum and one arithmetic shift. [h < 0] is [P < -2^30]; the code takes [P < 0], which
   // differs only where -2^30 <= P < 0: there h = 0, r = 0, and the numerator lies in
@@ -202,52 +172,56 @@ struct Avx512Vnni {
   // |offset| < 2^61 + 2^31 for e <= 23: no overflow. (x = multiplier = INT32_MIN, where SRDHM
   // saturates to 2^31 - 1 and P / 2^31 is 2^31, rounds to 2^(31-e) both ways.) The odd lanes shift
   // by e - 1 only, which leaves floor(V / 2^(31+e)) in their 64-bit lane's upper half.
-  static __m512i RequantizeOnce(__m512i x, const RequantLanes& q) {
+  static constexpr int32_t kMaxOneRoundingRight = 23;  // the int64 sum cannot overflow up to it
+  struct OneRounding {
+    __m512i multiplier, multiplier_odd, offset_even, offset_odd, shift_even, shift_odd;
+    __m512i low, high;  // the output bounds themselves
+    bool clamp;         // the int8 store's saturation does not already apply them
+  };
+
+  static bool PrepareOneRounding(const int32_t* multiplier, const int32_t* shift, int32_t zero_point, int32_t low,
+                                 int32_t high, OneRounding* q) {
+    const __m512i s = Load(shift);
+    // -23 <= s <= -1 exactly when s + 23, as unsigned, is at most 22.
+    if (_mm512_cmple_epu32_mask(Add(s, Dup(kMaxOneRoundingRight)), Dup(kMaxOneRoundingRight - 1)) != 0xFFFF) {
+      return false;
+    }
+    q->multiplier = Load(multiplier);
+    q->multiplier_odd = OddLanesToEven(q->multiplier);
+    // right = -s, as the 64-bit lanes of the even and of the odd int32 lanes.
+    const __m512i right = Sub(Dup(0), s);
+    const __m512i right_even = And(right, Dup64(0xFFFFFFFF));
+    const __m512i right_odd = OddLanesToEven(right);
+    // offset = 2^30 + (1 + 2 zp) 2^(30 + right)
+    const __m512i scaled = Dup64((1 + 2 * int64_t{zero_point}) * (int64_t{1} << 30));
+    const __m512i nudge = Dup64(int64_t{1} << 30);
+    q->offset_even = Add64(_mm512_sllv_epi64(scaled, right_even), nudge);
+    q->offset_odd = Add64(_mm512_sllv_epi64(scaled, right_odd), nudge);
+    q->shift_even = Add64(right_even, Dup64(31));
+    q->shift_odd = _mm512_sub_epi64(right_odd, Dup64(1));
+    // An int8 output's bounds lie in [-128, 127]: the sums do not overflow.
+    q->low = Dup(low + zero_point);
+    q->high = Dup(high + zero_point);
+    q->clamp = low + zero_point > -128 || high + zero_point < 127;
+    return true;
+  }
+
+  static __m512i RequantizeOnce(__m512i x, const OneRounding& q) {
     const __m512i zero = _mm512_setzero_si512();
-    const __m512i bit31 = _mm512_set1_epi64(int64_t{1} << 31);
-    const __m512i even = _mm512_mul_epi32(x, q.multiplier);
-    const __m512i odd = _mm512_mul_epi32(_mm512_srli_epi64(x, 32), q.multiplier_odd);
-    __m512i sum_even = _mm512_add_epi64(even, q.offset_even);
-    __m512i sum_odd = _mm512_add_epi64(odd, q.offset_odd);
+    const __m512i bit31 = Dup64(int64_t{1} << 31);
+    const __m512i even = MulEvenLanes(x, q.multiplier);
+    const __m512i odd = MulEvenLanes(OddLanesToEven(x), q.multiplier_odd);
+    __m512i sum_even = Add64(even, q.offset_even);
+    __m512i sum_odd = Add64(odd, q.offset_odd);
     sum_even = _mm512_mask_sub_epi64(sum_even, _mm512_cmplt_epi64_mask(even, zero), sum_even, bit31);
     sum_odd = _mm512_mask_sub_epi64(sum_odd, _mm512_cmplt_epi64_mask(odd, zero), sum_odd, bit31);
     __m512i result = _mm512_mask_blend_epi32(0xAAAA, _mm512_srav_epi64(sum_even, q.shift_even),
                                              _mm512_srav_epi64(sum_odd, q.shift_odd));
-    if (q.clamp) result = _mm512_min_epi32(_mm512_max_epi32(result, q.low), q.high);
+    if (q.clamp) result = Min(Max(result, q.low), q.high);
     return result;
   }
 
-  // clamp(RDBPOT(SRDHM(saturate(x * 2^left), multiplier), right), low, high) + zero_point
-  static __m512i Requantize(__m512i x, const RequantLanes& q) {
-    if (q.any_left) {
-      // x * 2^left overflows exactly when shifting back does not restore x; it then saturates
-      // towards x's sign: (x >> 31) ^ INT32_MAX is INT32_MAX for x >= 0 and INT32_MIN below.
-      const __m512i shifted = _mm512_sllv_epi32(x, q.left);
-      const __mmask16 overflow = _mm512_cmpneq_epi32_mask(_mm512_srav_epi32(shifted, q.left), x);
-      const __m512i saturated = _mm512_xor_si512(_mm512_srai_epi32(x, 31), _mm512_set1_epi32(INT32_MAX));
-      x = _mm512_mask_blend_epi32(overflow, shifted, saturated);
-    }
-    // SRDHM: floor((x * M + 2^30) / 2^31), from the 64-bit products of the even and the odd
-    // lanes: bits 31..62 of each sum, moved into the lane's 32 bits.
-    const __m512i nudge = _mm512_set1_epi64(int64_t{1} << 30);
-    const __m512i even = _mm512_add_epi64(_mm512_mul_epi32(x, q.multiplier), nudge);
-    const __m512i odd = _mm512_add_epi64(_mm512_mul_epi32(_mm512_srli_epi64(x, 32), q.multiplier_odd), nudge);
-    __m512i high = _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 31), _mm512_slli_epi64(odd, 1));
-    if (q.any_min_multiplier) {
-      const __m512i min = _mm512_set1_epi32(INT32_MIN);
-      const __mmask16 overflow = _mm512_cmpeq_epi32_mask(x, min) & _mm512_cmpeq_epi32_mask(q.multiplier, min);
-      high = _mm512_mask_mov_epi32(high, overflow, _mm512_set1_epi32(INT32_MAX));
-    }
-    // RDBPOT, gemmlowp's formulation: (x >> e) + (remainder > (2^e - 1) / 2 + (x < 0)), with
-    // remainder = x & (2^e - 1): ties round up for x >= 0 and down below, i.e. away from zero.
-    const __m512i remainder = _mm512_and_si512(high, q.remainder_mask);
-    const __m512i threshold = _mm512_add_epi32(q.remainder_half, _mm512_srli_epi32(high, 31));
-    __m512i result = _mm512_srav_epi32(high, q.right);
-    result = _mm512_mask_add_epi32(result, _mm512_cmpgt_epi32_mask(remainder, threshold), result, _mm512_set1_epi32(1));
-    result = _mm512_min_epi32(_mm512_max_epi32(result, q.low), q.high);
-    return _mm512_add_epi32(result, q.zero_point);
-  }
-
+  // --- stores of requantized lanes
   static void Store(int8_t* dst, __m512i v, int32_t lanes) {
     // Saturating (RequantizeOnce may leave the clamp to it), into a register, then a plain store
     // where all lanes go: vpmovsdb's masked store form is much slower (stem 0.50 -> 0.44 ms).

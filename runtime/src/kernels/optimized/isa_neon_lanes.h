@@ -1,11 +1,11 @@
 // What the two NEON kernel tables share (isa_neon.h, isa_neon_dot.h): the int8 panel (the input
-// as it is: sdot and smull multiply signed bytes) and the requantization lanes, which NEON has as
-// instructions: sqshl is the saturating left shift, sqrdmulh is exactly gemmlowp's
-// SaturatingRoundingDoublingHighMul (ties up, INT32_MIN * INT32_MIN saturating), and
-// RoundingDivideByPOT is gemmlowp's NEON formulation (fixedpoint_neon.h): a rounding shift right
-// after subtracting 1 from negative values, which turns its ties-up into ties away from zero.
-// Written out here rather than taken from fixedpoint_neon.h so that, like everything in the ISA
-// files, it has internal linkage (conv_driver.h explains why).
+// as it is: sdot and smull multiply signed bytes) and the primitives of the requantization lanes
+// (requant_lanes.h), which NEON has as instructions: sqshl is the saturating left shift, sqrdmulh
+// is exactly gemmlowp's SaturatingRoundingDoublingHighMul (ties up, INT32_MIN * INT32_MIN
+// saturating), and RoundingDivideByPOT is gemmlowp's NEON formulation (fixedpoint_neon.h): a
+// rounding shift right after subtracting 1 from negative values, which turns its ties-up into ties
+// away from zero. gemmlowp's function negates the exponents in every call; here the negated
+// exponents are the prepared operand, computed once per block of lanes.
 #ifndef KESTREL_KERNELS_OPTIMIZED_ISA_NEON_LANES_H_
 #define KESTREL_KERNELS_OPTIMIZED_ISA_NEON_LANES_H_
 
@@ -46,39 +46,33 @@ struct NeonLanes {
   static Int16Lanes LoadInt16Lanes(const int16_t* p) { return vld1q_s16(p); }
   static void StoreInt16Lanes(int16_t* p, Int16Lanes v) { vst1q_s16(p, v); }
 
+  // --- requantization lanes (requant_lanes.h)
   using Int32Vec = int32x4_t;
   static constexpr int32_t kLanes = 4;
 
-  static constexpr bool kOneRounding = false;
-  struct RequantLanes {
-    int32x4_t multiplier, left, negated_right, zero_point, low, high;
-  };
-
   static int32x4_t Load(const int32_t* p) { return vld1q_s32(p); }
+  static int32x4_t Dup(int32_t x) { return vdupq_n_s32(x); }
   static int32x4_t Add(int32x4_t a, int32x4_t b) { return vaddq_s32(a, b); }
+  static int32x4_t Min(int32x4_t a, int32x4_t b) { return vminq_s32(a, b); }
+  static int32x4_t Max(int32x4_t a, int32x4_t b) { return vmaxq_s32(a, b); }
 
-  static RequantLanes PrepareRequant(const int32_t* multiplier, const int32_t* shift, int32_t zero_point, int32_t low,
-                                     int32_t high, bool /*int8_store*/) {
-    RequantLanes q;
-    const int32x4_t s = vld1q_s32(shift);
-    const int32x4_t zero = vdupq_n_s32(0);
-    q.multiplier = vld1q_s32(multiplier);
-    q.left = vmaxq_s32(s, zero);
-    q.negated_right = vminq_s32(s, zero);  // -right: vrshl shifts right by a negative amount
-    q.zero_point = vdupq_n_s32(zero_point);
-    q.low = vdupq_n_s32(low);
-    q.high = vdupq_n_s32(high);
-    return q;
-  }
+  using LeftShift = int32x4_t;
+  static LeftShift PrepareLeftShift(int32x4_t shift) { return vmaxq_s32(shift, vdupq_n_s32(0)); }
+  static int32x4_t SaturatingShiftLeft(int32x4_t x, LeftShift left) { return vqshlq_s32(x, left); }
 
-  static int32x4_t Requantize(int32x4_t x, const RequantLanes& q) {
-    const int32x4_t high = vqrdmulhq_s32(vqshlq_s32(x, q.left), q.multiplier);
+  using Multiplier = int32x4_t;
+  static Multiplier PrepareMultiplier(int32x4_t multiplier) { return multiplier; }
+  static int32x4_t SaturatingRoundingDoublingHighMul(int32x4_t x, Multiplier m) { return vqrdmulhq_s32(x, m); }
+
+  using RightShift = int32x4_t;  // -right: vrshl shifts right by a negative amount
+  static RightShift PrepareRightShift(int32x4_t shift) { return vminq_s32(shift, vdupq_n_s32(0)); }
+  static int32x4_t RoundingDivideByPOT(int32x4_t x, RightShift negated_right) {
     // x & -right has the sign bit of x exactly when x < 0 and right > 0: then subtract 1.
-    const int32x4_t fixup = vshrq_n_s32(vandq_s32(high, q.negated_right), 31);
-    const int32x4_t rounded = vrshlq_s32(vqaddq_s32(high, fixup), q.negated_right);
-    return vaddq_s32(vminq_s32(vmaxq_s32(rounded, q.low), q.high), q.zero_point);
+    const int32x4_t fixup = vshrq_n_s32(vandq_s32(x, negated_right), 31);
+    return vrshlq_s32(vqaddq_s32(x, fixup), negated_right);
   }
 
+  // --- stores of requantized lanes
   static void Store(int8_t* dst, int32x4_t v, int32_t lanes) {
     // The values are inside [-128, 127] already: the narrowing moves only drop zero bits.
     const int16x4_t words = vmovn_s32(v);
