@@ -1,8 +1,9 @@
-// The optimised convolution, fully connected layer and LSTM gate products, written once for
-// every ISA (gemmlowp's pattern): this file holds the algorithm (work split, im2col panels, depth chunks, the output
+// The optimised convolution and fully connected layer, written once for every ISA (gemmlowp's
+// pattern): this file holds the algorithm (work split, im2col panels, depth chunks, the output
 // pipeline) and each isa_*.h supplies the primitives (panel conversion, the multiply-accumulate
-// micro-kernel, the requantization lanes' primitives for requant_lanes.h, stores). Included only by the per-ISA
-// kernels_*.cc files, which are compiled with that ISA's flags.
+// micro-kernel, the requantization lanes' primitives for requant_lanes.h, stores). Included,
+// through kernel_table.h and lstm_driver.h, only by the per-ISA kernels_*.cc files, which are
+// compiled with that ISA's flags.
 //
 // The computation, for output pixel p and channel o (docs/integer-arithmetic.md, "Conv 2D"):
 //   acc = bias[o] + sum over the taps inside the input of (x - z) * w
@@ -36,10 +37,8 @@
 
 #include <cstddef>
 #include <cstdint>
-#include <cstring>
 #include <type_traits>
 
-#include "kernels/optimized/lstm_update.h"
 #include "kernels/optimized/panel_runs.h"
 #include "kernels/optimized/parallel.h"
 #include "kernels/optimized/requant_lanes.h"
@@ -574,48 +573,6 @@ void FullyConnected(const FullyConnectedParams& params, const int8_t* input, con
   }
   MatrixVector<Isa>(input, params.input_size, params.input_zero_point, params.packed_weights, layout, bias,
                     params.output_size, params.requant, output, params.workers);
-}
-
-// Gate rows (4 U) up to which the LSTM cell keeps its gate pre-activations on the stack
-// (10 bytes a row); larger cells run the reference kernel.
-constexpr int32_t kMaxLstmGateRows = 1024;
-
-// One LSTM step (docs/integer-arithmetic.md, "LSTM cell"): the two gate matrix-vector products
-// through the packed-weight path, each requantized per row to Q3.12 (MBQM without a clamp: an
-// int32 output of the whole range), summed and saturated to int16; then the element-wise update
-// of every unit (lstm_update.h).
-template <class Isa>
-void LstmCell(const LstmCellParams& params, const int8_t* x, const LstmWeights& weights, int8_t* h_state,
-              int16_t* c_state, int8_t* h_out) {
-  const int32_t rows = 4 * params.units;
-  PackedLayout input_layout, recurrent_layout;
-  if (weights.packed_input_weights == nullptr || weights.packed_recurrent_weights == nullptr ||
-      rows > kMaxLstmGateRows || !PackedLayoutOf(WeightShape{rows, 1, 1, params.input_size}, &input_layout) ||
-      !PackedLayoutOf(WeightShape{rows, 1, 1, params.units}, &recurrent_layout)) {
-    reference::LstmCell(params, x, weights, h_state, c_state, h_out);
-    return;
-  }
-  Requantization requant;
-  requant.count = rows;
-  requant.output_zero_point = 0;
-  requant.output_min = INT32_MIN;
-  requant.output_max = INT32_MAX;
-  int32_t from_input[kMaxLstmGateRows], from_recurrent[kMaxLstmGateRows];
-  requant.multiplier = params.input_multiplier;
-  requant.shift = params.input_shift;
-  MatrixVector<Isa>(x, params.input_size, params.input_zero_point, weights.packed_input_weights, input_layout,
-                    weights.bias, rows, requant, from_input, params.workers);
-  requant.multiplier = params.recurrent_multiplier;
-  requant.shift = params.recurrent_shift;
-  MatrixVector<Isa>(h_state, params.units, params.hidden_zero_point, weights.packed_recurrent_weights, recurrent_layout,
-                    static_cast<const int32_t*>(nullptr), rows, requant, from_recurrent, params.workers);
-  int16_t pre[kMaxLstmGateRows];
-  for (int32_t r = 0; r < rows; ++r) {
-    const int64_t sum = int64_t{from_input[r]} + from_recurrent[r];
-    pre[r] = static_cast<int16_t>(sum < INT16_MIN ? INT16_MIN : (sum > INT16_MAX ? INT16_MAX : sum));
-  }
-  LstmUpdateUnits<Isa>(params, pre, c_state, h_out);
-  std::memcpy(h_state, h_out, static_cast<size_t>(params.units));
 }
 
 }  // namespace

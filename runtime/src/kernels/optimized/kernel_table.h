@@ -1,12 +1,15 @@
-// The kernel table of one ISA: the conv and FC driver and the pools over that ISA's primitives;
-// the LSTM cell's matrix-vector products through the same driver; copy_channels (a memcpy per
-// pixel) and the pose output are the reference kernels. Included by the kernels_*.cc files only.
+// The kernel table of one ISA: the conv and FC driver, the LSTM cell (lstm_driver.h) and its
+// element-wise update (lstm_update.h) and the pools over that ISA's primitives; copy_channels (a
+// memcpy per pixel) and the pose output are the reference kernels. Included by the kernels_*.cc
+// files only.
 #ifndef KESTREL_KERNELS_OPTIMIZED_KERNEL_TABLE_H_
 #define KESTREL_KERNELS_OPTIMIZED_KERNEL_TABLE_H_
 
 #include <cstdint>
 
 #include "kernels/optimized/conv_driver.h"
+#include "kernels/optimized/lstm_driver.h"
+#include "kernels/optimized/lstm_update.h"
 #include "kernels/optimized/pool_driver.h"
 #include "kestrel/kernels/kernel_types.h"
 #include "kestrel/kernels/reference.h"
