@@ -23,25 +23,11 @@
 namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
 
-// The lane operations of the requantization steps (requant_lanes.h), on 8 int32 lanes. Masks are
+// The lane operations of the requantization steps (requant_lanes.h) that are AVX2's own: masks are
 // vectors of all-ones lanes.
 struct Avx2Lanes {
   using Int32Vec = __m256i;
   using Mask = __m256i;
-  static constexpr int32_t kLanes = 8;
-
-  static __m256i Load(const int32_t* p) { return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)); }
-  static __m256i Dup(int32_t x) { return _mm256_set1_epi32(x); }
-  static __m256i Add(__m256i a, __m256i b) { return _mm256_add_epi32(a, b); }
-  static __m256i Sub(__m256i a, __m256i b) { return _mm256_sub_epi32(a, b); }
-  static __m256i Min(__m256i a, __m256i b) { return _mm256_min_epi32(a, b); }
-  static __m256i Max(__m256i a, __m256i b) { return _mm256_max_epi32(a, b); }
-  static __m256i And(__m256i a, __m256i b) { return _mm256_and_si256(a, b); }
-  static __m256i Xor(__m256i a, __m256i b) { return _mm256_xor_si256(a, b); }
-  static __m256i ShiftLeft(__m256i x, __m256i amounts) { return _mm256_sllv_epi32(x, amounts); }
-  static __m256i ShiftRight(__m256i x, __m256i amounts) { return _mm256_srav_epi32(x, amounts); }
-  static __m256i ShiftRightArithmetic(__m256i x, int bits) { return _mm256_srai_epi32(x, bits); }
-  static __m256i ShiftRightLogical(__m256i x, int bits) { return _mm256_srli_epi32(x, bits); }
 
   static Mask MaskIfEqual(__m256i a, __m256i b) { return _mm256_cmpeq_epi32(a, b); }
   static Mask MaskIfGreaterThan(__m256i a, __m256i b) { return _mm256_cmpgt_epi32(a, b); }
@@ -50,15 +36,12 @@ struct Avx2Lanes {
   static __m256i IncrementWhere(Mask m, __m256i x) { return _mm256_sub_epi32(x, m); }  // m is -1 there
 
   static __m256i MulEvenLanes(__m256i a, __m256i b) { return _mm256_mul_epi32(a, b); }
-  static __m256i OddLanesToEven(__m256i x) { return _mm256_srli_epi64(x, 32); }
-  static __m256i Add64(__m256i a, __m256i b) { return _mm256_add_epi64(a, b); }
-  static __m256i Dup64(int64_t x) { return _mm256_set1_epi64x(x); }
   static __m256i Bits31To62(__m256i even, __m256i odd) {
     return _mm256_blend_epi32(_mm256_srli_epi64(even, 31), _mm256_slli_epi64(odd, 1), 0xAA);
   }
 };
 
-struct Avx2 : ComposedRequantSteps<Avx2Lanes> {
+struct Avx2 : ComposedRequantSteps<VectorLaneOps<Avx2Lanes>> {
   // --- conv micro-kernel: one block (16 channels = 4 ymm of pair sums) x 2 pixels = 8
   // accumulators, 2 broadcasts, a widened weight quarter and a product in the 16 ymm registers
   // (3 pixels would need 17 and spill).

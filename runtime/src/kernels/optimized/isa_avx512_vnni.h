@@ -30,42 +30,25 @@
 namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
 
-// The lane operations of the requantization steps (requant_lanes.h), on 16 int32 lanes. Masks are
-// mask registers.
+// The lane operations of the requantization steps (requant_lanes.h) that are AVX-512's own: masks
+// are mask registers.
 struct Avx512Lanes {
   using Int32Vec = __m512i;
   using Mask = __mmask16;
-  static constexpr int32_t kLanes = 16;
-
-  static __m512i Load(const int32_t* p) { return _mm512_loadu_si512(p); }
-  static __m512i Dup(int32_t x) { return _mm512_set1_epi32(x); }
-  static __m512i Add(__m512i a, __m512i b) { return _mm512_add_epi32(a, b); }
-  static __m512i Sub(__m512i a, __m512i b) { return _mm512_sub_epi32(a, b); }
-  static __m512i Min(__m512i a, __m512i b) { return _mm512_min_epi32(a, b); }
-  static __m512i Max(__m512i a, __m512i b) { return _mm512_max_epi32(a, b); }
-  static __m512i And(__m512i a, __m512i b) { return _mm512_and_si512(a, b); }
-  static __m512i Xor(__m512i a, __m512i b) { return _mm512_xor_si512(a, b); }
-  static __m512i ShiftLeft(__m512i x, __m512i amounts) { return _mm512_sllv_epi32(x, amounts); }
-  static __m512i ShiftRight(__m512i x, __m512i amounts) { return _mm512_srav_epi32(x, amounts); }
-  static __m512i ShiftRightArithmetic(__m512i x, int bits) { return _mm512_srai_epi32(x, bits); }
-  static __m512i ShiftRightLogical(__m512i x, int bits) { return _mm512_srli_epi32(x, bits); }
 
   static Mask MaskIfEqual(__m512i a, __m512i b) { return _mm512_cmpeq_epi32_mask(a, b); }
   static Mask MaskIfGreaterThan(__m512i a, __m512i b) { return _mm512_cmpgt_epi32_mask(a, b); }
   static bool Any(Mask m) { return m != 0; }
   static __m512i Select(Mask m, __m512i a, __m512i b) { return _mm512_mask_blend_epi32(m, b, a); }
-  static __m512i IncrementWhere(Mask m, __m512i x) { return _mm512_mask_add_epi32(x, m, x, Dup(1)); }
+  static __m512i IncrementWhere(Mask m, __m512i x) { return _mm512_mask_add_epi32(x, m, x, _mm512_set1_epi32(1)); }
 
   static __m512i MulEvenLanes(__m512i a, __m512i b) { return _mm512_mul_epi32(a, b); }
-  static __m512i OddLanesToEven(__m512i x) { return _mm512_srli_epi64(x, 32); }
-  static __m512i Add64(__m512i a, __m512i b) { return _mm512_add_epi64(a, b); }
-  static __m512i Dup64(int64_t x) { return _mm512_set1_epi64(x); }
   static __m512i Bits31To62(__m512i even, __m512i odd) {
     return _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64(even, 31), _mm512_slli_epi64(odd, 1));
   }
 };
 
-struct Avx512Vnni : ComposedRequantSteps<Avx512Lanes> {
+struct Avx512Vnni : ComposedRequantSteps<VectorLaneOps<Avx512Lanes>> {
   // --- conv micro-kernel: tiles of up to 4 blocks (64 channels) x 6 pixels = 24 accumulators,
   // plus 4 weight registers and a broadcast; 4 + 6 loads per 24 vpdpbusd.
   static constexpr int kVectorBytes = 64;  // register width, for the vectorised pools

@@ -16,11 +16,17 @@
 
 #include "kernels/optimized/gemmlowp_local.h"
 #include "kernels/optimized/panel_runs.h"
+#include "kernels/optimized/requant_lanes.h"
 
 namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
 
-struct NeonLanes {
+// The int32 vector that VectorLaneOps works on.
+struct NeonInt32 {
+  using Int32Vec = int32x4_t;
+};
+
+struct NeonLanes : VectorLaneOps<NeonInt32> {
   static constexpr int kVectorBytes = 16;  // register width, for the vectorised pools
   using PanelElement = int8_t;
   static constexpr int32_t kZeroPointOffset = 0;
@@ -46,18 +52,9 @@ struct NeonLanes {
   static Int16Lanes LoadInt16Lanes(const int16_t* p) { return vld1q_s16(p); }
   static void StoreInt16Lanes(int16_t* p, Int16Lanes v) { vst1q_s16(p, v); }
 
-  // --- requantization lanes (requant_lanes.h)
-  using Int32Vec = int32x4_t;
-  static constexpr int32_t kLanes = 4;
-
-  static int32x4_t Load(const int32_t* p) { return vld1q_s32(p); }
-  static int32x4_t Dup(int32_t x) { return vdupq_n_s32(x); }
-  static int32x4_t Add(int32x4_t a, int32x4_t b) { return vaddq_s32(a, b); }
-  static int32x4_t Min(int32x4_t a, int32x4_t b) { return vminq_s32(a, b); }
-  static int32x4_t Max(int32x4_t a, int32x4_t b) { return vmaxq_s32(a, b); }
-
+  // --- the steps of the requantization lanes (requant_lanes.h)
   using LeftShift = int32x4_t;
-  static LeftShift PrepareLeftShift(int32x4_t shift) { return vmaxq_s32(shift, vdupq_n_s32(0)); }
+  static LeftShift PrepareLeftShift(int32x4_t shift) { return Max(shift, Dup(0)); }
   static int32x4_t SaturatingShiftLeft(int32x4_t x, LeftShift left) { return vqshlq_s32(x, left); }
 
   using Multiplier = int32x4_t;
@@ -65,7 +62,7 @@ struct NeonLanes {
   static int32x4_t SaturatingRoundingDoublingHighMul(int32x4_t x, Multiplier m) { return vqrdmulhq_s32(x, m); }
 
   using RightShift = int32x4_t;  // -right: vrshl shifts right by a negative amount
-  static RightShift PrepareRightShift(int32x4_t shift) { return vminq_s32(shift, vdupq_n_s32(0)); }
+  static RightShift PrepareRightShift(int32x4_t shift) { return Min(shift, Dup(0)); }
   static int32x4_t RoundingDivideByPOT(int32x4_t x, RightShift negated_right) {
     // x & -right has the sign bit of x exactly when x < 0 and right > 0: then subtract 1.
     const int32x4_t fixup = vshrq_n_s32(vandq_s32(x, negated_right), 31);

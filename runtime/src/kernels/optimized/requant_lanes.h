@@ -5,32 +5,67 @@
 // then the clamp. The bounds are relative to the zero point (ConvProblem::clamp_low), so the
 // clamp and the sum stay exact in int32.
 //
-// An ISA supplies Int32Vec, Load, Dup, Add, Min and Max, and the three steps, each with an operand
-// prepared once per block of lanes from the lanes' multipliers or shifts:
+// An ISA supplies Int32Vec, Load, Dup, Add, Min and Max (VectorLaneOps writes them and the other
+// operations that are one instruction of the same meaning on every ISA once), and the three
+// steps, each with an operand prepared once per block of lanes from the multipliers or shifts:
 //   LeftShift PrepareLeftShift(shift)     SaturatingShiftLeft(x, LeftShift)   by max(shift, 0)
 //   Multiplier PrepareMultiplier(m)       SaturatingRoundingDoublingHighMul(x, Multiplier)
 //   RightShift PrepareRightShift(shift)   RoundingDivideByPOT(x, RightShift)  by max(-shift, 0)
 // NEON has instructions for the steps (isa_neon_lanes.h); x86 has none, and its two ISAs compose
-// them of plain lane operations in one way (ComposedRequantSteps). An ISA may also supply a
-// shorter exact form for the cases it covers (OneRounding, see WithRequantization).
+// them of lane operations in one way (ComposedRequantSteps). An ISA may also supply a shorter
+// exact form for the cases it covers (OneRounding, see WithRequantization).
 //
 // Internal linkage, for the reason conv_driver.h gives.
 #ifndef KESTREL_KERNELS_OPTIMIZED_REQUANT_LANES_H_
 #define KESTREL_KERNELS_OPTIMIZED_REQUANT_LANES_H_
 
 #include <cstdint>
+#include <cstring>
 #include <type_traits>
 
 namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
 
-// The three steps of plain lane operations, for x86. L supplies, besides the ISA's common
-// primitives: Mask (a vector of all-ones lanes, or a mask register) with MaskIfEqual,
-// MaskIfGreaterThan, & and Any; Select(mask, a, b) (a where set); IncrementWhere(mask, x);
-// the 32-bit lane operations Sub, And, Xor, ShiftLeft and ShiftRight by per-lane amounts,
-// ShiftRightArithmetic and ShiftRightLogical by a constant; and on 64-bit lanes MulEvenLanes
-// (the products of the even int32 lanes), OddLanesToEven, Add64, Dup64 and Bits31To62 (bits
-// 31..62 of one 64-bit vector's lanes into the even int32 lanes, of the other's into the odd).
+// The lane operations that are the same instruction on every ISA, in GCC's vector types (as
+// pool_driver.h), over L::Int32Vec, the ISA's int32 vector. The int32 sums and left shifts
+// wrap, as the instructions do.
+template <class L>
+struct VectorLaneOps : L {
+  using Vec = typename L::Int32Vec;
+  typedef int32_t I32 __attribute__((vector_size(sizeof(Vec))));
+  typedef uint32_t U32 __attribute__((vector_size(sizeof(Vec))));
+  typedef int64_t I64 __attribute__((vector_size(sizeof(Vec))));
+  typedef uint64_t U64 __attribute__((vector_size(sizeof(Vec))));
+  static constexpr int32_t kLanes = sizeof(Vec) / sizeof(int32_t);
+
+  static Vec Load(const int32_t* p) {
+    Vec v;
+    std::memcpy(&v, p, sizeof(v));
+    return v;
+  }
+  static Vec Dup(int32_t x) { return (Vec)(I32{} + x); }
+  static Vec Add(Vec a, Vec b) { return (Vec)((U32)a + (U32)b); }
+  static Vec Sub(Vec a, Vec b) { return (Vec)((U32)a - (U32)b); }
+  static Vec Min(Vec a, Vec b) { return (Vec)((I32)a < (I32)b ? (I32)a : (I32)b); }
+  static Vec Max(Vec a, Vec b) { return (Vec)((I32)a > (I32)b ? (I32)a : (I32)b); }
+  static Vec And(Vec a, Vec b) { return (Vec)((U32)a & (U32)b); }
+  static Vec Xor(Vec a, Vec b) { return (Vec)((U32)a ^ (U32)b); }
+  // By per-lane amounts, each in [0, 31].
+  static Vec ShiftLeft(Vec x, Vec amounts) { return (Vec)((U32)x << (U32)amounts); }
+  static Vec ShiftRight(Vec x, Vec amounts) { return (Vec)((I32)x >> (I32)amounts); }
+  static Vec ShiftRightArithmetic(Vec x, int bits) { return (Vec)((I32)x >> bits); }
+  static Vec ShiftRightLogical(Vec x, int bits) { return (Vec)((U32)x >> bits); }
+  // On 64-bit lanes.
+  static Vec Dup64(int64_t x) { return (Vec)(I64{} + x); }
+  static Vec Add64(Vec a, Vec b) { return (Vec)((U64)a + (U64)b); }
+  static Vec OddLanesToEven(Vec x) { return (Vec)((U64)x >> 32); }
+};
+
+// The three steps of lane operations, for x86. L supplies VectorLaneOps and: Mask (a vector of
+// all-ones lanes, or a mask register) with MaskIfEqual, MaskIfGreaterThan, & and Any;
+// Select(mask, a, b) (a where set); IncrementWhere(mask, x); MulEvenLanes (the 64-bit products
+// of the even int32 lanes) and Bits31To62 (bits 31..62 of one vector's 64-bit lanes into the even
+// int32 lanes, of the other's into the odd ones).
 template <class L>
 struct ComposedRequantSteps : L {
   using Vec = typename L::Int32Vec;
