@@ -136,8 +136,8 @@ struct RequantLanes {
 };
 
 template <class Isa>
-RequantLanes<Isa> PrepareRequant(const int32_t* multiplier, const int32_t* shift, int32_t zero_point, int32_t low,
-                                 int32_t high) {
+inline RequantLanes<Isa> PrepareRequant(const int32_t* multiplier, const int32_t* shift, int32_t zero_point,
+                                        int32_t low, int32_t high) {
   const typename Isa::Int32Vec s = Isa::Load(shift);
   RequantLanes<Isa> q;
   q.left = Isa::PrepareLeftShift(s);
@@ -150,7 +150,7 @@ RequantLanes<Isa> PrepareRequant(const int32_t* multiplier, const int32_t* shift
 }
 
 template <class Isa>
-typename Isa::Int32Vec Requantize(typename Isa::Int32Vec x, const RequantLanes<Isa>& q) {
+inline typename Isa::Int32Vec Requantize(typename Isa::Int32Vec x, const RequantLanes<Isa>& q) {
   const typename Isa::Int32Vec high =
       Isa::SaturatingRoundingDoublingHighMul(Isa::SaturatingShiftLeft(x, q.left), q.multiplier);
   const typename Isa::Int32Vec rounded = Isa::RoundingDivideByPOT(high, q.right);
@@ -170,8 +170,8 @@ struct HasOneRounding<Isa, std::void_t<typename Isa::OneRounding>> : std::true_t
 // multipliers and shifts: the one-rounding form where the ISA has one and it applies, else the
 // general form. body runs the per-pixel loop, so each form gets its own loop.
 template <class Isa, bool kInt8Store, typename Body>
-void WithRequantization(const int32_t* multiplier, const int32_t* shift, int32_t zero_point, int32_t low, int32_t high,
-                        Body&& body) {
+inline void WithRequantization(const int32_t* multiplier, const int32_t* shift, int32_t zero_point, int32_t low,
+                               int32_t high, Body&& body) {
   using Vec = typename Isa::Int32Vec;
   if constexpr (kInt8Store && HasOneRounding<Isa>::value) {
     typename Isa::OneRounding once;
