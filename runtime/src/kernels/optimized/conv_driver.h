@@ -54,11 +54,10 @@ namespace {  // internal linkage: every ISA translation unit keeps its own copy 
 constexpr int64_t kPanelDepth = 2048;
 
 // The direct path (DirectConvTask) is taken where an im2col copy would move only short runs:
-// kernel rows of at most kDirectMaxRowValues values. Measured on GoogLeNet's layers
-// (kestrel_kernel_bench, AVX-512): the stem (21 values a row, copied 7 times for every pixel)
-// 0.57 -> 0.42 ms, the 5x5 branches (80-240) 10% faster, conv3 (192) even; the 3x3 layers on
-// 96-208 channels at 14x14 and 7x7 were 15-20% slower from the band (the panel keeps their
-// reads in fewer cache lines). Its band of input rows lives on the task's stack.
+// kernel rows of at most kDirectMaxRowValues values: short rows (the stem, the 5x5 branches) gain
+// from the band, the 3x3 layers on wide inputs lose (the panel keeps their reads in fewer cache
+// lines); the measurements behind the bound are in docs/results/benchmark/README.md. Its band of
+// input rows lives on the task's stack.
 constexpr int64_t kDirectMaxRowValues = 256;
 constexpr size_t kDirectBandBytes = 24 * 1024;
 

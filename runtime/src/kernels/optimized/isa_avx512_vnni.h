@@ -207,7 +207,8 @@ struct Avx512Vnni : ComposedRequantSteps<VectorLaneOps<Avx512Lanes>> {
   // --- stores of requantized lanes
   static void Store(int8_t* dst, __m512i v, int32_t lanes) {
     // Saturating (RequantizeOnce may leave the clamp to it), into a register, then a plain store
-    // where all lanes go: vpmovsdb's masked store form is much slower (stem 0.50 -> 0.44 ms).
+    // where all lanes go: vpmovsdb's masked store form is much slower
+    // (docs/results/benchmark/README.md).
     const __m128i bytes = _mm512_cvtsepi32_epi8(v);
     if (lanes == kLanes) {
       _mm_storeu_si128(reinterpret_cast<__m128i*>(dst), bytes);
