@@ -34,9 +34,9 @@ include(KestrelTesting)
 
 add_subdirectory(schema)
 add_subdirectory(runtime)
-if(KESTREL_BUILD_TESTS OR NOT KESTREL_RUNTIME_ONLY)
-  add_subdirectory(tools/thread_pool)  # the host's WorkerPool, for tools and the threaded-kernel tests
-endif()
+# The host support over the runtime: its session helper and thread pool serve the trainer and the
+# runtime tests too (tools/host/CMakeLists.txt says which part each build gets).
+add_subdirectory(tools/host)
 # In KESTREL_RUNTIME_ONLY builds trainer/ contributes only its libtorch-free model writers (the
 # runtime tests build their models with them).
 add_subdirectory(trainer)

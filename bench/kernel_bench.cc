@@ -23,7 +23,7 @@
 #include "kestrel/kernels/packed_layout.h"
 #include "kestrel/kernels/reference.h"
 #include "kestrel/kernels/select.h"
-#include "tools/thread_pool/thread_pool.h"
+#include "tools/host/thread_pool.h"
 #include "trainer/model/googlenet_spec.h"
 #include "trainer/util/progress.h"
 
@@ -300,7 +300,7 @@ int Main(int argc, char** argv) {
   app.add_option("--only", only, "time only the layers whose name contains this text");
   CLI11_PARSE(app, argc, argv);
 
-  std::map<int, std::unique_ptr<tools::ThreadPool>> pools;
+  std::map<int, std::unique_ptr<host::ThreadPool>> pools;
   std::vector<Config> configs;
   if (with_reference) configs.push_back({&kernels::ReferenceKernels(), 1, nullptr, "reference x1", std::min(reps, 3)});
   for (const kernels::KernelChoice choice : {kernels::KernelChoice::kAvx2, kernels::KernelChoice::kAvx512Vnni,
@@ -308,7 +308,7 @@ int Main(int argc, char** argv) {
     const KernelTable* table = nullptr;
     if (!kernels::SelectKernels(choice, &table).ok()) continue;
     for (const int threads : thread_counts) {
-      if (!pools.count(threads)) pools[threads] = std::make_unique<tools::ThreadPool>(threads);
+      if (!pools.count(threads)) pools[threads] = std::make_unique<host::ThreadPool>(threads);
       configs.push_back({table, threads, threads > 1 ? pools[threads].get() : nullptr,
                          std::string(table->name) + " x" + std::to_string(threads), reps});
     }

@@ -2,10 +2,12 @@
 
 #include <cstring>
 
+#include "trainer/export/model_file.h"
 #include "trainer/export/onnx_export.h"
 
 #include "kestrel/schema/kestrel_model_generated.h"
-#include "tools/bench/timing.h"
+#include "tools/host/kernel_choice.h"
+#include "tools/host/timing.h"
 
 namespace kestrel::peers {
 namespace {
@@ -26,8 +28,8 @@ float Dequantize(const fb::Tensor& t, int32_t q) {
 
 KestrelPeer::KestrelPeer(const std::string& model_path, kernels::KernelChoice kernels, int threads,
                          std::vector<int8_t> input, std::string name)
-    : workers_(bench::MakeWorkers(threads)),
-      session_(model_path, CarriedState(kernels, workers_.get())),
+    : workers_(host::MakeWorkers(threads)),
+      session_(exporter::ReadFileAligned(model_path), CarriedState(kernels, workers_.get()), model_path),
       input_(std::move(input)),
       name_(std::move(name)) {
   details_ = std::string("kernels ") + session_.session().kernel_table().name + ", " + std::to_string(threads) +
@@ -39,9 +41,9 @@ std::vector<double> KestrelPeer::Time(int frames) {
   Pose pose;
   for (int f = 0; f < frames; ++f) {
     session_.session().Reset();
-    const double start = bench::NowMs();
-    bench::CheckStatus(session_.session().PushInput(input_.data(), input_.size(), &pose), "kestrel push");
-    ms.push_back(bench::NowMs() - start);
+    const double start = host::NowMs();
+    host::CheckStatus(session_.session().PushInput(input_.data(), input_.size(), &pose), "kestrel push");
+    ms.push_back(host::NowMs() - start);
   }
   return ms;
 }
@@ -91,22 +93,22 @@ std::map<int32_t, std::vector<int8_t>> KestrelPeer::Int8Tensors() {
   session.Reset();
   const Status status = session.PushInput(input_.data(), input_.size(), &last_pose_);
   session.set_observer(OperatorObserver());
-  bench::CheckStatus(status, "kestrel push");
+  host::CheckStatus(status, "kestrel push");
   return capture.tensors;
 }
 
 std::vector<int8_t> KestrelInputTensor(const std::string& model_path, const Frame& frame) {
   SessionOptions options;
   options.head_mode = HeadMode::kCarriedState;
-  bench::BenchSession bench_session(model_path, options);
+  host::HostSession host_session(exporter::ReadFileAligned(model_path), options, model_path);
   struct Capture {
     const Interpreter* interpreter;
     int32_t tensor;
     size_t bytes;
     std::vector<int8_t> values;
-  } capture{&bench_session.session().interpreter(),
-            bench_session.model().input_tensor(),
-            TensorBytes(bench_session.model().tensor(bench_session.model().input_tensor())),
+  } capture{&host_session.session().interpreter(),
+            host_session.model().input_tensor(),
+            TensorBytes(host_session.model().tensor(host_session.model().input_tensor())),
             {}};
   OperatorObserver observer;
   observer.context = &capture;
@@ -116,9 +118,9 @@ std::vector<int8_t> KestrelInputTensor(const std::string& model_path, const Fram
     const auto* data = reinterpret_cast<const int8_t*>(c->interpreter->tensor_data(c->tensor));
     c->values.assign(data, data + c->bytes);
   };
-  bench_session.session().set_observer(observer);
+  host_session.session().set_observer(observer);
   Pose pose;
-  bench::CheckStatus(bench_session.session().Push(frame, &pose), "kestrel push");
+  host::CheckStatus(host_session.session().Push(frame, &pose), "kestrel push");
   return capture.values;
 }
 

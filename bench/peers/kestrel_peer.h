@@ -11,9 +11,8 @@
 
 #include "bench/peers/peer.h"
 #include "kestrel/kernels/select.h"
-#include "tools/bench/bench_session.h"
-#include "tools/bench/kernel_choice.h"
-#include "tools/thread_pool/thread_pool.h"
+#include "tools/host/host_session.h"
+#include "tools/host/thread_pool.h"
 
 namespace kestrel::peers {
 
@@ -37,8 +36,8 @@ class KestrelPeer : public Peer {
   void SetInput(std::vector<int8_t> input) { input_ = std::move(input); }
 
  private:
-  std::unique_ptr<tools::ThreadPool> workers_;  // before session_, which uses it
-  bench::BenchSession session_;
+  std::unique_ptr<host::ThreadPool> workers_;  // before session_, which uses it
+  host::HostSession session_;
   std::vector<int8_t> input_;
   std::string name_;
   std::string details_;

@@ -30,9 +30,9 @@
 #include "bench/peers/torch_peer.h"
 #include "kestrel/model_stats.h"
 #include "kestrel/schema/kestrel_model_generated.h"
-#include "tools/bench/bench_frames.h"
-#include "tools/bench/kernel_choice.h"
-#include "tools/bench/timing.h"
+#include "tools/host/camera_frames.h"
+#include "tools/host/kernel_choice.h"
+#include "tools/host/timing.h"
 #include "trainer/data/bgr_frame.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/onnx_export.h"
@@ -150,8 +150,8 @@ int Run(const Flags& flags) {
   exporter::WriteOnnx(model_bytes, exporter::OnnxFlavour::kQdq, probe_onnx, probes);
   std::fprintf(stderr, "peers: ONNX files in %s\n", out.c_str());
 
-  const bench::BenchFrames frames = bench::LoadBenchFrames(flags.images, std::max(flags.crosscheck_frames, 1));
-  const kernels::KernelChoice kernel_choice = bench::ChooseKernels(flags.kernels);
+  const host::CameraFrames frames = host::LoadCameraFrames(flags.images, std::max(flags.crosscheck_frames, 1));
+  const kernels::KernelChoice kernel_choice = host::ChooseKernels(flags.kernels);
   std::vector<std::vector<int8_t>> inputs;
   for (const cv::Mat& image : frames.images) inputs.push_back(KestrelInputTensor(flags.model, data::BgrFrame(image)));
 
@@ -304,7 +304,7 @@ int Run(const Flags& flags) {
       results.push_back({{"peer", row.peer}, {"threads", row.threads}, {"error", row.error}});
       continue;
     }
-    const bench::TimingSummary s = bench::Summarize(row.ms);
+    const host::TimingSummary s = host::Summarize(row.ms);
     results.push_back({{"peer", row.peer},
                        {"details", row.details},
                        {"threads", row.threads},
@@ -465,7 +465,7 @@ int main(int argc, char** argv) {
   app.add_option("--crosscheck-frames", flags.crosscheck_frames, "frames for the int8 cross-check")
       ->check(CLI::Range(1, 150))
       ->capture_default_str();
-  app.add_option("--kernels", flags.kernels, "Kestrel's kernel table: " + kestrel::bench::KernelNamesHelp())
+  app.add_option("--kernels", flags.kernels, "Kestrel's kernel table: " + kestrel::host::KernelNamesHelp())
       ->capture_default_str();
   app.add_flag("--reference", flags.reference,
                "also time Kestrel's reference kernels (the portable path; about 0.9 s per GoogLeNet frame), at the "

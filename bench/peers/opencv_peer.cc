@@ -4,7 +4,7 @@
 #include <opencv2/core/utility.hpp>
 #include <stdexcept>
 
-#include "tools/bench/timing.h"
+#include "tools/host/timing.h"
 
 namespace kestrel::peers {
 namespace {
@@ -62,9 +62,9 @@ std::vector<double> OpenCvPeer::Time(int frames) {
   std::vector<double> ms;
   std::vector<cv::Mat> outputs;
   for (int f = 0; f < frames; ++f) {
-    const double start = bench::NowMs();
+    const double start = host::NowMs();
     Forward(&outputs);
-    ms.push_back(bench::NowMs() - start);
+    ms.push_back(host::NowMs() - start);
   }
   return ms;
 }

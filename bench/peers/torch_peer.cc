@@ -5,7 +5,7 @@
 #include <stdexcept>
 
 #include "kestrel/schema/kestrel_model_generated.h"
-#include "tools/bench/timing.h"
+#include "tools/host/timing.h"
 #include "trainer/export/onnx_export.h"
 
 namespace kestrel::peers {
@@ -159,9 +159,9 @@ std::vector<double> TorchPeer::Time(int frames) {
   torch::InferenceMode inference;
   std::vector<double> ms;
   for (int f = 0; f < frames; ++f) {
-    const double start = bench::NowMs();
+    const double start = host::NowMs();
     network_->Forward();
-    ms.push_back(bench::NowMs() - start);
+    ms.push_back(host::NowMs() - start);
   }
   return ms;
 }

@@ -18,7 +18,7 @@
 #include "kestrel/kernels/select.h"
 #include "kestrel/model.h"
 #include "kestrel/schema/kestrel_model_generated.h"
-#include "tools/thread_pool/thread_pool.h"
+#include "tools/host/thread_pool.h"
 #include "trainer/export/golden.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/test_model.h"
@@ -110,7 +110,7 @@ TEST_P(BitAccuracyTest, EveryTableAndThreadCountGivesTheReferenceBitsOnEveryTens
   const exporter::GoldenSet golden = exporter::MakeDeterministicGolden(bytes, c.mode, 0, frames, 5);
   ASSERT_EQ(golden.frames.size(), size_t(frames));
 
-  tools::ThreadPool two_threads(2);
+  host::ThreadPool two_threads(2);
   for (const KernelChoice choice : AvailableChoices()) {
     for (WorkerPool* workers : {static_cast<WorkerPool*>(nullptr), static_cast<WorkerPool*>(&two_threads)}) {
       const exporter::GoldenReplay replay = exporter::ReplayGolden(bytes, golden, choice, workers);

@@ -17,7 +17,7 @@
 #include "kestrel/kernels/select.h"
 #include "kestrel/model.h"
 #include "kestrel/schema/kestrel_model_generated.h"
-#include "tools/thread_pool/thread_pool.h"
+#include "tools/host/thread_pool.h"
 #include "trainer/export/golden.h"
 #include "trainer/export/model_builder.h"
 #include "trainer/export/model_file.h"
@@ -78,7 +78,7 @@ TEST(GoldenFixture, RegeneratesToTheCommittedBytes) {
 
 TEST(GoldenFixture, EveryTableReplaysTheCommittedVectorsExactly) {
   const std::vector<uint8_t> model = ReadFixture(kModelFile);
-  tools::ThreadPool two_threads(2);
+  host::ThreadPool two_threads(2);
   for (const KernelChoice choice : {KernelChoice::kReference, KernelChoice::kAvx2, KernelChoice::kAvx512Vnni,
                                     KernelChoice::kNeon, KernelChoice::kNeonDot}) {
     if (!kernels::KernelChoiceAvailable(choice)) continue;

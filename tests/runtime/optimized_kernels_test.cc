@@ -16,7 +16,7 @@
 #include "kestrel/kernels/reference.h"
 #include "kestrel/kernels/requantize.h"
 #include "kestrel/kernels/select.h"
-#include "tools/thread_pool/thread_pool.h"
+#include "tools/host/thread_pool.h"
 
 namespace kestrel::kernels {
 namespace {
@@ -141,7 +141,7 @@ int64_t FirstDifference(const std::vector<int8_t>& a, const std::vector<int8_t>&
 }
 
 // Runs the reference and every optimised table (with and without threads) on one conv case.
-void CheckConv(const ConvShape& s, Random& random, bool corner_requant, tools::ThreadPool* pool) {
+void CheckConv(const ConvShape& s, Random& random, bool corner_requant, host::ThreadPool* pool) {
   SCOPED_TRACE(Describe(s));
   const int32_t out_h = OutputSize(s.in_h, s.pad_top, s.pad_bottom, s.kernel_h, s.stride_h);
   const int32_t out_w = OutputSize(s.in_w, s.pad_left, s.pad_right, s.kernel_w, s.stride_w);
@@ -208,13 +208,13 @@ ConvShape RandomConvShape(Random& random, int32_t max_channels) {
 
 TEST(OptimizedKernelsTest, Conv2DRandomShapes) {
   Random random(601);
-  tools::ThreadPool pool(3);
+  host::ThreadPool pool(3);
   for (int i = 0; i < 300; ++i) CheckConv(RandomConvShape(random, 70), random, false, &pool);
 }
 
 TEST(OptimizedKernelsTest, Conv2DRequantizationCorners) {
   Random random(602);
-  tools::ThreadPool pool(2);
+  host::ThreadPool pool(2);
   for (int i = 0; i < 150; ++i) CheckConv(RandomConvShape(random, 40), random, true, &pool);
 }
 
@@ -222,7 +222,7 @@ TEST(OptimizedKernelsTest, Conv2DRequantizationCorners) {
 // depths beyond one 2048-value panel chunk.
 TEST(OptimizedKernelsTest, Conv2DNetworkShapesAndDeepChunks) {
   Random random(603);
-  tools::ThreadPool pool(2);
+  host::ThreadPool pool(2);
   const ConvShape shapes[] = {
       {23, 21, 3, 64, 7, 7, 2, 2, 3, 3, 3, 3},    // stem, 7x7/2
       {14, 14, 64, 192, 3, 3, 1, 1, 1, 1, 1, 1},  // conv3
@@ -248,7 +248,7 @@ TEST(OptimizedKernelsTest, Conv2DNetworkShapesAndDeepChunks) {
 // accumulators (zero weights: the accumulator is the bias).
 TEST(OptimizedKernelsTest, FullyConnected) {
   Random random(604);
-  tools::ThreadPool pool(2);
+  host::ThreadPool pool(2);
   for (int i = 0; i < 120; ++i) {
     const bool int32_output = random.Chance(0.4);
     const bool bias_only = random.Chance(0.2);
@@ -441,7 +441,7 @@ PoolShape RandomPoolShape(Random& random) {
 
 TEST(OptimizedKernelsTest, Pools) {
   Random random(606);
-  tools::ThreadPool pool(2);
+  host::ThreadPool pool(2);
   for (int i = 0; i < 200; ++i) {
     PoolShape s = RandomPoolShape(random);
     if (i < 4) s = PoolShape{1 + i, 7, 1024, 7, 7, 1, 1, 0, 0, 1, 1};              // the global average pool, clipped
@@ -503,7 +503,7 @@ TEST(OptimizedKernelsTest, ThreadCountDoesNotChangeResults) {
     StridedTensor single = blank;
     table->conv2d(params, input.ConstView(), conv_filter, single.View());
     for (int32_t threads = 1; threads <= 4; ++threads) {
-      tools::ThreadPool pool(threads);
+      host::ThreadPool pool(threads);
       params.workers = &pool;
       StridedTensor threaded = blank;
       table->conv2d(params, input.ConstView(), conv_filter, threaded.View());

@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "tests/runtime/input_transform_for_test.h"
-#include "tools/thread_pool/thread_pool.h"
+#include "tools/host/thread_pool.h"
 
 namespace kestrel {
 namespace {
@@ -159,7 +159,7 @@ int8_t DocumentedValue(const Frame& f, const InputTransform& t, int crop_x, int 
 
 TEST(Preprocess, EqualsTheDocumentedIntegerFormulaOnAnyThreadCount) {
   std::mt19937 rng(11);
-  tools::ThreadPool two(2), three(3);
+  host::ThreadPool two(2), three(3);
   const PixelFormat formats[] = {PixelFormat::kRgb888, PixelFormat::kBgr888, PixelFormat::kGray8};
   const ChannelOrder orders[] = {ChannelOrder::kRgb, ChannelOrder::kBgr, ChannelOrder::kGray};
   int64_t compared = 0;
@@ -340,7 +340,7 @@ struct AreaCase {
 
 // Runs `c` on 1 to 4 threads and against the reference; returns how many values it compared.
 int64_t CheckAreaCase(const AreaCase& c, std::mt19937& rng, int trial) {
-  static tools::ThreadPool two(2), three(3), four(4);
+  static host::ThreadPool two(2), three(3), four(4);
   TestFrame tf = MakeFrame(c.frame_width, c.frame_height, trial % 5, c.format, rng);
   InputTransform t = MakeTransform(c.out_width, c.out_height, c.order,
                                    c.crop ? ResizeMode::kCenterCrop : ResizeMode::kWholeView, c.shorter);

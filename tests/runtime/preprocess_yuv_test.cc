@@ -14,7 +14,7 @@
 
 #include "kestrel/preprocess.h"
 #include "tests/runtime/input_transform_for_test.h"
-#include "tools/thread_pool/thread_pool.h"
+#include "tools/host/thread_pool.h"
 
 namespace kestrel {
 namespace {
@@ -204,7 +204,7 @@ std::vector<int8_t> Preprocessed(const Frame& frame, const InputTransform& t, Wo
 TEST(PreprocessYuv, EachLayoutGivesTheBytesOfItsRgbConversion) {
   std::mt19937 rng(11);
   std::uniform_int_distribution<int> byte(0, 255);
-  static tools::ThreadPool three(3);
+  static host::ThreadPool three(3);
   WorkerPool* pools[] = {nullptr, &three};
   const InputTransform transforms[] = {
       MakeTransform(37, 29, ChannelOrder::kRgb, ResizeMode::kWholeView, 0, ResampleFilter::kBilinear),

@@ -13,13 +13,17 @@ kestrel_add_gtest(synth_test
 # (bench/run_peers.sh installs it) and are skipped otherwise.
 kestrel_add_gtest(tools_bench_test
   SOURCES bench_command_test.cc onnx_export_test.cc
-  LIBS kestrel_peer_runners kestrel_onnx_export kestrel_test_model kestrel_bench_support onnx onnx_proto
+  LIBS kestrel_peer_runners kestrel_onnx_export kestrel_test_model kestrel_host_support onnx onnx_proto
        nlohmann_json::nlohmann_json
   LABELS tools)
 add_dependencies(tools_bench_test kestrel)
 kestrel_add_gtest(tools_thread_pool_test
   SOURCES thread_pool_test.cc
   LIBS kestrel_thread_pool
+  LABELS tools)
+kestrel_add_gtest(tools_host_session_test
+  SOURCES host_session_test.cc
+  LIBS kestrel_host_session kestrel_test_model
   LABELS tools)
 # Crash safety (SIGKILL during train and export, damaged model files), bad datasets, training
 # guards and size bounds, through the command line (docs/reliability.md).

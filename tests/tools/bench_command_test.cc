@@ -13,8 +13,8 @@
 #include "kestrel/model_stats.h"
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "tests/support/command.h"
-#include "tools/bench/kernel_choice.h"
-#include "tools/bench/timing.h"
+#include "tools/host/kernel_choice.h"
+#include "tools/host/timing.h"
 #include "trainer/export/model_file.h"
 #include "trainer/export/test_model.h"
 
@@ -42,21 +42,21 @@ std::string TinyModelFile(const std::string& name, exporter::TestHead head) {
 }
 
 TEST(TimingSummary, MedianP99MeanMinMax) {
-  const bench::TimingSummary odd = bench::Summarize({5, 1, 3, 2, 4});
+  const host::TimingSummary odd = host::Summarize({5, 1, 3, 2, 4});
   EXPECT_EQ(odd.count, 5);
   EXPECT_DOUBLE_EQ(odd.median_ms, 3);
   EXPECT_DOUBLE_EQ(odd.p99_ms, 5);
   EXPECT_DOUBLE_EQ(odd.mean_ms, 3);
   EXPECT_DOUBLE_EQ(odd.min_ms, 1);
   EXPECT_DOUBLE_EQ(odd.max_ms, 5);
-  EXPECT_DOUBLE_EQ(bench::Summarize({4, 1, 3, 2}).median_ms, 2.5);
+  EXPECT_DOUBLE_EQ(host::Summarize({4, 1, 3, 2}).median_ms, 2.5);
   std::vector<double> hundred;
   for (int i = 100; i >= 1; --i) hundred.push_back(i);
-  EXPECT_DOUBLE_EQ(bench::Summarize(hundred).p99_ms, 99);  // nearest rank: 99 of 100 at or below
+  EXPECT_DOUBLE_EQ(host::Summarize(hundred).p99_ms, 99);  // nearest rank: 99 of 100 at or below
   std::vector<double> fifty(50, 1.0);
   fifty[7] = 9.0;
-  EXPECT_DOUBLE_EQ(bench::Summarize(fifty).p99_ms, 9.0);  // rank ceil(49.5) = 50: the largest
-  EXPECT_THROW(bench::Summarize({}), std::invalid_argument);
+  EXPECT_DOUBLE_EQ(host::Summarize(fifty).p99_ms, 9.0);  // rank ceil(49.5) = 50: the largest
+  EXPECT_THROW(host::Summarize({}), std::invalid_argument);
 }
 
 TEST(BenchCommand, JsonHasTheKeysAndConsistentOperatorTimes) {
@@ -136,7 +136,7 @@ TEST(BenchCommand, CarriedStateRunsTheCellsOncePerFrame) {
 
 TEST(BenchCommand, RunsEveryTableOnTwoThreads) {
   const std::string model_path = TinyModelFile("bench_threads.kestrel", exporter::TestHead::kFullyConnected);
-  for (const kernels::KernelTable* table : bench::AvailableKernelTables()) {
+  for (const kernels::KernelTable* table : host::AvailableKernelTables()) {
     const CommandResult result = RunKestrel("bench --model " + model_path +
                                             " --frames 2 --warmup 0 --threads 2 --kernels " + table->name + " --json");
     ASSERT_EQ(result.exit_code, 0) << table->name;

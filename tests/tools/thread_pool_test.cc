@@ -15,9 +15,9 @@
 #include <thread>
 #include <vector>
 
-#include "tools/thread_pool/thread_pool.h"
+#include "tools/host/thread_pool.h"
 
-namespace kestrel::tools {
+namespace kestrel::host {
 namespace {
 
 struct Counts {
@@ -134,4 +134,4 @@ TEST(ThreadPoolTest, AThreadTheSystemRefusesIsAnErrorNotAHang) {
 }
 
 }  // namespace
-}  // namespace kestrel::tools
+}  // namespace kestrel::host

@@ -1,0 +1,78 @@
+// kestrel eval: a trained run's errors on a split, per frame and summarised, with plots.
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "tools/cli/commands.h"
+#include "trainer/train/trainer.h"
+
+namespace kestrel::tools {
+namespace {
+
+struct EvalArgs {
+  train::EvalOptions options;
+  std::string split = "test";
+  std::string checkpoint = "best";
+  bool json_output = false;
+};
+
+void RunEval(EvalArgs& args) {
+  args.options.split = data::ParseSplit(args.split);
+  args.options.checkpoint = train::ParseCheckpointChoice(args.checkpoint);
+  const train::EvalResult result = train::Evaluate(args.options);
+  const eval::ErrorSummary& s = result.summary;
+  if (args.json_output) {
+    nlohmann::json j = eval::ToJson(s);
+    j["split"] = args.split;
+    j["checkpoint"] = result.checkpoint_file.filename().string();
+    j["epochs_trained"] = result.epochs_trained;
+    j["skipped_items"] = result.skipped_items;
+    for (const auto& file : result.files) j["files"].push_back(file.string());
+    if (result.mean_pose_baseline) {
+      j["baselines"] = {{"mean_pose", eval::ToJson(*result.mean_pose_baseline)},
+                        {"nearest_thumbnail", eval::ToJson(*result.nearest_thumbnail_baseline)}};
+    }
+    std::printf("%s\n", j.dump(2).c_str());
+    return;
+  }
+  std::printf("%s split, %lld frames, %s after %lld epochs\n", args.split.c_str(), static_cast<long long>(s.frames),
+              result.checkpoint_file.filename().c_str(), static_cast<long long>(result.epochs_trained));
+  std::printf("  median  %.3f m  %.2f deg\n  mean    %.3f m  %.2f deg\n", s.median_position_m, s.median_orientation_deg,
+              s.mean_position_m, s.mean_orientation_deg);
+  std::printf("  within (0.25 m, 2 deg) %.1f%%, (0.5 m, 5 deg) %.1f%%, (5 m, 10 deg) %.1f%%\n",
+              100 * s.within_025m_2deg, 100 * s.within_05m_5deg, 100 * s.within_5m_10deg);
+  if (result.mean_pose_baseline) {
+    for (const auto& [name, b] : {std::pair{"mean training pose", *result.mean_pose_baseline},
+                                  std::pair{"nearest thumbnail", *result.nearest_thumbnail_baseline}}) {
+      std::printf("  baseline, %s: median %.3f m  %.2f deg\n", name, b.median_position_m, b.median_orientation_deg);
+    }
+  }
+  for (const auto& file : result.files) std::printf("  wrote %s\n", file.c_str());
+}
+
+}  // namespace
+
+void AddEvalCommand(CLI::App& app) {
+  auto args = std::make_shared<EvalArgs>();
+  CLI::App* cmd = app.add_subcommand("eval", "Evaluate a trained run on a split of its (or another) dataset");
+  cmd->add_option("--checkpoint", args->options.run_dir, "Run directory (holds checkpoint.pt, and best.pt)")
+      ->required();
+  cmd->add_option("--use", args->checkpoint,
+                  "best: best.pt (lowest validation score) where the run has one, else checkpoint.pt; last: "
+                  "checkpoint.pt")
+      ->capture_default_str();
+  cmd->add_option("--data", args->options.data, "Dataset folder (default: the run's)");
+  cmd->add_option("--split", args->split, "train, test or all")->capture_default_str();
+  cmd->add_option("--device", args->options.device, "cpu, cuda or cuda:N (default: the run's)");
+  cmd->add_option("--threads", args->options.threads, "libtorch threads (default: every core)");
+  cmd->add_flag(
+      "--skip-bad", args->options.skip_bad,
+      "Leave out frames with a bad label or image (each is named, with a count per reason) instead of failing");
+  cmd->add_flag("--baselines", args->options.baselines,
+                "Also the mean training pose and the nearest training thumbnail on the same frames (what a "
+                "network must beat)");
+  cmd->add_flag("--json", args->json_output, "Print the summary as JSON");
+  cmd->callback([args] { RunEval(*args); });
+}
+
+}  // namespace kestrel::tools
