@@ -1,4 +1,5 @@
-// A reader for the raw frame stream (docs/frame-stream.md), in plain C++ over POSIX file calls:
+// A reader for the raw frame stream (docs/frame-stream.md; its constants are
+// schema/frame_stream_format.h), in plain C++ over POSIX file calls:
 // no library, no heap. Every field is checked as it is read; an error Status names the byte
 // offset in the file, the field and what was wrong with it.
 #ifndef KESTREL_FIRMWARE_SIM_FRAME_STREAM_READER_H_
@@ -11,13 +12,6 @@
 #include "kestrel/status.h"
 
 namespace kestrel::fwsim {
-
-// The version 1 layout (docs/frame-stream.md): the sizes a reader needs at least. A file may
-// declare larger header_bytes / record_header_bytes (fields appended by later writers).
-constexpr uint32_t kStreamVersion = 1;
-constexpr uint32_t kStreamHeaderBytes = 96;
-constexpr uint32_t kRecordHeaderBytes = 72;
-constexpr uint32_t kRecordFlagPose = 1u;
 
 struct StreamHeader {
   uint32_t version = 0;

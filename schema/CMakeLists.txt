@@ -22,3 +22,6 @@ add_library(kestrel_schema INTERFACE)
 add_dependencies(kestrel_schema kestrel_schema_headers)
 target_include_directories(kestrel_schema INTERFACE "${CMAKE_CURRENT_BINARY_DIR}/include")
 target_link_libraries(kestrel_schema INTERFACE kestrel_header_deps)
+
+# frame_stream_format.h: the raw frame stream's constants (docs/frame-stream.md), header-only and
+# dependency-free; the writer (tools/synth) and firmware-sim's reader include it by path.

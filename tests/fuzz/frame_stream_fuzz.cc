@@ -21,6 +21,7 @@
 #include <string>
 
 #include "firmware-sim/frame_stream_reader.h"
+#include "schema/frame_stream_format.h"
 #include "tests/fuzz/fuzz_check.h"
 
 namespace kestrel::fuzz {
@@ -37,8 +38,8 @@ void CheckWhere(const Status& status) {
 }
 
 void CheckHeader(const fwsim::StreamHeader& h, size_t size) {
-  FUZZ_CHECK(h.version == fwsim::kStreamVersion, "version %u", h.version);
-  FUZZ_CHECK(h.header_bytes >= fwsim::kStreamHeaderBytes && h.header_bytes <= size, "header_bytes %u", h.header_bytes);
+  FUZZ_CHECK(h.version == frame_stream::kVersion, "version %u", h.version);
+  FUZZ_CHECK(h.header_bytes >= frame_stream::kHeaderBytes && h.header_bytes <= size, "header_bytes %u", h.header_bytes);
   FUZZ_CHECK(h.width >= 1 && h.width <= kMaxImageSide && h.height >= 1 && h.height <= kMaxImageSide, "%d x %d", h.width,
              h.height);
   FUZZ_CHECK(static_cast<uint32_t>(h.pixel_format) <= static_cast<uint32_t>(PixelFormat::kGray8), "pixel format %u",
@@ -46,7 +47,8 @@ void CheckHeader(const fwsim::StreamHeader& h, size_t size) {
   FUZZ_CHECK(uint64_t{h.stride_bytes} >= uint64_t(h.width) * uint64_t(BytesPerPixel(h.pixel_format)) &&
                  h.stride_bytes <= uint32_t{INT32_MAX},
              "stride %u", h.stride_bytes);
-  FUZZ_CHECK(h.record_header_bytes >= fwsim::kRecordHeaderBytes, "record_header_bytes %u", h.record_header_bytes);
+  FUZZ_CHECK(h.record_header_bytes >= frame_stream::kRecordHeaderBytes, "record_header_bytes %u",
+             h.record_header_bytes);
   FUZZ_CHECK(std::isfinite(h.frame_rate_hz) && h.frame_rate_hz > 0, "frame rate %g", h.frame_rate_hz);
   FUZZ_CHECK(std::isfinite(h.fx) && h.fx > 0 && std::isfinite(h.fy) && h.fy > 0, "focal lengths %g, %g", h.fx, h.fy);
   FUZZ_CHECK(std::isfinite(h.cx) && std::isfinite(h.cy), "principal point %g, %g", h.cx, h.cy);

@@ -1,10 +1,13 @@
 #include "tools/synth/frame_stream.h"
 
 #include <cstring>
+#include <iterator>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "schema/frame_stream_format.h"
 
 namespace kestrel::synth {
 namespace {
@@ -40,18 +43,18 @@ FrameStreamWriter::FrameStreamWriter(const std::filesystem::path& path, const Pi
   if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());
   out_.open(path, std::ios::binary | std::ios::trunc);
   if (!out_) throw std::runtime_error(path.string() + ": cannot create the frame stream");
-  std::vector<uint8_t> header(kFrameStreamMagic, kFrameStreamMagic + 8);
-  PutU32(&header, kFrameStreamVersion);
-  PutU32(&header, kFrameStreamHeaderBytes);
+  std::vector<uint8_t> header(std::begin(frame_stream::kMagic), std::end(frame_stream::kMagic));
+  PutU32(&header, frame_stream::kVersion);
+  PutU32(&header, frame_stream::kHeaderBytes);
   PutU32(&header, static_cast<uint32_t>(camera.width));
   PutU32(&header, static_cast<uint32_t>(camera.height));
   PutU32(&header, static_cast<uint32_t>(format));
   PutU32(&header, stride_);
   PutU32(&header, 0);  // frame count, written by Finish
-  PutU32(&header, kFrameRecordHeaderBytes);
+  PutU32(&header, frame_stream::kRecordHeaderBytes);
   PutF64(&header, frame_rate);
   for (const double k : {camera.fx, camera.fy, camera.cx, camera.cy}) PutF64(&header, k);
-  header.resize(kFrameStreamHeaderBytes, 0);  // reserved
+  header.resize(frame_stream::kHeaderBytes, 0);  // reserved
   out_.write(reinterpret_cast<const char*>(header.data()), static_cast<std::streamsize>(header.size()));
 }
 
@@ -79,9 +82,9 @@ void FrameStreamWriter::Add(const cv::Mat& bgr, uint64_t timestamp_us, const geo
       throw std::logic_error("frame stream: YUV streams are not written (the constructor refuses them)");
   }
   std::vector<uint8_t> record;
-  record.reserve(kFrameRecordHeaderBytes + static_cast<size_t>(stride_) * camera_.height);
+  record.reserve(frame_stream::kRecordHeaderBytes + static_cast<size_t>(stride_) * camera_.height);
   PutU64(&record, timestamp_us);
-  PutU32(&record, pose != nullptr ? kFrameFlagPose : 0u);
+  PutU32(&record, pose != nullptr ? frame_stream::kFlagPose : 0u);
   PutU32(&record, stride_ * static_cast<uint32_t>(camera_.height));
   const geometry::CameraPose truth = pose != nullptr ? *pose : geometry::CameraPose{};
   const Eigen::Quaterniond q = geometry::CanonicalQuaternion(truth.orientation);
@@ -101,15 +104,15 @@ void FrameStreamWriter::Add(const cv::Mat& bgr, uint64_t timestamp_us, const geo
 void FrameStreamWriter::Finish() {
   std::vector<uint8_t> count;
   PutU32(&count, static_cast<uint32_t>(frames_));
-  out_.seekp(32);  // the frame count's offset (docs/frame-stream.md)
+  out_.seekp(frame_stream::header_field::kFrameCount);
   out_.write(reinterpret_cast<const char*>(count.data()), 4);
   out_.close();
   if (!out_) throw std::runtime_error(path_.string() + ": cannot finish the frame stream");
 }
 
 int64_t FrameStreamWriter::bytes() const {
-  return kFrameStreamHeaderBytes +
-         static_cast<int64_t>(frames_) * (kFrameRecordHeaderBytes + static_cast<int64_t>(stride_) * camera_.height);
+  return frame_stream::kHeaderBytes + static_cast<int64_t>(frames_) * (frame_stream::kRecordHeaderBytes +
+                                                                       static_cast<int64_t>(stride_) * camera_.height);
 }
 
 }  // namespace kestrel::synth

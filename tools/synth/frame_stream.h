@@ -1,7 +1,7 @@
 // The raw frame stream firmware-sim reads: a fixed header, then fixed-size records of a
 // timestamp, an optional ground-truth pose and the raw pixel bytes of one camera frame, all
-// little-endian. The layout, field by field, is in docs/frame-stream.md; the constants below
-// are the ones documented there.
+// little-endian. The layout, field by field, is in docs/frame-stream.md; its constants are
+// schema/frame_stream_format.h, which the reader in firmware-sim shares.
 #ifndef KESTREL_TOOLS_SYNTH_FRAME_STREAM_H_
 #define KESTREL_TOOLS_SYNTH_FRAME_STREAM_H_
 
@@ -15,12 +15,6 @@
 #include "trainer/geometry/pose.h"
 
 namespace kestrel::synth {
-
-constexpr char kFrameStreamMagic[8] = {'K', 'S', 'T', 'R', 'E', 'A', 'M', '\0'};
-constexpr uint32_t kFrameStreamVersion = 1;
-constexpr uint32_t kFrameStreamHeaderBytes = 96;
-constexpr uint32_t kFrameRecordHeaderBytes = 72;
-constexpr uint32_t kFrameFlagPose = 1u;  // the record carries a ground-truth pose
 
 class FrameStreamWriter {
  public:
