@@ -23,6 +23,7 @@
 #include "kestrel/kernels/packed_layout.h"
 #include "kestrel/kernels/reference.h"
 #include "kestrel/kernels/select.h"
+#include "kestrel/output_shapes.h"
 #include "tools/host/thread_pool.h"
 #include "trainer/model/googlenet_spec.h"
 #include "trainer/util/progress.h"
@@ -44,16 +45,6 @@ struct Layer {
   int64_t macs = 0;          // multiply-adds (conv, FC) or window elements (pools)
 };
 
-int ConvOutput(int in, int kernel, int stride, int pad) { return (in + 2 * pad - kernel) / stride + 1; }
-
-// PyTorch's ceil-mode pool size (the format's rule).
-int PoolOutput(int in, int kernel, int stride, int pad) {
-  const int span = in + 2 * pad - kernel;
-  int out = (span + stride - 1) / stride + 1;
-  if ((out - 1) * stride >= in + pad) --out;
-  return out;
-}
-
 Layer Conv(const std::string& name, int h, int w, int in_c, int out_c, int kernel, int stride, int pad,
            int pixel_stride = 0) {
   Layer l;
@@ -66,8 +57,8 @@ Layer Conv(const std::string& name, int h, int w, int in_c, int out_c, int kerne
   l.kernel = kernel;
   l.stride = stride;
   l.pad = pad;
-  l.out_h = ConvOutput(h, kernel, stride, pad);
-  l.out_w = ConvOutput(w, kernel, stride, pad);
+  l.out_h = static_cast<int>(ConvOutputSize(h, kernel, stride, pad, pad));
+  l.out_w = static_cast<int>(ConvOutputSize(w, kernel, stride, pad, pad));
   l.out_pixel_stride = pixel_stride > 0 ? pixel_stride : out_c;
   l.macs = int64_t{l.out_h} * l.out_w * out_c * kernel * kernel * in_c;
   l.kind = "conv " + std::to_string(kernel) + "x" + std::to_string(kernel) +
@@ -85,8 +76,9 @@ Layer Pool(const std::string& name, Op op, int h, int w, int c, int kernel, int 
   l.kernel = kernel;
   l.stride = stride;
   l.pad = pad;
-  l.out_h = op == Op::kAveragePool ? 1 : PoolOutput(h, kernel, stride, pad);
-  l.out_w = op == Op::kAveragePool ? 1 : PoolOutput(w, kernel, stride, pad);
+  // GoogLeNet's max pools round up (ceil mode), as the format allows; its average pool is global.
+  l.out_h = op == Op::kAveragePool ? 1 : static_cast<int>(PoolOutputSize(h, kernel, stride, pad, pad, true));
+  l.out_w = op == Op::kAveragePool ? 1 : static_cast<int>(PoolOutputSize(w, kernel, stride, pad, pad, true));
   l.out_pixel_stride = c;
   l.macs = int64_t{l.out_h} * l.out_w * c * kernel * kernel;
   l.kind = std::string(op == Op::kMaxPool ? "max pool " : "average pool ") + std::to_string(kernel) + "x" +

@@ -8,6 +8,7 @@
 
 #include "kernel_test_support.h"
 #include "kestrel/kernels/reference.h"
+#include "kestrel/output_shapes.h"
 
 namespace kestrel::kernels {
 namespace {
@@ -20,15 +21,11 @@ struct ConvCase {
   int32_t in_h, in_w, in_c, out_c, kernel_h, kernel_w, stride_h, stride_w, pad_top, pad_bottom, pad_left, pad_right;
 };
 
-int32_t OutputSize(int32_t in, int32_t pad_begin, int32_t pad_end, int32_t kernel, int32_t stride) {
-  return (in + pad_begin + pad_end - kernel) / stride + 1;
-}
-
 // Runs the kernel on one case and compares every output; returns how many outputs were not at
 // a clamp bound (so the caller can check the cases exercise the requantization).
 int64_t CheckConv(const ConvCase& c, Random& random, bool per_channel, bool relu) {
-  const int32_t out_h = OutputSize(c.in_h, c.pad_top, c.pad_bottom, c.kernel_h, c.stride_h);
-  const int32_t out_w = OutputSize(c.in_w, c.pad_left, c.pad_right, c.kernel_w, c.stride_w);
+  const auto out_h = static_cast<int32_t>(ConvOutputSize(c.in_h, c.kernel_h, c.stride_h, c.pad_top, c.pad_bottom));
+  const auto out_w = static_cast<int32_t>(ConvOutputSize(c.in_w, c.kernel_w, c.stride_w, c.pad_left, c.pad_right));
   StridedTensor input = testing::RandomLayoutTensor(c.in_h, c.in_w, c.in_c, random);
   StridedTensor output = testing::RandomLayoutTensor(out_h, out_w, c.out_c, random);
   const std::vector<int8_t> filter =
@@ -114,8 +111,8 @@ TEST(Conv2D, RandomShapesStridesPaddingAndSlices) {
                          << c.stride_w << " pads " << c.pad_top << "," << c.pad_bottom << "," << c.pad_left << ","
                          << c.pad_right;
     unclamped += result;
-    outputs += int64_t{OutputSize(c.in_h, c.pad_top, c.pad_bottom, c.kernel_h, c.stride_h)} *
-               OutputSize(c.in_w, c.pad_left, c.pad_right, c.kernel_w, c.stride_w) * c.out_c;
+    outputs += ConvOutputSize(c.in_h, c.kernel_h, c.stride_h, c.pad_top, c.pad_bottom) *
+               ConvOutputSize(c.in_w, c.kernel_w, c.stride_w, c.pad_left, c.pad_right) * c.out_c;
   }
   // The multipliers are chosen so most outputs land inside the int8 range.
   EXPECT_GT(unclamped, outputs / 2) << unclamped << " of " << outputs << " outputs were not clamped";

@@ -9,21 +9,13 @@
 
 #include "kernel_test_support.h"
 #include "kestrel/kernels/reference.h"
+#include "kestrel/output_shapes.h"
 
 namespace kestrel::kernels {
 namespace {
 
 using testing::Random;
 using testing::StridedTensor;
-
-// PyTorch's pooling output size: floor or ceil of (in + pads - filter) / stride, plus one; in
-// ceil mode the last window must start inside the input or its leading padding.
-int32_t PoolOutputSize(int32_t in, int32_t pad_begin, int32_t pad_end, int32_t filter, int32_t stride, bool ceil_mode) {
-  const int32_t span = in + pad_begin + pad_end - filter;
-  int32_t out = (ceil_mode ? (span + stride - 1) / stride : span / stride) + 1;
-  if (ceil_mode && (out - 1) * stride >= in + pad_begin) --out;
-  return out;
-}
 
 struct PoolCase {
   int32_t in_h, in_w, channels, filter_h, filter_w, stride_h, stride_w, pad_top, pad_bottom, pad_left, pad_right;
@@ -34,8 +26,10 @@ enum class Kind { kMax, kAverage };
 
 // Returns the number of output windows that were clipped by the input's edge.
 int CheckPool(const PoolCase& c, Kind kind, Random& random) {
-  const int32_t out_h = PoolOutputSize(c.in_h, c.pad_top, c.pad_bottom, c.filter_h, c.stride_h, c.ceil_mode);
-  const int32_t out_w = PoolOutputSize(c.in_w, c.pad_left, c.pad_right, c.filter_w, c.stride_w, c.ceil_mode);
+  const auto out_h =
+      static_cast<int32_t>(PoolOutputSize(c.in_h, c.filter_h, c.stride_h, c.pad_top, c.pad_bottom, c.ceil_mode));
+  const auto out_w =
+      static_cast<int32_t>(PoolOutputSize(c.in_w, c.filter_w, c.stride_w, c.pad_left, c.pad_right, c.ceil_mode));
   StridedTensor input = testing::RandomLayoutTensor(c.in_h, c.in_w, c.channels, random);
   StridedTensor output = testing::RandomLayoutTensor(out_h, out_w, c.channels, random);
   Pool2DParams params;
@@ -135,8 +129,8 @@ TEST(Pool2D, GoogLeNetPools) {
     EXPECT_GE(CheckPool(c, Kind::kMax, random), 0);
     EXPECT_GE(CheckPool(c, Kind::kAverage, random), 0);
   }
-  EXPECT_EQ(PoolOutputSize(112, 0, 0, 3, 2, true), 56);
-  EXPECT_EQ(PoolOutputSize(112, 0, 0, 3, 2, false), 55);
+  EXPECT_EQ(PoolOutputSize(112, 3, 2, 0, 0, true), 56);
+  EXPECT_EQ(PoolOutputSize(112, 3, 2, 0, 0, false), 55);
 }
 
 TEST(Pool2D, AverageTiesRoundAwayFromZero) {

@@ -16,6 +16,7 @@
 #include "kestrel/kernels/reference.h"
 #include "kestrel/kernels/requantize.h"
 #include "kestrel/kernels/select.h"
+#include "kestrel/output_shapes.h"
 #include "tools/host/thread_pool.h"
 
 namespace kestrel::kernels {
@@ -119,10 +120,6 @@ struct ConvShape {
   int32_t in_h, in_w, in_c, out_c, kernel_h, kernel_w, stride_h, stride_w, pad_top, pad_bottom, pad_left, pad_right;
 };
 
-int32_t OutputSize(int32_t in, int32_t pad_begin, int32_t pad_end, int32_t kernel, int32_t stride) {
-  return (in + pad_begin + pad_end - kernel) / stride + 1;
-}
-
 std::string Describe(const ConvShape& s) {
   char text[200];
   std::snprintf(text, sizeof(text), "in %dx%dx%d, out_c %d, kernel %dx%d, stride %dx%d, pad t%d b%d l%d r%d", s.in_h,
@@ -143,8 +140,8 @@ int64_t FirstDifference(const std::vector<int8_t>& a, const std::vector<int8_t>&
 // Runs the reference and every optimised table (with and without threads) on one conv case.
 void CheckConv(const ConvShape& s, Random& random, bool corner_requant, host::ThreadPool* pool) {
   SCOPED_TRACE(Describe(s));
-  const int32_t out_h = OutputSize(s.in_h, s.pad_top, s.pad_bottom, s.kernel_h, s.stride_h);
-  const int32_t out_w = OutputSize(s.in_w, s.pad_left, s.pad_right, s.kernel_w, s.stride_w);
+  const auto out_h = static_cast<int32_t>(ConvOutputSize(s.in_h, s.kernel_h, s.stride_h, s.pad_top, s.pad_bottom));
+  const auto out_w = static_cast<int32_t>(ConvOutputSize(s.in_w, s.kernel_w, s.stride_w, s.pad_left, s.pad_right));
   ASSERT_GE(out_h, 1);
   ASSERT_GE(out_w, 1);
   StridedTensor input = testing::RandomLayoutTensor(s.in_h, s.in_w, s.in_c, random);
@@ -411,15 +408,6 @@ struct PoolShape {
   int32_t in_h, in_w, channels, filter_h, filter_w, stride_h, stride_w, pad_top, pad_left, out_h, out_w;
 };
 
-// Output size as the format defines it (PyTorch): floor or ceil, minus the window that would
-// start in the end padding.
-int32_t PoolOutputSize(int32_t in, int32_t filter, int32_t stride, int32_t pad_begin, int32_t pad_end, bool ceil) {
-  const int32_t span = in + pad_begin + pad_end - filter;
-  int32_t out = (ceil ? (span + stride - 1) / stride : span / stride) + 1;
-  if (ceil && (out - 1) * stride >= in + pad_begin) --out;
-  return out;
-}
-
 PoolShape RandomPoolShape(Random& random) {
   PoolShape s;
   s.filter_h = random.Int(1, 4);
@@ -434,8 +422,8 @@ PoolShape RandomPoolShape(Random& random) {
   s.in_w = random.Int(std::max(1, s.filter_w - s.pad_left - pad_right), 30);
   s.channels = random.Chance(0.5) ? random.Int(1, 20) : random.Int(1, 700);
   const bool ceil = random.Chance(0.5);
-  s.out_h = PoolOutputSize(s.in_h, s.filter_h, s.stride_h, s.pad_top, pad_bottom, ceil);
-  s.out_w = PoolOutputSize(s.in_w, s.filter_w, s.stride_w, s.pad_left, pad_right, ceil);
+  s.out_h = static_cast<int32_t>(PoolOutputSize(s.in_h, s.filter_h, s.stride_h, s.pad_top, pad_bottom, ceil));
+  s.out_w = static_cast<int32_t>(PoolOutputSize(s.in_w, s.filter_w, s.stride_w, s.pad_left, pad_right, ceil));
   return s;
 }
 
