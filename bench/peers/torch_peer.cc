@@ -101,10 +101,13 @@ struct TorchPeer::Network {
         }
         const std::vector<int64_t> kernel = {o.filter_h(), o.filter_w()}, stride = {o.stride_h(), o.stride_w()},
                                    padding = {o.pad_top(), o.pad_left()};
-        if (o.kind() == fb::PoolKind::MAXIMUM) {
-          v[size_t(output)] = torch::max_pool2d(x, kernel, stride, padding, {1, 1}, o.ceil_mode());
-        } else {
-          v[size_t(output)] = torch::avg_pool2d(x, kernel, stride, padding, o.ceil_mode(), false);
+        switch (o.kind()) {  // no default: a new pool kind must be named here
+          case fb::PoolKind::MAXIMUM:
+            v[size_t(output)] = torch::max_pool2d(x, kernel, stride, padding, {1, 1}, o.ceil_mode());
+            break;
+          case fb::PoolKind::AVERAGE:
+            v[size_t(output)] = torch::avg_pool2d(x, kernel, stride, padding, o.ceil_mode(), false);
+            break;
         }
         return;
       }
