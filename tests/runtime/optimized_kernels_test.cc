@@ -16,7 +16,8 @@
 #include "kestrel/kernels/reference.h"
 #include "kestrel/kernels/requantize.h"
 #include "kestrel/kernels/select.h"
-#include "tools/thread_pool/thread_pool.h"
+#include "kestrel/output_shapes.h"
+#include "tools/host/thread_pool.h"
 
 namespace kestrel::kernels {
 namespace {
@@ -119,10 +120,6 @@ struct ConvShape {
   int32_t in_h, in_w, in_c, out_c, kernel_h, kernel_w, stride_h, stride_w, pad_top, pad_bottom, pad_left, pad_right;
 };
 
-int32_t OutputSize(int32_t in, int32_t pad_begin, int32_t pad_end, int32_t kernel, int32_t stride) {
-  return (in + pad_begin + pad_end - kernel) / stride + 1;
-}
-
 std::string Describe(const ConvShape& s) {
   char text[200];
   std::snprintf(text, sizeof(text), "in %dx%dx%d, out_c %d, kernel %dx%d, stride %dx%d, pad t%d b%d l%d r%d", s.in_h,
@@ -141,10 +138,10 @@ int64_t FirstDifference(const std::vector<int8_t>& a, const std::vector<int8_t>&
 }
 
 // Runs the reference and every optimised table (with and without threads) on one conv case.
-void CheckConv(const ConvShape& s, Random& random, bool corner_requant, tools::ThreadPool* pool) {
+void CheckConv(const ConvShape& s, Random& random, bool corner_requant, host::ThreadPool* pool) {
   SCOPED_TRACE(Describe(s));
-  const int32_t out_h = OutputSize(s.in_h, s.pad_top, s.pad_bottom, s.kernel_h, s.stride_h);
-  const int32_t out_w = OutputSize(s.in_w, s.pad_left, s.pad_right, s.kernel_w, s.stride_w);
+  const auto out_h = static_cast<int32_t>(ConvOutputSize(s.in_h, s.kernel_h, s.stride_h, s.pad_top, s.pad_bottom));
+  const auto out_w = static_cast<int32_t>(ConvOutputSize(s.in_w, s.kernel_w, s.stride_w, s.pad_left, s.pad_right));
   ASSERT_GE(out_h, 1);
   ASSERT_GE(out_w, 1);
   StridedTensor input = testing::RandomLayoutTensor(s.in_h, s.in_w, s.in_c, random);
@@ -208,13 +205,13 @@ ConvShape RandomConvShape(Random& random, int32_t max_channels) {
 
 TEST(OptimizedKernelsTest, Conv2DRandomShapes) {
   Random random(601);
-  tools::ThreadPool pool(3);
+  host::ThreadPool pool(3);
   for (int i = 0; i < 300; ++i) CheckConv(RandomConvShape(random, 70), random, false, &pool);
 }
 
 TEST(OptimizedKernelsTest, Conv2DRequantizationCorners) {
   Random random(602);
-  tools::ThreadPool pool(2);
+  host::ThreadPool pool(2);
   for (int i = 0; i < 150; ++i) CheckConv(RandomConvShape(random, 40), random, true, &pool);
 }
 
@@ -222,7 +219,7 @@ TEST(OptimizedKernelsTest, Conv2DRequantizationCorners) {
 // depths beyond one 2048-value panel chunk.
 TEST(OptimizedKernelsTest, Conv2DNetworkShapesAndDeepChunks) {
   Random random(603);
-  tools::ThreadPool pool(2);
+  host::ThreadPool pool(2);
   const ConvShape shapes[] = {
       {23, 21, 3, 64, 7, 7, 2, 2, 3, 3, 3, 3},    // stem, 7x7/2
       {14, 14, 64, 192, 3, 3, 1, 1, 1, 1, 1, 1},  // conv3
@@ -248,7 +245,7 @@ TEST(OptimizedKernelsTest, Conv2DNetworkShapesAndDeepChunks) {
 // accumulators (zero weights: the accumulator is the bias).
 TEST(OptimizedKernelsTest, FullyConnected) {
   Random random(604);
-  tools::ThreadPool pool(2);
+  host::ThreadPool pool(2);
   for (int i = 0; i < 120; ++i) {
     const bool int32_output = random.Chance(0.4);
     const bool bias_only = random.Chance(0.2);
@@ -411,15 +408,6 @@ struct PoolShape {
   int32_t in_h, in_w, channels, filter_h, filter_w, stride_h, stride_w, pad_top, pad_left, out_h, out_w;
 };
 
-// Output size as the format defines it (PyTorch): floor or ceil, minus the window that would
-// start in the end padding.
-int32_t PoolOutputSize(int32_t in, int32_t filter, int32_t stride, int32_t pad_begin, int32_t pad_end, bool ceil) {
-  const int32_t span = in + pad_begin + pad_end - filter;
-  int32_t out = (ceil ? (span + stride - 1) / stride : span / stride) + 1;
-  if (ceil && (out - 1) * stride >= in + pad_begin) --out;
-  return out;
-}
-
 PoolShape RandomPoolShape(Random& random) {
   PoolShape s;
   s.filter_h = random.Int(1, 4);
@@ -434,14 +422,14 @@ PoolShape RandomPoolShape(Random& random) {
   s.in_w = random.Int(std::max(1, s.filter_w - s.pad_left - pad_right), 30);
   s.channels = random.Chance(0.5) ? random.Int(1, 20) : random.Int(1, 700);
   const bool ceil = random.Chance(0.5);
-  s.out_h = PoolOutputSize(s.in_h, s.filter_h, s.stride_h, s.pad_top, pad_bottom, ceil);
-  s.out_w = PoolOutputSize(s.in_w, s.filter_w, s.stride_w, s.pad_left, pad_right, ceil);
+  s.out_h = static_cast<int32_t>(PoolOutputSize(s.in_h, s.filter_h, s.stride_h, s.pad_top, pad_bottom, ceil));
+  s.out_w = static_cast<int32_t>(PoolOutputSize(s.in_w, s.filter_w, s.stride_w, s.pad_left, pad_right, ceil));
   return s;
 }
 
 TEST(OptimizedKernelsTest, Pools) {
   Random random(606);
-  tools::ThreadPool pool(2);
+  host::ThreadPool pool(2);
   for (int i = 0; i < 200; ++i) {
     PoolShape s = RandomPoolShape(random);
     if (i < 4) s = PoolShape{1 + i, 7, 1024, 7, 7, 1, 1, 0, 0, 1, 1};              // the global average pool, clipped
@@ -503,7 +491,7 @@ TEST(OptimizedKernelsTest, ThreadCountDoesNotChangeResults) {
     StridedTensor single = blank;
     table->conv2d(params, input.ConstView(), conv_filter, single.View());
     for (int32_t threads = 1; threads <= 4; ++threads) {
-      tools::ThreadPool pool(threads);
+      host::ThreadPool pool(threads);
       params.workers = &pool;
       StridedTensor threaded = blank;
       table->conv2d(params, input.ConstView(), conv_filter, threaded.View());
