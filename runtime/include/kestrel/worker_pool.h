@@ -1,6 +1,6 @@
 // WorkerPool: the runtime's only door to threads. The runtime never creates a thread or
 // allocates; a caller that wants kernels to use several cores hands it an implementation of this
-// interface (tools/thread_pool/ has one built on std::thread for the host).
+// interface (tools/host/thread_pool.h has one built on std::thread for the host).
 //
 // Kernels split an operator into tasks that write disjoint parts of the output, and every output
 // element is computed by the same integer operations whichever task and thread computes it, so
