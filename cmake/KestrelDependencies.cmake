@@ -10,7 +10,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   find_package(CLI11 2 REQUIRED)
   find_package(nlohmann_json 3 REQUIRED)
   find_package(Threads REQUIRED)
-  # ONNX export (trainer/export/onnx_export.cc): Debian's libonnx-dev protobuf classes. Its
+  # ONNX export (trainer/onnx/onnx_export.cc): Debian's libonnx-dev protobuf classes. Its
   # config names protobuf::libprotobuf without finding it, so Protobuf comes first.
   find_package(Protobuf REQUIRED)
   find_package(ONNX REQUIRED)

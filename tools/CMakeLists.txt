@@ -5,7 +5,7 @@ add_library(kestrel_bench_support STATIC bench/bench_frames.cc bench/bench_sessi
 target_include_directories(kestrel_bench_support PUBLIC "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(kestrel_bench_support PRIVATE KESTREL_SHARED_DATA_DIR="${KESTREL_SHARED_DATA}")
 target_link_libraries(kestrel_bench_support
-  PUBLIC kestrel_runtime kestrel_model_builder kestrel_thread_pool opencv_core
+  PUBLIC kestrel_runtime kestrel_model_file kestrel_thread_pool opencv_core
   PRIVATE kestrel_image_file opencv_imgcodecs opencv_imgproc kestrel_warnings)
 
 # The `kestrel` command line. One file per subcommand under kestrel/; they are listed here and
@@ -39,7 +39,7 @@ add_executable(kestrel
 target_include_directories(kestrel PRIVATE "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(kestrel PRIVATE KESTREL_VERSION="${PROJECT_VERSION}")
 target_link_libraries(kestrel PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json kestrel_progress kestrel_warnings
-  kestrel_runtime kestrel_model_builder kestrel_test_model kestrel_synth kestrel_demo kestrel_train kestrel_export
+  kestrel_runtime kestrel_model_file kestrel_synth kestrel_demo kestrel_train kestrel_export
   kestrel_experiments kestrel_import kestrel_output_paths kestrel_image_file kestrel_cores
   kestrel_onnx_export kestrel_bench_support opencv_core
   opencv_imgcodecs)

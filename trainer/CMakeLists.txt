@@ -2,15 +2,16 @@
 #   kestrel_progress          - progress lines for long work
 #   kestrel_model_spec        - the GoogLeNet architecture as data
 #   kestrel_input_config      - the network input and its folded normalisation
-#   kestrel_packed_weights_writer - packed weight copies for the optimised kernels
-#   kestrel_model_builder     - writes model files (FlatBuffers object API)
-#   kestrel_test_model        - random-weight models with realistic activations
-#   kestrel_integer_reference - the integer reference and golden vectors
+#   kestrel_model_file        - model_file/: writes model files (FlatBuffers object API, packed
+#                               weights) and random-weight models with realistic activations
+#   kestrel_integer_reference - integer_reference/: the integer reference, golden vectors and the
+#                               recording runtime session they are compared with
 #   kestrel_geometry          - pose conventions (Eigen)
 #   kestrel_labels            - the dataset label and camera files parsed from their bytes (Eigen, JSON)
 #   kestrel_data, kestrel_eval, kestrel_train_config - datasets, metrics, plots, configuration (OpenCV)
 #   kestrel_import            - datasets from a COLMAP reconstruction or a video with a pose log
-#   kestrel_model, kestrel_train, kestrel_export      - the libtorch network, training, export
+#   kestrel_model, kestrel_train, kestrel_export      - the libtorch network, training, export/
+#   kestrel_onnx_export       - onnx/: the model file as ONNX (float or QDQ int8)
 # KESTREL_RUNTIME_ONLY builds (sanitizers, cross) use the libtorch-free writers and the integer
 # reference for the runtime tests, and where Eigen and nlohmann_json are found (host builds) the
 # label parsers for their fuzz targets; whatever needs OpenCV or libtorch sits in the
@@ -39,34 +40,26 @@ add_library(kestrel_model_spec STATIC model/googlenet_spec.cc model/head_kind.cc
 target_include_directories(kestrel_model_spec PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_model_spec PRIVATE kestrel_warnings)
 
-# Adds BLOCKED_16X4 weight copies (the optimised kernels' layout) to a model being written.
-add_library(kestrel_packed_weights_writer STATIC export/packed_weights_writer.cc)
-target_include_directories(kestrel_packed_weights_writer PUBLIC "${PROJECT_SOURCE_DIR}")
-target_link_libraries(kestrel_packed_weights_writer PUBLIC kestrel_runtime kestrel_schema PRIVATE kestrel_warnings)
-
 # The network input: size, normalisation and its fold into the runtime's preprocessing.
 add_library(kestrel_input_config STATIC data/input_config.cc)
 target_include_directories(kestrel_input_config PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_input_config PUBLIC kestrel_runtime PRIVATE kestrel_warnings)
 
-# Verifies every file with the runtime before handing it out.
-add_library(kestrel_model_builder STATIC export/model_builder.cc export/model_file.cc export/input_spec.cc)
-target_include_directories(kestrel_model_builder PUBLIC "${PROJECT_SOURCE_DIR}")
-target_link_libraries(kestrel_model_builder PUBLIC kestrel_runtime kestrel_schema kestrel_input_config
-  PRIVATE kestrel_packed_weights_writer kestrel_atomic_file kestrel_warnings)
-
-add_library(kestrel_test_model STATIC export/test_model.cc)
-target_include_directories(kestrel_test_model PUBLIC "${PROJECT_SOURCE_DIR}")
-target_link_libraries(kestrel_test_model
-  PUBLIC kestrel_model_builder kestrel_model_spec
-  PRIVATE kestrel_progress kestrel_warnings)
+# Model files: the builder (it verifies every file with the runtime before handing it out), the
+# BLOCKED_16X4 weight copies for the optimised kernels, file I/O, and random-weight models.
+add_library(kestrel_model_file STATIC model_file/model_builder.cc model_file/model_file.cc model_file/input_spec.cc
+  model_file/packed_weights_writer.cc model_file/random_model.cc)
+target_include_directories(kestrel_model_file PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(kestrel_model_file
+  PUBLIC kestrel_runtime kestrel_schema kestrel_input_config kestrel_model_spec
+  PRIVATE kestrel_atomic_file kestrel_progress kestrel_warnings)
 
 # Shares no kernel code with the runtime (integer_reference.h); golden.cc replays on the runtime.
-add_library(kestrel_integer_reference STATIC export/integer_reference.cc export/golden.cc export/recording_session.cc)
+add_library(kestrel_integer_reference STATIC integer_reference/integer_reference.cc integer_reference/golden.cc
+  integer_reference/recording_session.cc)
 target_include_directories(kestrel_integer_reference PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_integer_reference
-  PUBLIC kestrel_schema kestrel_runtime
-  PUBLIC kestrel_model_builder PRIVATE kestrel_warnings)
+  PUBLIC kestrel_schema kestrel_runtime kestrel_model_file PRIVATE kestrel_warnings)
 
 if(TARGET Eigen3::Eigen AND TARGET nlohmann_json::nlohmann_json)
   add_library(kestrel_geometry STATIC geometry/pose.cc)
@@ -163,12 +156,12 @@ if(NOT KESTREL_RUNTIME_ONLY)
     endif()
   endif()
 
-  # Calibration, quantization, model export and golden vectors.
+  # export/: calibration, quantization, model export and golden vectors, and `kestrel compare`.
   add_library(kestrel_export STATIC export/calibration.cc export/compare.cc export/exporter.cc)
   target_include_directories(kestrel_export PUBLIC "${PROJECT_SOURCE_DIR}")
   target_compile_definitions(kestrel_export PRIVATE KESTREL_PROJECT_VERSION="${PROJECT_VERSION}")
   target_link_libraries(kestrel_export
-    PUBLIC kestrel_train kestrel_integer_reference kestrel_model_builder
+    PUBLIC kestrel_train kestrel_integer_reference kestrel_model_file
     PRIVATE kestrel_data kestrel_progress opencv_core opencv_imgcodecs kestrel_warnings)
   target_precompile_headers(kestrel_export REUSE_FROM kestrel_model)
 
@@ -182,9 +175,9 @@ if(NOT KESTREL_RUNTIME_ONLY)
 
   # The model as ONNX (float, or QDQ int8 with Kestrel's quantization): interop
   # and the benchmark's peers (no libtorch)
-  add_library(kestrel_onnx_export STATIC export/onnx_export.cc)
+  add_library(kestrel_onnx_export STATIC onnx/onnx_export.cc)
   target_include_directories(kestrel_onnx_export PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_onnx_export
     PUBLIC kestrel_runtime
-    PRIVATE kestrel_model_builder onnx_proto kestrel_warnings)
+    PRIVATE kestrel_model_file onnx_proto kestrel_warnings)
 endif()

@@ -2,7 +2,7 @@
 
 #include <cstring>
 
-#include "trainer/export/onnx_export.h"
+#include "trainer/onnx/onnx_export.h"
 
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "tools/bench/timing.h"
@@ -136,7 +136,7 @@ PeerInput MakePeerInput(const Model& model, const std::vector<int8_t>& q) {
         input.image.values[size_t((ch * h + y) * w + x)] =
             scale * static_cast<float>(q[size_t((y * w + x) * c + ch)] - zero_point);
       }
-  const std::vector<std::string> names = exporter::OnnxTensorNames(model);
+  const std::vector<std::string> names = onnx_export::OnnxTensorNames(model);
   for (int32_t i = 0; i < model.tensor_count(); ++i) {
     const fb::Tensor& s = model.tensor(i);
     if (!s.is_state()) continue;

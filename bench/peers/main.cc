@@ -34,8 +34,8 @@
 #include "tools/bench/kernel_choice.h"
 #include "tools/bench/timing.h"
 #include "trainer/data/bgr_frame.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/onnx_export.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/onnx/onnx_export.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::peers {
@@ -134,20 +134,20 @@ int Run(const Flags& flags) {
   fs::create_directories(flags.out);
   const std::string out = fs::absolute(flags.out).string();
   const std::string load_before = ReadFirstLine("/proc/loadavg");
-  const exporter::AlignedBytes bytes = exporter::ReadFileAligned(flags.model);
+  const model_file::AlignedBytes bytes = model_file::ReadFileAligned(flags.model);
   const std::vector<uint8_t> model_bytes(bytes.data(), bytes.data() + bytes.size());
 
   // The network as ONNX, from the model file itself.
-  exporter::OnnxOptions qdq_uint8;
-  qdq_uint8.qdq_activations = exporter::QdqActivations::kUint8;
-  exporter::OnnxOptions probes = qdq_uint8;
+  onnx_export::OnnxOptions qdq_uint8;
+  qdq_uint8.qdq_activations = onnx_export::QdqActivations::kUint8;
+  onnx_export::OnnxOptions probes = qdq_uint8;
   probes.probe_activations = true;
   const std::string float_onnx = out + "/model_float.onnx", qdq_onnx = out + "/model_qdq_int8.onnx",
                     qdq_u8_onnx = out + "/model_qdq_uint8.onnx", probe_onnx = out + "/model_qdq_uint8_probes.onnx";
-  exporter::WriteOnnx(model_bytes, exporter::OnnxFlavour::kFloat, float_onnx);
-  exporter::WriteOnnx(model_bytes, exporter::OnnxFlavour::kQdq, qdq_onnx);
-  exporter::WriteOnnx(model_bytes, exporter::OnnxFlavour::kQdq, qdq_u8_onnx, qdq_uint8);
-  exporter::WriteOnnx(model_bytes, exporter::OnnxFlavour::kQdq, probe_onnx, probes);
+  onnx_export::WriteOnnx(model_bytes, onnx_export::OnnxFlavour::kFloat, float_onnx);
+  onnx_export::WriteOnnx(model_bytes, onnx_export::OnnxFlavour::kQdq, qdq_onnx);
+  onnx_export::WriteOnnx(model_bytes, onnx_export::OnnxFlavour::kQdq, qdq_u8_onnx, qdq_uint8);
+  onnx_export::WriteOnnx(model_bytes, onnx_export::OnnxFlavour::kQdq, probe_onnx, probes);
   std::fprintf(stderr, "peers: ONNX files in %s\n", out.c_str());
 
   const bench::BenchFrames frames = bench::LoadBenchFrames(flags.images, std::max(flags.crosscheck_frames, 1));
@@ -265,7 +265,7 @@ int Run(const Flags& flags) {
   // Cross-check: ONNX Runtime's int8 tensors (probes) against Kestrel's, on several frames.
   std::vector<CrossCheck> crosscheck;
   {
-    const std::vector<std::string> names = exporter::OnnxTensorNames(model);
+    const std::vector<std::string> names = onnx_export::OnnxTensorNames(model);
     OrtPeer ort(node, "probes", "ONNX Runtime int8 probes", probe_onnx, flags.threads.front(), input, out);
     std::map<int32_t, CrossCheck> by_tensor;
     std::vector<int32_t> order;
@@ -275,7 +275,7 @@ int Run(const Flags& flags) {
       const std::map<int32_t, std::vector<int8_t>> ours = kestrel.Int8Tensors();
       const Tensors theirs = ort.Outputs();
       for (const auto& [index, values] : ours) {
-        const auto probe = theirs.find(exporter::OnnxProbeName(names[size_t(index)]));
+        const auto probe = theirs.find(onnx_export::OnnxProbeName(names[size_t(index)]));
         if (probe == theirs.end() || probe->second.values.size() != values.size()) continue;
         const fb::Tensor& t = model.tensor(index);
         const double scale = t.quantization()->scale()->Get(0);

@@ -10,7 +10,7 @@
 
 namespace kestrel::peers {
 
-// A float tensor by name: the graph outputs of the ONNX files (trainer/export/onnx_export.h).
+// A float tensor by name: the graph outputs of the ONNX files (trainer/onnx/onnx_export.h).
 struct Tensor {
   std::vector<int64_t> dims;
   std::vector<float> values;

@@ -6,7 +6,7 @@
 
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "tools/bench/timing.h"
-#include "trainer/export/onnx_export.h"
+#include "trainer/onnx/onnx_export.h"
 
 namespace kestrel::peers {
 namespace {
@@ -47,7 +47,7 @@ struct TorchPeer::Network {
   torch::Tensor image;
   std::map<int32_t, torch::Tensor> state;
 
-  Network(const Model& m, const PeerInput& input) : model(m), names(exporter::OnnxTensorNames(m)) {
+  Network(const Model& m, const PeerInput& input) : model(m), names(onnx_export::OnnxTensorNames(m)) {
     constants.resize(size_t(m.tensor_count()));
     for (int32_t t = 0; t < m.tensor_count(); ++t) {
       if (m.constant_data(t) != nullptr) constants[size_t(t)] = Dequantized(m, t);

@@ -24,16 +24,16 @@ endfunction()
 
 kestrel_add_fw_sim_test(firmware_sim_parts_test
   SOURCES parts_test.cc stream_reader_test.cc
-  LIBS kestrel_fw_sim kestrel_test_model
+  LIBS kestrel_fw_sim kestrel_model_file
   LABELS firmware-sim)
 kestrel_add_fw_sim_test(firmware_sim_run_test
   SOURCES fw_sim_run_test.cc fault_injection_test.cc
-  LIBS kestrel_runtime kestrel_test_model
+  LIBS kestrel_runtime kestrel_model_file
   LABELS firmware-sim)
 if(NOT KESTREL_RUNTIME_ONLY)
   kestrel_add_fw_sim_test(firmware_sim_synth_test
     SOURCES synth_stream_test.cc
-    LIBS kestrel_test_model
+    LIBS kestrel_model_file
     LABELS firmware-sim)
   add_dependencies(firmware_sim_synth_test kestrel)
 endif()
@@ -45,7 +45,7 @@ set_tests_properties(firmware_sim_link_check PROPERTIES LABELS firmware-sim)
 # The MAVLink round trip: fw-sim --mavlink to node-mavlink (tests/mavlink/receive.js) on loopback.
 kestrel_add_fw_sim_test(firmware_sim_mavlink_test
   SOURCES mavlink_round_trip_test.cc
-  LIBS kestrel_test_model
+  LIBS kestrel_model_file
   LABELS firmware-sim)
 target_compile_definitions(firmware_sim_mavlink_test PRIVATE
   KESTREL_MAVLINK_PEER_DIR="${PROJECT_SOURCE_DIR}/tests/mavlink")

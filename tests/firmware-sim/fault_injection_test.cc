@@ -10,7 +10,7 @@
 namespace kestrel::fwsim {
 namespace {
 
-using exporter::TestHead;
+using model_file::RandomModelHead;
 using testing::RawPose;
 using testing::ReadCsv;
 using testing::RunFwSim;
@@ -24,7 +24,7 @@ struct Fixture {
   std::string model;
   std::string stream;
   int frames;
-  explicit Fixture(TestHead head, int frames_ = 40) : frames(frames_) {
+  explicit Fixture(RandomModelHead head, int frames_ = 40) : frames(frames_) {
     model = dir.File("model.kestrel");
     testing::WriteTinyModel(model, head);
     stream = dir.File("stream.kstream");
@@ -55,7 +55,7 @@ void ExpectValidPoses(const Rows& rows) {
 }
 
 TEST(InjectBitflip, FlipBeforeLoadIsRefused) {
-  Fixture f(TestHead::kLstm, 4);
+  Fixture f(RandomModelHead::kLstm, 4);
   for (int seed = 1; seed <= 5; ++seed) {
     const auto j = f.Run("--inject bitflip-weights --seed " + std::to_string(seed), nullptr, 3);
     EXPECT_EQ(j["outcome"], "model_rejected");
@@ -70,7 +70,7 @@ TEST(InjectBitflip, FlipBeforeLoadIsRefused) {
 // Checking before every frame: every flip is caught before a pose is computed on it, the model
 // is reloaded, and every pose equals the clean run's (an FC head keeps no state).
 TEST(InjectBitflip, RecheckEveryFrameNeverComputesOnCorruptWeights) {
-  Fixture f(TestHead::kFullyConnected);
+  Fixture f(RandomModelHead::kFullyConnected);
   Rows clean, faulty;
   f.Run("", &clean);
   const auto j = f.Run("--inject bitflip-weights --inject-rate 0.2 --recheck-every 1 --seed 3", &faulty);
@@ -94,7 +94,7 @@ TEST(InjectBitflip, RecheckEveryFrameNeverComputesOnCorruptWeights) {
 // Checking every 4th frame: poses between a flip and its check may be wrong (counted), none
 // after the check.
 TEST(InjectBitflip, PeriodicRecheckStopsCorruptPosesAtDetection) {
-  Fixture f(TestHead::kFullyConnected);
+  Fixture f(RandomModelHead::kFullyConnected);
   Rows clean, faulty;
   f.Run("", &clean);
   const auto j = f.Run("--inject bitflip-weights --inject-rate 0.15 --recheck-every 4 --seed 5", &faulty);
@@ -118,7 +118,7 @@ TEST(InjectBitflip, PeriodicRecheckStopsCorruptPosesAtDetection) {
 }
 
 TEST(InjectTruncate, BadFramesAreErrorsAndTheStreamContinues) {
-  Fixture f(TestHead::kLstm);
+  Fixture f(RandomModelHead::kLstm);
   Rows rows;
   const auto j = f.Run("--inject truncate-frame --inject-rate 0.3 --seed 2", &rows);
   EXPECT_EQ(j["outcome"], "completed");
@@ -139,7 +139,7 @@ TEST(InjectTruncate, BadFramesAreErrorsAndTheStreamContinues) {
 // Dropped frames show up as timestamp gaps; with --gap-reset K the head restarts after K or
 // more missing frames, and stays as it is after smaller gaps.
 TEST(InjectDrop, GapsAreCountedAndResetTheHead) {
-  Fixture f(TestHead::kLstm);
+  Fixture f(RandomModelHead::kLstm);
   for (const int k : {1, 2}) {
     Rows rows;
     const auto j = f.Run("--inject drop-frame --inject-rate 0.3 --seed 4 --gap-reset " + std::to_string(k), &rows);
@@ -167,7 +167,7 @@ TEST(InjectDrop, GapsAreCountedAndResetTheHead) {
 // Random state and window features: outputs stay valid poses, and the sliding window is itself
 // again once the last corrupted feature has left it (window_length frames later).
 TEST(InjectStaleState, SlidingWindowRecoversWithinTheWindow) {
-  Fixture f(TestHead::kLstm);
+  Fixture f(RandomModelHead::kLstm);
   Rows clean, faulty;
   f.Run("", &clean);
   const auto j = f.Run("--inject stale-state --inject-rate 0.1 --seed 6", &faulty);
@@ -192,7 +192,7 @@ TEST(InjectStaleState, SlidingWindowRecoversWithinTheWindow) {
 // Carried state: random state persists until a reset, and the outputs are the clean run's
 // again from the reset on.
 TEST(InjectStaleState, CarriedStateRecoversAtReset) {
-  Fixture f(TestHead::kLstm);
+  Fixture f(RandomModelHead::kLstm);
   Rows clean, faulty;
   f.Run("--mode carried --reset-every 8", &clean);
   const auto j = f.Run("--mode carried --reset-every 8 --inject stale-state --inject-rate 0.1 --seed 7", &faulty);
@@ -215,7 +215,7 @@ TEST(InjectStaleState, CarriedStateRecoversAtReset) {
 
 // Every seed and every mode: never an invalid output.
 TEST(InjectAll, NoInvalidOutputInAnyMode) {
-  Fixture f(TestHead::kLstm, 24);
+  Fixture f(RandomModelHead::kLstm, 24);
   for (const char* mode : {"truncate-frame", "drop-frame", "stale-state"}) {
     for (const char* head : {"window", "carried"}) {
       for (int seed = 1; seed <= 3; ++seed) {
@@ -236,7 +236,7 @@ TEST(InjectAll, NoInvalidOutputInAnyMode) {
 // length (the verifier or, as the covered bytes move, the CRC rejects them); on this model and
 // seed none of them loads with a different pose.
 TEST(BitflipTrials, CrcCatchesEveryFlipOfAWeightValue) {
-  Fixture f(TestHead::kLstm, 1);
+  Fixture f(RandomModelHead::kLstm, 1);
   const auto run = RunFwSim(f.dir, "--model " + f.model + " --bitflip-trials 400 --seed 8 --json");
   ASSERT_EQ(run.exit_code, 0) << run.err;
   const auto j = run.json();
@@ -251,7 +251,7 @@ TEST(BitflipTrials, CrcCatchesEveryFlipOfAWeightValue) {
 }
 
 TEST(BitflipTrials, WholeFileOutcomesAddUp) {
-  Fixture f(TestHead::kFullyConnected, 1);
+  Fixture f(RandomModelHead::kFullyConnected, 1);
   const auto run =
       RunFwSim(f.dir, "--model " + f.model + " --bitflip-trials 300 --bitflip-region file --seed 9 --json");
   ASSERT_EQ(run.exit_code, 0) << run.err;
@@ -273,9 +273,9 @@ TEST(BitflipTrials, WholeFileOutcomesAddUp) {
 // every operator kind (18 KB, 144 thousand loads, 5 s).
 TEST(BitflipTrials, EveryBitOfTheFileIsDetected) {
   const ScratchDir dir;
-  exporter::TestModelOptions options;
-  options.arch = exporter::TestArch::kTiny;
-  options.head = TestHead::kLstm;
+  model_file::RandomModelOptions options;
+  options.arch = model_file::RandomModelArch::kTiny;
+  options.head = RandomModelHead::kLstm;
   options.input_size = 16;
   options.width = 0.25;
   options.fc_units = 8;
@@ -283,7 +283,7 @@ TEST(BitflipTrials, EveryBitOfTheFileIsDetected) {
   options.packed_weights = false;
   options.progress = false;
   const std::string model = dir.File("small.kestrel");
-  testing::WriteBytes(model, exporter::GenerateTestModel(options));
+  testing::WriteBytes(model, model_file::GenerateRandomModel(options));
   const auto run = RunFwSim(dir, "--model " + model + " --bitflip-trials all --bitflip-region file --json");
   ASSERT_EQ(run.exit_code, 0) << run.err;
   const auto j = run.json();

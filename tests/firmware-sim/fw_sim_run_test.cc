@@ -14,7 +14,7 @@
 namespace kestrel::fwsim {
 namespace {
 
-using exporter::TestHead;
+using model_file::RandomModelHead;
 using testing::ReadCsv;
 using testing::RunFwSim;
 using testing::ScratchDir;
@@ -25,7 +25,7 @@ struct Fixture {
   std::string model;
   std::string stream;
   std::vector<uint8_t> model_bytes;
-  explicit Fixture(TestHead head = TestHead::kLstm, int frames = 16) {
+  explicit Fixture(RandomModelHead head = RandomModelHead::kLstm, int frames = 16) {
     model = dir.File("model.kestrel");
     model_bytes = testing::WriteTinyModel(model, head);
     stream = dir.File("stream.kstream");
@@ -88,10 +88,10 @@ TEST(FwSimRun, ReportsEveryKeyAndAllocatesNothing) {
 #endif
 
   // The arena is exactly what the runtime's planner asks for on this model.
-  exporter::AlignedBytes bytes(f.model_bytes);
+  model_file::AlignedBytes bytes(f.model_bytes);
   Model model;
   ASSERT_TRUE(model.Load(bytes.data(), bytes.size()).ok());
-  exporter::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
+  model_file::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
   MemoryReport need;
   ASSERT_TRUE(Session::Measure(model, SessionOptions(), scratch.data(), scratch.size(), &need).ok());
   EXPECT_EQ(j["arena_bytes"].get<size_t>(), need.arena_bytes);
@@ -119,7 +119,7 @@ TEST(FwSimRun, ReportsEveryKeyAndAllocatesNothing) {
 }
 
 TEST(FwSimRun, TextModePrintsEveryPoseAndASummary) {
-  Fixture f(TestHead::kFullyConnected, 5);
+  Fixture f(RandomModelHead::kFullyConnected, 5);
   const auto run = RunFwSim(f.dir, f.Args());
   ASSERT_EQ(run.exit_code, 0) << run.err;
   int pose_lines = 0;
@@ -199,7 +199,7 @@ void CheckAccounting(const nlohmann::json& j, const std::vector<std::map<std::st
 }
 
 TEST(FwSimDeadlines, RateNearTheLatencyMixesHitsAndMisses) {
-  Fixture f(TestHead::kLstm, 40);
+  Fixture f(RandomModelHead::kLstm, 40);
   auto run = RunFwSim(f.dir, f.Args("--json"));
   ASSERT_EQ(run.exit_code, 0) << run.err;
   // A period equal to the median compute time: about half the frames overrun.
@@ -214,7 +214,7 @@ TEST(FwSimDeadlines, RateNearTheLatencyMixesHitsAndMisses) {
 }
 
 TEST(FwSimDeadlines, RealTimeSleepsToTheFrameTimes) {
-  Fixture f(TestHead::kFullyConnected, 8);
+  Fixture f(RandomModelHead::kFullyConnected, 8);
   const std::string csv = f.dir.File("frames.csv");
   // 8 frames at 50 Hz: 140 ms from the first arrival to the last.
   const auto before = std::chrono::steady_clock::now();

@@ -19,8 +19,8 @@
 #include <vector>
 
 #include "tests/support/command.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/test_model.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/model_file/random_model.h"
 
 namespace kestrel::fwsim::testing {
 
@@ -121,20 +121,20 @@ inline void WriteBytes(const std::string& path, const std::vector<uint8_t>& byte
 }
 
 // A small model (tiny backbone) written to `path`; returns its bytes.
-inline std::vector<uint8_t> WriteTinyModel(const std::string& path, exporter::TestHead head, int input = 32,
+inline std::vector<uint8_t> WriteTinyModel(const std::string& path, model_file::RandomModelHead head, int input = 32,
                                            int sequence_length = 4) {
-  exporter::TestModelOptions options;
-  options.arch = exporter::TestArch::kTiny;
+  model_file::RandomModelOptions options;
+  options.arch = model_file::RandomModelArch::kTiny;
   options.head = head;
   options.input_size = input;
   options.width = 0.5;
   options.seed = 5;
   options.fc_units = 32;
   options.lstm_units = 16;
-  options.sequence_length = head == exporter::TestHead::kLstm ? sequence_length : 1;
+  options.sequence_length = head == model_file::RandomModelHead::kLstm ? sequence_length : 1;
   options.progress = false;
-  const std::vector<uint8_t> bytes = exporter::GenerateTestModel(options);
-  exporter::WriteFileAtomically(path, bytes);
+  const std::vector<uint8_t> bytes = model_file::GenerateRandomModel(options);
+  model_file::WriteFileAtomically(path, bytes);
   return bytes;
 }
 

@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "fw_sim_test_support.h"
-#include "trainer/export/model_builder.h"
+#include "trainer/model_file/model_builder.h"
 
 namespace kestrel::fwsim::testing {
 namespace {
@@ -165,7 +165,7 @@ TEST(MavlinkRoundTrip, NodeMavlinkDecodesEveryFieldAsConverted) {
                     "the MAVLink round trip";
   }
   ScratchDir dir;
-  WriteTinyModel(dir.File("plain.kmod"), exporter::TestHead::kFullyConnected);
+  WriteTinyModel(dir.File("plain.kmod"), model_file::RandomModelHead::kFullyConnected);
   {  // the model with a pose covariance
     const std::string plain = test_support::ReadText(dir.File("plain.kmod"));
     std::unique_ptr<fb::ModelT> model(fb::GetModel(plain.data())->UnPack());
@@ -173,7 +173,7 @@ TEST(MavlinkRoundTrip, NodeMavlinkDecodesEveryFieldAsConverted) {
     model->pose_covariance->position_variance.assign(kPositionVariance, kPositionVariance + 3);
     model->pose_covariance->orientation_variance.assign(kOrientationVariance, kOrientationVariance + 3);
     model->pose_covariance->held_out_frames = 50;
-    WriteBytes(dir.File("model.kmod"), exporter::Serialize(*model));
+    WriteBytes(dir.File("model.kmod"), model_file::Serialize(*model));
   }
   StreamSpec spec;
   spec.frames = 12;

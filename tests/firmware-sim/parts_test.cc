@@ -15,7 +15,7 @@
 #include "kestrel/model.h"
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "kestrel/session.h"
-#include "trainer/export/model_file.h"
+#include "trainer/model_file/model_file.h"
 
 namespace kestrel::fwsim {
 namespace {
@@ -144,11 +144,11 @@ TEST(StackMeter, MeasuresWhatACallUses) {
 }
 
 struct LoadedTiny {
-  exporter::AlignedBytes bytes;
+  model_file::AlignedBytes bytes;
   Model model;
-  explicit LoadedTiny(exporter::TestHead head) {
-    exporter::TestModelOptions options;
-    options.arch = exporter::TestArch::kTiny;
+  explicit LoadedTiny(model_file::RandomModelHead head) {
+    model_file::RandomModelOptions options;
+    options.arch = model_file::RandomModelArch::kTiny;
     options.head = head;
     options.input_size = 16;
     options.width = 0.5;
@@ -156,13 +156,13 @@ struct LoadedTiny {
     options.fc_units = 8;
     options.sequence_length = 3;
     options.progress = false;
-    bytes = exporter::AlignedBytes(exporter::GenerateTestModel(options));
+    bytes = model_file::AlignedBytes(model_file::GenerateRandomModel(options));
     EXPECT_TRUE(model.Load(bytes.data(), bytes.size()).ok());
   }
 };
 
 TEST(FaultInjector, WeightFlipsLandInWeightsAndAreCaught) {
-  LoadedTiny tiny(exporter::TestHead::kLstm);
+  LoadedTiny tiny(model_file::RandomModelHead::kLstm);
   FaultInjector injector(FaultKind::kBitflipWeights, 1, 9);
   for (int trial = 0; trial < 50; ++trial) {
     const BitLocation bit = injector.FlipWeightBit(tiny.model, tiny.bytes.data());
@@ -203,14 +203,14 @@ TEST(FaultInjector, DamagedFramesAreRejectedByPreprocessing) {
 }
 
 TEST(FaultInjector, StaleStateCoversStateAndWindow) {
-  LoadedTiny tiny(exporter::TestHead::kLstm);
+  LoadedTiny tiny(model_file::RandomModelHead::kLstm);
   for (const HeadMode mode : {HeadMode::kSlidingWindow, HeadMode::kCarriedState}) {
     SessionOptions options;
     options.head_mode = mode;
-    exporter::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(tiny.model));
+    model_file::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(tiny.model));
     MemoryReport need;
     ASSERT_TRUE(Session::Measure(tiny.model, options, scratch.data(), scratch.size(), &need).ok());
-    exporter::AlignedBytes arena(need.arena_bytes);
+    model_file::AlignedBytes arena(need.arena_bytes);
     Session session;
     ASSERT_TRUE(session.Init(tiny.model, options, arena.data(), arena.size()).ok());
     FaultInjector injector(FaultKind::kStaleState, 1, 4);

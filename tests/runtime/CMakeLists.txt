@@ -8,12 +8,12 @@ kestrel_add_gtest(runtime_kernel_test
   LABELS runtime)
 kestrel_add_gtest(runtime_model_test
   SOURCES crc32_test.cc memory_planner_test.cc model_integrity_test.cc model_reverify_test.cc model_verifier_test.cc session_test.cc
-  LIBS kestrel_runtime kestrel_test_model
+  LIBS kestrel_runtime kestrel_model_file
   LABELS runtime)
 # Its own binary: the firmware simulator's heap counter replaces its allocator.
 kestrel_add_gtest(runtime_no_heap_test
   SOURCES no_heap_test.cc
-  LIBS kestrel_runtime kestrel_test_model kestrel_heap_counter
+  LIBS kestrel_runtime kestrel_model_file kestrel_heap_counter
   LABELS runtime)
 add_test(NAME runtime_nm_check
   COMMAND "${CMAKE_COMMAND}" -DNM=${CMAKE_NM} -DARCHIVE=$<TARGET_FILE:kestrel_runtime>
@@ -27,7 +27,7 @@ kestrel_add_gtest(runtime_optimized_kernels_test
 # committed golden fixture (tests/fixtures/golden/): the aarch64 preset runs them under qemu.
 kestrel_add_gtest(runtime_bit_accuracy_test
   SOURCES bit_accuracy_test.cc golden_fixture_test.cc
-  LIBS kestrel_integer_reference kestrel_test_model kestrel_thread_pool
+  LIBS kestrel_integer_reference kestrel_model_file kestrel_thread_pool
   LABELS runtime)
 target_compile_definitions(runtime_bit_accuracy_test PRIVATE KESTREL_DEFAULT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 kestrel_add_gtest(runtime_packed_weights_test
@@ -41,10 +41,10 @@ set_tests_properties(runtime_isa_objects_define_only_their_table PROPERTIES LABE
 # The C API (kestrel/kestrel.h): its own binary, as it counts heap allocations.
 kestrel_add_gtest(runtime_c_api_test
   SOURCES c_api_test.cc
-  LIBS kestrel_runtime kestrel_test_model kestrel_heap_counter
+  LIBS kestrel_runtime kestrel_model_file kestrel_heap_counter
   LABELS runtime)
 find_package(Threads REQUIRED)
 kestrel_add_gtest(runtime_session_threads_test
   SOURCES session_threads_test.cc
-  LIBS kestrel_runtime kestrel_test_model Threads::Threads
+  LIBS kestrel_runtime kestrel_model_file Threads::Threads
   LABELS runtime)

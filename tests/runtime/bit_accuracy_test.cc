@@ -1,7 +1,7 @@
 // End-to-end bit accuracy: whole generated networks (the tiny backbone and GoogLeNet at a small
 // input, FC and LSTM heads, both head modes) run on every kernel table this machine (or
 // qemu-aarch64) runs, on one thread and on two, and every tensor of every frame must equal the
-// integer reference's golden vectors (trainer/export/golden.h: every activation and state
+// integer reference's golden vectors (trainer/integer_reference/golden.h: every activation and state
 // tensor, and the pose). The reference table is held to the same golden vectors, so each
 // optimised table equals the reference table on every tensor too.
 //
@@ -19,22 +19,21 @@
 #include "kestrel/model.h"
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "tools/thread_pool/thread_pool.h"
-#include "trainer/export/golden.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/test_model.h"
+#include "trainer/integer_reference/golden.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/model_file/random_model.h"
 
 namespace kestrel {
 namespace {
 
-using exporter::HeadMode;
-using exporter::TestArch;
-using exporter::TestHead;
 using kernels::KernelChoice;
+using model_file::RandomModelArch;
+using model_file::RandomModelHead;
 
 struct NetworkCase {
   const char* name;
-  TestArch arch;
-  TestHead head;
+  RandomModelArch arch;
+  RandomModelHead head;
   int input_size;
   HeadMode mode;
   bool packed_weights;
@@ -50,15 +49,15 @@ std::vector<KernelChoice> AvailableChoices() {
 }
 
 std::vector<uint8_t> Generate(const NetworkCase& c) {
-  exporter::TestModelOptions options;
+  model_file::RandomModelOptions options;
   options.arch = c.arch;
   options.head = c.head;
   options.input_size = c.input_size;
   options.seed = 11;
   options.progress = false;
   options.packed_weights = c.packed_weights;
-  options.sequence_length = c.head == TestHead::kLstm ? 2 : 0;  // 3 frames wrap the window
-  return exporter::GenerateTestModel(options);
+  options.sequence_length = c.head == RandomModelHead::kLstm ? 2 : 0;  // 3 frames wrap the window
+  return model_file::GenerateRandomModel(options);
 }
 
 // Weight tensors of conv, FC and LSTM operators, and how many of them carry a packed copy.
@@ -99,7 +98,7 @@ TEST_P(BitAccuracyTest, EveryTableAndThreadCountGivesTheReferenceBitsOnEveryTens
   const NetworkCase& c = GetParam();
   const std::vector<uint8_t> bytes = Generate(c);
   {
-    const exporter::AlignedBytes aligned(bytes);
+    const model_file::AlignedBytes aligned(bytes);
     Model model;
     ASSERT_TRUE(model.Load(aligned.data(), aligned.size()).ok());
     const PackedCount count = CountPacked(model);
@@ -107,13 +106,13 @@ TEST_P(BitAccuracyTest, EveryTableAndThreadCountGivesTheReferenceBitsOnEveryTens
     EXPECT_EQ(count.packed, c.packed_weights ? count.weights : 0);
   }
   const int frames = 3;
-  const exporter::GoldenSet golden = exporter::MakeDeterministicGolden(bytes, c.mode, 0, frames, 5);
+  const integer_reference::GoldenSet golden = integer_reference::MakeDeterministicGolden(bytes, c.mode, 0, frames, 5);
   ASSERT_EQ(golden.frames.size(), size_t(frames));
 
   tools::ThreadPool two_threads(2);
   for (const KernelChoice choice : AvailableChoices()) {
     for (WorkerPool* workers : {static_cast<WorkerPool*>(nullptr), static_cast<WorkerPool*>(&two_threads)}) {
-      const exporter::GoldenReplay replay = exporter::ReplayGolden(bytes, golden, choice, workers);
+      const integer_reference::GoldenReplay replay = integer_reference::ReplayGolden(bytes, golden, choice, workers);
       const std::string label =
           std::string(kernels::KernelChoiceName(choice)) + (workers == nullptr ? ", 1 thread" : ", 2 threads");
       EXPECT_EQ(replay.kernels, kernels::KernelChoiceName(choice));
@@ -126,7 +125,7 @@ TEST_P(BitAccuracyTest, EveryTableAndThreadCountGivesTheReferenceBitsOnEveryTens
 
 // Without packed copies the file is smaller by about the size of the weights.
 TEST(BitAccuracy, ModelsWithoutPackedWeightsAreSmaller) {
-  NetworkCase c{"", TestArch::kTiny, TestHead::kLstm, 40, HeadMode::kSlidingWindow, true};
+  NetworkCase c{"", RandomModelArch::kTiny, RandomModelHead::kLstm, 40, HeadMode::kSlidingWindow, true};
   const size_t packed = Generate(c).size();
   c.packed_weights = false;
   const size_t plain = Generate(c).size();
@@ -134,13 +133,13 @@ TEST(BitAccuracy, ModelsWithoutPackedWeightsAreSmaller) {
 }
 
 const NetworkCase kCases[] = {
-    {"TinyFc", TestArch::kTiny, TestHead::kFullyConnected, 40, HeadMode::kSlidingWindow, true},
-    {"TinyLstmWindow", TestArch::kTiny, TestHead::kLstm, 40, HeadMode::kSlidingWindow, true},
-    {"TinyLstmCarried", TestArch::kTiny, TestHead::kLstm, 40, HeadMode::kCarriedState, true},
-    {"TinyLstmWindowUnpacked", TestArch::kTiny, TestHead::kLstm, 40, HeadMode::kSlidingWindow, false},
-    {"GoogLeNetFc", TestArch::kGoogLeNet, TestHead::kFullyConnected, 64, HeadMode::kSlidingWindow, true},
-    {"GoogLeNetLstmWindow", TestArch::kGoogLeNet, TestHead::kLstm, 64, HeadMode::kSlidingWindow, true},
-    {"GoogLeNetLstmCarried", TestArch::kGoogLeNet, TestHead::kLstm, 64, HeadMode::kCarriedState, true},
+    {"TinyFc", RandomModelArch::kTiny, RandomModelHead::kFullyConnected, 40, HeadMode::kSlidingWindow, true},
+    {"TinyLstmWindow", RandomModelArch::kTiny, RandomModelHead::kLstm, 40, HeadMode::kSlidingWindow, true},
+    {"TinyLstmCarried", RandomModelArch::kTiny, RandomModelHead::kLstm, 40, HeadMode::kCarriedState, true},
+    {"TinyLstmWindowUnpacked", RandomModelArch::kTiny, RandomModelHead::kLstm, 40, HeadMode::kSlidingWindow, false},
+    {"GoogLeNetFc", RandomModelArch::kGoogLeNet, RandomModelHead::kFullyConnected, 64, HeadMode::kSlidingWindow, true},
+    {"GoogLeNetLstmWindow", RandomModelArch::kGoogLeNet, RandomModelHead::kLstm, 64, HeadMode::kSlidingWindow, true},
+    {"GoogLeNetLstmCarried", RandomModelArch::kGoogLeNet, RandomModelHead::kLstm, 64, HeadMode::kCarriedState, true},
 };
 
 INSTANTIATE_TEST_SUITE_P(Networks, BitAccuracyTest, ::testing::ValuesIn(kCases),

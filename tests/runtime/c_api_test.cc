@@ -14,8 +14,8 @@
 namespace kestrel {
 namespace {
 
-using exporter::AlignedBytes;
-using exporter::TestHead;
+using model_file::AlignedBytes;
+using model_file::RandomModelHead;
 using RawPose = std::array<int32_t, 7>;
 
 kestrel_frame CFrame(const Frame& frame) {
@@ -71,7 +71,7 @@ RawPose Raw(const int32_t* raw) {
 }
 
 TEST(CApi, PosesEqualTheCppSession) {
-  for (const TestHead head : {TestHead::kLstm, TestHead::kFullyConnected}) {
+  for (const RandomModelHead head : {RandomModelHead::kLstm, RandomModelHead::kFullyConnected}) {
     for (const HeadMode mode : {HeadMode::kSlidingWindow, HeadMode::kCarriedState}) {
       const std::vector<uint8_t> serialized = testing::SmallModel(head);
       const testing::LoadedModel cpp_model(serialized);
@@ -114,7 +114,7 @@ TEST(CApi, PosesEqualTheCppSession) {
 TEST(CApi, YuvFramesAndTheCovariancePassThrough) {
   const PoseVariances v = testing::TestVariances();
   const std::vector<uint8_t> serialized =
-      testing::WithPoseCovariance(testing::SmallModel(TestHead::kFullyConnected), v);
+      testing::WithPoseCovariance(testing::SmallModel(RandomModelHead::kFullyConnected), v);
   const testing::LoadedModel cpp_model(serialized);
   testing::TestSession cpp(cpp_model.model, SessionOptions());
   const CModel c_model(serialized);
@@ -154,7 +154,7 @@ TEST(CApi, YuvFramesAndTheCovariancePassThrough) {
 }
 
 TEST(CApi, InputShapeAndNullOptionsAreTheDefaults) {
-  const CModel c_model(testing::SmallModel(TestHead::kLstm));
+  const CModel c_model(testing::SmallModel(RandomModelHead::kLstm));
   int32_t width = 0, height = 0, channels = 0;
   kestrel_model_input_shape(c_model.model, &width, &height, &channels);
   EXPECT_EQ(width, 16);
@@ -174,7 +174,7 @@ TEST(CApi, InputShapeAndNullOptionsAreTheDefaults) {
 }
 
 TEST(CApi, ModelErrorsHaveCodesAndMessages) {
-  const std::vector<uint8_t> serialized = testing::SmallModel(TestHead::kFullyConnected);
+  const std::vector<uint8_t> serialized = testing::SmallModel(RandomModelHead::kFullyConnected);
   AlignedBytes bytes(serialized);
   AlignedBytes memory(kestrel_model_object_size() + KESTREL_ALIGNMENT);
   kestrel_model* model = reinterpret_cast<kestrel_model*>(&memory);  // any non-null value: must be reset
@@ -209,7 +209,7 @@ TEST(CApi, ModelErrorsHaveCodesAndMessages) {
 }
 
 TEST(CApi, SessionErrorsHaveCodesAndMessages) {
-  const CModel c_model(testing::SmallModel(TestHead::kLstm));
+  const CModel c_model(testing::SmallModel(RandomModelHead::kLstm));
   AlignedBytes scratch(kestrel_session_scratch_size(c_model.model));
   size_t need = 0;
   kestrel_status status;
@@ -267,7 +267,7 @@ TEST(CApi, StatusCodeNames) {
 }
 
 TEST(CApi, NoHeap) {
-  const std::vector<uint8_t> serialized = testing::SmallModel(TestHead::kLstm);
+  const std::vector<uint8_t> serialized = testing::SmallModel(RandomModelHead::kLstm);
   const AlignedBytes bytes(serialized);
   const auto frames = testing::RandomFrames(10, 3);
   AlignedBytes model_memory(kestrel_model_object_size());

@@ -18,15 +18,14 @@
 #include "kestrel/model.h"
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "tools/thread_pool/thread_pool.h"
-#include "trainer/export/golden.h"
-#include "trainer/export/model_builder.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/test_model.h"
+#include "trainer/integer_reference/golden.h"
+#include "trainer/model_file/model_builder.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/model_file/random_model.h"
 
 namespace kestrel {
 namespace {
 
-using exporter::HeadMode;
 using kernels::KernelChoice;
 
 // What tests/fixtures/golden/make_fixture.sh passes to `kestrel testmodel` and `kestrel golden`.
@@ -40,10 +39,10 @@ struct GoldenFile {
 constexpr GoldenFile kGoldenFiles[] = {{"tiny_lstm_32_window.golden", HeadMode::kSlidingWindow},
                                        {"tiny_lstm_32_carried.golden", HeadMode::kCarriedState}};
 
-exporter::TestModelOptions FixtureModelOptions() {
-  exporter::TestModelOptions options;  // testmodel's defaults, but for these
-  options.arch = exporter::TestArch::kTiny;
-  options.head = exporter::TestHead::kLstm;
+model_file::RandomModelOptions FixtureModelOptions() {
+  model_file::RandomModelOptions options;  // testmodel's defaults, but for these
+  options.arch = model_file::RandomModelArch::kTiny;
+  options.head = model_file::RandomModelHead::kLstm;
   options.input_size = 32;
   options.sequence_length = 3;
   options.lstm_units = 16;
@@ -57,7 +56,7 @@ std::string FixturePath(const std::string& name) {
 }
 
 std::vector<uint8_t> ReadFixture(const std::string& name) {
-  const exporter::AlignedBytes file = exporter::ReadFileAligned(FixturePath(name));
+  const model_file::AlignedBytes file = model_file::ReadFileAligned(FixturePath(name));
   return std::vector<uint8_t>(file.data(), file.data() + file.size());
 }
 
@@ -67,11 +66,11 @@ TEST(GoldenFixture, RegeneratesToTheCommittedBytes) {
                   "replay it";
 #endif
   const std::vector<uint8_t> model = ReadFixture(kModelFile);
-  EXPECT_TRUE(exporter::GenerateTestModel(FixtureModelOptions()) == model)
+  EXPECT_TRUE(model_file::GenerateRandomModel(FixtureModelOptions()) == model)
       << kModelFile << " is stale: run tests/fixtures/golden/make_fixture.sh";
   for (const GoldenFile& g : kGoldenFiles) {
-    const std::vector<uint8_t> made =
-        exporter::SerializeGolden(exporter::MakeDeterministicGolden(model, g.mode, 0, kFrames, kInputSeed), model);
+    const std::vector<uint8_t> made = integer_reference::SerializeGolden(
+        integer_reference::MakeDeterministicGolden(model, g.mode, 0, kFrames, kInputSeed), model);
     EXPECT_TRUE(made == ReadFixture(g.name)) << g.name << " is stale: run tests/fixtures/golden/make_fixture.sh";
   }
 }
@@ -83,10 +82,10 @@ TEST(GoldenFixture, EveryTableReplaysTheCommittedVectorsExactly) {
                                     KernelChoice::kNeon, KernelChoice::kNeonDot}) {
     if (!kernels::KernelChoiceAvailable(choice)) continue;
     for (const GoldenFile& g : kGoldenFiles) {
-      const exporter::GoldenSet golden = exporter::ParseGolden(ReadFixture(g.name), model);
+      const integer_reference::GoldenSet golden = integer_reference::ParseGolden(ReadFixture(g.name), model);
       ASSERT_EQ(golden.frames.size(), size_t(kFrames));
       for (WorkerPool* workers : {static_cast<WorkerPool*>(nullptr), static_cast<WorkerPool*>(&two_threads)}) {
-        const exporter::GoldenReplay r = exporter::ReplayGolden(model, golden, choice, workers);
+        const integer_reference::GoldenReplay r = integer_reference::ReplayGolden(model, golden, choice, workers);
         const std::string label = std::string(g.name) + " on " + kernels::KernelChoiceName(choice) +
                                   (workers == nullptr ? ", 1 thread" : ", 2 threads");
         EXPECT_EQ(r.frames, kFrames) << label;
@@ -104,14 +103,14 @@ TEST(GoldenFixture, EveryTableReplaysTheCommittedVectorsExactly) {
 // it still loads, flagged as checked in its weights only, and replays today's vectors exactly.
 TEST(GoldenFixture, AFormat1FileLoadsWithItsWeightsCheckedOnlyAndReplays) {
   const std::vector<uint8_t> old = ReadFixture("tiny_lstm_32_format1.kestrel");
-  const exporter::AlignedBytes aligned(old);
+  const model_file::AlignedBytes aligned(old);
   Model model;
   const Status loaded = model.Load(aligned.data(), aligned.size());
   ASSERT_TRUE(loaded.ok()) << loaded.message();
   EXPECT_EQ(model.fb().format_version(), 1u);
   EXPECT_EQ(model.integrity_coverage(), IntegrityCoverage::kWeightsOnly);
-  const exporter::GoldenSet golden = exporter::ParseGolden(ReadFixture(kGoldenFiles[0].name), old);
-  const exporter::GoldenReplay r = exporter::ReplayGolden(old, golden);
+  const integer_reference::GoldenSet golden = integer_reference::ParseGolden(ReadFixture(kGoldenFiles[0].name), old);
+  const integer_reference::GoldenReplay r = integer_reference::ReplayGolden(old, golden);
   EXPECT_EQ(r.frames, kFrames);
   EXPECT_EQ(r.mismatched_values, 0) << r.first_mismatch;
 }
@@ -122,17 +121,17 @@ TEST(GoldenFixture, AFormat1FileLoadsWithItsWeightsCheckedOnlyAndReplays) {
 // differs from its input tensor on.
 TEST(GoldenFixture, TheReplayPreprocessesTheCameraFrameThroughTheModelsInputSpec) {
   const std::vector<uint8_t> model = ReadFixture(kModelFile);
-  const exporter::GoldenSet golden = exporter::ParseGolden(ReadFixture(kGoldenFiles[0].name), model);
+  const integer_reference::GoldenSet golden = integer_reference::ParseGolden(ReadFixture(kGoldenFiles[0].name), model);
   ASSERT_FALSE(golden.frames.at(0).camera.empty());
   EXPECT_EQ(golden.frames.at(0).camera.width, 3 * 32 + 1);
-  EXPECT_EQ(exporter::ReplayGolden(model, golden).mismatched_values, 0);
+  EXPECT_EQ(integer_reference::ReplayGolden(model, golden).mismatched_values, 0);
 
   std::unique_ptr<fb::ModelT> changed(fb::GetModel(model.data())->UnPack());
   changed->input->mean.clear();
   changed->input->std.clear();
   changed->input->pixel_multiplier_q16.at(0) += 64;
-  const std::vector<uint8_t> bytes = exporter::Serialize(*changed);
-  const exporter::GoldenReplay r = exporter::ReplayGolden(bytes, golden);
+  const std::vector<uint8_t> bytes = model_file::Serialize(*changed);
+  const integer_reference::GoldenReplay r = integer_reference::ReplayGolden(bytes, golden);
   EXPECT_GT(r.mismatched_values, 0);
   EXPECT_NE(r.first_mismatch.find("frame 0, input tensor (the model's InputSpec on the camera frame)"),
             std::string::npos)

@@ -14,7 +14,7 @@
 namespace kestrel {
 namespace {
 
-using exporter::TestHead;
+using model_file::RandomModelHead;
 using testing::LoadedModel;
 using testing::SmallModel;
 
@@ -25,7 +25,7 @@ PlanOptions Window(int32_t length) {
 }
 
 MemoryReport Measure(const Model& model, const PlanOptions& options) {
-  exporter::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
+  model_file::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
   MemoryReport report;
   const Status status = MemoryPlan::Measure(model, options, scratch.data(), scratch.size(), &report);
   EXPECT_TRUE(status.ok()) << status.message();
@@ -33,10 +33,10 @@ MemoryReport Measure(const Model& model, const PlanOptions& options) {
 }
 
 TEST(MemoryPlanner, ArenaSizeIsExact) {
-  for (const TestHead head : {TestHead::kLstm, TestHead::kFullyConnected}) {
+  for (const RandomModelHead head : {RandomModelHead::kLstm, RandomModelHead::kFullyConnected}) {
     const LoadedModel loaded(SmallModel(head));
     const MemoryReport need = Measure(loaded.model, Window(3));
-    exporter::AlignedBytes arena(need.arena_bytes);
+    model_file::AlignedBytes arena(need.arena_bytes);
     MemoryPlan plan;
     const Status ok = plan.Create(loaded.model, Window(3), arena.data(), need.arena_bytes);
     ASSERT_TRUE(ok.ok()) << ok.message();
@@ -55,20 +55,20 @@ TEST(MemoryPlanner, ArenaSizeIsExact) {
 }
 
 TEST(MemoryPlanner, SessionInitNeedsExactlyTheMeasuredArena) {
-  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   const SessionOptions options;
-  exporter::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(loaded.model));
+  model_file::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(loaded.model));
   MemoryReport need;
   ASSERT_TRUE(Session::Measure(loaded.model, options, scratch.data(), scratch.size(), &need).ok());
-  exporter::AlignedBytes arena(need.arena_bytes);
+  model_file::AlignedBytes arena(need.arena_bytes);
   Session session;
   EXPECT_EQ(session.Init(loaded.model, options, arena.data(), need.arena_bytes - 1).code(), StatusCode::kArenaTooSmall);
   EXPECT_TRUE(session.Init(loaded.model, options, arena.data(), need.arena_bytes).ok());
 }
 
 TEST(MemoryPlanner, RejectsUnusableArenas) {
-  const LoadedModel loaded(SmallModel(TestHead::kLstm));
-  exporter::AlignedBytes arena(MemoryPlan::BookkeepingBytes(loaded.model) + 64);
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
+  model_file::AlignedBytes arena(MemoryPlan::BookkeepingBytes(loaded.model) + 64);
   MemoryPlan plan;
   EXPECT_EQ(plan.Create(loaded.model, PlanOptions(), arena.data() + 8, arena.size() - 8).code(),
             StatusCode::kInvalidArgument);
@@ -84,11 +84,11 @@ TEST(MemoryPlanner, RejectsUnusableArenas) {
 // Every pair of tensors alive at the same step occupies disjoint bytes (slices: inside their
 // concat output), every offset is aligned, everything lies inside the tensor area.
 TEST(MemoryPlanner, LiveTensorsNeverOverlap) {
-  for (const TestHead head : {TestHead::kLstm, TestHead::kFullyConnected}) {
+  for (const RandomModelHead head : {RandomModelHead::kLstm, RandomModelHead::kFullyConnected}) {
     const LoadedModel loaded(SmallModel(head));
     const Model& model = loaded.model;
     const MemoryReport need = Measure(model, Window(3));
-    exporter::AlignedBytes arena(need.arena_bytes);
+    model_file::AlignedBytes arena(need.arena_bytes);
     MemoryPlan plan;
     ASSERT_TRUE(plan.Create(model, Window(3), arena.data(), arena.size()).ok());
     const uint8_t* area = arena.data() + need.bookkeeping_bytes;
@@ -131,10 +131,10 @@ TEST(MemoryPlanner, LiveTensorsNeverOverlap) {
 }
 
 TEST(MemoryPlanner, ConcatBranchesAreChannelSlices) {
-  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   const Model& model = loaded.model;
   const MemoryReport need = Measure(model, PlanOptions());
-  exporter::AlignedBytes arena(need.arena_bytes);
+  model_file::AlignedBytes arena(need.arena_bytes);
   MemoryPlan plan;
   ASSERT_TRUE(plan.Create(model, PlanOptions(), arena.data(), arena.size()).ok());
   int concats = 0;
@@ -158,7 +158,7 @@ TEST(MemoryPlanner, ConcatBranchesAreChannelSlices) {
 }
 
 TEST(MemoryPlanner, LowerBoundIsABoundAndStateLivesForever) {
-  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   const Model& model = loaded.model;
   const MemoryReport carried = Measure(model, PlanOptions());
   const MemoryReport window = Measure(model, Window(3));
@@ -170,7 +170,7 @@ TEST(MemoryPlanner, LowerBoundIsABoundAndStateLivesForever) {
   const size_t feature = TensorBytes(model.tensor(model.feature_tensor()));
   EXPECT_EQ(window.lower_bound_bytes, carried.lower_bound_bytes + 3 * feature);
 
-  exporter::AlignedBytes arena(carried.arena_bytes);
+  model_file::AlignedBytes arena(carried.arena_bytes);
   MemoryPlan plan;
   ASSERT_TRUE(plan.Create(model, PlanOptions(), arena.data(), arena.size()).ok());
   int32_t steps = 0;

@@ -15,11 +15,11 @@
 namespace kestrel {
 namespace {
 
-using exporter::TestHead;
+using model_file::RandomModelHead;
 using testing::LoadedModel;
 
 const std::vector<uint8_t>& LstmModel() {
-  static const std::vector<uint8_t> bytes = testing::SmallModel(TestHead::kLstm);
+  static const std::vector<uint8_t> bytes = testing::SmallModel(RandomModelHead::kLstm);
   return bytes;
 }
 
@@ -28,7 +28,7 @@ std::unique_ptr<fb::ModelT> Unpack(const std::vector<uint8_t>& bytes) {
 }
 
 Status LoadBytes(const std::vector<uint8_t>& bytes, const LoadOptions& options = LoadOptions()) {
-  const exporter::AlignedBytes aligned(bytes);
+  const model_file::AlignedBytes aligned(bytes);
   Model model;
   return model.Load(aligned.data(), aligned.size(), options);
 }
@@ -56,7 +56,7 @@ std::vector<uint8_t> AsFormat(uint32_t version, const std::vector<uint8_t>& byte
   auto model = Unpack(bytes);
   model->format_version = version;
   model->file_crc32.reset();
-  return exporter::Serialize(*model);
+  return model_file::Serialize(*model);
 }
 
 TEST(ModelIntegrity, AFlipOutsideTheWeightsIsACorruptModelAndInsideThemCorruptWeights) {
@@ -91,7 +91,7 @@ TEST(ModelIntegrity, NoSingleFlipOfAFormat3FileLoads) {
 TEST(ModelIntegrity, AFormat3FileWithoutItsFileCrcIsRefused) {
   auto model = Unpack(LstmModel());
   model->file_crc32.reset();
-  const Status status = LoadBytes(exporter::Serialize(*model));
+  const Status status = LoadBytes(model_file::Serialize(*model));
   EXPECT_EQ(status.code(), StatusCode::kCorruptModel) << status.message();
   EXPECT_NE(std::strstr(status.message(), "format_version 3 requires file_crc32"), nullptr) << status.message();
 }
@@ -102,7 +102,7 @@ TEST(ModelIntegrity, APresentFileCrcIsCheckedWhateverTheVersion) {
   for (const uint32_t version : {1u, 2u}) {
     auto model = Unpack(LstmModel());
     model->format_version = version;
-    const std::vector<uint8_t> bytes = exporter::Serialize(*model);  // sealed: file_crc32 has a value
+    const std::vector<uint8_t> bytes = model_file::Serialize(*model);  // sealed: file_crc32 has a value
     ASSERT_TRUE(LoadBytes(bytes).ok()) << version;
     EXPECT_EQ(LoadBytes(Flipped(bytes, PixelMultiplierOffset(bytes), 0x01)).code(), StatusCode::kCorruptModel)
         << version;
@@ -134,7 +134,7 @@ TEST(ModelIntegrity, TheFileCheckCanBeTurnedOffForToolsAndFuzzers) {
   EXPECT_TRUE(LoadBytes(bytes, no_file_crc).ok());
   auto model = Unpack(LstmModel());
   model->file_crc32.reset();
-  EXPECT_TRUE(LoadBytes(exporter::Serialize(*model), no_file_crc).ok());
+  EXPECT_TRUE(LoadBytes(model_file::Serialize(*model), no_file_crc).ok());
 }
 
 TEST(ModelIntegrity, ThePixelTransformMustFollowFromTheMeanStdAndInputQuantization) {
@@ -143,7 +143,7 @@ TEST(ModelIntegrity, ThePixelTransformMustFollowFromTheMeanStdAndInputQuantizati
       auto model = Unpack(LstmModel());
       std::vector<int32_t>& values = offset ? model->input->pixel_offset_q16 : model->input->pixel_multiplier_q16;
       values.at(1) += change;
-      const Status status = LoadBytes(exporter::Serialize(*model));
+      const Status status = LoadBytes(model_file::Serialize(*model));
       if (change == 1 || change == -1) {
         EXPECT_TRUE(status.ok()) << status.message();  // a host's rounding of the double it derives
         continue;
@@ -158,7 +158,7 @@ TEST(ModelIntegrity, ThePixelTransformMustFollowFromTheMeanStdAndInputQuantizati
   model->input->mean.clear();
   model->input->std.clear();
   model->input->pixel_multiplier_q16.at(0) += 1000;
-  EXPECT_TRUE(LoadBytes(exporter::Serialize(*model)).ok());
+  EXPECT_TRUE(LoadBytes(model_file::Serialize(*model)).ok());
 }
 
 }  // namespace

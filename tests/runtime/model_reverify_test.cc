@@ -12,19 +12,19 @@
 namespace kestrel {
 namespace {
 
-using exporter::TestHead;
+using model_file::RandomModelHead;
 using testing::LoadedModel;
 using testing::SmallModel;
 
 TEST(ModelReverify, PassesOnTheLoadedBytes) {
-  LoadedModel loaded(SmallModel(TestHead::kLstm));
+  LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   EXPECT_TRUE(loaded.model.Reverify().ok());
   Model unloaded;
   EXPECT_EQ(unloaded.Reverify().code(), StatusCode::kInvalidArgument);
 }
 
 TEST(ModelReverify, CatchesEveryWeightBitFlippedAfterLoad) {
-  LoadedModel loaded(SmallModel(TestHead::kLstm));
+  LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   uint8_t* bytes = loaded.bytes.data();
   // Every bit of the first and the last weight buffer.
   const auto& buffers = *loaded.model.fb().buffers();
@@ -46,7 +46,7 @@ TEST(ModelReverify, CatchesEveryWeightBitFlippedAfterLoad) {
 // Damage anywhere after the load gives a Status, never a crash or an out-of-bounds read (the
 // suite runs under ASan + UBSan); damage to the root offset is caught as structure.
 TEST(ModelReverify, SurvivesDamageAnywhere) {
-  LoadedModel loaded(SmallModel(TestHead::kFullyConnected));
+  LoadedModel loaded(SmallModel(RandomModelHead::kFullyConnected));
   uint8_t* bytes = loaded.bytes.data();
   const size_t size = loaded.bytes.size();
   bytes[1] ^= 0x40;  // the root table's offset

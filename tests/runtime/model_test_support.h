@@ -1,5 +1,5 @@
 // Small generated models, loaded models and sessions for the runtime's model, planner and
-// session tests (the models come from the test-model generator, trainer/export/test_model.h).
+// session tests (the models come from the test-model generator, trainer/model_file/random_model.h).
 #ifndef KESTREL_TESTS_RUNTIME_MODEL_TEST_SUPPORT_H_
 #define KESTREL_TESTS_RUNTIME_MODEL_TEST_SUPPORT_H_
 
@@ -13,16 +13,16 @@
 #include "kestrel/model.h"
 #include "kestrel/preprocess.h"
 #include "kestrel/session.h"
-#include "trainer/export/model_builder.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/test_model.h"
+#include "trainer/model_file/model_builder.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/model_file/random_model.h"
 
 namespace kestrel::testing {
 
 // The tiny architecture at input 16, half width: every operator kind in ~20 KB.
-inline exporter::TestModelOptions SmallModelOptions(exporter::TestHead head, uint32_t seed = 7) {
-  exporter::TestModelOptions options;
-  options.arch = exporter::TestArch::kTiny;
+inline model_file::RandomModelOptions SmallModelOptions(model_file::RandomModelHead head, uint32_t seed = 7) {
+  model_file::RandomModelOptions options;
+  options.arch = model_file::RandomModelArch::kTiny;
   options.head = head;
   options.input_size = 16;
   options.width = 0.5;
@@ -34,8 +34,8 @@ inline exporter::TestModelOptions SmallModelOptions(exporter::TestHead head, uin
   return options;
 }
 
-inline std::vector<uint8_t> SmallModel(exporter::TestHead head, uint32_t seed = 7) {
-  return exporter::GenerateTestModel(SmallModelOptions(head, seed));
+inline std::vector<uint8_t> SmallModel(model_file::RandomModelHead head, uint32_t seed = 7) {
+  return model_file::GenerateRandomModel(SmallModelOptions(head, seed));
 }
 
 // `bytes` with a PoseCovariance of these variances (measured on `frames` held-out frames).
@@ -46,7 +46,7 @@ inline std::vector<uint8_t> WithPoseCovariance(const std::vector<uint8_t>& bytes
   covariance->orientation_variance.assign(variances.orientation, variances.orientation + 3);
   covariance->held_out_frames = variances.held_out_frames;
   model->pose_covariance = std::move(covariance);
-  return exporter::Serialize(*model);
+  return model_file::Serialize(*model);
 }
 
 // Test variances: position 0.04, 0.09, 0.16 m^2; orientation 0.001, 0.002, 0.003 rad^2.
@@ -61,7 +61,7 @@ inline PoseVariances TestVariances() {
 
 // Model bytes in aligned memory with a Model loaded over them.
 struct LoadedModel {
-  exporter::AlignedBytes bytes;
+  model_file::AlignedBytes bytes;
   Model model;
   explicit LoadedModel(const std::vector<uint8_t>& serialized) : bytes(serialized) {
     const Status status = model.Load(bytes.data(), bytes.size());
@@ -71,14 +71,14 @@ struct LoadedModel {
 
 // A session over `model` with an arena of exactly the size it asks for.
 struct TestSession {
-  exporter::AlignedBytes arena;
+  model_file::AlignedBytes arena;
   Session session;
   TestSession(const Model& model, const SessionOptions& options) {
-    exporter::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
+    model_file::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
     MemoryReport report;
     const Status measured = Session::Measure(model, options, scratch.data(), scratch.size(), &report);
     EXPECT_TRUE(measured.ok()) << measured.message();
-    arena = exporter::AlignedBytes(report.arena_bytes);
+    arena = model_file::AlignedBytes(report.arena_bytes);
     const Status status = session.Init(model, options, arena.data(), arena.size());
     EXPECT_TRUE(status.ok()) << status.message();
   }

@@ -20,17 +20,17 @@
 namespace kestrel {
 namespace {
 
-using exporter::TestHead;
+using model_file::RandomModelHead;
 using testing::LoadedModel;
 using testing::SmallModel;
 
 const std::vector<uint8_t>& LstmModel() {
-  static const std::vector<uint8_t> bytes = SmallModel(TestHead::kLstm);
+  static const std::vector<uint8_t> bytes = SmallModel(RandomModelHead::kLstm);
   return bytes;
 }
 
 Status LoadBytes(const std::vector<uint8_t>& bytes, const LoadOptions& options = LoadOptions()) {
-  const exporter::AlignedBytes aligned(bytes);
+  const model_file::AlignedBytes aligned(bytes);
   Model model;
   return model.Load(aligned.data(), aligned.size(), options);
 }
@@ -43,8 +43,8 @@ std::unique_ptr<fb::ModelT> Unpack(const std::vector<uint8_t>& bytes) {
 Status LoadMutated(const std::function<void(fb::ModelT&)>& mutate) {
   auto model = Unpack(LstmModel());
   mutate(*model);
-  model->weights_crc32 = exporter::WeightsCrc(*model);
-  return LoadBytes(exporter::Serialize(*model));
+  model->weights_crc32 = model_file::WeightsCrc(*model);
+  return LoadBytes(model_file::Serialize(*model));
 }
 
 fb::OperatorT& FirstOp(fb::ModelT& model, fb::OperatorOptions type) {
@@ -67,7 +67,7 @@ fb::TensorT& TensorOf(fb::ModelT& model, int32_t index) { return *model.tensors.
 
 TEST(ModelVerifier, AcceptsGeneratedModels) {
   EXPECT_TRUE(LoadBytes(LstmModel()).ok());
-  EXPECT_TRUE(LoadBytes(SmallModel(TestHead::kFullyConnected)).ok());
+  EXPECT_TRUE(LoadBytes(SmallModel(RandomModelHead::kFullyConnected)).ok());
 }
 
 TEST(ModelVerifier, BuffersAreAlignedInTheFile) {
@@ -80,7 +80,7 @@ TEST(ModelVerifier, BuffersAreAlignedInTheFile) {
 
 TEST(ModelVerifier, EveryTruncationIsAnError) {
   const std::vector<uint8_t>& bytes = LstmModel();
-  const exporter::AlignedBytes aligned(bytes);
+  const model_file::AlignedBytes aligned(bytes);
   for (size_t size = 0; size < bytes.size(); ++size) {
     Model model;
     const Status status = model.Load(aligned.data(), size);
@@ -94,7 +94,7 @@ TEST(ModelVerifier, EveryTruncationIsAnError) {
 // the runtime, so a flip there can leave a valid model).
 TEST(ModelVerifier, RandomByteFlipsGiveAnErrorOrAUsableModel) {
   const std::vector<uint8_t>& original = LstmModel();
-  exporter::AlignedBytes bytes(original);
+  model_file::AlignedBytes bytes(original);
   std::vector<bool> in_weights(original.size(), false);
   {
     const LoadedModel loaded(original);
@@ -138,7 +138,7 @@ TEST(ModelVerifier, RejectsNullAndMisalignedData) {
   Model model;
   EXPECT_EQ(model.Load(nullptr, 100).code(), StatusCode::kInvalidArgument);
   const std::vector<uint8_t>& bytes = LstmModel();
-  exporter::AlignedBytes shifted(bytes.size() + 1);
+  model_file::AlignedBytes shifted(bytes.size() + 1);
   std::memcpy(shifted.data() + 1, bytes.data(), bytes.size());
   EXPECT_REJECTED(model.Load(shifted.data() + 1, bytes.size()), StatusCode::kInvalidArgument, "aligned");
 }
@@ -159,7 +159,7 @@ TEST(ModelVerifier, RejectsUnknownFormatVersions) {
 TEST(ModelVerifier, RejectsCorruptWeightsUnlessAskedNotToCheck) {
   auto model = Unpack(LstmModel());
   model->buffers.at(1)->data.at(0) ^= 0x01;
-  const std::vector<uint8_t> bytes = exporter::Serialize(*model);  // CRC left as it was
+  const std::vector<uint8_t> bytes = model_file::Serialize(*model);  // CRC left as it was
   EXPECT_REJECTED(LoadBytes(bytes), StatusCode::kCorruptWeights, "CRC");
   LoadOptions no_crc;
   no_crc.check_weights_crc = false;
@@ -370,7 +370,7 @@ TEST(ModelVerifier, TheInputTransformFollowsTheResampleFilter) {
   auto area = Unpack(LstmModel());
   area->format_version = 2;
   area->input->resample = fb::ResampleFilter::AREA_WHEN_REDUCING;
-  const LoadedModel loaded(exporter::Serialize(*area));
+  const LoadedModel loaded(model_file::Serialize(*area));
   EXPECT_EQ(ModelInputTransform(loaded.model).resample, ResampleFilter::kAreaWhenReducing);
 }
 

@@ -14,7 +14,7 @@
 namespace kestrel {
 namespace {
 
-using exporter::TestHead;
+using model_file::RandomModelHead;
 
 // The counter works: allocations that escape (so the compiler cannot elide them) are seen.
 std::vector<int>* g_escaped = nullptr;
@@ -31,14 +31,14 @@ TEST(NoHeap, CountingSeesAllocations) {
 }
 
 TEST(NoHeap, LoadPlanAndHundredFrames) {
-  for (const TestHead head : {TestHead::kLstm, TestHead::kFullyConnected}) {
+  for (const RandomModelHead head : {RandomModelHead::kLstm, RandomModelHead::kFullyConnected}) {
     for (const HeadMode mode : {HeadMode::kSlidingWindow, HeadMode::kCarriedState}) {
       // Everything the caller owns is made before counting starts.
       const std::vector<uint8_t> serialized = testing::SmallModel(head);
-      const exporter::AlignedBytes bytes(serialized);
+      const model_file::AlignedBytes bytes(serialized);
       const auto frames = testing::RandomFrames(100, 21);
-      exporter::AlignedBytes scratch(1 << 16);
-      exporter::AlignedBytes arena(1 << 20);
+      model_file::AlignedBytes scratch(1 << 16);
+      model_file::AlignedBytes arena(1 << 20);
       SessionOptions options;
       options.head_mode = mode;
       Pose pose;

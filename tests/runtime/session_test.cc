@@ -16,7 +16,7 @@
 namespace kestrel {
 namespace {
 
-using exporter::TestHead;
+using model_file::RandomModelHead;
 using testing::LoadedModel;
 using testing::RandomFrames;
 using testing::SmallModel;
@@ -41,7 +41,7 @@ RawPose PushFrame(Session& session, const Frame& frame) {
 }
 
 TEST(Session, SlidingWindowEqualsRecomputingTheWindow) {
-  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   const auto frames = RandomFrames(9, 11);
   constexpr int kWindow = 3;
   TestSession sliding(loaded.model, Options(HeadMode::kSlidingWindow, kWindow));
@@ -60,7 +60,7 @@ TEST(Session, SlidingWindowEqualsRecomputingTheWindow) {
 }
 
 TEST(Session, CarriedStateEqualsAWindowThatIsNotFullYet) {
-  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   const auto frames = RandomFrames(6, 12);
   TestSession carried(loaded.model, Options(HeadMode::kCarriedState));
   TestSession window(loaded.model, Options(HeadMode::kSlidingWindow, 16));
@@ -75,7 +75,7 @@ TEST(Session, CarriedStateEqualsAWindowThatIsNotFullYet) {
 }
 
 TEST(Session, ResetRestartsTheStream) {
-  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   const auto frames = RandomFrames(5, 13);
   for (const HeadMode mode : {HeadMode::kCarriedState, HeadMode::kSlidingWindow}) {
     TestSession t(loaded.model, Options(mode, 2));
@@ -89,7 +89,7 @@ TEST(Session, ResetRestartsTheStream) {
 }
 
 TEST(Session, PosesCarryTheTimestampAndTheResetCounter) {
-  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   TestSession t(loaded.model, SessionOptions());
   const auto frames = testing::RandomFrames(4, 3);
   Pose pose;
@@ -111,7 +111,7 @@ TEST(Session, PosesCarryTheTimestampAndTheResetCounter) {
 }
 
 TEST(Session, PosesCarryTheModelsCovarianceOrMarkItUnknown) {
-  const std::vector<uint8_t> plain = SmallModel(TestHead::kFullyConnected);
+  const std::vector<uint8_t> plain = SmallModel(RandomModelHead::kFullyConnected);
   const auto frames = testing::RandomFrames(1, 4);
   {
     const LoadedModel old_file(plain);  // no PoseCovariance: what every earlier export wrote
@@ -144,7 +144,7 @@ TEST(Session, PosesCarryTheModelsCovarianceOrMarkItUnknown) {
 }
 
 TEST(Session, FullyConnectedHeadIsStateless) {
-  const LoadedModel loaded(SmallModel(TestHead::kFullyConnected));
+  const LoadedModel loaded(SmallModel(RandomModelHead::kFullyConnected));
   const auto frames = RandomFrames(3, 14);
   TestSession carried(loaded.model, Options(HeadMode::kCarriedState));
   TestSession window(loaded.model, Options(HeadMode::kSlidingWindow));
@@ -156,7 +156,7 @@ TEST(Session, FullyConnectedHeadIsStateless) {
 }
 
 TEST(Session, PoseIsWellFormed) {
-  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   TestSession t(loaded.model, SessionOptions());
   EXPECT_EQ(t.session.window_length(), loaded.model.fb().sequence_length());
   for (const auto& f : RandomFrames(4, 15)) {
@@ -176,7 +176,7 @@ TEST(Session, PoseIsWellFormed) {
 }
 
 TEST(Session, PushInputEqualsPushOfThePreprocessedFrame) {
-  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   const auto frames = RandomFrames(1, 16);
   TestSession a(loaded.model, SessionOptions());
   TestSession b(loaded.model, SessionOptions());
@@ -193,9 +193,9 @@ TEST(Session, PushInputEqualsPushOfThePreprocessedFrame) {
 // A format-2 model with the area rule: Push preprocesses with it (40x30 frames into 16x16 reduce the
 // columns by 2.5, so they are box-averaged, and the rows by 1.9, so they stay bilinear).
 TEST(Session, PushUsesTheModelsResampleRule) {
-  exporter::TestModelOptions options = testing::SmallModelOptions(TestHead::kLstm);
+  model_file::RandomModelOptions options = testing::SmallModelOptions(RandomModelHead::kLstm);
   options.resample = ResampleFilter::kAreaWhenReducing;
-  const LoadedModel loaded(exporter::GenerateTestModel(options));
+  const LoadedModel loaded(model_file::GenerateRandomModel(options));
   const auto frames = RandomFrames(1, 17);
   TestSession a(loaded.model, SessionOptions());
   TestSession b(loaded.model, SessionOptions());
@@ -213,7 +213,7 @@ TEST(Session, PushUsesTheModelsResampleRule) {
 }
 
 TEST(Session, ObserverSeesEveryOperator) {
-  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   TestSession t(loaded.model, Options(HeadMode::kCarriedState));
   struct Seen {
     const Model* model;
@@ -237,12 +237,12 @@ TEST(Session, ObserverSeesEveryOperator) {
 }
 
 TEST(Session, RejectsBadArguments) {
-  const LoadedModel loaded(SmallModel(TestHead::kLstm));
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   Session session;
   Pose pose;
   EXPECT_EQ(session.Push(RandomFrames(1, 18)[0].frame, &pose).code(), StatusCode::kInvalidArgument);
   Model unloaded;
-  exporter::AlignedBytes arena(1 << 16);
+  model_file::AlignedBytes arena(1 << 16);
   EXPECT_EQ(session.Init(unloaded, SessionOptions(), arena.data(), arena.size()).code(), StatusCode::kInvalidArgument);
   EXPECT_EQ(session.Init(loaded.model, Options(HeadMode::kSlidingWindow, -2), arena.data(), arena.size()).code(),
             StatusCode::kInvalidArgument);

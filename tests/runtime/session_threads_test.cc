@@ -15,7 +15,7 @@
 namespace kestrel {
 namespace {
 
-using exporter::TestHead;
+using model_file::RandomModelHead;
 using RawPose = std::array<int32_t, 7>;
 
 std::vector<RawPose> PushAll(Session& session, const std::vector<testing::TestFrame>& frames) {
@@ -32,7 +32,7 @@ std::vector<RawPose> PushAll(Session& session, const std::vector<testing::TestFr
 }
 
 TEST(SessionThreads, TwoSessionsOnOneModelEqualOneThread) {
-  const testing::LoadedModel loaded(testing::SmallModel(TestHead::kLstm));
+  const testing::LoadedModel loaded(testing::SmallModel(RandomModelHead::kLstm));
   // Different frames and head modes per session, so a session reading the other's memory shows.
   const auto frames_a = testing::RandomFrames(20, 1);
   const auto frames_b = testing::RandomFrames(20, 2);

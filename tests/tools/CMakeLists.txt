@@ -13,7 +13,7 @@ kestrel_add_gtest(synth_test
 # (bench/run_peers.sh installs it) and are skipped otherwise.
 kestrel_add_gtest(tools_bench_test
   SOURCES bench_command_test.cc onnx_export_test.cc
-  LIBS kestrel_peer_runners kestrel_onnx_export kestrel_test_model kestrel_bench_support onnx onnx_proto
+  LIBS kestrel_peer_runners kestrel_onnx_export kestrel_model_file kestrel_bench_support onnx onnx_proto
        nlohmann_json::nlohmann_json
   LABELS tools)
 add_dependencies(tools_bench_test kestrel)
@@ -35,7 +35,7 @@ add_dependencies(tools_reliability_test kestrel)
 # train -> export -> compare on real frames: 0 mismatched values.
 kestrel_add_gtest(tools_export_compare_test
   SOURCES export_compare_test.cc
-  LIBS nlohmann_json::nlohmann_json kestrel_model_builder
+  LIBS nlohmann_json::nlohmann_json kestrel_model_file
   LABELS tools
   TIMEOUT 600)
 add_dependencies(tools_export_compare_test kestrel)

@@ -15,8 +15,8 @@
 #include "tests/support/command.h"
 #include "tools/bench/kernel_choice.h"
 #include "tools/bench/timing.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/test_model.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/model_file/random_model.h"
 
 namespace kestrel {
 namespace {
@@ -30,14 +30,14 @@ CommandResult RunKestrel(const std::string& arguments) {
   return test_support::RunKestrel(dir, arguments);
 }
 
-std::string TinyModelFile(const std::string& name, exporter::TestHead head) {
-  exporter::TestModelOptions options;
-  options.arch = exporter::TestArch::kTiny;
+std::string TinyModelFile(const std::string& name, model_file::RandomModelHead head) {
+  model_file::RandomModelOptions options;
+  options.arch = model_file::RandomModelArch::kTiny;
   options.head = head;
   options.input_size = 40;
   options.progress = false;
   const std::string path = test_support::ProcessTempPath(name);
-  exporter::WriteFileAtomically(path, exporter::GenerateTestModel(options));
+  model_file::WriteFileAtomically(path, model_file::GenerateRandomModel(options));
   return path;
 }
 
@@ -60,7 +60,7 @@ TEST(TimingSummary, MedianP99MeanMinMax) {
 }
 
 TEST(BenchCommand, JsonHasTheKeysAndConsistentOperatorTimes) {
-  const std::string model_path = TinyModelFile("bench_lstm.kestrel", exporter::TestHead::kLstm);
+  const std::string model_path = TinyModelFile("bench_lstm.kestrel", model_file::RandomModelHead::kLstm);
   const CommandResult result = RunKestrel("bench --model " + model_path + " --frames 4 --warmup 1 --json");
   ASSERT_EQ(result.exit_code, 0) << result.err;
   const nlohmann::json j = nlohmann::json::parse(result.out);
@@ -96,7 +96,7 @@ TEST(BenchCommand, JsonHasTheKeysAndConsistentOperatorTimes) {
   EXPECT_LE(j["median_ms"].get<double>(), j["p99_ms"].get<double>());
   EXPECT_LE(j["min_ms"].get<double>(), j["median_ms"].get<double>());
 
-  const exporter::AlignedBytes bytes = exporter::ReadFileAligned(model_path);
+  const model_file::AlignedBytes bytes = model_file::ReadFileAligned(model_path);
   Model model;
   ASSERT_TRUE(model.Load(bytes.data(), bytes.size()).ok());
   const ModelStats stats = ComputeModelStats(model);
@@ -123,19 +123,19 @@ TEST(BenchCommand, JsonHasTheKeysAndConsistentOperatorTimes) {
 }
 
 TEST(BenchCommand, CarriedStateRunsTheCellsOncePerFrame) {
-  const std::string model_path = TinyModelFile("bench_carried.kestrel", exporter::TestHead::kLstm);
+  const std::string model_path = TinyModelFile("bench_carried.kestrel", model_file::RandomModelHead::kLstm);
   const CommandResult result =
       RunKestrel("bench --model " + model_path + " --frames 2 --warmup 0 --mode carried --json");
   ASSERT_EQ(result.exit_code, 0);
   const nlohmann::json j = nlohmann::json::parse(result.out);
-  const exporter::AlignedBytes bytes = exporter::ReadFileAligned(model_path);
+  const model_file::AlignedBytes bytes = model_file::ReadFileAligned(model_path);
   Model model;
   ASSERT_TRUE(model.Load(bytes.data(), bytes.size()).ok());
   EXPECT_EQ(j["macs"].get<int64_t>(), ComputeModelStats(model).macs);
 }
 
 TEST(BenchCommand, RunsEveryTableOnTwoThreads) {
-  const std::string model_path = TinyModelFile("bench_threads.kestrel", exporter::TestHead::kFullyConnected);
+  const std::string model_path = TinyModelFile("bench_threads.kestrel", model_file::RandomModelHead::kFullyConnected);
   for (const kernels::KernelTable* table : bench::AvailableKernelTables()) {
     const CommandResult result = RunKestrel("bench --model " + model_path +
                                             " --frames 2 --warmup 0 --threads 2 --kernels " + table->name + " --json");
@@ -147,12 +147,12 @@ TEST(BenchCommand, RunsEveryTableOnTwoThreads) {
 }
 
 TEST(BenchCommand, UnknownKernelsFail) {
-  const std::string model_path = TinyModelFile("bench_fc.kestrel", exporter::TestHead::kFullyConnected);
+  const std::string model_path = TinyModelFile("bench_fc.kestrel", model_file::RandomModelHead::kFullyConnected);
   EXPECT_NE(RunKestrel("bench --model " + model_path + " --frames 1 --kernels no-such-isa").exit_code, 0);
 }
 
 TEST(OnnxCommand, WritesFloatAndQdqFiles) {
-  const std::string model_path = TinyModelFile("onnx_cmd.kestrel", exporter::TestHead::kFullyConnected);
+  const std::string model_path = TinyModelFile("onnx_cmd.kestrel", model_file::RandomModelHead::kFullyConnected);
   for (const std::string flavour : {"float", "qdq"}) {
     const std::string out = test_support::ProcessTempPath("onnx_cmd_" + flavour + ".onnx");
     const CommandResult result =

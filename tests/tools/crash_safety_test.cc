@@ -28,7 +28,7 @@
 #include "tests/tools/reliability_test_support.h"
 #include "trainer/data/dataset.h"
 #include "trainer/export/exporter.h"
-#include "trainer/export/model_file.h"
+#include "trainer/model_file/model_file.h"
 #include "trainer/train/checkpoint.h"
 #include "trainer/util/atomic_file.h"
 
@@ -230,7 +230,7 @@ TEST(CrashSafetyTest, TrainingKilledAtRandomMomentsResumesFromItsLastCheckpoint)
 // ---- export ----
 
 bool LoadsWithCrc(const fs::path& model) {
-  const exporter::AlignedBytes bytes = exporter::ReadFileAligned(model.string());
+  const model_file::AlignedBytes bytes = model_file::ReadFileAligned(model.string());
   Model loaded;
   const Status status = loaded.Load(bytes.data(), bytes.size());
   if (!status.ok()) ADD_FAILURE() << model << ": " << status.message();
@@ -321,7 +321,7 @@ TEST(CrashSafetyTest, ModelChangedAfterExportFailsInspect) {
   }
   // One weight byte flipped: the structure verifies, the CRC names the damage (exit 2).
   {
-    const exporter::AlignedBytes aligned = exporter::ReadFileAligned(model.string());
+    const model_file::AlignedBytes aligned = model_file::ReadFileAligned(model.string());
     Model loaded;
     ASSERT_TRUE(loaded.Load(aligned.data(), aligned.size()).ok());
     int32_t weights = -1;

@@ -11,7 +11,7 @@
 
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "tests/support/command.h"
-#include "trainer/export/model_builder.h"
+#include "trainer/model_file/model_builder.h"
 
 namespace kestrel {
 namespace {
@@ -85,7 +85,7 @@ TEST_P(ExportCompare, TrainedModelIsBitExactOnRealFrames) {
   std::unique_ptr<fb::ModelT> written(fb::GetModel(bytes.data())->UnPack());
   written->input->mean.clear();
   written->input->std.clear();
-  const std::vector<uint8_t> sealed = exporter::Serialize(*written);
+  const std::vector<uint8_t> sealed = model_file::Serialize(*written);
   const std::string rewritten = dir.File("rewritten.kestrel");
   std::ofstream(rewritten, std::ios::binary)
       .write(reinterpret_cast<const char*>(sealed.data()), std::streamsize(sealed.size()));

@@ -1,4 +1,4 @@
-// The ONNX export (trainer/export/onnx_export.h) on tiny test models, through the benchmark's own
+// The ONNX export (trainer/onnx/onnx_export.h) on tiny test models, through the benchmark's own
 // peer runners: the float file, run by OpenCV dnn and by libtorch, is the real-valued network that
 // Kestrel's int8 model quantizes; the QDQ file carries Kestrel's scales and zero points, is valid
 // ONNX, and runs in ONNX Runtime with every convolution fused into an int8 kernel (when
@@ -27,16 +27,16 @@
 #include "tests/support/command.h"
 #include "tools/bench/bench_frames.h"
 #include "trainer/data/bgr_frame.h"
-#include "trainer/export/input_spec.h"
-#include "trainer/export/model_builder.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/onnx_export.h"
-#include "trainer/export/test_model.h"
+#include "trainer/model_file/input_spec.h"
+#include "trainer/model_file/model_builder.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/model_file/random_model.h"
+#include "trainer/onnx/onnx_export.h"
 
 namespace kestrel {
 namespace {
 
-using exporter::OnnxFlavour;
+using onnx_export::OnnxFlavour;
 using peers::Tensor;
 
 struct TinyModel {
@@ -44,25 +44,25 @@ struct TinyModel {
   std::vector<uint8_t> bytes;
 };
 
-TinyModel MakeTinyModel(exporter::TestHead head) {
-  exporter::TestModelOptions options;
-  options.arch = exporter::TestArch::kTiny;
+TinyModel MakeTinyModel(model_file::RandomModelHead head) {
+  model_file::RandomModelOptions options;
+  options.arch = model_file::RandomModelArch::kTiny;
   options.head = head;
   options.input_size = 48;
   options.seed = 11;
   options.progress = false;
   TinyModel tiny;
-  tiny.bytes = exporter::GenerateTestModel(options);
-  tiny.path =
-      test_support::ProcessTempPath(head == exporter::TestHead::kLstm ? "tiny_lstm.kestrel" : "tiny_fc.kestrel");
-  exporter::WriteFileAtomically(tiny.path, tiny.bytes);
+  tiny.bytes = model_file::GenerateRandomModel(options);
+  tiny.path = test_support::ProcessTempPath(head == model_file::RandomModelHead::kLstm ? "tiny_lstm.kestrel"
+                                                                                       : "tiny_fc.kestrel");
+  model_file::WriteFileAtomically(tiny.path, tiny.bytes);
   return tiny;
 }
 
 std::string WriteOnnx(const TinyModel& tiny, OnnxFlavour flavour, const std::string& name,
-                      const exporter::OnnxOptions& options = exporter::OnnxOptions()) {
+                      const onnx_export::OnnxOptions& options = onnx_export::OnnxOptions()) {
   const std::string path = test_support::ProcessTempPath(name);
-  exporter::WriteOnnx(tiny.bytes, flavour, path, options);
+  onnx_export::WriteOnnx(tiny.bytes, flavour, path, options);
   return path;
 }
 
@@ -99,11 +99,14 @@ onnx::ModelProto ReadOnnx(const std::string& path) {
   return model;
 }
 
-class OnnxExportTest : public testing::TestWithParam<exporter::TestHead> {};
+class OnnxExportTest : public testing::TestWithParam<model_file::RandomModelHead> {};
 
 INSTANTIATE_TEST_SUITE_P(Heads, OnnxExportTest,
-                         testing::Values(exporter::TestHead::kFullyConnected, exporter::TestHead::kLstm),
-                         [](const auto& info) { return info.param == exporter::TestHead::kLstm ? "lstm" : "fc"; });
+                         testing::Values(model_file::RandomModelHead::kFullyConnected,
+                                         model_file::RandomModelHead::kLstm),
+                         [](const auto& info) {
+                           return info.param == model_file::RandomModelHead::kLstm ? "lstm" : "fc";
+                         });
 
 // The first convolution sees exactly the input's real values, so the float network's conv1 is
 // the exact real result and Kestrel's int8 conv1 is its rounding: within one LSB (after the int8
@@ -158,7 +161,7 @@ TEST_P(OnnxExportTest, FloatOnnxInOpenCvIsTheNetworkKestrelQuantizes) {
     EXPECT_LE(MaxAbsDifference(ours.at(name), cv.at(name)), 0.05 * scale) << name << ": Kestrel int8 vs float";
   }
   EXPECT_LE(OrientationDegrees(ours.at("pose"), cv.at("pose")), 5.0);
-  if (GetParam() == exporter::TestHead::kLstm) {
+  if (GetParam() == model_file::RandomModelHead::kLstm) {
     for (const auto& [name, value] : cv) {
       if (name == "pose" || name == "feature") continue;
       ASSERT_TRUE(lt.count(name)) << name;
@@ -172,14 +175,14 @@ TEST_P(OnnxExportTest, FloatOnnxInOpenCvIsTheNetworkKestrelQuantizes) {
 // filter is int8 with the per-channel scales of the model file.
 TEST_P(OnnxExportTest, QdqOnnxIsValidAndCarriesKestrelsQuantization) {
   const TinyModel tiny = MakeTinyModel(GetParam());
-  exporter::AlignedBytes aligned(tiny.bytes);
+  model_file::AlignedBytes aligned(tiny.bytes);
   Model model;
   ASSERT_TRUE(model.Load(aligned.data(), aligned.size()).ok());
-  const std::vector<std::string> names = exporter::OnnxTensorNames(model);
-  exporter::OnnxOptions with_probes;
+  const std::vector<std::string> names = onnx_export::OnnxTensorNames(model);
+  onnx_export::OnnxOptions with_probes;
   with_probes.probe_activations = true;
-  for (const auto& [file, options] : std::vector<std::pair<std::string, exporter::OnnxOptions>>{
-           {"valid_qdq.onnx", exporter::OnnxOptions()}, {"valid_qdq_probes.onnx", with_probes}}) {
+  for (const auto& [file, options] : std::vector<std::pair<std::string, onnx_export::OnnxOptions>>{
+           {"valid_qdq.onnx", onnx_export::OnnxOptions()}, {"valid_qdq_probes.onnx", with_probes}}) {
     onnx::ModelProto onnx_model = ReadOnnx(WriteOnnx(tiny, OnnxFlavour::kQdq, file, options));
     EXPECT_NO_THROW(onnx::checker::check_model(onnx_model)) << file;
     EXPECT_NO_THROW(onnx::shape_inference::InferShapes(onnx_model)) << file;
@@ -221,24 +224,24 @@ TEST_P(OnnxExportTest, QdqOnnxIsValidAndCarriesKestrelsQuantization) {
 // (5 -> 3 for 2x2/2 pad 1), ONNX's plain ceil rule keeps it (5 -> 4). The export must keep
 // Kestrel's shape (floor mode with a longer end padding) so every peer computes Kestrel's windows.
 TEST(OnnxExport, CeilPoolWhoseLastWindowStartsInThePaddingKeepsKestrelsShape) {
-  exporter::ModelBuilder builder;
+  model_file::ModelBuilder builder;
   data::InputConfig config;
   config.width = config.height = 5;
   config.mean = {0.5f, 0.5f, 0.5f};
   config.std_dev = {0.25f, 0.25f, 0.25f};
   config.quantization = data::FitInputQuantization(config.mean, config.std_dev);
-  const fb::InputSpecT spec = exporter::MakeInputSpec(config);
+  const fb::InputSpecT spec = model_file::MakeInputSpec(config);
   const int input = builder.AddActivation("input", fb::ElementType::INT8, {1, 5, 5, 3}, config.quantization.scale,
                                           config.quantization.zero_point);
   builder.SetInput(spec, input);
   const int pool = builder.AddActivation("pool", fb::ElementType::INT8, {1, 3, 3, 3}, config.quantization.scale,
                                          config.quantization.zero_point);
   builder.AddPool2D(Stage::kBackbone, "pool", fb::PoolKind::MAXIMUM, input, pool, 2, 2,
-                    exporter::WindowGeometry::Square(2, 1), true);
+                    model_file::WindowGeometry::Square(2, 1), true);
   const int feature = builder.AddActivation("avgpool", fb::ElementType::INT8, {1, 1, 1, 3}, config.quantization.scale,
                                             config.quantization.zero_point);
-  builder.AddPool2D(Stage::kBackbone, "avgpool", fb::PoolKind::AVERAGE, pool, feature, 3, 3, exporter::WindowGeometry(),
-                    false);
+  builder.AddPool2D(Stage::kBackbone, "avgpool", fb::PoolKind::AVERAGE, pool, feature, 3, 3,
+                    model_file::WindowGeometry(), false);
   builder.SetFeatureTensor(feature);
   int regressors[2];
   for (int r = 0; r < 2; ++r) {
@@ -257,7 +260,7 @@ TEST(OnnxExport, CeilPoolWhoseLastWindowStartsInThePaddingKeepsKestrelsShape) {
   TinyModel edge;
   edge.bytes = builder.Finish();
   edge.path = test_support::ProcessTempPath("ceil_edge.kestrel");
-  exporter::WriteFileAtomically(edge.path, edge.bytes);
+  model_file::WriteFileAtomically(edge.path, edge.bytes);
 
   for (const OnnxFlavour flavour : {OnnxFlavour::kFloat, OnnxFlavour::kQdq}) {
     onnx::ModelProto onnx_model = ReadOnnx(WriteOnnx(edge, flavour, "ceil_edge.onnx"));
@@ -270,7 +273,7 @@ TEST(OnnxExport, CeilPoolWhoseLastWindowStartsInThePaddingKeepsKestrelsShape) {
       for (const auto& d : info.type().tensor_type().shape().dim()) dims.push_back(d.dim_value());
       EXPECT_EQ(dims, (std::vector<int64_t>{1, 3, 3, 3}));
     }
-    EXPECT_TRUE(found) << exporter::OnnxFlavourName(flavour);
+    EXPECT_TRUE(found) << onnx_export::OnnxFlavourName(flavour);
   }
 
   // The float file in OpenCV: max pool exact, the average pool within one LSB of Kestrel's.
@@ -308,8 +311,8 @@ TEST_P(OnnxExportTest, QdqOnnxRunsInOnnxRuntime) {
   std::filesystem::create_directories(work);
   peers::NodeProcess node("node", SourceDir() + "/bench/peers/ort_server.js");
 
-  exporter::OnnxOptions uint8;
-  uint8.qdq_activations = exporter::QdqActivations::kUint8;
+  onnx_export::OnnxOptions uint8;
+  uint8.qdq_activations = onnx_export::QdqActivations::kUint8;
   uint8.probe_activations = true;
   const std::string optimized = work + "ort_optimized.onnx";
   peers::OrtPeer ort(node, "u8", "ort", WriteOnnx(tiny, OnnxFlavour::kQdq, "ort_u8.onnx", uint8), 1, input, work,
@@ -336,10 +339,10 @@ TEST_P(OnnxExportTest, QdqOnnxRunsInOnnxRuntime) {
   EXPECT_EQ(fused, convolutions);
   EXPECT_EQ(float_convolutions, 0);
 
-  const std::vector<std::string> names = exporter::OnnxTensorNames(model);
+  const std::vector<std::string> names = onnx_export::OnnxTensorNames(model);
   int64_t values = 0, beyond_one = 0;
   for (const auto& [index, tensor] : kestrel.Int8Tensors()) {
-    const auto probe = theirs.find(exporter::OnnxProbeName(names[size_t(index)]));
+    const auto probe = theirs.find(onnx_export::OnnxProbeName(names[size_t(index)]));
     ASSERT_NE(probe, theirs.end()) << names[size_t(index)];
     ASSERT_EQ(probe->second.values.size(), tensor.size());
     const fb::Tensor& t = model.tensor(index);

@@ -1,15 +1,15 @@
 # Model writers (no libtorch).
 kestrel_add_gtest(trainer_packed_weights_writer_test
   SOURCES packed_weights_writer_test.cc
-  LIBS kestrel_packed_weights_writer
+  LIBS kestrel_model_file
   LABELS trainer)
 kestrel_add_gtest(trainer_model_builder_test
   SOURCES model_builder_test.cc
-  LIBS kestrel_model_builder kestrel_test_model
+  LIBS kestrel_model_file
   LABELS trainer)
-kestrel_add_gtest(trainer_test_model_test
-  SOURCES test_model_test.cc
-  LIBS kestrel_test_model opencv_core opencv_imgcodecs
+kestrel_add_gtest(trainer_random_model_test
+  SOURCES random_model_test.cc
+  LIBS kestrel_model_file opencv_core opencv_imgcodecs
   LABELS trainer)
 
 # Data side of the trainer (no libtorch): pose conventions, dataset loaders, batch loader, evaluation.
@@ -38,7 +38,7 @@ add_dependencies(trainer_distributed_test kestrel)
 
 # Export side: the integer reference and golden vectors (no libtorch), calibration.
 kestrel_add_gtest(trainer_integer_reference_test SOURCES integer_reference_test.cc
-  LIBS kestrel_integer_reference kestrel_test_model LABELS trainer)
+  LIBS kestrel_integer_reference kestrel_model_file LABELS trainer)
 kestrel_add_gtest(trainer_calibration_test SOURCES calibration_test.cc export_covariance_test.cc LIBS kestrel_export LABELS trainer)
 
 # kestrel experiments: the grid plan, and the smoke grid end to end (train, eval, export, compare, report).

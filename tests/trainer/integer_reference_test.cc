@@ -1,7 +1,7 @@
-// The integer reference (trainer/export/integer_reference.h) and golden vectors: the reference's
+// The integer reference (trainer/integer_reference/integer_reference.h) and golden vectors: the reference's
 // arithmetic against hand-computed cases and against the runtime's requantization, whole models
 // against the runtime tensor by tensor, and golden files that round-trip and catch a changed bit.
-#include "trainer/export/integer_reference.h"
+#include "trainer/integer_reference/integer_reference.h"
 
 #include <gtest/gtest.h>
 
@@ -12,11 +12,11 @@
 #include <vector>
 
 #include "kestrel/kernels/requantize.h"
-#include "trainer/export/golden.h"
-#include "trainer/export/recording_session.h"
-#include "trainer/export/test_model.h"
+#include "trainer/integer_reference/golden.h"
+#include "trainer/integer_reference/recording_session.h"
+#include "trainer/model_file/random_model.h"
 
-namespace kestrel::exporter {
+namespace kestrel::integer_reference {
 namespace {
 
 constexpr int64_t kMin = std::numeric_limits<int32_t>::min();
@@ -86,7 +86,7 @@ std::vector<std::vector<int8_t>> RandomInputs(const std::vector<uint8_t>& model,
 }
 
 struct ModelCase {
-  TestHead head;
+  model_file::RandomModelHead head;
   HeadMode mode;
   const char* name;
 };
@@ -95,13 +95,13 @@ class ReferenceVersusRuntime : public testing::TestWithParam<ModelCase> {};
 
 // Every tensor of every frame, the LSTM state across frames included.
 TEST_P(ReferenceVersusRuntime, EveryTensorOfEveryFrameIsEqual) {
-  TestModelOptions options;
-  options.arch = TestArch::kTiny;
+  model_file::RandomModelOptions options;
+  options.arch = model_file::RandomModelArch::kTiny;
   options.head = GetParam().head;
   options.input_size = 48;
   options.sequence_length = 3;
   options.progress = false;
-  const std::vector<uint8_t> model = GenerateTestModel(options);
+  const std::vector<uint8_t> model = model_file::GenerateRandomModel(options);
   RecordingSession runtime(model, GetParam().mode, 0);
   IntegerReference reference(model, GetParam().mode, 0);
   int64_t compared = 0;
@@ -117,18 +117,19 @@ TEST_P(ReferenceVersusRuntime, EveryTensorOfEveryFrameIsEqual) {
   EXPECT_GT(compared, 10000);
 }
 
-INSTANTIATE_TEST_SUITE_P(Heads, ReferenceVersusRuntime,
-                         testing::Values(ModelCase{TestHead::kFullyConnected, HeadMode::kSlidingWindow, "fc"},
-                                         ModelCase{TestHead::kLstm, HeadMode::kSlidingWindow, "lstm_window"},
-                                         ModelCase{TestHead::kLstm, HeadMode::kCarriedState, "lstm_carried"}),
-                         [](const testing::TestParamInfo<ModelCase>& info) { return std::string(info.param.name); });
+INSTANTIATE_TEST_SUITE_P(
+    Heads, ReferenceVersusRuntime,
+    testing::Values(ModelCase{model_file::RandomModelHead::kFullyConnected, HeadMode::kSlidingWindow, "fc"},
+                    ModelCase{model_file::RandomModelHead::kLstm, HeadMode::kSlidingWindow, "lstm_window"},
+                    ModelCase{model_file::RandomModelHead::kLstm, HeadMode::kCarriedState, "lstm_carried"}),
+    [](const testing::TestParamInfo<ModelCase>& info) { return std::string(info.param.name); });
 
 TEST(Golden, RoundTripsAndReplaysWithoutMismatch) {
-  TestModelOptions options;
-  options.arch = TestArch::kTiny;
+  model_file::RandomModelOptions options;
+  options.arch = model_file::RandomModelArch::kTiny;
   options.input_size = 40;
   options.progress = false;
-  const std::vector<uint8_t> model = GenerateTestModel(options);
+  const std::vector<uint8_t> model = model_file::GenerateRandomModel(options);
   const GoldenSet golden = MakeGolden(model, HeadMode::kSlidingWindow, 0, RandomInputs(model, 4, 9), {"a", "b"});
   const GoldenSet parsed = ParseGolden(SerializeGolden(golden, model), model);
   ASSERT_EQ(parsed.frames.size(), 4u);
@@ -146,11 +147,11 @@ TEST(Golden, RoundTripsAndReplaysWithoutMismatch) {
 }
 
 TEST(Golden, ReplayNamesAChangedValue) {
-  TestModelOptions options;
-  options.arch = TestArch::kTiny;
+  model_file::RandomModelOptions options;
+  options.arch = model_file::RandomModelArch::kTiny;
   options.input_size = 40;
   options.progress = false;
-  const std::vector<uint8_t> model = GenerateTestModel(options);
+  const std::vector<uint8_t> model = model_file::GenerateRandomModel(options);
   GoldenSet golden = MakeGolden(model, HeadMode::kSlidingWindow, 0, RandomInputs(model, 2, 4), {});
   auto& [index, values] = *golden.frames[1].tensors.begin();
   values[3] += 1;
@@ -163,13 +164,13 @@ TEST(Golden, ReplayNamesAChangedValue) {
 }
 
 TEST(Golden, RefusesAnotherModelsVectors) {
-  TestModelOptions options;
-  options.arch = TestArch::kTiny;
+  model_file::RandomModelOptions options;
+  options.arch = model_file::RandomModelArch::kTiny;
   options.input_size = 40;
   options.progress = false;
-  const std::vector<uint8_t> model = GenerateTestModel(options);
+  const std::vector<uint8_t> model = model_file::GenerateRandomModel(options);
   options.seed = 2;
-  const std::vector<uint8_t> other = GenerateTestModel(options);
+  const std::vector<uint8_t> other = model_file::GenerateRandomModel(options);
   const GoldenSet golden = MakeGolden(model, HeadMode::kSlidingWindow, 0, RandomInputs(model, 1, 4), {});
   EXPECT_THROW(ParseGolden(SerializeGolden(golden, model), other), std::runtime_error);
   EXPECT_THROW(ReplayGolden(other, golden), std::runtime_error);
@@ -177,4 +178,4 @@ TEST(Golden, RefusesAnotherModelsVectors) {
 }
 
 }  // namespace
-}  // namespace kestrel::exporter
+}  // namespace kestrel::integer_reference

@@ -1,7 +1,7 @@
 // The model writer: requantization multipliers, the folded input normalisation (checked through
 // the runtime's own preprocessing), alignment, atomic files, and the verification on Finish.
-#include "trainer/export/model_builder.h"
-#include "trainer/export/input_spec.h"
+#include "trainer/model_file/model_builder.h"
+#include "trainer/model_file/input_spec.h"
 
 #include <gtest/gtest.h>
 
@@ -16,10 +16,10 @@
 
 #include "kestrel/model.h"
 #include "kestrel/preprocess.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/test_model.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/model_file/random_model.h"
 
-namespace kestrel::exporter {
+namespace kestrel::model_file {
 namespace {
 
 double Decode(const QuantizedMultiplier& q) { return std::ldexp(double(q.multiplier), q.shift - 31); }
@@ -80,19 +80,19 @@ TEST(MakeInputSpec, CopiesTheFoldedTransform) {
 
 // Every file is format 3 (its file CRC is required), whichever resample rule it holds.
 TEST(ModelBuilder, EveryFileIsFormat3WithItsFileCrc) {
-  TestModelOptions options;
-  options.arch = TestArch::kTiny;
-  options.head = TestHead::kFullyConnected;
+  RandomModelOptions options;
+  options.arch = RandomModelArch::kTiny;
+  options.head = RandomModelHead::kFullyConnected;
   options.input_size = 32;
   options.progress = false;
   for (const ResampleFilter resample : {ResampleFilter::kBilinear, ResampleFilter::kAreaWhenReducing}) {
     options.resample = resample;
-    const std::vector<uint8_t> bytes = GenerateTestModel(options);
+    const std::vector<uint8_t> bytes = GenerateRandomModel(options);
     const fb::Model* model = fb::GetModel(bytes.data());
     const bool area = resample == ResampleFilter::kAreaWhenReducing;
     EXPECT_EQ(model->format_version(), 3u);
     ASSERT_TRUE(model->file_crc32().has_value());
-    const exporter::AlignedBytes aligned(bytes);
+    const model_file::AlignedBytes aligned(bytes);
     Model loaded;
     ASSERT_TRUE(loaded.Load(aligned.data(), aligned.size()).ok());
     uint32_t crc = 0;
@@ -157,11 +157,11 @@ TEST(ModelBuilder, FinishRejectsWhatTheRuntimeRejects) {
 }
 
 TEST(ModelBuilder, WritesAlignedBuffersWithTheCrc) {
-  TestModelOptions options;
-  options.arch = TestArch::kTiny;
+  RandomModelOptions options;
+  options.arch = RandomModelArch::kTiny;
   options.input_size = 32;
   options.progress = false;
-  const AlignedBytes bytes(GenerateTestModel(options));
+  const AlignedBytes bytes(GenerateRandomModel(options));
   Model model;
   ASSERT_TRUE(model.Load(bytes.data(), bytes.size()).ok());
   EXPECT_EQ(model.ComputeWeightsCrc(), model.fb().weights_crc32());
@@ -175,14 +175,14 @@ TEST(ModelBuilder, WritesAlignedBuffersWithTheCrc) {
 // checks its bytes); with packed_weights off there are none, and the buffers are the canonical ones.
 TEST(ModelBuilder, PacksTheWeightsOfEveryMatrixOperatorUnlessAskedNotTo) {
   for (const bool packed : {true, false}) {
-    for (const TestHead head : {TestHead::kFullyConnected, TestHead::kLstm}) {
-      TestModelOptions options;
-      options.arch = TestArch::kTiny;
+    for (const RandomModelHead head : {RandomModelHead::kFullyConnected, RandomModelHead::kLstm}) {
+      RandomModelOptions options;
+      options.arch = RandomModelArch::kTiny;
       options.head = head;
       options.input_size = 32;
       options.progress = false;
       options.packed_weights = packed;
-      const AlignedBytes bytes(GenerateTestModel(options));
+      const AlignedBytes bytes(GenerateRandomModel(options));
       Model model;
       ASSERT_TRUE(model.Load(bytes.data(), bytes.size()).ok());
       int weights = 0, with_copy = 0;
@@ -202,7 +202,7 @@ TEST(ModelBuilder, PacksTheWeightsOfEveryMatrixOperatorUnlessAskedNotTo) {
         }
       }
       EXPECT_GT(weights, 0);
-      EXPECT_EQ(with_copy, packed ? weights : 0) << (head == TestHead::kLstm ? "lstm" : "fc");
+      EXPECT_EQ(with_copy, packed ? weights : 0) << (head == RandomModelHead::kLstm ? "lstm" : "fc");
       int packed_buffers = 0;
       for (int32_t i = 0; i < model.tensor_count(); ++i) packed_buffers += model.tensor(i).packed_buffer() != 0;
       // No other tensor points to a packed copy.
@@ -212,4 +212,4 @@ TEST(ModelBuilder, PacksTheWeightsOfEveryMatrixOperatorUnlessAskedNotTo) {
 }
 
 }  // namespace
-}  // namespace kestrel::exporter
+}  // namespace kestrel::model_file

@@ -11,9 +11,9 @@
 
 #include "kestrel/kernels/packed_layout.h"
 #include "kestrel/packed_weights.h"
-#include "trainer/export/packed_weights_writer.h"
+#include "trainer/model_file/packed_weights_writer.h"
 
-namespace kestrel::exporter {
+namespace kestrel::model_file {
 namespace {
 
 int AddConstant(fb::ModelT& m, const std::vector<int32_t>& shape, fb::ElementType type, std::mt19937& rng) {
@@ -78,4 +78,4 @@ TEST(PackedWeightsWriterTest, RejectsWhatIsNotAWeightTensor) {
 }
 
 }  // namespace
-}  // namespace kestrel::exporter
+}  // namespace kestrel::model_file

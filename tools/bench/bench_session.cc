@@ -13,12 +13,12 @@ void CheckStatus(const Status& status, const std::string& what) {
 }
 
 BenchSession::BenchSession(const std::string& model_path, const SessionOptions& options)
-    : bytes_(exporter::ReadFileAligned(model_path)) {
+    : bytes_(model_file::ReadFileAligned(model_path)) {
   CheckStatus(model_.Load(bytes_.data(), bytes_.size()), model_path);
-  exporter::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model_));
+  model_file::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model_));
   MemoryReport memory;
   CheckStatus(Session::Measure(model_, options, scratch.data(), scratch.size(), &memory), model_path + ": memory plan");
-  arena_ = exporter::AlignedBytes(memory.arena_bytes);
+  arena_ = model_file::AlignedBytes(memory.arena_bytes);
   CheckStatus(session_.Init(model_, options, arena_.data(), arena_.size()), model_path + ": session");
 }
 

@@ -6,7 +6,7 @@
 
 #include "kestrel/model.h"
 #include "kestrel/session.h"
-#include "trainer/export/model_file.h"
+#include "trainer/model_file/model_file.h"
 
 namespace kestrel::bench {
 
@@ -18,15 +18,15 @@ class BenchSession {
   BenchSession(const BenchSession&) = delete;
   BenchSession& operator=(const BenchSession&) = delete;
 
-  const exporter::AlignedBytes& bytes() const { return bytes_; }
+  const model_file::AlignedBytes& bytes() const { return bytes_; }
   const Model& model() const { return model_; }
   Session& session() { return session_; }
   size_t arena_bytes() const { return arena_.size(); }
 
  private:
-  exporter::AlignedBytes bytes_;
+  model_file::AlignedBytes bytes_;
   Model model_;
-  exporter::AlignedBytes arena_;
+  model_file::AlignedBytes arena_;
   Session session_;
 };
 

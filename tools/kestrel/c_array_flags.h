@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <string>
 
-#include "trainer/export/model_file.h"
+#include "trainer/model_file/model_file.h"
 
 namespace kestrel::tools {
 
@@ -23,7 +23,7 @@ struct CArrayFlags {
   }
 
   bool asked() const { return !path.empty(); }
-  void Write(const uint8_t* bytes, size_t size) const { exporter::WriteModelCSource(path, bytes, size, symbol); }
+  void Write(const uint8_t* bytes, size_t size) const { model_file::WriteModelCSource(path, bytes, size, symbol); }
 };
 
 }  // namespace kestrel::tools

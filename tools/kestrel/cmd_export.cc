@@ -13,8 +13,8 @@
 #include "tools/kestrel/c_array_flags.h"
 #include "tools/kestrel/commands.h"
 #include "trainer/export/exporter.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/onnx_export.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/onnx/onnx_export.h"
 #include "trainer/train/checkpoint_files.h"
 #include "trainer/util/output_paths.h"
 
@@ -35,17 +35,17 @@ struct ExportArgs {
 };
 
 // The exported model in other forms, from the file just written (read once): ONNX for other
-// runtimes (trainer/export/onnx_export.h) and a C array for firmware. Returns file name by key.
+// runtimes (trainer/onnx/onnx_export.h) and a C array for firmware. Returns file name by key.
 nlohmann::json WriteCopies(const ExportArgs& args) {
   nlohmann::json copies;
   if (args.onnx_float.empty() && args.onnx_qdq.empty() && !args.c_array.asked()) return copies;
-  const exporter::AlignedBytes file = exporter::ReadFileAligned(args.out);
+  const model_file::AlignedBytes file = model_file::ReadFileAligned(args.out);
   const std::vector<uint8_t> bytes(file.data(), file.data() + file.size());
-  for (const auto& [path, flavour] : {std::pair{args.onnx_float, exporter::OnnxFlavour::kFloat},
-                                      std::pair{args.onnx_qdq, exporter::OnnxFlavour::kQdq}}) {
+  for (const auto& [path, flavour] : {std::pair{args.onnx_float, onnx_export::OnnxFlavour::kFloat},
+                                      std::pair{args.onnx_qdq, onnx_export::OnnxFlavour::kQdq}}) {
     if (path.empty()) continue;
-    exporter::WriteOnnx(bytes, flavour, path);
-    copies[std::string("onnx_") + exporter::OnnxFlavourName(flavour)] = path;
+    onnx_export::WriteOnnx(bytes, flavour, path);
+    copies[std::string("onnx_") + onnx_export::OnnxFlavourName(flavour)] = path;
   }
   if (args.c_array.asked()) {
     args.c_array.Write(file.data(), file.size());

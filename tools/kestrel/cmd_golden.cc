@@ -1,7 +1,7 @@
 // kestrel golden --model MODEL --out GOLDEN [--frames 6] [--seed 1] [--mode window|carried] [--window L]
 // kestrel golden --model MODEL --replay GOLDEN [--kernels NAME] [--threads N] [--json]
 //
-// Golden vectors without data: the integer reference (trainer/export/integer_reference.h) runs
+// Golden vectors without data: the integer reference (trainer/integer_reference/integer_reference.h) runs
 // deterministic inputs (golden.h, DeterministicInputs: the same bytes on every platform; frame 0
 // a DeterministicCamera frame through the model's InputSpec) from a reset and stores every tensor
 // it computed (schema/kestrel_golden.fbs). --replay pushes a golden file's frames through the
@@ -15,8 +15,8 @@
 
 #include "tools/kestrel/commands.h"
 #include "tools/kestrel/session_flags.h"
-#include "trainer/export/golden.h"
-#include "trainer/export/model_file.h"
+#include "trainer/integer_reference/golden.h"
+#include "trainer/model_file/model_file.h"
 #include "trainer/util/output_paths.h"
 
 namespace kestrel::tools {
@@ -34,7 +34,7 @@ struct GoldenFlags {
 };
 
 std::vector<uint8_t> ReadModelBytes(const std::string& path) {
-  const exporter::AlignedBytes file = exporter::ReadFileAligned(path);
+  const model_file::AlignedBytes file = model_file::ReadFileAligned(path);
   return std::vector<uint8_t>(file.data(), file.data() + file.size());
 }
 
@@ -42,12 +42,11 @@ int Generate(const GoldenFlags& flags) {
   util::RequireOutputsApartFromInputs({{"--out", flags.out}}, {{"--model", flags.model}});
   util::RequireWritableOutputs({{"--out", flags.out}});
   const std::vector<uint8_t> model = ReadModelBytes(flags.model);
-  const exporter::HeadMode mode =
-      flags.session.mode == "carried" ? exporter::HeadMode::kCarriedState : exporter::HeadMode::kSlidingWindow;
-  const exporter::GoldenSet golden =
-      exporter::MakeDeterministicGolden(model, mode, flags.session.window, flags.frames, flags.seed);
-  const std::vector<uint8_t> bytes = exporter::SerializeGolden(golden, model);
-  exporter::WriteFileAtomically(flags.out, bytes);
+  const HeadMode mode = flags.session.mode == "carried" ? HeadMode::kCarriedState : HeadMode::kSlidingWindow;
+  const integer_reference::GoldenSet golden =
+      integer_reference::MakeDeterministicGolden(model, mode, flags.session.window, flags.frames, flags.seed);
+  const std::vector<uint8_t> bytes = integer_reference::SerializeGolden(golden, model);
+  model_file::WriteFileAtomically(flags.out, bytes);
   std::printf("%s: %d frames (%s, window %d) of %s, %zu bytes\n", flags.out.c_str(), flags.frames,
               flags.session.mode.c_str(), golden.window, flags.model.c_str(), bytes.size());
   return 0;
@@ -55,12 +54,13 @@ int Generate(const GoldenFlags& flags) {
 
 int Replay(const GoldenFlags& flags) {
   const std::vector<uint8_t> model = ReadModelBytes(flags.model);
-  const exporter::AlignedBytes file = exporter::ReadFileAligned(flags.replay);
-  const exporter::GoldenSet golden =
-      exporter::ParseGolden(std::vector<uint8_t>(file.data(), file.data() + file.size()), model);
+  const model_file::AlignedBytes file = model_file::ReadFileAligned(flags.replay);
+  const integer_reference::GoldenSet golden =
+      integer_reference::ParseGolden(std::vector<uint8_t>(file.data(), file.data() + file.size()), model);
   SessionOptions options;
   const std::unique_ptr<tools::ThreadPool> workers = flags.kernels.Apply(&options);
-  const exporter::GoldenReplay r = exporter::ReplayGolden(model, golden, options.kernels, options.workers);
+  const integer_reference::GoldenReplay r =
+      integer_reference::ReplayGolden(model, golden, options.kernels, options.workers);
   if (flags.json) {
     const nlohmann::json out = {{"model", flags.model},
                                 {"golden", flags.replay},

@@ -19,7 +19,7 @@
 #include "kestrel/session.h"
 #include "tools/kestrel/commands.h"
 #include "tools/kestrel/session_flags.h"
-#include "trainer/export/model_file.h"
+#include "trainer/model_file/model_file.h"
 
 namespace kestrel::tools {
 namespace {
@@ -74,7 +74,7 @@ std::string Details(const Model& model, const fb::Operator& op) {
 }
 
 int Inspect(const InspectFlags& flags) {
-  const exporter::AlignedBytes bytes = exporter::ReadFileAligned(flags.model);
+  const model_file::AlignedBytes bytes = model_file::ReadFileAligned(flags.model);
   Model model;
   LoadOptions load;
   load.check_weights_crc = false;  // both reported below instead
@@ -106,7 +106,7 @@ int Inspect(const InspectFlags& flags) {
   const ModelStats stats = ComputeModelStats(model);
 
   const SessionOptions session_options = flags.session.ToOptions();
-  exporter::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
+  model_file::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
   MemoryReport memory;
   const Status measured = Session::Measure(model, session_options, scratch.data(), scratch.size(), &memory);
   if (!measured.ok()) throw std::runtime_error(std::string("memory plan: ") + measured.message());

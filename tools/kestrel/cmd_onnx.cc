@@ -1,6 +1,6 @@
 // kestrel onnx --model MODEL --out FILE [--qdq [--qdq-activations int8|uint8] [--probes]]
 //
-// Writes the model as ONNX (trainer/export/onnx_export.h): the float network the int8 model
+// Writes the model as ONNX (trainer/onnx/onnx_export.h): the float network the int8 model
 // quantizes, or with --qdq the QDQ int8 file carrying Kestrel's own scales and zero points
 // (--probes also makes every int8 activation a graph output, for cross-checks).
 #include <cstdio>
@@ -9,8 +9,8 @@
 #include <string>
 
 #include "tools/kestrel/commands.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/onnx_export.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/onnx/onnx_export.h"
 #include "trainer/util/output_paths.h"
 
 namespace kestrel::tools {
@@ -27,15 +27,16 @@ struct OnnxFlags {
 int ExportOnnx(const OnnxFlags& flags) {
   util::RequireOutputsApartFromInputs({{"--out", flags.out}}, {{"--model", flags.model}});
   util::RequireWritableOutputs({{"--out", flags.out}});
-  const exporter::AlignedBytes bytes = exporter::ReadFileAligned(flags.model);
-  const exporter::OnnxFlavour flavour = flags.qdq ? exporter::OnnxFlavour::kQdq : exporter::OnnxFlavour::kFloat;
-  exporter::OnnxOptions options;
+  const model_file::AlignedBytes bytes = model_file::ReadFileAligned(flags.model);
+  const onnx_export::OnnxFlavour flavour =
+      flags.qdq ? onnx_export::OnnxFlavour::kQdq : onnx_export::OnnxFlavour::kFloat;
+  onnx_export::OnnxOptions options;
   options.probe_activations = flags.probes;
   options.qdq_activations =
-      flags.activations == "uint8" ? exporter::QdqActivations::kUint8 : exporter::QdqActivations::kInt8;
-  exporter::WriteOnnx(std::vector<uint8_t>(bytes.data(), bytes.data() + bytes.size()), flavour, flags.out, options);
+      flags.activations == "uint8" ? onnx_export::QdqActivations::kUint8 : onnx_export::QdqActivations::kInt8;
+  onnx_export::WriteOnnx(std::vector<uint8_t>(bytes.data(), bytes.data() + bytes.size()), flavour, flags.out, options);
   std::ifstream written(flags.out, std::ios::binary | std::ios::ate);
-  std::printf("%s: ONNX (%s%s) of %s, %lld bytes\n", flags.out.c_str(), exporter::OnnxFlavourName(flavour),
+  std::printf("%s: ONNX (%s%s) of %s, %lld bytes\n", flags.out.c_str(), onnx_export::OnnxFlavourName(flavour),
               flags.probes ? ", int8 probes" : "", flags.model.c_str(), static_cast<long long>(written.tellg()));
   return 0;
 }

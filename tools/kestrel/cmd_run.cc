@@ -20,7 +20,7 @@
 #include "tools/kestrel/session_flags.h"
 #include "trainer/data/bgr_frame.h"
 #include "trainer/data/image_file.h"
-#include "trainer/export/model_file.h"
+#include "trainer/model_file/model_file.h"
 
 namespace kestrel::tools {
 namespace {
@@ -41,15 +41,15 @@ void Check(const Status& status, const std::string& what) {
 }
 
 int Run(const RunFlags& flags) {
-  const exporter::AlignedBytes bytes = exporter::ReadFileAligned(flags.model);
+  const model_file::AlignedBytes bytes = model_file::ReadFileAligned(flags.model);
   Model model;
   Check(model.Load(bytes.data(), bytes.size()), flags.model);
   SessionOptions options = flags.session.ToOptions();
   const std::unique_ptr<tools::ThreadPool> workers = flags.kernels.Apply(&options);
-  exporter::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
+  model_file::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
   MemoryReport memory;
   Check(Session::Measure(model, options, scratch.data(), scratch.size(), &memory), "memory plan");
-  exporter::AlignedBytes arena(memory.arena_bytes);
+  model_file::AlignedBytes arena(memory.arena_bytes);
   Session session;
   Check(session.Init(model, options, arena.data(), arena.size()), "session");
 

@@ -3,7 +3,7 @@
 //                   [--input-resample bilinear|area] [--c-array FILE.c [--c-array-name NAME]] --out FILE
 //
 // Writes a valid model with random weights and realistic activations
-// (trainer/export/test_model.h says how), atomically.
+// (trainer/model_file/random_model.h says how), atomically.
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -12,8 +12,8 @@
 #include "tools/kestrel/c_array_flags.h"
 #include "tools/kestrel/commands.h"
 #include "trainer/data/input_config.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/test_model.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/model_file/random_model.h"
 #include "trainer/util/output_paths.h"
 
 namespace kestrel::tools {
@@ -25,20 +25,20 @@ struct TestModelFlags {
   std::string resample = "bilinear";
   std::string out;
   CArrayFlags c_array;
-  exporter::TestModelOptions options;
+  model_file::RandomModelOptions options;
 };
 
-int GenerateTestModel(const TestModelFlags& flags) {
+int GenerateRandomModel(const TestModelFlags& flags) {
   // Both outputs checked before either is written.
   util::RequireOutputsApartFromInputs({{"--out", flags.out}, {"--c-array", flags.c_array.path}}, {});
   util::RequireWritableOutputs({{"--out", flags.out}, {"--c-array", flags.c_array.path}});
-  exporter::TestModelOptions options = flags.options;
-  options.arch = exporter::ParseTestArch(flags.arch);
-  options.head = exporter::ParseTestHead(flags.head);
+  model_file::RandomModelOptions options = flags.options;
+  options.arch = model_file::ParseRandomModelArch(flags.arch);
+  options.head = model_file::ParseRandomModelHead(flags.head);
   options.resample = data::ParseResampleFilter(flags.resample);
   const auto start = std::chrono::steady_clock::now();
-  const std::vector<uint8_t> bytes = exporter::GenerateTestModel(options);
-  exporter::WriteFileAtomically(flags.out, bytes);
+  const std::vector<uint8_t> bytes = model_file::GenerateRandomModel(options);
+  model_file::WriteFileAtomically(flags.out, bytes);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::printf("%s: %s %s head, input %d, width %g, seed %u: %zu bytes in %.2f s\n", flags.out.c_str(),
               flags.arch.c_str(), flags.head.c_str(), options.input_size, options.width, options.seed, bytes.size(),
@@ -90,7 +90,7 @@ void AddTestModelCommand(CLI::App& app) {
       ->check(CLI::IsMember({"bilinear", "area"}))
       ->capture_default_str();
   command->add_option("--out", flags->out, "model file to write")->required();
-  command->callback([flags] { ExitCode() = GenerateTestModel(*flags); });
+  command->callback([flags] { ExitCode() = GenerateRandomModel(*flags); });
 }
 
 }  // namespace kestrel::tools

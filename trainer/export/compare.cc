@@ -12,10 +12,10 @@
 
 #include "trainer/data/batch_loader.h"
 #include "trainer/data/bgr_frame.h"
-#include "trainer/export/integer_reference.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/recording_session.h"
 #include "trainer/geometry/pose.h"
+#include "trainer/integer_reference/integer_reference.h"
+#include "trainer/integer_reference/recording_session.h"
+#include "trainer/model_file/model_file.h"
 #include "trainer/train/checkpoint.h"
 #include "trainer/train/engine.h"
 #include "trainer/train/predictor.h"
@@ -50,10 +50,11 @@ geometry::CameraPose PoseFromRaw(const std::array<int32_t, 7>& raw) {
 }  // namespace
 
 CompareReport Compare(const CompareOptions& options) {
-  const AlignedBytes file = ReadFileAligned(options.model_file.string());
+  const model_file::AlignedBytes file = model_file::ReadFileAligned(options.model_file.string());
   const std::vector<uint8_t> bytes(file.data(), file.data() + file.size());
-  RecordingSession runtime(bytes, HeadMode::kSlidingWindow, 0, options.kernels, options.kernel_workers);
-  IntegerReference reference(bytes, HeadMode::kSlidingWindow, 0);
+  integer_reference::RecordingSession runtime(bytes, HeadMode::kSlidingWindow, 0, options.kernels,
+                                              options.kernel_workers);
+  integer_reference::IntegerReference reference(bytes, HeadMode::kSlidingWindow, 0);
   const fb::Model& model = runtime.model().fb();
 
   std::filesystem::path run_dir = options.checkpoint;

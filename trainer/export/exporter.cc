@@ -15,11 +15,11 @@
 #include "kestrel/session.h"
 #include "trainer/data/batch_loader.h"
 #include "trainer/data/dataset.h"
-#include "trainer/export/golden.h"
-#include "trainer/export/input_spec.h"
-#include "trainer/export/model_builder.h"
-#include "trainer/export/model_file.h"
+#include "trainer/integer_reference/golden.h"
 #include "trainer/model/posenet.h"
+#include "trainer/model_file/input_spec.h"
+#include "trainer/model_file/model_builder.h"
+#include "trainer/model_file/model_file.h"
 #include "trainer/train/checkpoint.h"
 #include "trainer/train/engine.h"
 #include "trainer/util/progress.h"
@@ -161,10 +161,11 @@ RealLayer LinearLayer(const torch::Tensor& weight, const torch::Tensor& bias) {
 
 class GraphWriter {
  public:
-  GraphWriter(const Calibrator& calibration, ExportReport* report, const ModelBuilderOptions& builder_options)
+  GraphWriter(const Calibrator& calibration, ExportReport* report,
+              const model_file::ModelBuilderOptions& builder_options)
       : calibration_(calibration), report_(report), builder_(builder_options) {}
 
-  ModelBuilder& builder() { return builder_; }
+  model_file::ModelBuilder& builder() { return builder_; }
 
   ActivationQuantization Quantization(const std::string& name) { return calibration_.Quantize(name, &report_->points); }
 
@@ -218,7 +219,8 @@ class GraphWriter {
     const int out_w = static_cast<int>(ConvOutputSize(in_shape[2], kernel, stride, pad, pad));
     const int output =
         builder_.AddActivation(name, fb::ElementType::INT8, {1, out_h, out_w, layer.shape[0]}, q.scale, q.zero_point);
-    builder_.AddConv2D(Stage::kBackbone, name, input, weights, bias, output, WindowGeometry::Square(stride, pad), true);
+    builder_.AddConv2D(Stage::kBackbone, name, input, weights, bias, output,
+                       model_file::WindowGeometry::Square(stride, pad), true);
     return output;
   }
 
@@ -229,7 +231,7 @@ class GraphWriter {
     const int output = builder_.AddActivation(name, fb::ElementType::INT8, {1, out_h, out_w, s[3]},
                                               builder_.scale(input), builder_.zero_point(input));
     builder_.AddPool2D(Stage::kBackbone, name, fb::PoolKind::MAXIMUM, input, output, kernel, kernel,
-                       WindowGeometry::Square(stride, pad), ceil_mode);
+                       model_file::WindowGeometry::Square(stride, pad), ceil_mode);
     return output;
   }
 
@@ -257,8 +259,8 @@ class GraphWriter {
     const auto& s = builder_.tensor(input).shape;
     const int output = builder_.AddActivation("avgpool", fb::ElementType::INT8, {1, 1, 1, s[3]}, builder_.scale(input),
                                               builder_.zero_point(input));
-    builder_.AddPool2D(Stage::kBackbone, "avgpool", fb::PoolKind::AVERAGE, input, output, s[1], s[2], WindowGeometry(),
-                       false);
+    builder_.AddPool2D(Stage::kBackbone, "avgpool", fb::PoolKind::AVERAGE, input, output, s[1], s[2],
+                       model_file::WindowGeometry(), false);
     return output;
   }
 
@@ -294,7 +296,7 @@ class GraphWriter {
  private:
   const Calibrator& calibration_;
   ExportReport* report_;
-  ModelBuilder builder_;
+  model_file::ModelBuilder builder_;
 };
 
 data::LoaderOptions EvaluationLoader(const train::TrainConfig& config, int batch_size) {
@@ -308,10 +310,10 @@ data::LoaderOptions EvaluationLoader(const train::TrainConfig& config, int batch
 }
 
 // The image at `path` decoded as the loader decodes it (8-bit BGR), rows packed.
-GoldenCamera DecodeCamera(const std::filesystem::path& path) {
+integer_reference::GoldenCamera DecodeCamera(const std::filesystem::path& path) {
   const cv::Mat bgr = cv::imread(path.string(), cv::IMREAD_COLOR);
   if (bgr.empty()) throw std::runtime_error("export: golden frame " + path.string() + " does not decode");
-  GoldenCamera camera;
+  integer_reference::GoldenCamera camera;
   camera.width = bgr.cols;
   camera.height = bgr.rows;
   camera.bgr.resize(size_t(bgr.cols) * size_t(bgr.rows) * 3);
@@ -336,16 +338,16 @@ PoseVariances HeldOutVariances(const std::vector<uint8_t>& bytes, const data::Da
                                const train::TrainConfig& config, int length, int frames, bool show_progress) {
   const std::vector<data::Window> windows = Spread(data::MakeSequences(held_out, length, 1), size_t(frames));
   if (windows.empty()) return PoseVariances();
-  const AlignedBytes aligned(bytes);
+  const model_file::AlignedBytes aligned(bytes);
   Model model;
   const Status loaded = model.Load(aligned.data(), aligned.size());
   if (!loaded.ok()) throw std::runtime_error(std::string("export: covariance: ") + loaded.message());
   SessionOptions session_options;
   session_options.window_length = length;
-  AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
+  model_file::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
   MemoryReport need;
   Status status = Session::Measure(model, session_options, scratch.data(), scratch.size(), &need);
-  AlignedBytes arena(need.arena_bytes);
+  model_file::AlignedBytes arena(need.arena_bytes);
   Session session;
   if (status.ok()) status = session.Init(model, session_options, arena.data(), arena.size());
   if (!status.ok()) throw std::runtime_error(std::string("export: covariance: ") + status.message());
@@ -484,13 +486,13 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
     report.calibration_frames = static_cast<int>(done);
   }
 
-  GraphWriter writer(calibrator, &report, ModelBuilderOptions{options.packed_weights});
-  ModelBuilder& b = writer.builder();
+  GraphWriter writer(calibrator, &report, model_file::ModelBuilderOptions{options.packed_weights});
+  model_file::ModelBuilder& b = writer.builder();
   const data::InputConfig& input_config = config.input;
   const int input = b.AddActivation("input", fb::ElementType::INT8,
                                     {1, input_config.height, input_config.width, input_config.Channels()},
                                     input_config.quantization.scale, input_config.quantization.zero_point);
-  b.SetInput(MakeInputSpec(input_config), input);
+  b.SetInput(model_file::MakeInputSpec(input_config), input);
   int x = input;
   for (const auto& stage : net->backbone->stages()) {
     switch (stage.spec.kind) {
@@ -581,10 +583,11 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
       inputs.push_back(batch.images);
       sources.push_back(calibration_set.frames[batch.frames[0].frame_index].image.string());
     }
-    std::vector<GoldenCamera> cameras;
+    std::vector<integer_reference::GoldenCamera> cameras;
     if (!sources.empty()) cameras.push_back(DecodeCamera(sources[0]));
-    const GoldenSet golden = MakeGolden(bytes, HeadMode::kSlidingWindow, length, inputs, sources, cameras);
-    const GoldenReplay replay = ReplayGolden(bytes, golden);
+    const integer_reference::GoldenSet golden =
+        integer_reference::MakeGolden(bytes, HeadMode::kSlidingWindow, length, inputs, sources, cameras);
+    const integer_reference::GoldenReplay replay = integer_reference::ReplayGolden(bytes, golden);
     if (replay.mismatched_values != 0) {
       throw std::runtime_error("export: the runtime disagrees with the integer reference on the golden frames (" +
                                std::to_string(replay.mismatched_values) + " values; first: " + replay.first_mismatch +
@@ -592,9 +595,9 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
     }
     report.golden_file = GoldenPathFor(model_file);
     report.golden_frames = static_cast<int>(golden.frames.size());
-    WriteFileAtomically(report.golden_file.string(), SerializeGolden(golden, bytes));
+    model_file::WriteFileAtomically(report.golden_file.string(), integer_reference::SerializeGolden(golden, bytes));
   }
-  WriteFileAtomically(model_file.string(), bytes);
+  model_file::WriteFileAtomically(model_file.string(), bytes);
   return report;
 }
 

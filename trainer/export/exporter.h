@@ -38,7 +38,7 @@ struct ExportOptions {
   int threads = 0;        // 0: every core
   bool progress = true;
   bool skip_bad = false;       // leave bad calibration frames out (data::LoadOptions::skip_bad)
-  bool packed_weights = true;  // ModelBuilderOptions::packed_weights
+  bool packed_weights = true;  // model_file::ModelBuilderOptions::packed_weights
   train::CheckpointChoice checkpoint = train::CheckpointChoice::kBest;  // which file of the run
   // Held-out frames (the calibration data's test split) the exported model runs on to fit the
   // pose covariance stored in the file; 0: none (the covariance stays unknown).

@@ -3,8 +3,8 @@
 // any ISA, replays them and must match every value (docs/model-format.md, "Golden vectors").
 //
 // Host code, no libtorch: the aarch64 test build links it too.
-#ifndef KESTREL_TRAINER_EXPORT_GOLDEN_H_
-#define KESTREL_TRAINER_EXPORT_GOLDEN_H_
+#ifndef KESTREL_TRAINER_INTEGER_REFERENCE_GOLDEN_H_
+#define KESTREL_TRAINER_INTEGER_REFERENCE_GOLDEN_H_
 
 #include <array>
 #include <cstdint>
@@ -15,9 +15,9 @@
 #include "kestrel/kernels/select.h"
 #include "kestrel/preprocess.h"
 #include "kestrel/worker_pool.h"
-#include "trainer/export/integer_reference.h"
+#include "trainer/integer_reference/integer_reference.h"
 
-namespace kestrel::exporter {
+namespace kestrel::integer_reference {
 
 // A camera frame, 8-bit BGR, rows packed (what imread's IMREAD_COLOR gives, without padding).
 struct GoldenCamera {
@@ -90,6 +90,6 @@ struct GoldenReplay {
 GoldenReplay ReplayGolden(const std::vector<uint8_t>& model_bytes, const GoldenSet& golden,
                           kernels::KernelChoice kernels = kernels::KernelChoice::kAuto, WorkerPool* workers = nullptr);
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::integer_reference
 
-#endif  // KESTREL_TRAINER_EXPORT_GOLDEN_H_
+#endif  // KESTREL_TRAINER_INTEGER_REFERENCE_GOLDEN_H_

@@ -21,8 +21,8 @@
 //   fc:   FC fc_units + ReLU, then FC 3 (position) and FC 4 (orientation) with int32 outputs.
 //   lstm: two LSTM cells of lstm_units (position, orientation) on the feature, then FC 3 / FC 4.
 // Both end in PoseOutput. Position outputs carry scale 2^-20 m.
-#ifndef KESTREL_TRAINER_EXPORT_TEST_MODEL_H_
-#define KESTREL_TRAINER_EXPORT_TEST_MODEL_H_
+#ifndef KESTREL_TRAINER_MODEL_FILE_RANDOM_MODEL_H_
+#define KESTREL_TRAINER_MODEL_FILE_RANDOM_MODEL_H_
 
 #include <cstdint>
 #include <string>
@@ -31,14 +31,14 @@
 #include "kestrel/preprocess.h"
 #include "trainer/model/googlenet_spec.h"
 
-namespace kestrel::exporter {
+namespace kestrel::model_file {
 
-enum class TestArch { kGoogLeNet, kTiny };
-enum class TestHead { kFullyConnected, kLstm };
+enum class RandomModelArch { kGoogLeNet, kTiny };
+enum class RandomModelHead { kFullyConnected, kLstm };
 
-struct TestModelOptions {
-  TestArch arch = TestArch::kGoogLeNet;
-  TestHead head = TestHead::kLstm;
+struct RandomModelOptions {
+  RandomModelArch arch = RandomModelArch::kGoogLeNet;
+  RandomModelHead head = RandomModelHead::kLstm;
   int input_size = 224;
   double width = 1.0;
   uint32_t seed = 1;
@@ -60,12 +60,12 @@ std::vector<model::Stage> TinyStages(double width_multiplier);
 
 // Builds and serialises the model (verified by the runtime before it is returned). Throws
 // std::invalid_argument for unusable options.
-std::vector<uint8_t> GenerateTestModel(const TestModelOptions& options);
+std::vector<uint8_t> GenerateRandomModel(const RandomModelOptions& options);
 
 // Parsers for the command line ("googlenet" | "tiny", "fc" | "lstm").
-TestArch ParseTestArch(const std::string& name);
-TestHead ParseTestHead(const std::string& name);
+RandomModelArch ParseRandomModelArch(const std::string& name);
+RandomModelHead ParseRandomModelHead(const std::string& name);
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::model_file
 
-#endif  // KESTREL_TRAINER_EXPORT_TEST_MODEL_H_
+#endif  // KESTREL_TRAINER_MODEL_FILE_RANDOM_MODEL_H_

@@ -1,4 +1,4 @@
-#include "trainer/export/onnx_export.h"
+#include "trainer/onnx/onnx_export.h"
 
 #include <onnx/onnx_pb.h>
 
@@ -9,9 +9,9 @@
 
 #include "kestrel/output_shapes.h"
 #include "kestrel/schema/kestrel_model_generated.h"
-#include "trainer/export/model_file.h"
+#include "trainer/model_file/model_file.h"
 
-namespace kestrel::exporter {
+namespace kestrel::onnx_export {
 namespace {
 
 constexpr int64_t kOpset = 13;
@@ -501,7 +501,7 @@ std::vector<std::string> OnnxTensorNames(const Model& model) {
 
 std::string OnnxBytes(const uint8_t* model_bytes, size_t size, OnnxFlavour flavour, const OnnxOptions& options) {
   // The runtime wants 16-byte aligned model bytes.
-  AlignedBytes aligned(std::vector<uint8_t>(model_bytes, model_bytes + size));
+  model_file::AlignedBytes aligned(std::vector<uint8_t>(model_bytes, model_bytes + size));
   Model model;
   const Status status = model.Load(aligned.data(), aligned.size());
   if (!status.ok()) Fail("model file", std::string(StatusCodeName(status.code())) + ": " + status.message());
@@ -514,7 +514,7 @@ std::string OnnxBytes(const uint8_t* model_bytes, size_t size, OnnxFlavour flavo
   opset->set_version(kOpset);
   onnx_model.set_producer_name("kestrel");
   onnx_model.set_doc_string(std::string("Kestrel model exported to ONNX, ") + OnnxFlavourName(flavour) +
-                            " flavour (trainer/export/onnx_export.h)");
+                            " flavour (trainer/onnx/onnx_export.h)");
   if (model.fb().metadata() != nullptr) {
     for (const fb::KeyValue* kv : *model.fb().metadata()) {
       onnx::StringStringEntryProto* entry = onnx_model.add_metadata_props();
@@ -536,7 +536,7 @@ std::string OnnxBytes(const uint8_t* model_bytes, size_t size, OnnxFlavour flavo
 void WriteOnnx(const std::vector<uint8_t>& model_bytes, OnnxFlavour flavour, const std::string& path,
                const OnnxOptions& options) {
   const std::string bytes = OnnxBytes(model_bytes.data(), model_bytes.size(), flavour, options);
-  WriteFileAtomically(path, std::vector<uint8_t>(bytes.begin(), bytes.end()));
+  model_file::WriteFileAtomically(path, std::vector<uint8_t>(bytes.begin(), bytes.end()));
 }
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::onnx_export

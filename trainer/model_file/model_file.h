@@ -1,8 +1,8 @@
 // Model files on the host: 64-byte aligned memory to load them into (the runtime needs 16),
 // crash-safe writing (temporary file in the same directory, fsync, rename), and the bytes as a
 // C source file for firmware that has no file system.
-#ifndef KESTREL_TRAINER_EXPORT_MODEL_FILE_H_
-#define KESTREL_TRAINER_EXPORT_MODEL_FILE_H_
+#ifndef KESTREL_TRAINER_MODEL_FILE_MODEL_FILE_H_
+#define KESTREL_TRAINER_MODEL_FILE_MODEL_FILE_H_
 
 #include <cstddef>
 #include <cstdint>
@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-namespace kestrel::exporter {
+namespace kestrel::model_file {
 
 // A byte buffer whose data is 64-byte aligned.
 class AlignedBytes {
@@ -55,6 +55,6 @@ std::string ModelAsCSource(const uint8_t* bytes, size_t size, const std::string&
 // ModelAsCSource written atomically to `path`. Throws std::runtime_error naming the path.
 void WriteModelCSource(const std::string& path, const uint8_t* bytes, size_t size, const std::string& symbol);
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::model_file
 
-#endif  // KESTREL_TRAINER_EXPORT_MODEL_FILE_H_
+#endif  // KESTREL_TRAINER_MODEL_FILE_MODEL_FILE_H_

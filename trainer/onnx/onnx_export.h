@@ -43,8 +43,8 @@
 // Names in the graph: "<tensor>" is a Kestrel tensor's real value; in the QDQ file "<tensor>" is the
 // float value before quantization, "<tensor>:int8" (or ":uint8") the QuantizeLinear output and "<tensor>:dq",
 // "<tensor>:dq#2", ... the DequantizeLinear each consumer reads.
-#ifndef KESTREL_TRAINER_EXPORT_ONNX_EXPORT_H_
-#define KESTREL_TRAINER_EXPORT_ONNX_EXPORT_H_
+#ifndef KESTREL_TRAINER_ONNX_ONNX_EXPORT_H_
+#define KESTREL_TRAINER_ONNX_ONNX_EXPORT_H_
 
 #include <cstddef>
 #include <cstdint>
@@ -53,7 +53,7 @@
 
 #include "kestrel/model.h"
 
-namespace kestrel::exporter {
+namespace kestrel::onnx_export {
 
 enum class OnnxFlavour { kFloat, kQdq };
 
@@ -79,7 +79,7 @@ struct OnnxOptions {
 std::string OnnxBytes(const uint8_t* model_bytes, size_t size, OnnxFlavour flavour,
                       const OnnxOptions& options = OnnxOptions());
 
-// Writes OnnxBytes(...) to `path` atomically (trainer/export/model_file.h).
+// Writes OnnxBytes(...) to `path` atomically (trainer/model_file/model_file.h).
 void WriteOnnx(const std::vector<uint8_t>& model_bytes, OnnxFlavour flavour, const std::string& path,
                const OnnxOptions& options = OnnxOptions());
 
@@ -91,6 +91,6 @@ std::vector<std::string> OnnxTensorNames(const Model& model);
 // with probes.
 std::string OnnxProbeName(const std::string& onnx_tensor_name);
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::onnx_export
 
-#endif  // KESTREL_TRAINER_EXPORT_ONNX_EXPORT_H_
+#endif  // KESTREL_TRAINER_ONNX_ONNX_EXPORT_H_

@@ -1,10 +1,10 @@
-#include "trainer/export/recording_session.h"
+#include "trainer/integer_reference/recording_session.h"
 
 #include <cstring>
 #include <stdexcept>
 #include <string>
 
-namespace kestrel::exporter {
+namespace kestrel::integer_reference {
 namespace {
 
 int64_t LoadElement(const uint8_t* p, fb::ElementType type) {
@@ -59,15 +59,14 @@ RecordingSession::RecordingSession(const std::vector<uint8_t>& model_bytes, Head
     : bytes_(model_bytes) {
   Check(model_.Load(bytes_.data(), bytes_.size()), "the model does not load");
   SessionOptions options;
-  options.head_mode =
-      mode == HeadMode::kCarriedState ? kestrel::HeadMode::kCarriedState : kestrel::HeadMode::kSlidingWindow;
+  options.head_mode = mode;
   options.window_length = window;
   options.kernels = kernels;
   options.workers = workers;
   std::vector<uint8_t> scratch(MemoryPlan::BookkeepingBytes(model_));
   MemoryReport need;
   Check(Session::Measure(model_, options, scratch.data(), scratch.size(), &need), "planning the arena");
-  arena_ = AlignedBytes(need.arena_bytes);
+  arena_ = model_file::AlignedBytes(need.arena_bytes);
   Check(session_.Init(model_, options, arena_.data(), arena_.size()), "starting the session");
   session_.set_observer(OperatorObserver{&RecordingSession::AfterOperator, this});
 }
@@ -116,4 +115,4 @@ std::array<int32_t, 7> RecordingSession::Finish(const Pose& result, Pose* pose) 
 
 void RecordingSession::Reset() { session_.Reset(); }
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::integer_reference

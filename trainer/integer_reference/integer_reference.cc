@@ -1,4 +1,4 @@
-#include "trainer/export/integer_reference.h"
+#include "trainer/integer_reference/integer_reference.h"
 
 #include <algorithm>
 #include <cmath>
@@ -9,7 +9,7 @@
 
 #include "gemmlowp/fixedpoint/fixedpoint.h"
 
-namespace kestrel::exporter {
+namespace kestrel::integer_reference {
 namespace arithmetic {
 namespace {
 
@@ -479,4 +479,4 @@ void IntegerReference::RunPoseOutput(const fb::OperatorT& op) {
   values_[op.outputs.at(0)] = std::move(pose);
 }
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::integer_reference

@@ -8,8 +8,8 @@
 //
 // Host code: it allocates freely and throws std::invalid_argument on misuse and
 // std::runtime_error when the finished model fails verification.
-#ifndef KESTREL_TRAINER_EXPORT_MODEL_BUILDER_H_
-#define KESTREL_TRAINER_EXPORT_MODEL_BUILDER_H_
+#ifndef KESTREL_TRAINER_MODEL_FILE_MODEL_BUILDER_H_
+#define KESTREL_TRAINER_MODEL_FILE_MODEL_BUILDER_H_
 
 #include <cstdint>
 #include <string>
@@ -18,7 +18,7 @@
 #include "kestrel/model.h"
 #include "kestrel/schema/kestrel_model_generated.h"
 
-namespace kestrel::exporter {
+namespace kestrel::model_file {
 
 // A real multiplier m > 0 as m = multiplier * 2^(shift - 31) with multiplier in [2^30, 2^31)
 // (frexp: m = f * 2^e with f in [0.5, 1), multiplier = round(f * 2^31), shift = e; a rounding
@@ -123,6 +123,6 @@ class ModelBuilder {
   fb::ModelT model_;
 };
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::model_file
 
-#endif  // KESTREL_TRAINER_EXPORT_MODEL_BUILDER_H_
+#endif  // KESTREL_TRAINER_MODEL_FILE_MODEL_BUILDER_H_

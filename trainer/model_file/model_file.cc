@@ -1,4 +1,4 @@
-#include "trainer/export/model_file.h"
+#include "trainer/model_file/model_file.h"
 
 #include <algorithm>
 #include <cctype>
@@ -10,7 +10,7 @@
 
 #include "trainer/util/atomic_file.h"
 
-namespace kestrel::exporter {
+namespace kestrel::model_file {
 namespace {
 
 [[noreturn]] void Fail(const std::string& what, const std::string& path) {
@@ -97,4 +97,4 @@ void WriteModelCSource(const std::string& path, const uint8_t* bytes, size_t siz
   util::WriteFileAtomically(path, text);
 }
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::model_file

@@ -1,4 +1,4 @@
-#include "trainer/export/model_builder.h"
+#include "trainer/model_file/model_builder.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,10 +7,10 @@
 #include "kestrel/crc32.h"
 #include "kestrel/kernels/reference.h"
 #include "kestrel/kernels/requantize.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/packed_weights_writer.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/model_file/packed_weights_writer.h"
 
-namespace kestrel::exporter {
+namespace kestrel::model_file {
 namespace {
 
 fb::QuantizationT PerTensor(float scale, int32_t zero_point) {
@@ -319,4 +319,4 @@ std::vector<uint8_t> ModelBuilder::Finish() {
   return bytes;
 }
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::model_file

@@ -1,6 +1,6 @@
-#include "trainer/export/input_spec.h"
+#include "trainer/model_file/input_spec.h"
 
-namespace kestrel::exporter {
+namespace kestrel::model_file {
 
 fb::InputSpecT MakeInputSpec(const data::InputConfig& input) {
   const InputTransform transform = data::MakeInputTransform(input);
@@ -24,4 +24,4 @@ fb::InputSpecT MakeInputSpec(const data::InputConfig& input) {
   return spec;
 }
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::model_file

@@ -1,8 +1,8 @@
 // A runtime Session that records every tensor a frame writes, for bit-exact comparisons with
 // the integer reference (golden replay, `kestrel compare`). Host code: it owns its aligned model
 // copy and arena, and throws std::runtime_error with the runtime's message on any failure.
-#ifndef KESTREL_TRAINER_EXPORT_RECORDING_SESSION_H_
-#define KESTREL_TRAINER_EXPORT_RECORDING_SESSION_H_
+#ifndef KESTREL_TRAINER_INTEGER_REFERENCE_RECORDING_SESSION_H_
+#define KESTREL_TRAINER_INTEGER_REFERENCE_RECORDING_SESSION_H_
 
 #include <array>
 #include <cstdint>
@@ -13,10 +13,10 @@
 #include "kestrel/kernels/select.h"
 #include "kestrel/model.h"
 #include "kestrel/session.h"
-#include "trainer/export/integer_reference.h"
-#include "trainer/export/model_file.h"
+#include "trainer/integer_reference/integer_reference.h"
+#include "trainer/model_file/model_file.h"
 
-namespace kestrel::exporter {
+namespace kestrel::integer_reference {
 
 class RecordingSession {
  public:
@@ -45,9 +45,9 @@ class RecordingSession {
   static void AfterOperator(void* context, Stage stage, int32_t op_index, int32_t output_tensor, const void* data,
                             int32_t pixel_stride);
 
-  AlignedBytes bytes_;
+  model_file::AlignedBytes bytes_;
   Model model_;
-  AlignedBytes arena_;
+  model_file::AlignedBytes arena_;
   Session session_;
   std::map<int, std::vector<int64_t>> tensors_;
   bool record_input_ = false;  // PushFrame: the input tensor too, while the first operator has it
@@ -57,6 +57,6 @@ class RecordingSession {
 // dense when pixel_stride is 0).
 std::vector<int64_t> ReadTensorValues(const fb::Tensor& tensor, const void* data, int32_t pixel_stride);
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::integer_reference
 
-#endif  // KESTREL_TRAINER_EXPORT_RECORDING_SESSION_H_
+#endif  // KESTREL_TRAINER_INTEGER_REFERENCE_RECORDING_SESSION_H_

@@ -1,4 +1,4 @@
-#include "trainer/export/test_model.h"
+#include "trainer/model_file/random_model.h"
 
 #include <algorithm>
 #include <cmath>
@@ -13,12 +13,12 @@
 #include "kestrel/output_shapes.h"
 #include "kestrel/preprocess.h"
 #include "trainer/data/input_config.h"
-#include "trainer/export/input_spec.h"
-#include "trainer/export/model_builder.h"
 #include "trainer/model/network_size.h"
+#include "trainer/model_file/input_spec.h"
+#include "trainer/model_file/model_builder.h"
 #include "trainer/util/progress.h"
 
-namespace kestrel::exporter {
+namespace kestrel::model_file {
 namespace {
 
 constexpr double kUniformInt8Std = 73.61;  // std of integers uniform in [-127, 127]: sqrt((255^2 - 1) / 12)
@@ -115,7 +115,7 @@ kernels::Int8View MutableView(Activation& a) { return {a.values.data(), a.height
 
 class Generator {
  public:
-  explicit Generator(const TestModelOptions& options)
+  explicit Generator(const RandomModelOptions& options)
       : options_(options),
         rng_(options.seed),
         kernels_(kernels::ReferenceKernels()),
@@ -123,7 +123,7 @@ class Generator {
 
   std::vector<uint8_t> Build() {
     const std::vector<model::Stage> stages =
-        options_.arch == TestArch::kTiny ? TinyStages(options_.width) : model::GoogLeNetStages(options_.width);
+        options_.arch == RandomModelArch::kTiny ? TinyStages(options_.width) : model::GoogLeNetStages(options_.width);
     std::optional<util::Progress> progress;
     if (options_.progress && util::Progress::Enabled()) {
       progress.emplace("testmodel", static_cast<int64_t>(stages.size()) + 2, "layers");
@@ -159,7 +159,7 @@ class Generator {
     const double position_std = 2.0;  // metres
     const std::vector<double> position_bias = {Uniform(-10, 10), Uniform(-10, 10), Uniform(0, 3)};
     const std::vector<double> orientation_bias = {1.0, 0.0, 0.0, 0.0};
-    if (options_.head == TestHead::kFullyConnected) {
+    if (options_.head == RandomModelHead::kFullyConnected) {
       const Activation hidden = HiddenFullyConnected("fc", feature, options_.fc_units);
       position = Regressor("fc_position", hidden, 3, position_std, position_bias);
       orientation = Regressor("fc_orientation", hidden, 4, 0.3, orientation_bias);
@@ -173,13 +173,13 @@ class Generator {
     builder_.AddPoseOutput(Stage::kReadout, "pose", position, orientation, pose);
     builder_.SetOutputTensor(pose);
 
-    const int sequence = options_.sequence_length > 0                 ? options_.sequence_length
-                         : options_.head == TestHead::kFullyConnected ? 1
-                                                                      : kDefaultLstmSequenceLength;
+    const int sequence = options_.sequence_length > 0                        ? options_.sequence_length
+                         : options_.head == RandomModelHead::kFullyConnected ? 1
+                                                                             : kDefaultLstmSequenceLength;
     builder_.SetSequenceLength(sequence);
     builder_.AddMetadata("generator", "kestrel testmodel");
-    builder_.AddMetadata("arch", options_.arch == TestArch::kTiny ? "tiny" : "googlenet");
-    builder_.AddMetadata("head", options_.head == TestHead::kLstm ? "lstm" : "fc");
+    builder_.AddMetadata("arch", options_.arch == RandomModelArch::kTiny ? "tiny" : "googlenet");
+    builder_.AddMetadata("head", options_.head == RandomModelHead::kLstm ? "lstm" : "fc");
     builder_.AddMetadata("input", std::to_string(options_.input_size));
     builder_.AddMetadata("width", std::to_string(options_.width));
     builder_.AddMetadata("seed", std::to_string(options_.seed));
@@ -528,7 +528,7 @@ class Generator {
     return h;
   }
 
-  TestModelOptions options_;
+  RandomModelOptions options_;
   std::mt19937 rng_;
   const kernels::KernelTable& kernels_;
   ModelBuilder builder_;
@@ -555,17 +555,17 @@ namespace {
 
 // The model's sizes (model/network_size.h) before anything is allocated: a large --width or
 // unit count would otherwise allocate for tens of seconds and end in std::bad_alloc.
-void RequireSizesWithinBounds(const TestModelOptions& options) {
+void RequireSizesWithinBounds(const RandomModelOptions& options) {
   const std::string width = "--width " + model::CountText(options.width);
   if (options.width > model::kMaxWidthMultiplier) {
     throw std::invalid_argument("test model: " + width + ": at most " + model::CountText(model::kMaxWidthMultiplier));
   }
   const std::vector<model::Stage> stages =
-      options.arch == TestArch::kTiny ? TinyStages(options.width) : model::GoogLeNetStages(options.width);
+      options.arch == RandomModelArch::kTiny ? TinyStages(options.width) : model::GoogLeNetStages(options.width);
   model::NetworkSize size = model::EstimateBackbone(stages, 3, options.input_size, options.input_size);
   const double features = stages.back().inception.out_channels();
   std::string head;
-  if (options.head == TestHead::kLstm) {
+  if (options.head == RandomModelHead::kLstm) {
     model::AddLstmHead(features, options.lstm_units, &size);
     head = "--lstm-units " + std::to_string(options.lstm_units);
   } else {
@@ -595,7 +595,7 @@ void RequireSizesWithinBounds(const TestModelOptions& options) {
 
 }  // namespace
 
-std::vector<uint8_t> GenerateTestModel(const TestModelOptions& options) {
+std::vector<uint8_t> GenerateRandomModel(const RandomModelOptions& options) {
   if (options.width <= 0.0 || options.fc_units < 1 || options.lstm_units < 1 || options.sequence_length < 0 ||
       options.sequence_length > Model::kMaxSequenceLength) {
     throw std::invalid_argument("test model: width, fc_units and lstm_units must be positive, sequence_length in 0.." +
@@ -605,16 +605,16 @@ std::vector<uint8_t> GenerateTestModel(const TestModelOptions& options) {
   return Generator(options).Build();
 }
 
-TestArch ParseTestArch(const std::string& name) {
-  if (name == "googlenet") return TestArch::kGoogLeNet;
-  if (name == "tiny") return TestArch::kTiny;
+RandomModelArch ParseRandomModelArch(const std::string& name) {
+  if (name == "googlenet") return RandomModelArch::kGoogLeNet;
+  if (name == "tiny") return RandomModelArch::kTiny;
   throw std::invalid_argument("unknown architecture '" + name + "' (googlenet or tiny)");
 }
 
-TestHead ParseTestHead(const std::string& name) {
-  if (name == "fc") return TestHead::kFullyConnected;
-  if (name == "lstm") return TestHead::kLstm;
+RandomModelHead ParseRandomModelHead(const std::string& name) {
+  if (name == "fc") return RandomModelHead::kFullyConnected;
+  if (name == "lstm") return RandomModelHead::kLstm;
   throw std::invalid_argument("unknown head '" + name + "' (fc or lstm)");
 }
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::model_file

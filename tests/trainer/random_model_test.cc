@@ -1,6 +1,6 @@
 // The test-model generator: models are valid, deterministic per seed, and their activations use
 // the int8 range on a real camera frame (the point of choosing scales from real statistics).
-#include "trainer/export/test_model.h"
+#include "trainer/model_file/random_model.h"
 
 #include <gtest/gtest.h>
 
@@ -14,9 +14,9 @@
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "kestrel/session.h"
 #include "trainer/data/bgr_frame.h"
-#include "trainer/export/model_file.h"
+#include "trainer/model_file/model_file.h"
 
-namespace kestrel::exporter {
+namespace kestrel::model_file {
 namespace {
 
 // Per operator output: the spread (max - min) of its int8 values over one frame.
@@ -43,10 +43,10 @@ void RecordSpread(void* context, Stage stage, int32_t index, int32_t output, con
   s->spread.push_back(hi - lo);
 }
 
-TEST(TestModel, GoogLeNetActivationsUseTheInt8RangeOnARealFrame) {
-  TestModelOptions options;  // googlenet, lstm head, 224
+TEST(RandomModel, GoogLeNetActivationsUseTheInt8RangeOnARealFrame) {
+  RandomModelOptions options;  // googlenet, lstm head, 224
   options.progress = false;
-  const AlignedBytes bytes(GenerateTestModel(options));
+  const AlignedBytes bytes(GenerateRandomModel(options));
   Model model;
   ASSERT_TRUE(model.Load(bytes.data(), bytes.size()).ok());
 
@@ -85,23 +85,23 @@ TEST(TestModel, GoogLeNetActivationsUseTheInt8RangeOnARealFrame) {
   }
 }
 
-TEST(TestModel, SameSeedSameBytesOtherSeedOtherWeights) {
-  TestModelOptions options;
-  options.arch = TestArch::kTiny;
+TEST(RandomModel, SameSeedSameBytesOtherSeedOtherWeights) {
+  RandomModelOptions options;
+  options.arch = RandomModelArch::kTiny;
   options.input_size = 32;
   options.progress = false;
-  const std::vector<uint8_t> a = GenerateTestModel(options);
-  EXPECT_EQ(a, GenerateTestModel(options));
+  const std::vector<uint8_t> a = GenerateRandomModel(options);
+  EXPECT_EQ(a, GenerateRandomModel(options));
   options.seed = 2;
-  EXPECT_NE(a, GenerateTestModel(options));
+  EXPECT_NE(a, GenerateRandomModel(options));
 }
 
-TEST(TestModel, RejectsInputsTooSmallForTheArchitecture) {
-  TestModelOptions options;
+TEST(RandomModel, RejectsInputsTooSmallForTheArchitecture) {
+  RandomModelOptions options;
   options.input_size = 16;  // GoogLeNet's fourth max pool has nothing left to pool
   options.progress = false;
-  EXPECT_THROW(GenerateTestModel(options), std::invalid_argument);
+  EXPECT_THROW(GenerateRandomModel(options), std::invalid_argument);
 }
 
 }  // namespace
-}  // namespace kestrel::exporter
+}  // namespace kestrel::model_file

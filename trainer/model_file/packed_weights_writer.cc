@@ -1,4 +1,4 @@
-#include "trainer/export/packed_weights_writer.h"
+#include "trainer/model_file/packed_weights_writer.h"
 
 #include <cstdint>
 #include <memory>
@@ -8,7 +8,7 @@
 
 #include "kestrel/kernels/packed_layout.h"
 
-namespace kestrel::exporter {
+namespace kestrel::model_file {
 
 void AttachPackedWeights(fb::ModelT& model, int tensor) {
   const std::string where = "AttachPackedWeights: tensor " + std::to_string(tensor);
@@ -45,4 +45,4 @@ void AttachPackedWeights(fb::ModelT& model, int tensor) {
   t.packed_buffer = static_cast<uint32_t>(model.buffers.size() - 1);
 }
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::model_file

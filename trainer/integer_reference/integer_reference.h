@@ -8,8 +8,8 @@
 // are the definition of those two functions in the arithmetic contract.
 //
 // Host code: it allocates freely and throws std::runtime_error on a model it cannot run.
-#ifndef KESTREL_TRAINER_EXPORT_INTEGER_REFERENCE_H_
-#define KESTREL_TRAINER_EXPORT_INTEGER_REFERENCE_H_
+#ifndef KESTREL_TRAINER_INTEGER_REFERENCE_INTEGER_REFERENCE_H_
+#define KESTREL_TRAINER_INTEGER_REFERENCE_INTEGER_REFERENCE_H_
 
 #include <array>
 #include <cstdint>
@@ -18,14 +18,9 @@
 #include <vector>
 
 #include "kestrel/schema/kestrel_model_generated.h"
+#include "kestrel/session.h"  // HeadMode: the reference runs the runtime Session's two modes
 
-namespace kestrel::exporter {
-
-// How the head treats a stream of frames (the runtime Session's two modes).
-enum class HeadMode {
-  kCarriedState,   // LSTM state carried from frame to frame until Reset
-  kSlidingWindow,  // state zeroed, LSTM run over the last `window` features on every frame
-};
+namespace kestrel::integer_reference {
 
 class IntegerReference {
  public:
@@ -77,6 +72,6 @@ int64_t RoundingDivideByPowerOfTwo(int64_t x, int exponent);
 int64_t MultiplyByQuantizedMultiplier(int64_t x, int64_t multiplier, int shift);
 }  // namespace arithmetic
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::integer_reference
 
-#endif  // KESTREL_TRAINER_EXPORT_INTEGER_REFERENCE_H_
+#endif  // KESTREL_TRAINER_INTEGER_REFERENCE_INTEGER_REFERENCE_H_

@@ -1,4 +1,4 @@
-#include "trainer/export/golden.h"
+#include "trainer/integer_reference/golden.h"
 
 #include <algorithm>
 #include <cstring>
@@ -9,9 +9,9 @@
 #include "kestrel/model.h"
 #include "kestrel/schema/kestrel_golden_generated.h"
 #include "kestrel/schema/kestrel_model_generated.h"
-#include "trainer/export/recording_session.h"
+#include "trainer/integer_reference/recording_session.h"
 
-namespace kestrel::exporter {
+namespace kestrel::integer_reference {
 namespace {
 
 constexpr uint32_t kGoldenFormatVersion = 1;
@@ -134,7 +134,7 @@ GoldenSet MakeDeterministicGolden(const std::vector<uint8_t>& model_bytes, HeadM
   std::vector<GoldenCamera> cameras;
   if (frames > 0) {
     cameras.push_back(DeterministicCamera(model_bytes, seed));
-    const AlignedBytes aligned(model_bytes);
+    const model_file::AlignedBytes aligned(model_bytes);
     Model model;
     const Status loaded = model.Load(aligned.data(), aligned.size());
     if (!loaded.ok()) throw std::runtime_error(std::string("golden: the model does not load: ") + loaded.message());
@@ -296,4 +296,4 @@ GoldenReplay ReplayGolden(const std::vector<uint8_t>& model_bytes, const GoldenS
   return replay;
 }
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::integer_reference
