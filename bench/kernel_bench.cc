@@ -98,13 +98,13 @@ Layer Pool(const std::string& name, Op op, int h, int w, int c, int kernel, int 
 std::vector<Layer> GoogLeNetLayers() {
   std::vector<Layer> layers;
   int h = 224, w = 224, c = 3;
-  for (const model::Stage& s : model::GoogLeNetStages(1.0)) {
-    if (s.kind == model::StageKind::kConv) {
+  for (const model::StageSpec& s : model::GoogLeNetStages(1.0)) {
+    if (s.kind == model::StageSpecKind::kConv) {
       layers.push_back(Conv(s.conv.name, h, w, c, s.conv.out_channels, s.conv.kernel, s.conv.stride, s.conv.padding));
       h = layers.back().out_h;
       w = layers.back().out_w;
       c = s.conv.out_channels;
-    } else if (s.kind == model::StageKind::kMaxPool) {
+    } else if (s.kind == model::StageSpecKind::kMaxPool) {
       layers.push_back(Pool(s.pool.name, Op::kMaxPool, h, w, c, s.pool.kernel, s.pool.stride, s.pool.padding));
       h = layers.back().out_h;
       w = layers.back().out_w;

@@ -29,7 +29,7 @@ namespace {
 
 using model::ConvBnReluImpl;
 using model::InceptionImpl;
-using model::StageKind;
+using model::StageSpecKind;
 
 // Fixed formats of the head (exporter.h).
 constexpr float kHiddenScale = 1.0f / 127.0f;        // LSTM h = o * tanh(c) lies in (-1, 1)
@@ -58,14 +58,14 @@ class Calibrator {
     torch::Tensor x = net_->Dequantize(frames);
     for (const auto& stage : net_->backbone->stages()) {
       switch (stage.spec.kind) {
-        case StageKind::kConv:
+        case StageSpecKind::kConv:
           x = stage.module.ptr()->as<ConvBnReluImpl>()->forward(x);
           Observe(stage.spec.conv.name, x);
           break;
-        case StageKind::kMaxPool:
+        case StageSpecKind::kMaxPool:
           x = stage.module.ptr()->as<torch::nn::MaxPool2dImpl>()->forward(x);
           break;
-        case StageKind::kInception: {
+        case StageSpecKind::kInception: {
           auto* block = stage.module.ptr()->as<InceptionImpl>();
           const std::string& n = stage.spec.inception.name;
           const torch::Tensor b2_reduce = block->branch2->ptr<ConvBnReluImpl>(0)->forward(x);
@@ -157,12 +157,12 @@ RealLayer LinearLayer(const torch::Tensor& weight, const torch::Tensor& bias) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The integer graph.
+// The integer graph: the float network's layers quantized into a Kestrel model (ModelBuilder).
 
-class GraphWriter {
+class QuantizedModelWriter {
  public:
-  GraphWriter(const Calibrator& calibration, ExportReport* report,
-              const model_file::ModelBuilderOptions& builder_options)
+  QuantizedModelWriter(const Calibrator& calibration, ExportReport* report,
+                       const model_file::ModelBuilderOptions& builder_options)
       : calibration_(calibration), report_(report), builder_(builder_options) {}
 
   model_file::ModelBuilder& builder() { return builder_; }
@@ -486,7 +486,7 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
     report.calibration_frames = static_cast<int>(done);
   }
 
-  GraphWriter writer(calibrator, &report, model_file::ModelBuilderOptions{options.packed_weights});
+  QuantizedModelWriter writer(calibrator, &report, model_file::ModelBuilderOptions{options.packed_weights});
   model_file::ModelBuilder& b = writer.builder();
   const data::InputConfig& input_config = config.input;
   const int input = b.AddActivation("input", fb::ElementType::INT8,
@@ -496,15 +496,15 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
   int x = input;
   for (const auto& stage : net->backbone->stages()) {
     switch (stage.spec.kind) {
-      case StageKind::kConv:
+      case StageSpecKind::kConv:
         x = writer.Conv(stage.spec.conv.name, *stage.module.ptr()->as<ConvBnReluImpl>(), x,
                         writer.Quantization(stage.spec.conv.name));
         break;
-      case StageKind::kMaxPool:
+      case StageSpecKind::kMaxPool:
         x = writer.MaxPool(stage.spec.pool.name, x, stage.spec.pool.kernel, stage.spec.pool.stride,
                            stage.spec.pool.padding, stage.spec.pool.ceil_mode);
         break;
-      case StageKind::kInception:
+      case StageSpecKind::kInception:
         x = writer.Inception(stage.spec.inception.name, *stage.module.ptr()->as<InceptionImpl>(), x);
         break;
     }

@@ -10,20 +10,20 @@ int ScaledChannels(int channels, double width_multiplier) {
   return std::max(4, scaled);
 }
 
-std::vector<Stage> GoogLeNetStages(double width_multiplier) {
+std::vector<StageSpec> GoogLeNetStages(double width_multiplier) {
   auto c = [width_multiplier](int channels) { return ScaledChannels(channels, width_multiplier); };
-  std::vector<Stage> stages;
+  std::vector<StageSpec> stages;
   auto conv = [&](const char* name, int in, int out, int kernel, int stride, int padding) {
-    Stage s{StageKind::kConv, {name, in, out, kernel, stride, padding}, {}, {}};
+    StageSpec s{StageSpecKind::kConv, {name, in, out, kernel, stride, padding}, {}, {}};
     stages.push_back(s);
   };
   auto pool = [&](const char* name, int kernel, int stride) {
-    Stage s{StageKind::kMaxPool, {}, {name, kernel, stride, 0, true}, {}};
+    StageSpec s{StageSpecKind::kMaxPool, {}, {name, kernel, stride, 0, true}, {}};
     stages.push_back(s);
   };
   int in = 0;  // channels entering the next inception block
   auto inception = [&](const char* name, int b1, int b2r, int b2, int b3r, int b3, int b4) {
-    Stage s{StageKind::kInception, {}, {}, {name, in, c(b1), c(b2r), c(b2), c(b3r), c(b3), c(b4)}};
+    StageSpec s{StageSpecKind::kInception, {}, {}, {name, in, c(b1), c(b2r), c(b2), c(b3r), c(b3), c(b4)}};
     in = s.inception.out_channels();
     stages.push_back(s);
   };

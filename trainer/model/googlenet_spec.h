@@ -46,10 +46,10 @@ struct InceptionSpec {
   int out_channels() const { return ch1x1 + ch3x3 + ch5x5 + pool_proj; }
 };
 
-enum class StageKind { kConv, kMaxPool, kInception };
+enum class StageSpecKind { kConv, kMaxPool, kInception };
 
-struct Stage {
-  StageKind kind;
+struct StageSpec {
+  StageSpecKind kind;
   ConvSpec conv;            // kConv
   MaxPoolSpec pool;         // kMaxPool
   InceptionSpec inception;  // kInception
@@ -63,7 +63,7 @@ int ScaledChannels(int channels, double width_multiplier);
 // the global average pool that follows is implied. Names follow torchvision ("conv1",
 // "maxpool1", "inception3a", ...). The PoseNet auxiliary heads attach after "inception4a" and
 // "inception4d".
-std::vector<Stage> GoogLeNetStages(double width_multiplier);
+std::vector<StageSpec> GoogLeNetStages(double width_multiplier);
 
 // Channels of the feature vector (the global average pool of the last stage).
 int GoogLeNetFeatureChannels(double width_multiplier);

@@ -63,22 +63,22 @@ void Problem(const std::string& name, const Shape& shape, NetworkSize* size) {
 
 }  // namespace
 
-NetworkSize EstimateBackbone(const std::vector<Stage>& stages, int channels, int height, int width) {
+NetworkSize EstimateBackbone(const std::vector<StageSpec>& stages, int channels, int height, int width) {
   NetworkSize size;
   Shape x{double(channels), double(height), double(width)};
   Activation("input", x, 1, &size);
   for (size_t i = 0; i < stages.size(); ++i) {
-    const Stage& s = stages[i];
+    const StageSpec& s = stages[i];
     switch (s.kind) {
-      case StageKind::kConv:
+      case StageSpecKind::kConv:
         x = Conv(s.conv.name, x, s.conv.out_channels, s.conv.kernel, s.conv.stride, s.conv.padding, &size);
         Problem(s.conv.name, x, &size);
         break;
-      case StageKind::kMaxPool:
+      case StageSpecKind::kMaxPool:
         x = Pool(s.pool.name, x, s.pool.kernel, s.pool.stride, s.pool.padding, &size);
         Problem(s.pool.name, x, &size);
         break;
-      case StageKind::kInception: {
+      case StageSpecKind::kInception: {
         const InceptionSpec& n = s.inception;
         Conv(n.name + ".branch1", x, n.ch1x1, 1, 1, 0, &size);
         Conv(n.name + ".branch2", Conv(n.name + ".branch2.reduce", x, n.ch3x3_reduce, 1, 1, 0, &size), n.ch3x3, 3, 1, 1,

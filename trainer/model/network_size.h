@@ -37,7 +37,7 @@ struct NetworkSize {
 
 // The backbone `stages` on an input of `channels` x `height` x `width` (conv1's input channels
 // are `channels`), ending in the global average pool.
-NetworkSize EstimateBackbone(const std::vector<Stage>& stages, int channels, int height, int width);
+NetworkSize EstimateBackbone(const std::vector<StageSpec>& stages, int channels, int height, int width);
 
 // Adds a head on `features` pooled features: FC `fc_features` -> ReLU -> (3, 4) ...
 void AddFcHead(double features, double fc_features, NetworkSize* size);

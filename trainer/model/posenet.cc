@@ -52,22 +52,22 @@ std::vector<std::pair<std::string, ConvBnRelu>> InceptionImpl::named_convs() con
 }
 
 GoogLeNetBackboneImpl::GoogLeNetBackboneImpl(BackboneOptions options_) : options(options_) {
-  std::vector<Stage> specs = GoogLeNetStages(options.width_multiplier());
+  std::vector<StageSpec> specs = GoogLeNetStages(options.width_multiplier());
   specs.front().conv.in_channels = static_cast<int>(options.input_channels());
-  for (const Stage& spec : specs) {
+  for (const StageSpec& spec : specs) {
     torch::nn::AnyModule module;
     switch (spec.kind) {
-      case StageKind::kConv:
+      case StageSpecKind::kConv:
         module = torch::nn::AnyModule(register_module(spec.conv.name, ConvBnRelu(spec.conv)));
         break;
-      case StageKind::kMaxPool:
+      case StageSpecKind::kMaxPool:
         module =
             torch::nn::AnyModule(register_module(spec.pool.name, nn::MaxPool2d(nn::MaxPool2dOptions(spec.pool.kernel)
                                                                                    .stride(spec.pool.stride)
                                                                                    .padding(spec.pool.padding)
                                                                                    .ceil_mode(spec.pool.ceil_mode))));
         break;
-      case StageKind::kInception:
+      case StageSpecKind::kInception:
         module = torch::nn::AnyModule(register_module(spec.inception.name, Inception(spec.inception)));
         feature_channels_ = spec.inception.out_channels();
         for (const char* source : kAuxSourceStages) {
@@ -99,10 +99,10 @@ BackboneOutput GoogLeNetBackboneImpl::forward(const torch::Tensor& x, bool with_
 std::vector<std::pair<std::string, ConvBnRelu>> GoogLeNetBackboneImpl::named_convs() const {
   std::vector<std::pair<std::string, ConvBnRelu>> convs;
   for (const StageModule& stage : stages_) {
-    if (stage.spec.kind == StageKind::kConv) {
+    if (stage.spec.kind == StageSpecKind::kConv) {
       convs.emplace_back(stage.spec.conv.name,
                          ConvBnRelu(std::dynamic_pointer_cast<ConvBnReluImpl>(stage.module.ptr())));
-    } else if (stage.spec.kind == StageKind::kInception) {
+    } else if (stage.spec.kind == StageSpecKind::kInception) {
       for (auto& [name, conv] : stage.module.ptr()->as<InceptionImpl>()->named_convs()) {
         convs.emplace_back(stage.spec.inception.name + "." + name, conv);
       }
@@ -123,9 +123,9 @@ int64_t GoogLeNetBackboneImpl::MultiplyAdds(int64_t height, int64_t width) {
     // Every conv of an inception block runs at the block's output resolution (1x1 convs, 3x3
     // convs with padding 1 and the 3x3/1 pad 1 pool all keep the size).
     const int64_t output_pixels = y.size(2) * y.size(3);
-    if (stage.spec.kind == StageKind::kConv) {
+    if (stage.spec.kind == StageSpecKind::kConv) {
       total += stage.module.ptr()->as<ConvBnReluImpl>()->conv->weight.numel() * output_pixels;
-    } else if (stage.spec.kind == StageKind::kInception) {
+    } else if (stage.spec.kind == StageSpecKind::kInception) {
       for (const auto& [name, conv] : stage.module.ptr()->as<InceptionImpl>()->named_convs()) {
         total += conv->conv->weight.numel() * output_pixels;
       }

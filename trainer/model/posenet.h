@@ -81,7 +81,7 @@ class GoogLeNetBackboneImpl : public torch::nn::Module {
 
   // The stage modules in execution order, with their spec.
   struct StageModule {
-    Stage spec;
+    StageSpec spec;
     torch::nn::AnyModule module;
   };
   const std::vector<StageModule>& stages() const { return stages_; }

@@ -122,7 +122,7 @@ class Generator {
         builder_(ModelBuilderOptions{options.packed_weights}) {}
 
   std::vector<uint8_t> Build() {
-    const std::vector<model::Stage> stages =
+    const std::vector<model::StageSpec> stages =
         options_.arch == RandomModelArch::kTiny ? TinyStages(options_.width) : model::GoogLeNetStages(options_.width);
     std::optional<util::Progress> progress;
     if (options_.progress && util::Progress::Enabled()) {
@@ -131,18 +131,18 @@ class Generator {
 
     Activation x = MakeInput();
     for (size_t i = 0; i < stages.size(); ++i) {
-      const model::Stage& stage = stages[i];
+      const model::StageSpec& stage = stages[i];
       std::string name;
       switch (stage.kind) {
-        case model::StageKind::kConv:
+        case model::StageSpecKind::kConv:
           name = stage.conv.name;
           x = Conv(name, x, stage.conv.out_channels, stage.conv.kernel, stage.conv.stride, stage.conv.padding);
           break;
-        case model::StageKind::kMaxPool:
+        case model::StageSpecKind::kMaxPool:
           name = stage.pool.name;
           x = MaxPool(name, x, stage.pool.kernel, stage.pool.stride, stage.pool.padding, stage.pool.ceil_mode);
           break;
-        case model::StageKind::kInception:
+        case model::StageSpecKind::kInception:
           name = stage.inception.name;
           x = Inception(stage.inception, x);
           break;
@@ -537,17 +537,17 @@ class Generator {
 
 }  // namespace
 
-std::vector<model::Stage> TinyStages(double width) {
+std::vector<model::StageSpec> TinyStages(double width) {
   auto c = [width](int channels) { return model::ScaledChannels(channels, width); };
-  std::vector<model::Stage> stages;
-  stages.push_back({model::StageKind::kConv, {"conv1", 3, c(16), 3, 2, 1}, {}, {}});
-  stages.push_back({model::StageKind::kMaxPool, {}, {"maxpool1", 3, 2, 0, true}, {}});
-  stages.push_back({model::StageKind::kConv, {"conv2", c(16), c(32), 1, 1, 0}, {}, {}});
+  std::vector<model::StageSpec> stages;
+  stages.push_back({model::StageSpecKind::kConv, {"conv1", 3, c(16), 3, 2, 1}, {}, {}});
+  stages.push_back({model::StageSpecKind::kMaxPool, {}, {"maxpool1", 3, 2, 0, true}, {}});
+  stages.push_back({model::StageSpecKind::kConv, {"conv2", c(16), c(32), 1, 1, 0}, {}, {}});
   const model::InceptionSpec a{"inception_a", c(32), c(16), c(16), c(24), c(8), c(8), c(8)};
-  stages.push_back({model::StageKind::kInception, {}, {}, a});
-  stages.push_back({model::StageKind::kMaxPool, {}, {"maxpool2", 2, 2, 0, true}, {}});
+  stages.push_back({model::StageSpecKind::kInception, {}, {}, a});
+  stages.push_back({model::StageSpecKind::kMaxPool, {}, {"maxpool2", 2, 2, 0, true}, {}});
   const model::InceptionSpec b{"inception_b", a.out_channels(), c(24), c(16), c(32), c(8), c(16), c(8)};
-  stages.push_back({model::StageKind::kInception, {}, {}, b});
+  stages.push_back({model::StageSpecKind::kInception, {}, {}, b});
   return stages;
 }
 
@@ -560,7 +560,7 @@ void RequireSizesWithinBounds(const RandomModelOptions& options) {
   if (options.width > model::kMaxWidthMultiplier) {
     throw std::invalid_argument("test model: " + width + ": at most " + model::CountText(model::kMaxWidthMultiplier));
   }
-  const std::vector<model::Stage> stages =
+  const std::vector<model::StageSpec> stages =
       options.arch == RandomModelArch::kTiny ? TinyStages(options.width) : model::GoogLeNetStages(options.width);
   model::NetworkSize size = model::EstimateBackbone(stages, 3, options.input_size, options.input_size);
   const double features = stages.back().inception.out_channels();

@@ -56,7 +56,7 @@ constexpr int kDefaultLstmSequenceLength = 5;
 constexpr int kStatSamples = 8192;
 
 // The tiny backbone as GoogLeNet-style stages.
-std::vector<model::Stage> TinyStages(double width_multiplier);
+std::vector<model::StageSpec> TinyStages(double width_multiplier);
 
 // Builds and serialises the model (verified by the runtime before it is returned). Throws
 // std::invalid_argument for unusable options.

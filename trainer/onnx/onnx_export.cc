@@ -59,9 +59,10 @@ struct Quantized {
   std::string integers, scale, zero_point;
 };
 
-class GraphWriter {
+// A Kestrel model's operators as the nodes of an ONNX GraphProto.
+class OnnxGraphWriter {
  public:
-  GraphWriter(const Model& model, OnnxFlavour flavour, const OnnxOptions& options, onnx::GraphProto* graph)
+  OnnxGraphWriter(const Model& model, OnnxFlavour flavour, const OnnxOptions& options, onnx::GraphProto* graph)
       : model_(model), flavour_(flavour), options_(options), graph_(graph), names_(OnnxTensorNames(model)) {}
 
   void Write() {
@@ -527,7 +528,7 @@ std::string OnnxBytes(const uint8_t* model_bytes, size_t size, OnnxFlavour flavo
   entry->set_value(OnnxFlavourName(flavour));
   onnx::GraphProto* graph = onnx_model.mutable_graph();
   graph->set_name("kestrel");
-  GraphWriter(model, flavour, options, graph).Write();
+  OnnxGraphWriter(model, flavour, options, graph).Write();
   std::string bytes;
   if (!onnx_model.SerializeToString(&bytes)) Fail("serialization", "protobuf could not serialize the model");
   return bytes;

@@ -132,9 +132,9 @@ torch::Tensor ZeroLoss(const model::PoseNetOutput& output) {
 
 // One training run: a single process (group == nullptr) or one rank of a data-parallel group
 // (data_parallel.h), of which rank 0 alone reads and writes the run directory.
-class Session {
+class TrainingRun {
  public:
-  Session(TrainConfig config, fs::path run_dir, bool resume, TrainingGroup* group, bool resume_anyway = false)
+  TrainingRun(TrainConfig config, fs::path run_dir, bool resume, TrainingGroup* group, bool resume_anyway = false)
       : config_(std::move(config)),
         run_dir_(std::move(run_dir)),
         resume_(resume),
@@ -177,7 +177,7 @@ class Session {
   std::optional<data::Dataset> train_set_;
   std::optional<data::Dataset> test_set_;
   std::optional<data::Dataset> val_set_;
-  std::string data_fingerprint_;      // FrameFingerprint of the frames this session trains on
+  std::string data_fingerprint_;      // FrameFingerprint of the frames this run trains on
   eval::ErrorSummary val_reference_;  // the mean-pose baseline on the validation frames
   std::optional<LogRow> best_;        // the log row of the epoch best.pt holds
   int evaluations_since_best_ = 0;
@@ -190,7 +190,7 @@ class Session {
   int64_t last_saved_step_ = 0;
 };
 
-void Session::Prepare() {
+void TrainingRun::Prepare() {
   Validate(config_);
   if (group_ != nullptr && config_.batch_size < group_->world_size()) {
     throw std::invalid_argument("training config: batch_size " + std::to_string(config_.batch_size) +
@@ -296,7 +296,7 @@ void Session::Prepare() {
   }
 }
 
-void Session::OpenRun() {
+void TrainingRun::OpenRun() {
   if (!resume_ && IsRoot()) {
     fs::create_directories(run_dir_);
     util::WriteFileAtomically(run_dir_ / kConfigFile, ToJson(config_).dump(2) + "\n");
@@ -317,7 +317,7 @@ void Session::OpenRun() {
   last_saved_step_ = state_.global_step;
 }
 
-bool Session::Step(const data::Batch& batch, double* loss_value, std::vector<eval::FrameError>* errors) {
+bool TrainingRun::Step(const data::Batch& batch, double* loss_value, std::vector<eval::FrameError>* errors) {
   const int64_t b = batch.batch;
   const int64_t l = batch.length;
   // The batch outlives the step: the tensors may alias its buffers.
@@ -376,25 +376,25 @@ bool Session::Step(const data::Batch& batch, double* loss_value, std::vector<eva
 }
 
 // Parameters and buffers are the same on every rank, so every rank gets the same answer.
-bool Session::ModelFinite() { return AllFinite(model_->parameters()) && AllFinite(model_->buffers()); }
+bool TrainingRun::ModelFinite() { return AllFinite(model_->parameters()) && AllFinite(model_->buffers()); }
 
-void Session::SaveTo(const fs::path& file) {
+void TrainingRun::SaveTo(const fs::path& file) {
   if (IsRoot()) SaveCheckpoint(file, config_, model_, loss_, *optimizer_, state_, engine_.device, data_fingerprint_);
 }
 
-std::vector<geometry::CameraPose> Session::EvaluateTest(eval::ErrorSummary* summary) {
+std::vector<geometry::CameraPose> TrainingRun::EvaluateTest(eval::ErrorSummary* summary) {
   std::vector<geometry::CameraPose> predicted = PredictPoses(model_, *test_set_, config_, engine_.device, "", group_);
   *summary = eval::Summarize(eval::ComputeFrameErrors(eval::Poses(*test_set_), predicted));
   return predicted;
 }
 
-eval::ErrorSummary Session::EvaluateValidation() {
+eval::ErrorSummary TrainingRun::EvaluateValidation() {
   const std::vector<geometry::CameraPose> predicted =
       PredictPoses(model_, *val_set_, config_, engine_.device, "", group_);
   return eval::Summarize(eval::ComputeFrameErrors(eval::Poses(*val_set_), predicted));
 }
 
-std::vector<geometry::CameraPose> Session::Evaluate(LogRow* row, TrainResult* result) {
+std::vector<geometry::CameraPose> TrainingRun::Evaluate(LogRow* row, TrainResult* result) {
   if (HasValidation()) {
     const eval::ErrorSummary validation = EvaluateValidation();
     result->validation = validation;
@@ -415,7 +415,7 @@ std::vector<geometry::CameraPose> Session::Evaluate(LogRow* row, TrainResult* re
   return predicted;
 }
 
-void Session::RestoreSelection() {
+void TrainingRun::RestoreSelection() {
   for (const LogRow& row : log_.rows()) {
     if (!std::isfinite(row.val_score) || row.epoch == 0) continue;
     if (!best_ || row.val_score < best_->val_score) {
@@ -427,7 +427,7 @@ void Session::RestoreSelection() {
   }
 }
 
-TrainResult Session::Run() {
+TrainResult TrainingRun::Run() {
   Prepare();
   data::LoaderOptions loader_options;
   loader_options.batch_size = config_.batch_size;
@@ -679,7 +679,7 @@ nlohmann::json GivenKeys(const TrainConfig& config) {
 
 TrainResult RunInGroup(TrainingGroup& group, const TrainConfig& config, const fs::path& run_dir, bool resume,
                        bool resume_anyway = false) {
-  TrainResult result = Session(config, run_dir, resume, &group, resume_anyway).Run();
+  TrainResult result = TrainingRun(config, run_dir, resume, &group, resume_anyway).Run();
   group.Barrier();  // nobody closes its connections while another rank still needs them
   return result;
 }
@@ -687,7 +687,7 @@ TrainResult RunInGroup(TrainingGroup& group, const TrainConfig& config, const fs
 }  // namespace
 
 TrainResult Train(const TrainConfig& config, const fs::path& run_dir, const DistributedSettings& distributed) {
-  if (!distributed.enabled()) return Session(config, run_dir, /*resume=*/false, nullptr).Run();
+  if (!distributed.enabled()) return TrainingRun(config, run_dir, /*resume=*/false, nullptr).Run();
   TrainingGroup group(distributed);
   return RunInGroup(group, AgreeOnConfig(group, config, GivenKeys(config)), run_dir, /*resume=*/false);
 }
@@ -759,11 +759,12 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, con
       }
       const TrainConfig config =
           ApplyJson(ApplyStoredJson(stored, config_file.string()), overrides, "--resume overrides");
-      return Session(config, run_dir, /*resume=*/false, nullptr).Run();
+      return TrainingRun(config, run_dir, /*resume=*/false, nullptr).Run();
     }
     const TrainConfig stored = ReadCheckpointConfig(CheckpointPath(run_dir));
     RequireCheckpointOfThisRun(run_dir, stored, resume_anyway);
-    return Session(ApplyJson(stored, overrides, "--resume overrides"), run_dir, /*resume=*/true, nullptr, resume_anyway)
+    return TrainingRun(ApplyJson(stored, overrides, "--resume overrides"), run_dir, /*resume=*/true, nullptr,
+                       resume_anyway)
         .Run();
   }
   // Only rank 0 reads the run directory; the others get its configuration and state.
