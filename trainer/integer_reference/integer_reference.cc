@@ -334,9 +334,18 @@ void IntegerReference::RunPool2D(const fb::OperatorT& op) {
             sum += v;
           }
         }
-        // Average: sum / count rounded half away from zero.
-        const int64_t magnitude = ((sum < 0 ? -sum : sum) * 2 + count) / (2 * count);
-        out[(oy * out_w + ox) * c + ch] = o.kind == fb::PoolKind::MAXIMUM ? max : (sum < 0 ? -magnitude : magnitude);
+        int64_t& result = out[(oy * out_w + ox) * c + ch];
+        switch (o.kind) {
+          case fb::PoolKind::MAXIMUM:
+            result = max;
+            break;
+          case fb::PoolKind::AVERAGE: {
+            // sum / count rounded half away from zero.
+            const int64_t magnitude = ((sum < 0 ? -sum : sum) * 2 + count) / (2 * count);
+            result = sum < 0 ? -magnitude : magnitude;
+            break;
+          }
+        }
       }
     }
   }

@@ -340,8 +340,19 @@ class OnnxGraphWriter {
     const int32_t input = op.inputs()->Get(0), output = op.outputs()->Get(0);
     const Dims in = ShapeOf(model_.tensor(input)), out = ShapeOf(model_.tensor(output));
     const std::string& out_name = names_[size_t(output)];
+    const char* type = nullptr;
+    bool average = false;
+    switch (o.kind()) {
+      case fb::PoolKind::MAXIMUM:
+        type = "MaxPool";
+        break;
+      case fb::PoolKind::AVERAGE:
+        type = "AveragePool";
+        average = true;
+        break;
+    }
     const bool no_pads = o.pad_top() == 0 && o.pad_bottom() == 0 && o.pad_left() == 0 && o.pad_right() == 0;
-    if (o.kind() == fb::PoolKind::AVERAGE && no_pads && o.filter_h() == in[1] && o.filter_w() == in[2]) {
+    if (average && no_pads && o.filter_h() == in[1] && o.filter_w() == in[2]) {
       Node("GlobalAveragePool", {Read(input)}, {out_name}, name);
       Produced(output, out_name);
       return;
@@ -357,13 +368,12 @@ class OnnxGraphWriter {
       pad_bottom = (out[1] - 1) * o.stride_h() + o.filter_h() - in[1] - o.pad_top();
       pad_right = (out[2] - 1) * o.stride_w() + o.filter_w() - in[2] - o.pad_left();
     }
-    onnx::NodeProto* pool =
-        Node(o.kind() == fb::PoolKind::MAXIMUM ? "MaxPool" : "AveragePool", {Read(input)}, {out_name}, name);
+    onnx::NodeProto* pool = Node(type, {Read(input)}, {out_name}, name);
     Ints(pool, "kernel_shape", {o.filter_h(), o.filter_w()});
     Ints(pool, "strides", {o.stride_h(), o.stride_w()});
     Ints(pool, "pads", {o.pad_top(), o.pad_left(), pad_bottom, pad_right});
     Int(pool, "ceil_mode", o.ceil_mode() && onnx_ceil_agrees ? 1 : 0);
-    if (o.kind() == fb::PoolKind::AVERAGE) Int(pool, "count_include_pad", 0);
+    if (average) Int(pool, "count_include_pad", 0);  // Kestrel's average counts no padding
     Produced(output, out_name);
   }
 
