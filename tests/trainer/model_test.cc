@@ -16,8 +16,8 @@ PoseNetOptions SmallOptions(HeadKind head) {
       .input_height(64)
       .input_width(48)
       .head(head)
-      .fc_features(32)
-      .lstm_hidden(16)
+      .fc_head(FcHeadOptions().fc_features(32))
+      .lstm_head(LstmHeadOptions().hidden(16))
       .input_scale(0.05)
       .input_zero_point(-3);
 }
@@ -59,9 +59,9 @@ TEST(PoseNetTest, NetworkSizeCountsTheParametersLibtorchBuilds) {
                                         int(o.input_height()), int(o.input_width()));
     const double features = GoogLeNetFeatureChannels(o.width_multiplier());
     if (head == HeadKind::kFc) {
-      AddFcHead(features, double(o.fc_features()), &size);
+      AddFcHead(features, double(o.fc_head().fc_features()), &size);
     } else {
-      AddLstmHead(features, double(o.lstm_hidden()), &size);
+      AddLstmHead(features, double(o.lstm_head().hidden()), &size);
     }
     EXPECT_EQ(size.parameters, double(ParameterCount(*net))) << ToString(head);
     EXPECT_EQ(size.problem, "");
@@ -132,7 +132,9 @@ TEST(PoseNetTest, AuxHeadsRunInTrainingOnly) {
 // The exporter maps torch::nn::LSTMCell onto the runtime's cell by this gate order: rows
 // [0, H) input, [H, 2H) forget, [2H, 3H) cell candidate, [3H, 4H) output gate.
 TEST(PoseNetTest, LstmHeadIsTwoCellsWithInputForgetCellOutputGates) {
-  PoseNet net(SmallOptions(HeadKind::kLstm).dropout(0));
+  PoseNetOptions options = SmallOptions(HeadKind::kLstm);
+  options.lstm_head().dropout(0);
+  PoseNet net(options);
   net->eval();
   torch::NoGradGuard no_grad;
   torch::manual_seed(5);
@@ -142,7 +144,7 @@ TEST(PoseNetTest, LstmHeadIsTwoCellsWithInputForgetCellOutputGates) {
   ASSERT_EQ(out.position.sizes(), (std::vector<int64_t>{2, steps, 3}));
 
   const torch::nn::LSTMCell& cell = net->lstm_head->position_cell;
-  const int64_t hidden = net->options.lstm_hidden();
+  const int64_t hidden = net->options.lstm_head().hidden();
   torch::Tensor h = torch::zeros({2, hidden});
   torch::Tensor c = torch::zeros({2, hidden});
   for (int64_t t = 0; t < steps; ++t) {

@@ -200,11 +200,9 @@ PoseNetImpl::PoseNetImpl(PoseNetOptions options_) : options(options_) {
       GoogLeNetBackbone(BackboneOptions().width_multiplier(width).input_channels(options.input_channels())));
   const int64_t features = backbone->feature_channels();
   if (options.head() == HeadKind::kFc) {
-    fc_head = register_module(
-        "fc_head", FcHead(FcHeadOptions(features).fc_features(options.fc_features()).dropout(options.dropout())));
+    fc_head = register_module("fc_head", FcHead(FcHeadOptions(options.fc_head()).in_features(features)));
   } else {
-    lstm_head = register_module(
-        "lstm_head", LstmHead(LstmHeadOptions(features).hidden(options.lstm_hidden()).dropout(options.dropout())));
+    lstm_head = register_module("lstm_head", LstmHead(LstmHeadOptions(options.lstm_head()).in_features(features)));
   }
   position_offset = register_buffer("position_offset", torch::zeros({3}));
   position_scale = register_buffer("position_scale", torch::ones({1}));

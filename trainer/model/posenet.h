@@ -109,8 +109,8 @@ struct PosePrediction {
 };
 
 struct FcHeadOptions {
-  FcHeadOptions(int64_t in_features) : in_features_(in_features) {}
-  TORCH_ARG(int64_t, in_features);
+  FcHeadOptions(int64_t in_features = 0) : in_features_(in_features) {}
+  TORCH_ARG(int64_t, in_features);  // PoseNet sets the backbone's feature channels
   TORCH_ARG(int64_t, fc_features) = 2048;
   TORCH_ARG(double, dropout) = 0.5;
 };
@@ -131,8 +131,8 @@ class FcHeadImpl : public torch::nn::Module {
 TORCH_MODULE(FcHead);
 
 struct LstmHeadOptions {
-  LstmHeadOptions(int64_t in_features) : in_features_(in_features) {}
-  TORCH_ARG(int64_t, in_features);
+  LstmHeadOptions(int64_t in_features = 0) : in_features_(in_features) {}
+  TORCH_ARG(int64_t, in_features);  // PoseNet sets the backbone's feature channels
   TORCH_ARG(int64_t, hidden) = 64;
   TORCH_ARG(double, dropout) = 0.5;
 };
@@ -190,9 +190,8 @@ struct PoseNetOptions {
   TORCH_ARG(double, input_scale) = 1.0;
   TORCH_ARG(int64_t, input_zero_point) = 0;
   TORCH_ARG(HeadKind, head) = HeadKind::kFc;
-  TORCH_ARG(int64_t, fc_features) = 2048;  // kFc
-  TORCH_ARG(int64_t, lstm_hidden) = 64;    // kLstm
-  TORCH_ARG(double, dropout) = 0.5;
+  TORCH_ARG(FcHeadOptions, fc_head);      // kFc
+  TORCH_ARG(LstmHeadOptions, lstm_head);  // kLstm
   TORCH_ARG(bool, aux_heads) = false;
 };
 

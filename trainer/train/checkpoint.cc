@@ -28,9 +28,8 @@ model::PoseNetOptions ModelOptions(const TrainConfig& c) {
       .input_scale(c.input.quantization.scale)
       .input_zero_point(c.input.quantization.zero_point)
       .head(c.head)
-      .fc_features(c.fc_features)
-      .lstm_hidden(c.lstm_hidden)
-      .dropout(c.dropout)
+      .fc_head(model::FcHeadOptions().fc_features(c.fc_features).dropout(c.dropout))
+      .lstm_head(model::LstmHeadOptions().hidden(c.lstm_hidden).dropout(c.dropout))
       .aux_heads(c.aux_heads);
 }
 
