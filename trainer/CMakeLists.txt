@@ -157,7 +157,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   endif()
 
   # export/: calibration, quantization, model export and golden vectors, and `kestrel compare`.
-  add_library(kestrel_export STATIC export/calibration.cc export/compare.cc export/exporter.cc)
+  add_library(kestrel_export STATIC export/calibration.cc export/compare.cc export/exporter.cc export/trained_run.cc)
   target_include_directories(kestrel_export PUBLIC "${PROJECT_SOURCE_DIR}")
   target_compile_definitions(kestrel_export PRIVATE KESTREL_PROJECT_VERSION="${PROJECT_VERSION}")
   target_link_libraries(kestrel_export

@@ -12,12 +12,11 @@
 
 #include "trainer/data/batch_loader.h"
 #include "trainer/data/bgr_frame.h"
+#include "trainer/export/trained_run.h"
 #include "trainer/geometry/pose.h"
 #include "trainer/integer_reference/integer_reference.h"
 #include "trainer/integer_reference/recording_session.h"
 #include "trainer/model_file/model_file.h"
-#include "trainer/train/checkpoint.h"
-#include "trainer/train/engine.h"
 #include "trainer/train/predictor.h"
 #include "trainer/util/progress.h"
 
@@ -71,7 +70,8 @@ CompareReport Compare(const CompareOptions& options) {
     throw std::runtime_error("compare: " + checkpoint.string() + " (the checkpoint " + options.model_file.string() +
                              " was exported from) does not exist");
   }
-  const train::TrainConfig config = train::ReadCheckpointConfig(checkpoint);
+  FloatNetwork network = LoadFloatNetwork(checkpoint, options.threads);
+  const train::TrainConfig& config = network.config;
   if (config.sequence_length != model.sequence_length()) {
     throw std::runtime_error("compare: the checkpoint's sequence length " + std::to_string(config.sequence_length) +
                              " differs from the model's " + std::to_string(model.sequence_length()) +
@@ -88,26 +88,14 @@ CompareReport Compare(const CompareOptions& options) {
   if (dataset.frames.empty()) throw std::runtime_error("compare: no frames in " + options.data.string());
 
   // The float network on the same frames (the predictor windows them as training did).
-  train::EngineSettings engine;
-  engine.threads = options.threads;
-  train::ConfigureEngine(engine);
-  model::PoseNet net(train::ModelOptions(config));
-  train::LoadCheckpoint(checkpoint, net, nullptr, nullptr, torch::kCPU);
-  net->eval();
   const std::vector<geometry::CameraPose> float_poses =
-      train::PredictPoses(net, dataset, config, torch::kCPU, options.progress ? "float" : "");
+      train::PredictPoses(network.net, dataset, config, torch::kCPU, options.progress ? "float" : "");
 
   // Runtime and integer reference, frame by frame: the runtime preprocesses each camera frame
   // through the model file's own InputSpec, as onboard; the reference gets the trainer's
   // preprocessing (the checkpoint's input configuration), so a model whose input transform is
   // not the training one differs from its input tensor on.
-  data::LoaderOptions loader_options;
-  loader_options.batch_size = 1;
-  loader_options.shuffle = false;
-  loader_options.random_crop = false;
-  loader_options.input = config.input;
-  loader_options.workers = config.workers;
-  data::BatchLoader loader(dataset, data::MakeSequences(dataset, 1, 1), loader_options);
+  data::BatchLoader loader(dataset, data::MakeSequences(dataset, 1, 1), EvaluationLoader(config, 1));
   std::optional<util::Progress> progress;
   if (options.progress) progress.emplace("compare", int64_t(dataset.frames.size()), "frames");
 

@@ -15,13 +15,12 @@
 #include "kestrel/session.h"
 #include "trainer/data/batch_loader.h"
 #include "trainer/data/dataset.h"
+#include "trainer/export/trained_run.h"
 #include "trainer/integer_reference/golden.h"
 #include "trainer/model/posenet.h"
 #include "trainer/model_file/input_spec.h"
 #include "trainer/model_file/model_builder.h"
 #include "trainer/model_file/model_file.h"
-#include "trainer/train/checkpoint.h"
-#include "trainer/train/engine.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::exporter {
@@ -299,16 +298,6 @@ class QuantizedModelWriter {
   model_file::ModelBuilder builder_;
 };
 
-data::LoaderOptions EvaluationLoader(const train::TrainConfig& config, int batch_size) {
-  data::LoaderOptions options;
-  options.batch_size = batch_size;
-  options.shuffle = false;
-  options.random_crop = false;
-  options.input = config.input;
-  options.workers = config.workers;
-  return options;
-}
-
 // The image at `path` decoded as the loader decodes it (8-bit BGR), rows packed.
 integer_reference::GoldenCamera DecodeCamera(const std::filesystem::path& path) {
   const cv::Mat bgr = cv::imread(path.string(), cv::IMREAD_COLOR);
@@ -439,13 +428,9 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
   if (options.calibration_frames < 1) throw std::invalid_argument("export: --calib-frames must be at least 1");
   if (options.golden_frames < 0) throw std::invalid_argument("export: --golden must not be negative");
   const std::filesystem::path checkpoint = train::SelectCheckpoint(run_dir, options.checkpoint);
-  const train::TrainConfig config = train::ReadCheckpointConfig(checkpoint);
-  train::EngineSettings engine;
-  engine.threads = options.threads;
-  train::ConfigureEngine(engine);
-  model::PoseNet net(train::ModelOptions(config));
-  train::LoadCheckpoint(checkpoint, net, nullptr, nullptr, torch::kCPU);
-  net->eval();
+  FloatNetwork network = LoadFloatNetwork(checkpoint, options.threads);
+  const train::TrainConfig& config = network.config;
+  model::PoseNet& net = network.net;
 
   // Calibration windows: the run's sequence length, consecutive frames, until N frames.
   data::LoadOptions load;
