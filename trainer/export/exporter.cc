@@ -373,6 +373,136 @@ PoseVariances HeldOutVariances(const std::vector<uint8_t>& bytes, const data::Da
   return PoseErrorVariances(predicted, truth);
 }
 
+// Calibration windows: the run's sequence length, consecutive frames, enough for `frames`.
+std::vector<data::Window> CalibrationWindows(const data::Dataset& set, int length, int frames) {
+  const size_t wanted = size_t((frames + length - 1) / length);
+  return Spread(data::MakeSequences(set, length, length), wanted);
+}
+
+// `windows` through the float network, every quantization point observed; returns the frames.
+int Calibrate(Calibrator& calibrator, const data::Dataset& set, const std::vector<data::Window>& windows,
+              const train::TrainConfig& config, int length, bool show_progress) {
+  data::BatchLoader loader(set, windows, EvaluationLoader(config, std::max(1, 8 / length)));
+  std::optional<util::Progress> progress;
+  if (show_progress) progress.emplace("calibrate", int64_t(windows.size()) * length, "frames");
+  data::Batch batch;
+  int64_t done = 0;
+  while (loader.Next(&batch)) {
+    const torch::Tensor frames = torch::from_blob(
+        batch.images.data(), {batch.batch, batch.length, batch.height, batch.width, batch.channels}, torch::kChar);
+    calibrator.Run(frames);
+    done += int64_t(batch.batch) * batch.length;
+    if (progress) progress->Update(done);
+  }
+  return static_cast<int>(done);
+}
+
+// The quantized network through `writer`: input, backbone, feature, head and pose output.
+void WriteNetwork(QuantizedModelWriter& writer, model::PoseNet& net, const train::TrainConfig& config) {
+  model_file::ModelBuilder& b = writer.builder();
+  const data::InputConfig& input_config = config.input;
+  const int input = b.AddActivation("input", fb::ElementType::INT8,
+                                    {1, input_config.height, input_config.width, input_config.Channels()},
+                                    input_config.quantization.scale, input_config.quantization.zero_point);
+  b.SetInput(model_file::MakeInputSpec(input_config), input);
+  int x = input;
+  for (const auto& stage : net->backbone->stages()) {
+    switch (stage.spec.kind) {
+      case StageSpecKind::kConv:
+        x = writer.Conv(stage.spec.conv.name, *stage.module.ptr()->as<ConvBnReluImpl>(), x,
+                        writer.Quantization(stage.spec.conv.name));
+        break;
+      case StageSpecKind::kMaxPool:
+        x = writer.MaxPool(stage.spec.pool.name, x, stage.spec.pool.kernel, stage.spec.pool.stride,
+                           stage.spec.pool.padding, stage.spec.pool.ceil_mode);
+        break;
+      case StageSpecKind::kInception:
+        x = writer.Inception(stage.spec.inception.name, *stage.module.ptr()->as<InceptionImpl>(), x);
+        break;
+    }
+  }
+  const int feature = writer.GlobalAveragePool(x);
+  b.SetFeatureTensor(feature);
+
+  int position_input = feature, orientation_input = feature;
+  torch::nn::Linear fc_position{nullptr}, fc_orientation{nullptr};
+  if (config.head == model::HeadKind::kFc) {
+    const ActivationQuantization q = writer.Quantization("fc_head.fc");
+    const int hidden = writer.FullyConnected(Stage::kReadout, "fc_head.fc",
+                                             LinearLayer(net->fc_head->fc->weight, net->fc_head->fc->bias), feature,
+                                             fb::ElementType::INT8, q.scale, q.zero_point, true);
+    position_input = orientation_input = hidden;
+    fc_position = net->fc_head->fc_position;
+    fc_orientation = net->fc_head->fc_orientation;
+  } else {
+    position_input = writer.LstmCell("lstm_head.position_cell", *net->lstm_head->position_cell, feature);
+    orientation_input = writer.LstmCell("lstm_head.orientation_cell", *net->lstm_head->orientation_cell, feature);
+    fc_position = net->lstm_head->fc_position;
+    fc_orientation = net->lstm_head->fc_orientation;
+  }
+  // The network's position frame (posenet.h) folded into the regressor: offset + scale (W x + b).
+  const torch::Tensor frame_scale = net->position_scale.detach().to(torch::kCPU);
+  const torch::Tensor frame_offset = net->position_offset.detach().to(torch::kCPU);
+  const int position = writer.FullyConnected(
+      Stage::kReadout, "fc_position",
+      LinearLayer(fc_position->weight * frame_scale, fc_position->bias * frame_scale + frame_offset), position_input,
+      fb::ElementType::INT32, kPositionScale, 0, false);
+  const int orientation = writer.FullyConnected(Stage::kReadout, "fc_orientation",
+                                                LinearLayer(fc_orientation->weight, fc_orientation->bias),
+                                                orientation_input, fb::ElementType::INT32, kOrientationScale, 0, false);
+  const int pose = b.AddPoseTensor("pose");
+  b.AddPoseOutput(Stage::kReadout, "pose", position, orientation, pose);
+  b.SetOutputTensor(pose);
+  b.SetSequenceLength(std::max(1, config.sequence_length));
+}
+
+// Where the model came from and how it was calibrated.
+void AddExportMetadata(model_file::ModelBuilder& b, const std::filesystem::path& run_dir,
+                       const std::filesystem::path& checkpoint, const train::TrainConfig& config,
+                       const ExportOptions& options, const std::filesystem::path& calibration_data,
+                       int calibration_frames) {
+  b.AddMetadata("generator", "kestrel export");
+  b.AddMetadata("project_version", KESTREL_PROJECT_VERSION);
+  b.AddMetadata("training_config", train::ToJson(config).dump());
+  b.AddMetadata("checkpoint", std::filesystem::absolute(run_dir).string());
+  b.AddMetadata("checkpoint_file", checkpoint.filename().string());
+  b.AddMetadata("dataset", config.data);
+  b.AddMetadata("input_mode", data::ToString(config.input.resize));
+  b.AddMetadata("calibration_method", ToString(options.calibration));
+  if (options.calibration == CalibrationMethod::kPercentile) {
+    b.AddMetadata("calibration_percentile", std::to_string(options.percentile));
+  }
+  b.AddMetadata("calibration_data", calibration_data.string());
+  b.AddMetadata("calibration_frames", std::to_string(calibration_frames));
+}
+
+// Golden vectors of the model `bytes` on the first `frames` frames of the calibration data's
+// first recording, in order, preprocessed as the trainer does; the first one's camera frame goes
+// with it, so that every replay (this one first) checks that the model's own InputSpec gives the
+// trainer's input bit for bit. Checked against the runtime before it is returned.
+integer_reference::GoldenSet ExportGolden(const std::vector<uint8_t>& bytes, const data::Dataset& calibration_set,
+                                          const train::TrainConfig& config, int length, int frames) {
+  std::vector<std::vector<int8_t>> inputs;
+  std::vector<std::string> sources;
+  data::BatchLoader loader(calibration_set, data::MakeSequences(calibration_set, 1, 1), EvaluationLoader(config, 1));
+  data::Batch batch;
+  while (static_cast<int>(inputs.size()) < frames && loader.Next(&batch)) {
+    inputs.push_back(batch.images);
+    sources.push_back(calibration_set.frames[batch.frames[0].frame_index].image.string());
+  }
+  std::vector<integer_reference::GoldenCamera> cameras;
+  if (!sources.empty()) cameras.push_back(DecodeCamera(sources[0]));
+  integer_reference::GoldenSet golden =
+      integer_reference::MakeGolden(bytes, HeadMode::kSlidingWindow, length, inputs, sources, cameras);
+  const integer_reference::GoldenReplay replay = integer_reference::ReplayGolden(bytes, golden);
+  if (replay.mismatched_values != 0) {
+    throw std::runtime_error("export: the runtime disagrees with the integer reference on the golden frames (" +
+                             std::to_string(replay.mismatched_values) + " values; first: " + replay.first_mismatch +
+                             ")");
+  }
+  return golden;
+}
+
 }  // namespace
 
 void CheckPositionRange(const data::Dataset& dataset, const std::string& where) {
@@ -430,9 +560,7 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
   const std::filesystem::path checkpoint = train::SelectCheckpoint(run_dir, options.checkpoint);
   FloatNetwork network = LoadFloatNetwork(checkpoint, options.threads);
   const train::TrainConfig& config = network.config;
-  model::PoseNet& net = network.net;
 
-  // Calibration windows: the run's sequence length, consecutive frames, until N frames.
   data::LoadOptions load;
   load.skip_bad = options.skip_bad;
   const data::Dataset calibration_set = data::LoadDataset(calibration_data, data::Split::kTrain, config.format, load);
@@ -440,107 +568,20 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
   if (!skipped.empty()) std::fprintf(stderr, "%s\n", skipped.c_str());
   CheckPositionRange(calibration_set, "calibration data " + calibration_data.string());
   const int length = std::max(1, config.sequence_length);
-  std::vector<data::Window> windows = data::MakeSequences(calibration_set, length, length);
-  // Spread the windows over the whole set rather than its first recording.
-  const size_t wanted = size_t((options.calibration_frames + length - 1) / length);
-  if (windows.size() > wanted) {
-    std::vector<data::Window> spread;
-    for (size_t i = 0; i < wanted; ++i) spread.push_back(windows[i * windows.size() / wanted]);
-    windows = std::move(spread);
-  }
+  const std::vector<data::Window> windows = CalibrationWindows(calibration_set, length, options.calibration_frames);
   if (windows.empty()) throw std::runtime_error("export: no calibration windows in " + calibration_data.string());
 
   ExportReport report;
   report.model_file = model_file;
   report.checkpoint_file = checkpoint;
   report.skipped_items = calibration_set.skipped.size();
-  Calibrator calibrator(net, options);
-  {
-    data::BatchLoader loader(calibration_set, windows, EvaluationLoader(config, std::max(1, 8 / length)));
-    std::optional<util::Progress> progress;
-    if (options.progress) progress.emplace("calibrate", int64_t(windows.size()) * length, "frames");
-    data::Batch batch;
-    int64_t done = 0;
-    while (loader.Next(&batch)) {
-      const torch::Tensor frames = torch::from_blob(
-          batch.images.data(), {batch.batch, batch.length, batch.height, batch.width, batch.channels}, torch::kChar);
-      calibrator.Run(frames);
-      done += int64_t(batch.batch) * batch.length;
-      if (progress) progress->Update(done);
-    }
-    report.calibration_frames = static_cast<int>(done);
-  }
+  Calibrator calibrator(network.net, options);
+  report.calibration_frames = Calibrate(calibrator, calibration_set, windows, config, length, options.progress);
 
   QuantizedModelWriter writer(calibrator, &report, model_file::ModelBuilderOptions{options.packed_weights});
+  WriteNetwork(writer, network.net, config);
   model_file::ModelBuilder& b = writer.builder();
-  const data::InputConfig& input_config = config.input;
-  const int input = b.AddActivation("input", fb::ElementType::INT8,
-                                    {1, input_config.height, input_config.width, input_config.Channels()},
-                                    input_config.quantization.scale, input_config.quantization.zero_point);
-  b.SetInput(model_file::MakeInputSpec(input_config), input);
-  int x = input;
-  for (const auto& stage : net->backbone->stages()) {
-    switch (stage.spec.kind) {
-      case StageSpecKind::kConv:
-        x = writer.Conv(stage.spec.conv.name, *stage.module.ptr()->as<ConvBnReluImpl>(), x,
-                        writer.Quantization(stage.spec.conv.name));
-        break;
-      case StageSpecKind::kMaxPool:
-        x = writer.MaxPool(stage.spec.pool.name, x, stage.spec.pool.kernel, stage.spec.pool.stride,
-                           stage.spec.pool.padding, stage.spec.pool.ceil_mode);
-        break;
-      case StageSpecKind::kInception:
-        x = writer.Inception(stage.spec.inception.name, *stage.module.ptr()->as<InceptionImpl>(), x);
-        break;
-    }
-  }
-  const int feature = writer.GlobalAveragePool(x);
-  b.SetFeatureTensor(feature);
-
-  int position_input = feature, orientation_input = feature;
-  torch::nn::Linear fc_position{nullptr}, fc_orientation{nullptr};
-  if (config.head == model::HeadKind::kFc) {
-    const ActivationQuantization q = writer.Quantization("fc_head.fc");
-    const int hidden = writer.FullyConnected(Stage::kReadout, "fc_head.fc",
-                                             LinearLayer(net->fc_head->fc->weight, net->fc_head->fc->bias), feature,
-                                             fb::ElementType::INT8, q.scale, q.zero_point, true);
-    position_input = orientation_input = hidden;
-    fc_position = net->fc_head->fc_position;
-    fc_orientation = net->fc_head->fc_orientation;
-  } else {
-    position_input = writer.LstmCell("lstm_head.position_cell", *net->lstm_head->position_cell, feature);
-    orientation_input = writer.LstmCell("lstm_head.orientation_cell", *net->lstm_head->orientation_cell, feature);
-    fc_position = net->lstm_head->fc_position;
-    fc_orientation = net->lstm_head->fc_orientation;
-  }
-  // The network's position frame (posenet.h) folded into the regressor: offset + scale (W x + b).
-  const torch::Tensor frame_scale = net->position_scale.detach().to(torch::kCPU);
-  const torch::Tensor frame_offset = net->position_offset.detach().to(torch::kCPU);
-  const int position = writer.FullyConnected(
-      Stage::kReadout, "fc_position",
-      LinearLayer(fc_position->weight * frame_scale, fc_position->bias * frame_scale + frame_offset), position_input,
-      fb::ElementType::INT32, kPositionScale, 0, false);
-  const int orientation = writer.FullyConnected(Stage::kReadout, "fc_orientation",
-                                                LinearLayer(fc_orientation->weight, fc_orientation->bias),
-                                                orientation_input, fb::ElementType::INT32, kOrientationScale, 0, false);
-  const int pose = b.AddPoseTensor("pose");
-  b.AddPoseOutput(Stage::kReadout, "pose", position, orientation, pose);
-  b.SetOutputTensor(pose);
-  b.SetSequenceLength(length);
-
-  b.AddMetadata("generator", "kestrel export");
-  b.AddMetadata("project_version", KESTREL_PROJECT_VERSION);
-  b.AddMetadata("training_config", train::ToJson(config).dump());
-  b.AddMetadata("checkpoint", std::filesystem::absolute(run_dir).string());
-  b.AddMetadata("checkpoint_file", checkpoint.filename().string());
-  b.AddMetadata("dataset", config.data);
-  b.AddMetadata("input_mode", data::ToString(config.input.resize));
-  b.AddMetadata("calibration_method", ToString(options.calibration));
-  if (options.calibration == CalibrationMethod::kPercentile) {
-    b.AddMetadata("calibration_percentile", std::to_string(options.percentile));
-  }
-  b.AddMetadata("calibration_data", calibration_data.string());
-  b.AddMetadata("calibration_frames", std::to_string(report.calibration_frames));
+  AddExportMetadata(b, run_dir, checkpoint, config, options, calibration_data, report.calibration_frames);
   std::vector<uint8_t> bytes = b.Finish();
   if (options.covariance_frames > 0) {
     // Held-out frames: the calibration data's test split (none: the covariance stays unknown).
@@ -557,27 +598,8 @@ ExportReport ExportRun(const std::filesystem::path& run_dir, const std::filesyst
   report.model_bytes = bytes.size();
 
   if (options.golden_frames > 0) {
-    // The first frames of the calibration data's first recording, in order, preprocessed as the
-    // trainer does; the first one's camera frame goes with it, so that every replay (this one
-    // first) checks that the model's own InputSpec gives the trainer's input bit for bit.
-    std::vector<std::vector<int8_t>> inputs;
-    std::vector<std::string> sources;
-    data::BatchLoader loader(calibration_set, data::MakeSequences(calibration_set, 1, 1), EvaluationLoader(config, 1));
-    data::Batch batch;
-    while (static_cast<int>(inputs.size()) < options.golden_frames && loader.Next(&batch)) {
-      inputs.push_back(batch.images);
-      sources.push_back(calibration_set.frames[batch.frames[0].frame_index].image.string());
-    }
-    std::vector<integer_reference::GoldenCamera> cameras;
-    if (!sources.empty()) cameras.push_back(DecodeCamera(sources[0]));
     const integer_reference::GoldenSet golden =
-        integer_reference::MakeGolden(bytes, HeadMode::kSlidingWindow, length, inputs, sources, cameras);
-    const integer_reference::GoldenReplay replay = integer_reference::ReplayGolden(bytes, golden);
-    if (replay.mismatched_values != 0) {
-      throw std::runtime_error("export: the runtime disagrees with the integer reference on the golden frames (" +
-                               std::to_string(replay.mismatched_values) + " values; first: " + replay.first_mismatch +
-                               ")");
-    }
+        ExportGolden(bytes, calibration_set, config, length, options.golden_frames);
     report.golden_file = GoldenPathFor(model_file);
     report.golden_frames = static_cast<int>(golden.frames.size());
     model_file::WriteFileAtomically(report.golden_file.string(), integer_reference::SerializeGolden(golden, bytes));
