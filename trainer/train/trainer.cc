@@ -162,6 +162,18 @@ class TrainingRun {
   std::vector<geometry::CameraPose> Evaluate(LogRow* row, TrainResult* result);
   // The best validation score so far and the evaluations since, from the log's rows.
   void RestoreSelection();
+  data::LoaderOptions TrainLoaderOptions() const;
+  void PrintPlan(const data::BatchLoader& loader, size_t window_count);
+  // The epoch's steps; a result when the run stops inside the epoch (max_steps, a loss that is
+  // not finite).
+  std::optional<TrainResult> TrainEpoch(data::BatchLoader& loader, int64_t total_steps, TrainResult& result);
+  // The epoch's log row, its evaluation and best.pt selection; true when it is the new best.
+  bool EndEpoch(TrainResult* result, std::vector<geometry::CameraPose>* test_predictions);
+  // `result` completed with how the run ended and its speed.
+  TrainResult Finish(TrainResult& result, TrainResult::Outcome outcome, std::string message) const;
+  bool PatienceSpent() const;
+  TrainResult StopEarly(TrainResult& result) const;
+  TrainResult StopNonFinite(TrainResult& result, double loss_value) const;
   bool HasValidation() const { return val_set_.has_value(); }
   bool IsRoot() const { return group_ == nullptr || group_->is_root(); }
 
@@ -188,6 +200,14 @@ class TrainingRun {
   std::unique_ptr<torch::optim::Adam> optimizer_;
   TrainingState state_;
   int64_t last_saved_step_ = 0;
+  // This process's steps (a resumed run's since the resume): the speed TrainResult reports.
+  struct Throughput {
+    double seconds = 0;
+    double wait = 0;
+    int64_t frames = 0;
+    int64_t steps = 0;
+  };
+  Throughput throughput_;
 };
 
 void TrainingRun::Prepare() {
@@ -427,26 +447,186 @@ void TrainingRun::RestoreSelection() {
   }
 }
 
+data::LoaderOptions TrainingRun::TrainLoaderOptions() const {
+  data::LoaderOptions options;
+  options.batch_size = config_.batch_size;
+  options.shuffle = true;
+  options.seed = config_.seed;
+  options.workers = config_.workers;
+  options.augment_rotation_deg = config_.augment_rotation_deg;
+  options.augment_pan_deg = config_.augment_pan_deg;
+  options.augment_tilt_deg = config_.augment_tilt_deg;
+  options.augment_fill = config_.augment_fill;
+  options.augment_views = config_.augment_views;
+  options.view_translation_m = config_.view_translation_m;
+  options.view_rotation_deg = config_.view_rotation_deg;
+  options.random_crop = config_.crop_train == TrainCrop::kRandom;
+  options.input = config_.input;
+  if (group_ != nullptr) {
+    options.shards = group_->world_size();
+    options.shard = group_->rank();
+  }
+  return options;
+}
+
+void TrainingRun::PrintPlan(const data::BatchLoader& loader, size_t window_count) {
+  if (!util::Progress::Enabled()) return;
+  std::fprintf(stderr,
+               "train: %zu frames, %zu windows of %d, %lld samples / epoch, %lld steps / epoch | %.3g G "
+               "multiply-adds / frame | %s, %d threads | %s\n",
+               train_set_->frames.size(), window_count, config_.sequence_length,
+               static_cast<long long>(loader.SamplesPerEpoch()), static_cast<long long>(steps_per_epoch_),
+               model_->MultiplyAdds() / 1e9, engine_.device.str().c_str(), engine_.threads, run_dir_.c_str());
+  if (group_ != nullptr) {
+    std::fprintf(stderr, "train: %s (%s), %d samples of each batch of %d\n", group_->Name().c_str(),
+                 group_->backend().c_str(), config_.batch_size / group_->world_size(), config_.batch_size);
+  }
+}
+
+TrainResult TrainingRun::Finish(TrainResult& result, TrainResult::Outcome outcome, std::string message) const {
+  result.outcome = outcome;
+  result.message = std::move(message);
+  result.epochs_done = state_.epoch;
+  result.global_step = state_.global_step;
+  result.images_per_second = throughput_.seconds > 0 ? throughput_.frames / throughput_.seconds : 0;
+  result.data_wait_share = throughput_.seconds > 0 ? throughput_.wait / throughput_.seconds : 0;
+  result.skipped_items = train_set_->skipped.size() + (test_set_ ? test_set_->skipped.size() : 0);
+  result.best = best_;
+  return result;
+}
+
+bool TrainingRun::PatienceSpent() const {
+  return config_.early_stop_patience > 0 && evaluations_since_best_ >= config_.early_stop_patience;
+}
+
+TrainResult TrainingRun::StopEarly(TrainResult& result) const {
+  return Finish(result, TrainResult::Outcome::kStoppedEarly,
+                "stopped early after epoch " + std::to_string(state_.epoch) + ": no better validation score in " +
+                    std::to_string(evaluations_since_best_) + " evaluations since epoch " +
+                    std::to_string(best_ ? best_->epoch : 0) + " (best.pt)");
+}
+
+TrainResult TrainingRun::StopNonFinite(TrainResult& result, double loss_value) const {
+  char text[256];
+  std::snprintf(text, sizeof(text),
+                "loss became %g at epoch %lld, step %lld: stopped; %s keeps the last good checkpoint (step %lld)",
+                loss_value, static_cast<long long>(state_.epoch + 1), static_cast<long long>(state_.step_in_epoch + 1),
+                CheckpointPath(run_dir_).c_str(), static_cast<long long>(last_saved_step_));
+  return Finish(result, TrainResult::Outcome::kNonFiniteLoss, text);
+}
+
+std::optional<TrainResult> TrainingRun::TrainEpoch(data::BatchLoader& loader, int64_t total_steps,
+                                                   TrainResult& result) {
+  data::Batch batch;
+  loader.StartEpoch(state_.epoch);
+  // A checkpoint taken inside the epoch: replay the batches it had done (same plan, same
+  // draws), without training on them.
+  for (int64_t s = 0; s < state_.step_in_epoch; ++s) loader.Next(&batch);
+  // The steps this epoch will run: all of them, or up to max_steps.
+  const int64_t epoch_end_step = std::min(steps_per_epoch_, state_.step_in_epoch + total_steps - state_.global_step);
+  util::Progress progress("epoch " + std::to_string(state_.epoch + 1) + "/" + std::to_string(config_.epochs),
+                          epoch_end_step, "step");
+  // The epoch's sums live in state_, so a checkpoint taken inside the epoch carries them.
+  Clock::time_point step_start = Clock::now();
+  while (loader.Next(&batch)) {
+    double loss_value = 0;
+    if (!Step(batch, &loss_value, &state_.epoch_errors)) return StopNonFinite(result, loss_value);
+    const double seconds = Seconds(Clock::now() - step_start);
+    step_start = Clock::now();
+    ++state_.step_in_epoch;
+    ++state_.global_step;
+    ++throughput_.steps;
+    state_.epoch_loss_sum += loss_value;
+    state_.epoch_seconds += seconds;
+    state_.epoch_wait_seconds += batch.wait_seconds;
+    // The whole group's frames: the group's images per second.
+    state_.epoch_frames += static_cast<int64_t>(batch.whole_batch) * batch.length;
+    throughput_.seconds += seconds;
+    throughput_.wait += batch.wait_seconds;
+    throughput_.frames += static_cast<int64_t>(batch.whole_batch) * batch.length;
+
+    char extra[160];
+    const double left = (total_steps - state_.global_step) * throughput_.seconds / throughput_.steps;
+    std::snprintf(extra, sizeof(extra), "loss %.4f  %.1f img/s  data wait %s  run left %.1f min", loss_value,
+                  state_.epoch_frames / state_.epoch_seconds,
+                  Percent(state_.epoch_wait_seconds / state_.epoch_seconds).c_str(), left / 60.0);
+    progress.Update(state_.step_in_epoch, extra);
+
+    const bool at_max_steps = config_.max_steps > 0 && state_.global_step >= config_.max_steps;
+    const bool checkpoint_due =
+        config_.checkpoint_every_steps > 0 && state_.global_step % config_.checkpoint_every_steps == 0;
+    if (at_max_steps || checkpoint_due) {
+      if (!ModelFinite()) return StopNonFinite(result, std::numeric_limits<double>::quiet_NaN());
+      SaveTo(CheckpointPath(run_dir_));
+      last_saved_step_ = state_.global_step;
+    }
+    if (at_max_steps) {
+      progress.Finish(extra);
+      return Finish(result, TrainResult::Outcome::kReachedMaxSteps,
+                    "stopped after " + std::to_string(state_.global_step) + " steps (max_steps)");
+    }
+  }
+  progress.Finish();
+  return std::nullopt;
+}
+
+bool TrainingRun::EndEpoch(TrainResult* result, std::vector<geometry::CameraPose>* test_predictions) {
+  const int64_t epoch_steps = state_.step_in_epoch;
+  LogRow row;
+  row.epoch = state_.epoch + 1;
+  row.global_step = state_.global_step;
+  if (group_ != nullptr) state_.epoch_errors = GatherFrameErrors(*group_, state_.epoch_errors);
+  if (epoch_steps > 0) {
+    const eval::ErrorSummary train = eval::Summarize(state_.epoch_errors);
+    result->train = train;
+    row.seconds = state_.epoch_seconds;
+    row.train_loss = state_.epoch_loss_sum / double(epoch_steps);
+    row.train_position_m = train.median_position_m;
+    row.train_orientation_deg = train.median_orientation_deg;
+    row.images_per_second = double(state_.epoch_frames) / state_.epoch_seconds;
+    row.data_wait_share = state_.epoch_wait_seconds / state_.epoch_seconds;
+    // From the schedule, not from this process's steps: a resumed epoch may have none left.
+    row.learning_rate = LearningRateAt(config_, state_.global_step - 1, steps_per_epoch_);
+  }
+  // The next epoch starts empty.
+  const int64_t global_step = state_.global_step;
+  state_ = TrainingState();
+  state_.epoch = row.epoch;
+  state_.global_step = global_step;
+  if (loss_->sx.defined()) {
+    row.sx = loss_->sx.item<double>();
+    row.sq = loss_->sq.item<double>();
+  }
+  const bool last_epoch = state_.epoch == config_.epochs;
+  std::string summary = "epoch " + std::to_string(state_.epoch);
+  if (result->train) summary += ": train " + ErrorsText(*result->train);
+  bool improved = false;
+  if ((test_set_ || HasValidation()) && (state_.epoch % config_.eval_every_epochs == 0 || last_epoch)) {
+    *test_predictions = Evaluate(&row, result);
+    if (HasValidation()) {
+      improved = !best_ || row.val_score < best_->val_score;
+      if (improved) {
+        best_ = row;
+        evaluations_since_best_ = 0;
+      } else {
+        ++evaluations_since_best_;
+      }
+      char score[48];
+      std::snprintf(score, sizeof(score), " (score %.3f%s)", row.val_score, improved ? ", best" : "");
+      summary += ", val " + ErrorsText(*result->validation) + score;
+    }
+    if (test_set_) summary += ", test " + ErrorsText(*result->test);
+  }
+  if (util::Progress::Enabled()) std::fprintf(stderr, "%s\n", summary.c_str());
+  if (IsRoot()) {
+    log_.Append(row);
+    PlotCurves(log_, run_dir_, title_);
+  }
+  return improved;
+}
+
 TrainResult TrainingRun::Run() {
   Prepare();
-  data::LoaderOptions loader_options;
-  loader_options.batch_size = config_.batch_size;
-  loader_options.shuffle = true;
-  loader_options.seed = config_.seed;
-  loader_options.workers = config_.workers;
-  loader_options.augment_rotation_deg = config_.augment_rotation_deg;
-  loader_options.augment_pan_deg = config_.augment_pan_deg;
-  loader_options.augment_tilt_deg = config_.augment_tilt_deg;
-  loader_options.augment_fill = config_.augment_fill;
-  loader_options.augment_views = config_.augment_views;
-  loader_options.view_translation_m = config_.view_translation_m;
-  loader_options.view_rotation_deg = config_.view_rotation_deg;
-  loader_options.random_crop = config_.crop_train == TrainCrop::kRandom;
-  loader_options.input = config_.input;
-  if (group_ != nullptr) {
-    loader_options.shards = group_->world_size();
-    loader_options.shard = group_->rank();
-  }
   std::vector<data::Window> windows =
       data::MakeSequences(*train_set_, config_.sequence_length, config_.sequence_stride);
   if (windows.empty()) {
@@ -454,30 +634,17 @@ TrainResult TrainingRun::Run() {
                                 " consecutive frames in the training split");
   }
   const size_t window_count = windows.size();
-  data::BatchLoader loader(*train_set_, std::move(windows), loader_options);
+  data::BatchLoader loader(*train_set_, std::move(windows), TrainLoaderOptions());
   if (loader.SamplesPerEpoch() * config_.sequence_length < 2) {
     throw std::invalid_argument(config_.data +
                                 ": the training split gives one frame per epoch; training needs at least two in a "
                                 "batch (BatchNorm)");
   }
   OpenRun();
-  const int64_t steps_per_epoch = loader.BatchesPerEpoch();
-  steps_per_epoch_ = steps_per_epoch;
-  int64_t total_steps = config_.epochs * steps_per_epoch;
+  steps_per_epoch_ = loader.BatchesPerEpoch();
+  int64_t total_steps = config_.epochs * steps_per_epoch_;
   if (config_.max_steps > 0) total_steps = std::min(total_steps, config_.max_steps);
-
-  if (util::Progress::Enabled()) {
-    std::fprintf(stderr,
-                 "train: %zu frames, %zu windows of %d, %lld samples / epoch, %lld steps / epoch | %.3g G "
-                 "multiply-adds / frame | %s, %d threads | %s\n",
-                 train_set_->frames.size(), window_count, config_.sequence_length,
-                 static_cast<long long>(loader.SamplesPerEpoch()), static_cast<long long>(steps_per_epoch),
-                 model_->MultiplyAdds() / 1e9, engine_.device.str().c_str(), engine_.threads, run_dir_.c_str());
-    if (group_ != nullptr) {
-      std::fprintf(stderr, "train: %s (%s), %d samples of each batch of %d\n", group_->Name().c_str(),
-                   group_->backend().c_str(), config_.batch_size / group_->world_size(), config_.batch_size);
-    }
-  }
+  PrintPlan(loader, window_count);
 
   TrainResult result;
   std::vector<geometry::CameraPose> test_predictions;
@@ -487,163 +654,30 @@ TrainResult TrainingRun::Run() {
     if (IsRoot()) log_.Append(row);
   }
 
-  double session_seconds = 0;
-  double session_wait = 0;
-  int64_t session_frames = 0;
-  int64_t session_steps = 0;
-  auto finish = [&](TrainResult::Outcome outcome, std::string message) {
-    result.outcome = outcome;
-    result.message = std::move(message);
-    result.epochs_done = state_.epoch;
-    result.global_step = state_.global_step;
-    result.images_per_second = session_seconds > 0 ? session_frames / session_seconds : 0;
-    result.data_wait_share = session_seconds > 0 ? session_wait / session_seconds : 0;
-    result.skipped_items = train_set_->skipped.size() + (test_set_ ? test_set_->skipped.size() : 0);
-    result.best = best_;
-    return result;
-  };
-  auto patience_spent = [&] {
-    return config_.early_stop_patience > 0 && evaluations_since_best_ >= config_.early_stop_patience;
-  };
-  auto stop_early = [&] {
-    return finish(TrainResult::Outcome::kStoppedEarly,
-                  "stopped early after epoch " + std::to_string(state_.epoch) + ": no better validation score in " +
-                      std::to_string(evaluations_since_best_) + " evaluations since epoch " +
-                      std::to_string(best_ ? best_->epoch : 0) + " (best.pt)");
-  };
-  if (patience_spent()) return stop_early();  // a resumed run that had already stopped
+  if (PatienceSpent()) return StopEarly(result);  // a resumed run that had already stopped
   // A resumed run that had already ended: nothing to train, nothing written.
   if (config_.max_steps > 0 && state_.global_step >= config_.max_steps) {
-    return finish(TrainResult::Outcome::kReachedMaxSteps,
+    return Finish(result, TrainResult::Outcome::kReachedMaxSteps,
                   "nothing to do: " + run_dir_.string() + " already stopped after " +
                       std::to_string(state_.global_step) + " steps (max_steps " + std::to_string(config_.max_steps) +
                       "); give a larger --max-steps to train on");
   }
   if (state_.epoch >= config_.epochs) {
-    return finish(TrainResult::Outcome::kFinished,
+    return Finish(result, TrainResult::Outcome::kFinished,
                   "nothing to do: " + run_dir_.string() + " already finished " + std::to_string(state_.epoch) +
                       " epochs (" + std::to_string(state_.global_step) + " steps); give a larger --epochs to train on");
   }
-  auto stop_non_finite = [&](double loss_value) {
-    char text[256];
-    std::snprintf(text, sizeof(text),
-                  "loss became %g at epoch %lld, step %lld: stopped; %s keeps the last good checkpoint (step %lld)",
-                  loss_value, static_cast<long long>(state_.epoch + 1),
-                  static_cast<long long>(state_.step_in_epoch + 1), CheckpointPath(run_dir_).c_str(),
-                  static_cast<long long>(last_saved_step_));
-    return finish(TrainResult::Outcome::kNonFiniteLoss, text);
-  };
 
-  data::Batch batch;
   while (state_.epoch < config_.epochs) {
-    loader.StartEpoch(state_.epoch);
-    // A checkpoint taken inside the epoch: replay the batches it had done (same plan, same
-    // draws), without training on them.
-    for (int64_t s = 0; s < state_.step_in_epoch; ++s) loader.Next(&batch);
-    // The steps this epoch will run: all of them, or up to max_steps.
-    const int64_t epoch_end_step = std::min(steps_per_epoch, state_.step_in_epoch + total_steps - state_.global_step);
-    util::Progress progress("epoch " + std::to_string(state_.epoch + 1) + "/" + std::to_string(config_.epochs),
-                            epoch_end_step, "step");
-    // The epoch's sums live in state_, so a checkpoint taken inside the epoch carries them.
-    Clock::time_point step_start = Clock::now();
-    while (loader.Next(&batch)) {
-      double loss_value = 0;
-      if (!Step(batch, &loss_value, &state_.epoch_errors)) return stop_non_finite(loss_value);
-      const double seconds = Seconds(Clock::now() - step_start);
-      step_start = Clock::now();
-      ++state_.step_in_epoch;
-      ++state_.global_step;
-      ++session_steps;
-      state_.epoch_loss_sum += loss_value;
-      state_.epoch_seconds += seconds;
-      state_.epoch_wait_seconds += batch.wait_seconds;
-      // The whole group's frames: the group's images per second.
-      state_.epoch_frames += static_cast<int64_t>(batch.whole_batch) * batch.length;
-      session_seconds += seconds;
-      session_wait += batch.wait_seconds;
-      session_frames += static_cast<int64_t>(batch.whole_batch) * batch.length;
-
-      char extra[160];
-      const double left = (total_steps - state_.global_step) * session_seconds / session_steps;
-      std::snprintf(extra, sizeof(extra), "loss %.4f  %.1f img/s  data wait %s  run left %.1f min", loss_value,
-                    state_.epoch_frames / state_.epoch_seconds,
-                    Percent(state_.epoch_wait_seconds / state_.epoch_seconds).c_str(), left / 60.0);
-      progress.Update(state_.step_in_epoch, extra);
-
-      const bool at_max_steps = config_.max_steps > 0 && state_.global_step >= config_.max_steps;
-      const bool checkpoint_due =
-          config_.checkpoint_every_steps > 0 && state_.global_step % config_.checkpoint_every_steps == 0;
-      if (at_max_steps || checkpoint_due) {
-        if (!ModelFinite()) return stop_non_finite(std::numeric_limits<double>::quiet_NaN());
-        SaveTo(CheckpointPath(run_dir_));
-        last_saved_step_ = state_.global_step;
-      }
-      if (at_max_steps) {
-        progress.Finish(extra);
-        return finish(TrainResult::Outcome::kReachedMaxSteps,
-                      "stopped after " + std::to_string(state_.global_step) + " steps (max_steps)");
-      }
-    }
-    progress.Finish();
-
-    const int64_t epoch_steps = state_.step_in_epoch;
-    LogRow row;
-    row.epoch = state_.epoch + 1;
-    row.global_step = state_.global_step;
-    if (group_ != nullptr) state_.epoch_errors = GatherFrameErrors(*group_, state_.epoch_errors);
-    if (epoch_steps > 0) {
-      const eval::ErrorSummary train = eval::Summarize(state_.epoch_errors);
-      result.train = train;
-      row.seconds = state_.epoch_seconds;
-      row.train_loss = state_.epoch_loss_sum / double(epoch_steps);
-      row.train_position_m = train.median_position_m;
-      row.train_orientation_deg = train.median_orientation_deg;
-      row.images_per_second = double(state_.epoch_frames) / state_.epoch_seconds;
-      row.data_wait_share = state_.epoch_wait_seconds / state_.epoch_seconds;
-      // From the schedule, not from this session's steps: a resumed epoch may have none left.
-      row.learning_rate = LearningRateAt(config_, state_.global_step - 1, steps_per_epoch_);
-    }
-    // The next epoch starts empty.
-    const int64_t global_step = state_.global_step;
-    state_ = TrainingState();
-    state_.epoch = row.epoch;
-    state_.global_step = global_step;
-    if (loss_->sx.defined()) {
-      row.sx = loss_->sx.item<double>();
-      row.sq = loss_->sq.item<double>();
-    }
-    const bool last_epoch = state_.epoch == config_.epochs;
-    std::string summary = "epoch " + std::to_string(state_.epoch);
-    if (result.train) summary += ": train " + ErrorsText(*result.train);
-    bool improved = false;
-    if ((test_set_ || HasValidation()) && (state_.epoch % config_.eval_every_epochs == 0 || last_epoch)) {
-      test_predictions = Evaluate(&row, &result);
-      if (HasValidation()) {
-        improved = !best_ || row.val_score < best_->val_score;
-        if (improved) {
-          best_ = row;
-          evaluations_since_best_ = 0;
-        } else {
-          ++evaluations_since_best_;
-        }
-        char score[48];
-        std::snprintf(score, sizeof(score), " (score %.3f%s)", row.val_score, improved ? ", best" : "");
-        summary += ", val " + ErrorsText(*result.validation) + score;
-      }
-      if (test_set_) summary += ", test " + ErrorsText(*result.test);
-    }
-    if (util::Progress::Enabled()) std::fprintf(stderr, "%s\n", summary.c_str());
-    if (IsRoot()) {
-      log_.Append(row);
-      PlotCurves(log_, run_dir_, title_);
-    }
-    if (!ModelFinite()) return stop_non_finite(std::numeric_limits<double>::quiet_NaN());
+    if (std::optional<TrainResult> stopped = TrainEpoch(loader, total_steps, result)) return *stopped;
+    const bool improved = EndEpoch(&result, &test_predictions);
+    if (!ModelFinite()) return StopNonFinite(result, std::numeric_limits<double>::quiet_NaN());
     // best.pt before checkpoint.pt: a run killed between the two redoes this epoch and writes
     // the same best.pt again.
     if (improved) SaveTo(BestCheckpointPath(run_dir_));
     SaveTo(CheckpointPath(run_dir_));
     last_saved_step_ = state_.global_step;
-    if (patience_spent()) return stop_early();
+    if (PatienceSpent()) return StopEarly(result);
   }
 
   if (test_set_ && !test_predictions.empty() && IsRoot()) {
@@ -659,7 +693,7 @@ TrainResult TrainingRun::Run() {
                   static_cast<long long>(best_->epoch), best_->val_position_m, best_->val_orientation_deg);
     message += best;
   }
-  return finish(TrainResult::Outcome::kFinished, message);
+  return Finish(result, TrainResult::Outcome::kFinished, message);
 }
 
 }  // namespace
