@@ -128,7 +128,18 @@ class Generator {
     if (options_.progress && util::Progress::Enabled()) {
       progress.emplace("testmodel", static_cast<int64_t>(stages.size()) + 2, "layers");
     }
+    const Activation feature = Backbone(stages, progress ? &*progress : nullptr);
+    if (progress) progress->Update(static_cast<int64_t>(stages.size()) + 1, "heads");
+    Heads(feature);
+    AddMetadata();
+    std::vector<uint8_t> bytes = builder_.Finish();
+    if (progress) progress->Finish(std::to_string(bytes.size()) + " bytes");
+    return bytes;
+  }
 
+ private:
+  // The input, `stages` and the global average pool; returns the feature vector.
+  Activation Backbone(const std::vector<model::StageSpec>& stages, util::Progress* progress) {
     Activation x = MakeInput();
     for (size_t i = 0; i < stages.size(); ++i) {
       const model::StageSpec& stage = stages[i];
@@ -147,13 +158,16 @@ class Generator {
           x = Inception(stage.inception, x);
           break;
       }
-      if (progress) progress->Update(static_cast<int64_t>(i) + 1, name);
+      if (progress != nullptr) progress->Update(static_cast<int64_t>(i) + 1, name);
     }
     const Activation feature = GlobalAveragePool(x);
     for (auto& emit : backbone_ops_) emit();
     builder_.SetFeatureTensor(feature.tensor);
-    if (progress) progress->Update(static_cast<int64_t>(stages.size()) + 1, "heads");
+    return feature;
+  }
 
+  // The head on `feature`, its regressors and the pose output.
+  void Heads(const Activation& feature) {
     int position = -1;
     int orientation = -1;
     const double position_std = 2.0;  // metres
@@ -172,7 +186,10 @@ class Generator {
     const int pose = builder_.AddPoseTensor("pose");
     builder_.AddPoseOutput(Stage::kReadout, "pose", position, orientation, pose);
     builder_.SetOutputTensor(pose);
+  }
 
+  // The sequence length and how the model was made.
+  void AddMetadata() {
     const int sequence = options_.sequence_length > 0                        ? options_.sequence_length
                          : options_.head == RandomModelHead::kFullyConnected ? 1
                                                                              : kDefaultLstmSequenceLength;
@@ -183,12 +200,8 @@ class Generator {
     builder_.AddMetadata("input", std::to_string(options_.input_size));
     builder_.AddMetadata("width", std::to_string(options_.width));
     builder_.AddMetadata("seed", std::to_string(options_.seed));
-    std::vector<uint8_t> bytes = builder_.Finish();
-    if (progress) progress->Finish(std::to_string(bytes.size()) + " bytes");
-    return bytes;
   }
 
- private:
   double Uniform(double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng_); }
 
   std::vector<int8_t> RandomWeights(size_t count) {
@@ -272,23 +285,38 @@ class Generator {
     conv->filter = builder_.AddWeights(name + "/filter", {out_channels, kernel, kernel, in.channels}, conv->weights,
                                        ChannelScales(out_channels, std::sqrt(2.0 / double(fan_in))));
     const double input_scale = builder_.scale(in.tensor);
-    const int32_t input_zero_point = builder_.zero_point(in.tensor);
     const std::vector<float>& weight_scales = builder_.tensor(conv->filter).quantization->scale;
     for (int o = 0; o < out_channels; ++o) {
       conv->bias_values.push_back(QuantizeBias(Uniform(-0.1, 0.1), input_scale * weight_scales[size_t(o)], fan_in));
     }
     conv->bias = builder_.AddBias(name + "/bias", conv->bias_values, in.tensor, conv->filter);
 
-    // Real outputs at sampled positions (all of them when there are few).
-    const int64_t total = int64_t{conv->out_h} * conv->out_w * out_channels;
+    conv->range = SampleOutputRange(*conv, in, stride, pad);
+    backbone_ops_.push_back([this, conv] {
+      builder_.AddConv2D(Stage::kBackbone, conv->name, conv->input_tensor, conv->filter, conv->bias, conv->output,
+                         conv->geometry, true);
+    });
+    return conv;
+  }
+
+  // The range of the ReLU outputs of `conv` on `in` at up to kStatSamples random positions (all
+  // of them when there are few), in real values.
+  Range SampleOutputRange(const PendingConv& conv, const Activation& in, int stride, int pad) {
+    const double input_scale = builder_.scale(in.tensor);
+    const int32_t input_zero_point = builder_.zero_point(in.tensor);
+    const std::vector<float>& weight_scales = builder_.tensor(conv.filter).quantization->scale;
+    const int kernel = conv.kernel;
+    const int out_channels = conv.out_channels;
+    Range range;
+    const int64_t total = int64_t{conv.out_h} * conv.out_w * out_channels;
     const int64_t samples = std::min<int64_t>(total, kStatSamples);
     std::uniform_int_distribution<int64_t> pick(0, total - 1);
     for (int64_t s = 0; s < samples; ++s) {
       const int64_t index = samples == total ? s : pick(rng_);
       const int o = static_cast<int>(index % out_channels);
-      const int ox = static_cast<int>(index / out_channels % conv->out_w);
-      const int oy = static_cast<int>(index / out_channels / conv->out_w);
-      int64_t acc = conv->bias_values[size_t(o)];
+      const int ox = static_cast<int>(index / out_channels % conv.out_w);
+      const int oy = static_cast<int>(index / out_channels / conv.out_w);
+      int64_t acc = conv.bias_values[size_t(o)];
       for (int ky = 0; ky < kernel; ++ky) {
         const int iy = oy * stride - pad + ky;
         if (iy < 0 || iy >= in.height) continue;
@@ -296,17 +324,13 @@ class Generator {
           const int ix = ox * stride - pad + kx;
           if (ix < 0 || ix >= in.width) continue;
           const int8_t* x = &in.values[(size_t(iy) * in.width + size_t(ix)) * size_t(in.channels)];
-          const int8_t* w = &conv->weights[((size_t(o) * kernel + size_t(ky)) * kernel + size_t(kx)) * in.channels];
+          const int8_t* w = &conv.weights[((size_t(o) * kernel + size_t(ky)) * kernel + size_t(kx)) * in.channels];
           for (int i = 0; i < in.channels; ++i) acc += (int64_t{x[i]} - input_zero_point) * w[i];
         }
       }
-      conv->range.Add(std::max(0.0, double(acc) * input_scale * weight_scales[size_t(o)]));
+      range.Add(std::max(0.0, double(acc) * input_scale * weight_scales[size_t(o)]));
     }
-    backbone_ops_.push_back([this, conv] {
-      builder_.AddConv2D(Stage::kBackbone, conv->name, conv->input_tensor, conv->filter, conv->bias, conv->output,
-                         conv->geometry, true);
-    });
-    return conv;
+    return range;
   }
 
   // Gives the convolution its output quantization and runs the reference kernel.
