@@ -202,10 +202,8 @@ class TrainingRun {
   int64_t last_saved_step_ = 0;
   // This process's steps (a resumed run's since the resume): the speed TrainResult reports.
   struct Throughput {
-    double seconds = 0;
-    double wait = 0;
-    int64_t frames = 0;
-    int64_t steps = 0;
+    double seconds = 0, wait = 0;  // wait: the part of `seconds` spent waiting for batches
+    int64_t frames = 0, steps = 0;
   };
   Throughput throughput_;
 };
