@@ -31,7 +31,7 @@ add_executable(kestrel
 target_include_directories(kestrel PRIVATE "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(kestrel PRIVATE KESTREL_VERSION="${PROJECT_VERSION}")
 target_link_libraries(kestrel PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json kestrel_progress kestrel_warnings
-  kestrel_runtime kestrel_model_builder kestrel_test_model kestrel_synth kestrel_demo kestrel_train kestrel_export
+  kestrel_runtime kestrel_model_file kestrel_synth kestrel_demo kestrel_train kestrel_export
   kestrel_experiments kestrel_import kestrel_output_paths kestrel_image_file kestrel_cores
   kestrel_onnx_export kestrel_host_support kestrel_host_session opencv_core
   opencv_imgcodecs)

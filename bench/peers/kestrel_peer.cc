@@ -2,8 +2,8 @@
 
 #include <cstring>
 
-#include "trainer/export/model_file.h"
-#include "trainer/export/onnx_export.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/onnx/onnx_export.h"
 
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "tools/host/kernel_choice.h"
@@ -29,7 +29,7 @@ float Dequantize(const fb::Tensor& t, int32_t q) {
 KestrelPeer::KestrelPeer(const std::string& model_path, kernels::KernelChoice kernels, int threads,
                          std::vector<int8_t> input, std::string name)
     : workers_(host::MakeWorkers(threads)),
-      session_(exporter::ReadFileAligned(model_path), CarriedState(kernels, workers_.get()), model_path),
+      session_(model_file::ReadFileAligned(model_path), CarriedState(kernels, workers_.get()), model_path),
       input_(std::move(input)),
       name_(std::move(name)) {
   details_ = std::string("kernels ") + session_.session().kernel_table().name + ", " + std::to_string(threads) +
@@ -100,7 +100,7 @@ std::map<int32_t, std::vector<int8_t>> KestrelPeer::Int8Tensors() {
 std::vector<int8_t> KestrelInputTensor(const std::string& model_path, const Frame& frame) {
   SessionOptions options;
   options.head_mode = HeadMode::kCarriedState;
-  host::HostSession host_session(exporter::ReadFileAligned(model_path), options, model_path);
+  host::HostSession host_session(model_file::ReadFileAligned(model_path), options, model_path);
   struct Capture {
     const Interpreter* interpreter;
     int32_t tensor;
@@ -138,7 +138,7 @@ PeerInput MakePeerInput(const Model& model, const std::vector<int8_t>& q) {
         input.image.values[size_t((ch * h + y) * w + x)] =
             scale * static_cast<float>(q[size_t((y * w + x) * c + ch)] - zero_point);
       }
-  const std::vector<std::string> names = exporter::OnnxTensorNames(model);
+  const std::vector<std::string> names = onnx_export::OnnxTensorNames(model);
   for (int32_t i = 0; i < model.tensor_count(); ++i) {
     const fb::Tensor& s = model.tensor(i);
     if (!s.is_state()) continue;

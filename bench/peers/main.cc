@@ -34,8 +34,8 @@
 #include "tools/host/kernel_choice.h"
 #include "tools/host/timing.h"
 #include "trainer/data/bgr_frame.h"
-#include "trainer/export/model_file.h"
-#include "trainer/export/onnx_export.h"
+#include "trainer/model_file/model_file.h"
+#include "trainer/onnx/onnx_export.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::peers {
@@ -135,18 +135,18 @@ struct OnnxFiles {
 };
 
 OnnxFiles WriteOnnxFiles(const std::string& model_path, const std::string& out) {
-  const exporter::AlignedBytes bytes = exporter::ReadFileAligned(model_path);
+  const model_file::AlignedBytes bytes = model_file::ReadFileAligned(model_path);
   const std::vector<uint8_t> model_bytes(bytes.data(), bytes.data() + bytes.size());
-  exporter::OnnxOptions qdq_uint8;
-  qdq_uint8.qdq_activations = exporter::QdqActivations::kUint8;
-  exporter::OnnxOptions probes = qdq_uint8;
+  onnx_export::OnnxOptions qdq_uint8;
+  qdq_uint8.qdq_activations = onnx_export::QdqActivations::kUint8;
+  onnx_export::OnnxOptions probes = qdq_uint8;
   probes.probe_activations = true;
   const OnnxFiles files{out + "/model_float.onnx", out + "/model_qdq_int8.onnx", out + "/model_qdq_uint8.onnx",
                         out + "/model_qdq_uint8_probes.onnx"};
-  exporter::WriteOnnx(model_bytes, exporter::OnnxFlavour::kFloat, files.float_model);
-  exporter::WriteOnnx(model_bytes, exporter::OnnxFlavour::kQdq, files.qdq_int8);
-  exporter::WriteOnnx(model_bytes, exporter::OnnxFlavour::kQdq, files.qdq_uint8, qdq_uint8);
-  exporter::WriteOnnx(model_bytes, exporter::OnnxFlavour::kQdq, files.qdq_uint8_probes, probes);
+  onnx_export::WriteOnnx(model_bytes, onnx_export::OnnxFlavour::kFloat, files.float_model);
+  onnx_export::WriteOnnx(model_bytes, onnx_export::OnnxFlavour::kQdq, files.qdq_int8);
+  onnx_export::WriteOnnx(model_bytes, onnx_export::OnnxFlavour::kQdq, files.qdq_uint8, qdq_uint8);
+  onnx_export::WriteOnnx(model_bytes, onnx_export::OnnxFlavour::kQdq, files.qdq_uint8_probes, probes);
   std::fprintf(stderr, "peers: ONNX files in %s\n", out.c_str());
   return files;
 }
@@ -277,7 +277,7 @@ nlohmann::json FloatParity(const std::vector<std::unique_ptr<Peer>>& peers) {
 std::vector<CrossCheck> CrossCheckInt8(const PeerSetup& setup, KestrelPeer& kestrel,
                                        const std::vector<std::vector<int8_t>>& inputs) {
   const Model& model = setup.model;
-  const std::vector<std::string> names = exporter::OnnxTensorNames(model);
+  const std::vector<std::string> names = onnx_export::OnnxTensorNames(model);
   OrtPeer ort(setup.node, "probes", "ONNX Runtime int8 probes", setup.onnx.qdq_uint8_probes,
               setup.flags.threads.front(), setup.input, setup.out);
   std::map<int32_t, CrossCheck> by_tensor;
@@ -288,7 +288,7 @@ std::vector<CrossCheck> CrossCheckInt8(const PeerSetup& setup, KestrelPeer& kest
     const std::map<int32_t, std::vector<int8_t>> ours = kestrel.Int8Tensors();
     const Tensors theirs = ort.Outputs();
     for (const auto& [index, values] : ours) {
-      const auto probe = theirs.find(exporter::OnnxProbeName(names[size_t(index)]));
+      const auto probe = theirs.find(onnx_export::OnnxProbeName(names[size_t(index)]));
       if (probe == theirs.end() || probe->second.values.size() != values.size()) continue;
       const fb::Tensor& t = model.tensor(index);
       const double scale = t.quantization()->scale()->Get(0);

@@ -13,7 +13,7 @@ kestrel_add_gtest(synth_test
 # (bench/run_peers.sh installs it) and are skipped otherwise.
 kestrel_add_gtest(tools_bench_test
   SOURCES bench_command_test.cc onnx_export_test.cc
-  LIBS kestrel_peer_runners kestrel_onnx_export kestrel_test_model kestrel_host_support onnx onnx_proto
+  LIBS kestrel_peer_runners kestrel_onnx_export kestrel_model_file kestrel_host_support onnx onnx_proto
        nlohmann_json::nlohmann_json
   LABELS tools)
 add_dependencies(tools_bench_test kestrel)
@@ -23,7 +23,7 @@ kestrel_add_gtest(tools_thread_pool_test
   LABELS tools)
 kestrel_add_gtest(tools_host_session_test
   SOURCES host_session_test.cc
-  LIBS kestrel_host_session kestrel_test_model
+  LIBS kestrel_host_session kestrel_model_file
   LABELS tools)
 # Crash safety (SIGKILL during train and export, damaged model files), bad datasets, training
 # guards and size bounds, through the command line (docs/reliability.md).
@@ -39,7 +39,7 @@ add_dependencies(tools_reliability_test kestrel)
 # train -> export -> compare on real frames: 0 mismatched values.
 kestrel_add_gtest(tools_export_compare_test
   SOURCES export_compare_test.cc
-  LIBS nlohmann_json::nlohmann_json kestrel_model_builder
+  LIBS nlohmann_json::nlohmann_json kestrel_model_file
   LABELS tools
   TIMEOUT 600)
 add_dependencies(tools_export_compare_test kestrel)

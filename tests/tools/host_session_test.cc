@@ -13,7 +13,7 @@
 namespace kestrel {
 namespace {
 
-using exporter::TestHead;
+using model_file::RandomModelHead;
 using testing::SmallModel;
 
 std::string OpenError(const std::vector<uint8_t>& bytes, const SessionOptions& options) {
@@ -26,7 +26,7 @@ std::string OpenError(const std::vector<uint8_t>& bytes, const SessionOptions& o
 }
 
 TEST(HostSessionTest, OpensWithTheArenaTheRuntimeMeasuresAndOwnsItsCopyOfTheBytes) {
-  std::vector<uint8_t> bytes = SmallModel(TestHead::kLstm);
+  std::vector<uint8_t> bytes = SmallModel(RandomModelHead::kLstm);
   const SessionOptions options;
   host::HostSession host_session(bytes, options, "m.kestrel");
   MemoryReport memory;
@@ -41,13 +41,13 @@ TEST(HostSessionTest, OpensWithTheArenaTheRuntimeMeasuresAndOwnsItsCopyOfTheByte
 }
 
 TEST(HostSessionTest, ErrorsNameTheCallersSubjectAndTheStep) {
-  std::vector<uint8_t> damaged = SmallModel(TestHead::kLstm);
+  std::vector<uint8_t> damaged = SmallModel(RandomModelHead::kLstm);
   damaged.resize(damaged.size() / 2);
   EXPECT_EQ(OpenError(damaged, SessionOptions()).rfind("m.kestrel: ", 0), 0u);
 
   SessionOptions too_long;
   too_long.window_length = Model::kMaxSequenceLength + 1;
-  EXPECT_EQ(OpenError(SmallModel(TestHead::kLstm), too_long).rfind("m.kestrel: memory plan: invalid argument: ", 0),
+  EXPECT_EQ(OpenError(SmallModel(RandomModelHead::kLstm), too_long).rfind("m.kestrel: memory plan: invalid argument: ", 0),
             0u);
 }
 

@@ -23,7 +23,7 @@
 #include "tools/host/host_session.h"
 #include "tools/host/timing.h"
 #include "trainer/data/bgr_frame.h"
-#include "trainer/export/model_file.h"
+#include "trainer/model_file/model_file.h"
 #include "trainer/util/progress.h"
 
 namespace kestrel::tools {
@@ -97,7 +97,7 @@ std::string LoadAverage() {
 int Bench(const BenchFlags& flags) {
   SessionOptions options = flags.session.ToOptions();
   const std::unique_ptr<host::ThreadPool> workers = flags.kernels.Apply(&options);
-  host::HostSession host_session(exporter::ReadFileAligned(flags.model), options, flags.model);
+  host::HostSession host_session(model_file::ReadFileAligned(flags.model), options, flags.model);
   const Model& model = host_session.model();
   Session& session = host_session.session();
   const kernels::KernelTable& kernels = session.kernel_table();

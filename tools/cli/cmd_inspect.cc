@@ -20,7 +20,7 @@
 #include "tools/cli/commands.h"
 #include "tools/cli/session_flags.h"
 #include "tools/host/host_session.h"
-#include "trainer/export/model_file.h"
+#include "trainer/model_file/model_file.h"
 
 namespace kestrel::tools {
 namespace {
@@ -42,7 +42,7 @@ std::string ShapeText(const fb::Tensor& t) {
 }
 
 int Inspect(const InspectFlags& flags) {
-  const exporter::AlignedBytes bytes = exporter::ReadFileAligned(flags.model);
+  const model_file::AlignedBytes bytes = model_file::ReadFileAligned(flags.model);
   Model model;
   LoadOptions load;
   load.check_weights_crc = false;  // both reported below instead

@@ -19,7 +19,7 @@
 #include "tools/host/host_session.h"
 #include "trainer/data/bgr_frame.h"
 #include "trainer/data/image_file.h"
-#include "trainer/export/model_file.h"
+#include "trainer/model_file/model_file.h"
 
 namespace kestrel::tools {
 namespace {
@@ -36,7 +36,7 @@ struct RunFlags {
 int Run(const RunFlags& flags) {
   SessionOptions options = flags.session.ToOptions();
   const std::unique_ptr<host::ThreadPool> workers = flags.kernels.Apply(&options);
-  host::HostSession host_session(exporter::ReadFileAligned(flags.model), options, flags.model);
+  host::HostSession host_session(model_file::ReadFileAligned(flags.model), options, flags.model);
   Session& session = host_session.session();
 
   nlohmann::json poses = nlohmann::json::array();

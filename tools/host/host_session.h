@@ -25,7 +25,7 @@ class HostSession {
   // "<what>: memory plan: ..." or "<what>: session: ..." when a later step fails.
   // options.workers, when set, must outlive the session.
   HostSession(const uint8_t* bytes, size_t size, const SessionOptions& options, const std::string& what);
-  // The same over any byte container (exporter::AlignedBytes, std::vector<uint8_t>).
+  // The same over any byte container (model_file::AlignedBytes, std::vector<uint8_t>).
   template <typename Bytes>
   HostSession(const Bytes& bytes, const SessionOptions& options, const std::string& what)
       : HostSession(bytes.data(), bytes.size(), options, what) {}

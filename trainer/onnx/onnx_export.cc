@@ -1,4 +1,4 @@
-#include "trainer/export/onnx_export.h"
+#include "trainer/onnx/onnx_export.h"
 
 #include <onnx/onnx_pb.h>
 
@@ -9,9 +9,9 @@
 
 #include "kestrel/output_shapes.h"
 #include "kestrel/schema/kestrel_model_generated.h"
-#include "trainer/export/model_file.h"
+#include "trainer/model_file/model_file.h"
 
-namespace kestrel::exporter {
+namespace kestrel::onnx_export {
 namespace {
 
 constexpr int64_t kOpset = 13;
@@ -59,9 +59,10 @@ struct Quantized {
   std::string integers, scale, zero_point;
 };
 
-class GraphWriter {
+// A Kestrel model's operators as the nodes of an ONNX GraphProto.
+class OnnxGraphWriter {
  public:
-  GraphWriter(const Model& model, OnnxFlavour flavour, const OnnxOptions& options, onnx::GraphProto* graph)
+  OnnxGraphWriter(const Model& model, OnnxFlavour flavour, const OnnxOptions& options, onnx::GraphProto* graph)
       : model_(model), flavour_(flavour), options_(options), graph_(graph), names_(OnnxTensorNames(model)) {}
 
   void Write() {
@@ -339,8 +340,19 @@ class GraphWriter {
     const int32_t input = op.inputs()->Get(0), output = op.outputs()->Get(0);
     const Dims in = ShapeOf(model_.tensor(input)), out = ShapeOf(model_.tensor(output));
     const std::string& out_name = names_[size_t(output)];
+    const char* type = nullptr;
+    bool average = false;
+    switch (o.kind()) {
+      case fb::PoolKind::MAXIMUM:
+        type = "MaxPool";
+        break;
+      case fb::PoolKind::AVERAGE:
+        type = "AveragePool";
+        average = true;
+        break;
+    }
     const bool no_pads = o.pad_top() == 0 && o.pad_bottom() == 0 && o.pad_left() == 0 && o.pad_right() == 0;
-    if (o.kind() == fb::PoolKind::AVERAGE && no_pads && o.filter_h() == in[1] && o.filter_w() == in[2]) {
+    if (average && no_pads && o.filter_h() == in[1] && o.filter_w() == in[2]) {
       Node("GlobalAveragePool", {Read(input)}, {out_name}, name);
       Produced(output, out_name);
       return;
@@ -356,13 +368,12 @@ class GraphWriter {
       pad_bottom = (out[1] - 1) * o.stride_h() + o.filter_h() - in[1] - o.pad_top();
       pad_right = (out[2] - 1) * o.stride_w() + o.filter_w() - in[2] - o.pad_left();
     }
-    onnx::NodeProto* pool =
-        Node(o.kind() == fb::PoolKind::MAXIMUM ? "MaxPool" : "AveragePool", {Read(input)}, {out_name}, name);
+    onnx::NodeProto* pool = Node(type, {Read(input)}, {out_name}, name);
     Ints(pool, "kernel_shape", {o.filter_h(), o.filter_w()});
     Ints(pool, "strides", {o.stride_h(), o.stride_w()});
     Ints(pool, "pads", {o.pad_top(), o.pad_left(), pad_bottom, pad_right});
     Int(pool, "ceil_mode", o.ceil_mode() && onnx_ceil_agrees ? 1 : 0);
-    if (o.kind() == fb::PoolKind::AVERAGE) Int(pool, "count_include_pad", 0);
+    if (average) Int(pool, "count_include_pad", 0);  // Kestrel's average counts no padding
     Produced(output, out_name);
   }
 
@@ -501,7 +512,7 @@ std::vector<std::string> OnnxTensorNames(const Model& model) {
 
 std::string OnnxBytes(const uint8_t* model_bytes, size_t size, OnnxFlavour flavour, const OnnxOptions& options) {
   // The runtime wants 16-byte aligned model bytes.
-  AlignedBytes aligned(std::vector<uint8_t>(model_bytes, model_bytes + size));
+  model_file::AlignedBytes aligned(std::vector<uint8_t>(model_bytes, model_bytes + size));
   Model model;
   const Status status = model.Load(aligned.data(), aligned.size());
   if (!status.ok()) Fail("model file", std::string(StatusCodeName(status.code())) + ": " + status.message());
@@ -514,7 +525,7 @@ std::string OnnxBytes(const uint8_t* model_bytes, size_t size, OnnxFlavour flavo
   opset->set_version(kOpset);
   onnx_model.set_producer_name("kestrel");
   onnx_model.set_doc_string(std::string("Kestrel model exported to ONNX, ") + OnnxFlavourName(flavour) +
-                            " flavour (trainer/export/onnx_export.h)");
+                            " flavour (trainer/onnx/onnx_export.h)");
   if (model.fb().metadata() != nullptr) {
     for (const fb::KeyValue* kv : *model.fb().metadata()) {
       onnx::StringStringEntryProto* entry = onnx_model.add_metadata_props();
@@ -527,7 +538,7 @@ std::string OnnxBytes(const uint8_t* model_bytes, size_t size, OnnxFlavour flavo
   entry->set_value(OnnxFlavourName(flavour));
   onnx::GraphProto* graph = onnx_model.mutable_graph();
   graph->set_name("kestrel");
-  GraphWriter(model, flavour, options, graph).Write();
+  OnnxGraphWriter(model, flavour, options, graph).Write();
   std::string bytes;
   if (!onnx_model.SerializeToString(&bytes)) Fail("serialization", "protobuf could not serialize the model");
   return bytes;
@@ -536,7 +547,7 @@ std::string OnnxBytes(const uint8_t* model_bytes, size_t size, OnnxFlavour flavo
 void WriteOnnx(const std::vector<uint8_t>& model_bytes, OnnxFlavour flavour, const std::string& path,
                const OnnxOptions& options) {
   const std::string bytes = OnnxBytes(model_bytes.data(), model_bytes.size(), flavour, options);
-  WriteFileAtomically(path, std::vector<uint8_t>(bytes.begin(), bytes.end()));
+  model_file::WriteFileAtomically(path, std::vector<uint8_t>(bytes.begin(), bytes.end()));
 }
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::onnx_export

@@ -1,4 +1,4 @@
-#include "trainer/export/test_model.h"
+#include "trainer/model_file/random_model.h"
 
 #include <algorithm>
 #include <cmath>
@@ -13,12 +13,12 @@
 #include "kestrel/output_shapes.h"
 #include "kestrel/preprocess.h"
 #include "trainer/data/input_config.h"
-#include "trainer/export/input_spec.h"
-#include "trainer/export/model_builder.h"
 #include "trainer/model/network_size.h"
+#include "trainer/model_file/input_spec.h"
+#include "trainer/model_file/model_builder.h"
 #include "trainer/util/progress.h"
 
-namespace kestrel::exporter {
+namespace kestrel::model_file {
 namespace {
 
 constexpr double kUniformInt8Std = 73.61;  // std of integers uniform in [-127, 127]: sqrt((255^2 - 1) / 12)
@@ -115,51 +115,65 @@ kernels::Int8View MutableView(Activation& a) { return {a.values.data(), a.height
 
 class Generator {
  public:
-  explicit Generator(const TestModelOptions& options)
+  explicit Generator(const RandomModelOptions& options)
       : options_(options),
         rng_(options.seed),
         kernels_(kernels::ReferenceKernels()),
         builder_(ModelBuilderOptions{options.packed_weights}) {}
 
   std::vector<uint8_t> Build() {
-    const std::vector<model::Stage> stages =
-        options_.arch == TestArch::kTiny ? TinyStages(options_.width) : model::GoogLeNetStages(options_.width);
+    const std::vector<model::StageSpec> stages =
+        options_.arch == RandomModelArch::kTiny ? TinyStages(options_.width) : model::GoogLeNetStages(options_.width);
     std::optional<util::Progress> progress;
     if (options_.progress && util::Progress::Enabled()) {
       progress.emplace("testmodel", static_cast<int64_t>(stages.size()) + 2, "layers");
     }
+    const Activation feature = Backbone(stages, progress ? &*progress : nullptr);
+    if (progress) progress->Update(static_cast<int64_t>(stages.size()) + 1, "heads");
+    Heads(feature);
+    AddMetadata();
+    std::vector<uint8_t> bytes = builder_.Finish();
+    if (progress) progress->Finish(std::to_string(bytes.size()) + " bytes");
+    return bytes;
+  }
 
+ private:
+  // The input, `stages` and the global average pool; returns the feature vector.
+  Activation Backbone(const std::vector<model::StageSpec>& stages, util::Progress* progress) {
     Activation x = MakeInput();
     for (size_t i = 0; i < stages.size(); ++i) {
-      const model::Stage& stage = stages[i];
+      const model::StageSpec& stage = stages[i];
       std::string name;
       switch (stage.kind) {
-        case model::StageKind::kConv:
+        case model::StageSpecKind::kConv:
           name = stage.conv.name;
           x = Conv(name, x, stage.conv.out_channels, stage.conv.kernel, stage.conv.stride, stage.conv.padding);
           break;
-        case model::StageKind::kMaxPool:
+        case model::StageSpecKind::kMaxPool:
           name = stage.pool.name;
           x = MaxPool(name, x, stage.pool.kernel, stage.pool.stride, stage.pool.padding, stage.pool.ceil_mode);
           break;
-        case model::StageKind::kInception:
+        case model::StageSpecKind::kInception:
           name = stage.inception.name;
           x = Inception(stage.inception, x);
           break;
       }
-      if (progress) progress->Update(static_cast<int64_t>(i) + 1, name);
+      if (progress != nullptr) progress->Update(static_cast<int64_t>(i) + 1, name);
     }
     const Activation feature = GlobalAveragePool(x);
     for (auto& emit : backbone_ops_) emit();
     builder_.SetFeatureTensor(feature.tensor);
-    if (progress) progress->Update(static_cast<int64_t>(stages.size()) + 1, "heads");
+    return feature;
+  }
 
+  // The head on `feature`, its regressors and the pose output.
+  void Heads(const Activation& feature) {
     int position = -1;
     int orientation = -1;
     const double position_std = 2.0;  // metres
     const std::vector<double> position_bias = {Uniform(-10, 10), Uniform(-10, 10), Uniform(0, 3)};
     const std::vector<double> orientation_bias = {1.0, 0.0, 0.0, 0.0};
-    if (options_.head == TestHead::kFullyConnected) {
+    if (options_.head == RandomModelHead::kFullyConnected) {
       const Activation hidden = HiddenFullyConnected("fc", feature, options_.fc_units);
       position = Regressor("fc_position", hidden, 3, position_std, position_bias);
       orientation = Regressor("fc_orientation", hidden, 4, 0.3, orientation_bias);
@@ -172,23 +186,22 @@ class Generator {
     const int pose = builder_.AddPoseTensor("pose");
     builder_.AddPoseOutput(Stage::kReadout, "pose", position, orientation, pose);
     builder_.SetOutputTensor(pose);
+  }
 
-    const int sequence = options_.sequence_length > 0                 ? options_.sequence_length
-                         : options_.head == TestHead::kFullyConnected ? 1
-                                                                      : kDefaultLstmSequenceLength;
+  // The sequence length and how the model was made.
+  void AddMetadata() {
+    const int sequence = options_.sequence_length > 0                        ? options_.sequence_length
+                         : options_.head == RandomModelHead::kFullyConnected ? 1
+                                                                             : kDefaultLstmSequenceLength;
     builder_.SetSequenceLength(sequence);
     builder_.AddMetadata("generator", "kestrel testmodel");
-    builder_.AddMetadata("arch", options_.arch == TestArch::kTiny ? "tiny" : "googlenet");
-    builder_.AddMetadata("head", options_.head == TestHead::kLstm ? "lstm" : "fc");
+    builder_.AddMetadata("arch", options_.arch == RandomModelArch::kTiny ? "tiny" : "googlenet");
+    builder_.AddMetadata("head", options_.head == RandomModelHead::kLstm ? "lstm" : "fc");
     builder_.AddMetadata("input", std::to_string(options_.input_size));
     builder_.AddMetadata("width", std::to_string(options_.width));
     builder_.AddMetadata("seed", std::to_string(options_.seed));
-    std::vector<uint8_t> bytes = builder_.Finish();
-    if (progress) progress->Finish(std::to_string(bytes.size()) + " bytes");
-    return bytes;
   }
 
- private:
   double Uniform(double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng_); }
 
   std::vector<int8_t> RandomWeights(size_t count) {
@@ -272,23 +285,38 @@ class Generator {
     conv->filter = builder_.AddWeights(name + "/filter", {out_channels, kernel, kernel, in.channels}, conv->weights,
                                        ChannelScales(out_channels, std::sqrt(2.0 / double(fan_in))));
     const double input_scale = builder_.scale(in.tensor);
-    const int32_t input_zero_point = builder_.zero_point(in.tensor);
     const std::vector<float>& weight_scales = builder_.tensor(conv->filter).quantization->scale;
     for (int o = 0; o < out_channels; ++o) {
       conv->bias_values.push_back(QuantizeBias(Uniform(-0.1, 0.1), input_scale * weight_scales[size_t(o)], fan_in));
     }
     conv->bias = builder_.AddBias(name + "/bias", conv->bias_values, in.tensor, conv->filter);
 
-    // Real outputs at sampled positions (all of them when there are few).
-    const int64_t total = int64_t{conv->out_h} * conv->out_w * out_channels;
+    conv->range = SampleOutputRange(*conv, in, stride, pad);
+    backbone_ops_.push_back([this, conv] {
+      builder_.AddConv2D(Stage::kBackbone, conv->name, conv->input_tensor, conv->filter, conv->bias, conv->output,
+                         conv->geometry, true);
+    });
+    return conv;
+  }
+
+  // The range of the ReLU outputs of `conv` on `in` at up to kStatSamples random positions (all
+  // of them when there are few), in real values.
+  Range SampleOutputRange(const PendingConv& conv, const Activation& in, int stride, int pad) {
+    const double input_scale = builder_.scale(in.tensor);
+    const int32_t input_zero_point = builder_.zero_point(in.tensor);
+    const std::vector<float>& weight_scales = builder_.tensor(conv.filter).quantization->scale;
+    const int kernel = conv.kernel;
+    const int out_channels = conv.out_channels;
+    Range range;
+    const int64_t total = int64_t{conv.out_h} * conv.out_w * out_channels;
     const int64_t samples = std::min<int64_t>(total, kStatSamples);
     std::uniform_int_distribution<int64_t> pick(0, total - 1);
     for (int64_t s = 0; s < samples; ++s) {
       const int64_t index = samples == total ? s : pick(rng_);
       const int o = static_cast<int>(index % out_channels);
-      const int ox = static_cast<int>(index / out_channels % conv->out_w);
-      const int oy = static_cast<int>(index / out_channels / conv->out_w);
-      int64_t acc = conv->bias_values[size_t(o)];
+      const int ox = static_cast<int>(index / out_channels % conv.out_w);
+      const int oy = static_cast<int>(index / out_channels / conv.out_w);
+      int64_t acc = conv.bias_values[size_t(o)];
       for (int ky = 0; ky < kernel; ++ky) {
         const int iy = oy * stride - pad + ky;
         if (iy < 0 || iy >= in.height) continue;
@@ -296,17 +324,13 @@ class Generator {
           const int ix = ox * stride - pad + kx;
           if (ix < 0 || ix >= in.width) continue;
           const int8_t* x = &in.values[(size_t(iy) * in.width + size_t(ix)) * size_t(in.channels)];
-          const int8_t* w = &conv->weights[((size_t(o) * kernel + size_t(ky)) * kernel + size_t(kx)) * in.channels];
+          const int8_t* w = &conv.weights[((size_t(o) * kernel + size_t(ky)) * kernel + size_t(kx)) * in.channels];
           for (int i = 0; i < in.channels; ++i) acc += (int64_t{x[i]} - input_zero_point) * w[i];
         }
       }
-      conv->range.Add(std::max(0.0, double(acc) * input_scale * weight_scales[size_t(o)]));
+      range.Add(std::max(0.0, double(acc) * input_scale * weight_scales[size_t(o)]));
     }
-    backbone_ops_.push_back([this, conv] {
-      builder_.AddConv2D(Stage::kBackbone, conv->name, conv->input_tensor, conv->filter, conv->bias, conv->output,
-                         conv->geometry, true);
-    });
-    return conv;
+    return range;
   }
 
   // Gives the convolution its output quantization and runs the reference kernel.
@@ -528,7 +552,7 @@ class Generator {
     return h;
   }
 
-  TestModelOptions options_;
+  RandomModelOptions options_;
   std::mt19937 rng_;
   const kernels::KernelTable& kernels_;
   ModelBuilder builder_;
@@ -537,17 +561,17 @@ class Generator {
 
 }  // namespace
 
-std::vector<model::Stage> TinyStages(double width) {
+std::vector<model::StageSpec> TinyStages(double width) {
   auto c = [width](int channels) { return model::ScaledChannels(channels, width); };
-  std::vector<model::Stage> stages;
-  stages.push_back({model::StageKind::kConv, {"conv1", 3, c(16), 3, 2, 1}, {}, {}});
-  stages.push_back({model::StageKind::kMaxPool, {}, {"maxpool1", 3, 2, 0, true}, {}});
-  stages.push_back({model::StageKind::kConv, {"conv2", c(16), c(32), 1, 1, 0}, {}, {}});
+  std::vector<model::StageSpec> stages;
+  stages.push_back({model::StageSpecKind::kConv, {"conv1", 3, c(16), 3, 2, 1}, {}, {}});
+  stages.push_back({model::StageSpecKind::kMaxPool, {}, {"maxpool1", 3, 2, 0, true}, {}});
+  stages.push_back({model::StageSpecKind::kConv, {"conv2", c(16), c(32), 1, 1, 0}, {}, {}});
   const model::InceptionSpec a{"inception_a", c(32), c(16), c(16), c(24), c(8), c(8), c(8)};
-  stages.push_back({model::StageKind::kInception, {}, {}, a});
-  stages.push_back({model::StageKind::kMaxPool, {}, {"maxpool2", 2, 2, 0, true}, {}});
+  stages.push_back({model::StageSpecKind::kInception, {}, {}, a});
+  stages.push_back({model::StageSpecKind::kMaxPool, {}, {"maxpool2", 2, 2, 0, true}, {}});
   const model::InceptionSpec b{"inception_b", a.out_channels(), c(24), c(16), c(32), c(8), c(16), c(8)};
-  stages.push_back({model::StageKind::kInception, {}, {}, b});
+  stages.push_back({model::StageSpecKind::kInception, {}, {}, b});
   return stages;
 }
 
@@ -555,17 +579,17 @@ namespace {
 
 // The model's sizes (model/network_size.h) before anything is allocated: a large --width or
 // unit count would otherwise allocate for tens of seconds and end in std::bad_alloc.
-void RequireSizesWithinBounds(const TestModelOptions& options) {
+void RequireSizesWithinBounds(const RandomModelOptions& options) {
   const std::string width = "--width " + model::CountText(options.width);
   if (options.width > model::kMaxWidthMultiplier) {
     throw std::invalid_argument("test model: " + width + ": at most " + model::CountText(model::kMaxWidthMultiplier));
   }
-  const std::vector<model::Stage> stages =
-      options.arch == TestArch::kTiny ? TinyStages(options.width) : model::GoogLeNetStages(options.width);
+  const std::vector<model::StageSpec> stages =
+      options.arch == RandomModelArch::kTiny ? TinyStages(options.width) : model::GoogLeNetStages(options.width);
   model::NetworkSize size = model::EstimateBackbone(stages, 3, options.input_size, options.input_size);
   const double features = stages.back().inception.out_channels();
   std::string head;
-  if (options.head == TestHead::kLstm) {
+  if (options.head == RandomModelHead::kLstm) {
     model::AddLstmHead(features, options.lstm_units, &size);
     head = "--lstm-units " + std::to_string(options.lstm_units);
   } else {
@@ -595,7 +619,7 @@ void RequireSizesWithinBounds(const TestModelOptions& options) {
 
 }  // namespace
 
-std::vector<uint8_t> GenerateTestModel(const TestModelOptions& options) {
+std::vector<uint8_t> GenerateRandomModel(const RandomModelOptions& options) {
   if (options.width <= 0.0 || options.fc_units < 1 || options.lstm_units < 1 || options.sequence_length < 0 ||
       options.sequence_length > Model::kMaxSequenceLength) {
     throw std::invalid_argument("test model: width, fc_units and lstm_units must be positive, sequence_length in 0.." +
@@ -605,16 +629,16 @@ std::vector<uint8_t> GenerateTestModel(const TestModelOptions& options) {
   return Generator(options).Build();
 }
 
-TestArch ParseTestArch(const std::string& name) {
-  if (name == "googlenet") return TestArch::kGoogLeNet;
-  if (name == "tiny") return TestArch::kTiny;
+RandomModelArch ParseRandomModelArch(const std::string& name) {
+  if (name == "googlenet") return RandomModelArch::kGoogLeNet;
+  if (name == "tiny") return RandomModelArch::kTiny;
   throw std::invalid_argument("unknown architecture '" + name + "' (googlenet or tiny)");
 }
 
-TestHead ParseTestHead(const std::string& name) {
-  if (name == "fc") return TestHead::kFullyConnected;
-  if (name == "lstm") return TestHead::kLstm;
+RandomModelHead ParseRandomModelHead(const std::string& name) {
+  if (name == "fc") return RandomModelHead::kFullyConnected;
+  if (name == "lstm") return RandomModelHead::kLstm;
   throw std::invalid_argument("unknown head '" + name + "' (fc or lstm)");
 }
 
-}  // namespace kestrel::exporter
+}  // namespace kestrel::model_file
