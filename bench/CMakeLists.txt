@@ -13,7 +13,7 @@ add_library(kestrel_peer_runners STATIC
 )
 target_include_directories(kestrel_peer_runners PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_peer_runners
-  PUBLIC kestrel_host_support kestrel_host_session kestrel_runtime nlohmann_json::nlohmann_json opencv_dnn opencv_core
+  PUBLIC kestrel_host_support kestrel_camera_frames kestrel_host_session kestrel_runtime nlohmann_json::nlohmann_json opencv_dnn opencv_core
   PRIVATE kestrel_model_file kestrel_onnx_export ${TORCH_LIBRARIES} kestrel_warnings)
 
 add_executable(kestrel_peers peers/main.cc)

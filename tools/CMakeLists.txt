@@ -33,6 +33,6 @@ target_compile_definitions(kestrel PRIVATE KESTREL_VERSION="${PROJECT_VERSION}")
 target_link_libraries(kestrel PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json kestrel_progress kestrel_warnings
   kestrel_runtime kestrel_model_file kestrel_synth kestrel_demo kestrel_train kestrel_export
   kestrel_experiments kestrel_import kestrel_output_paths kestrel_image_file kestrel_cores
-  kestrel_onnx_export kestrel_host_support kestrel_host_session opencv_core
+  kestrel_onnx_export kestrel_host_support kestrel_camera_frames kestrel_host_session opencv_core
   opencv_imgcodecs)
 add_dependencies(kestrel kestrel-fw-sim)  # `kestrel demo` runs it

@@ -59,7 +59,7 @@ add_library(kestrel_integer_reference STATIC integer_reference/integer_reference
   integer_reference/recording_session.cc)
 target_include_directories(kestrel_integer_reference PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_integer_reference
-  PUBLIC kestrel_schema kestrel_runtime kestrel_model_file PRIVATE kestrel_warnings)
+  PUBLIC kestrel_schema kestrel_runtime kestrel_model_file kestrel_host_session PRIVATE kestrel_warnings)
 
 if(TARGET Eigen3::Eigen AND TARGET nlohmann_json::nlohmann_json)
   add_library(kestrel_geometry STATIC geometry/pose.cc)
@@ -98,6 +98,15 @@ if(NOT KESTREL_RUNTIME_ONLY)
     PUBLIC opencv_core
     PRIVATE kestrel_jpeg_check PNG::PNG JPEG::JPEG opencv_imgcodecs kestrel_warnings)
   target_link_libraries(kestrel_data PRIVATE kestrel_image_file)  # the loader, the batch loader, depth maps
+
+  # Camera frames for the benchmarks and the ONNX tests: a folder of images, else the shared
+  # 7-Scenes test frames, else synthetic ones.
+  add_library(kestrel_camera_frames STATIC data/camera_frames.cc)
+  target_include_directories(kestrel_camera_frames PUBLIC "${PROJECT_SOURCE_DIR}")
+  target_compile_definitions(kestrel_camera_frames PRIVATE KESTREL_SHARED_DATA_DIR="${KESTREL_SHARED_DATA}")
+  target_link_libraries(kestrel_camera_frames
+    PUBLIC opencv_core
+    PRIVATE kestrel_image_file opencv_imgcodecs opencv_imgproc kestrel_warnings)
 
   # Imports into Kestrel's pose list: COLMAP models (text and binary), video with a pose log.
   add_library(kestrel_import STATIC import/bad_rows.cc import/colmap_import.cc import/colmap_model.cc

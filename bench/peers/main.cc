@@ -30,7 +30,7 @@
 #include "bench/peers/torch_peer.h"
 #include "kestrel/model_stats.h"
 #include "kestrel/schema/kestrel_model_generated.h"
-#include "tools/host/camera_frames.h"
+#include "trainer/data/camera_frames.h"
 #include "tools/host/kernel_choice.h"
 #include "tools/host/timing.h"
 #include "trainer/data/bgr_frame.h"
@@ -501,7 +501,7 @@ int Run(const Flags& flags) {
   m.load_before = ReadFirstLine("/proc/loadavg");
   const OnnxFiles onnx = WriteOnnxFiles(flags.model, out);
 
-  const host::CameraFrames frames = host::LoadCameraFrames(flags.images, std::max(flags.crosscheck_frames, 1));
+  const data::CameraFrames frames = data::LoadCameraFrames(flags.images, std::max(flags.crosscheck_frames, 1));
   const kernels::KernelChoice kernel_choice = host::ChooseKernels(flags.kernels);
   std::vector<std::vector<int8_t>> inputs;
   for (const cv::Mat& image : frames.images) inputs.push_back(KestrelInputTensor(flags.model, data::BgrFrame(image)));

@@ -13,7 +13,7 @@ kestrel_add_gtest(synth_test
 # (bench/run_peers.sh installs it) and are skipped otherwise.
 kestrel_add_gtest(tools_bench_test
   SOURCES bench_command_test.cc onnx_export_test.cc
-  LIBS kestrel_peer_runners kestrel_onnx_export kestrel_model_file kestrel_host_support onnx onnx_proto
+  LIBS kestrel_peer_runners kestrel_onnx_export kestrel_model_file kestrel_host_support kestrel_camera_frames onnx onnx_proto
        nlohmann_json::nlohmann_json
   LABELS tools)
 add_dependencies(tools_bench_test kestrel)

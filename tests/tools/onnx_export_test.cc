@@ -25,7 +25,7 @@
 #include "kestrel/kernels/reference.h"
 #include "kestrel/model.h"
 #include "tests/support/command.h"
-#include "tools/host/camera_frames.h"
+#include "trainer/data/camera_frames.h"
 #include "trainer/data/bgr_frame.h"
 #include "trainer/model_file/input_spec.h"
 #include "trainer/model_file/model_builder.h"
@@ -67,7 +67,7 @@ std::string WriteOnnx(const TinyModel& tiny, OnnxFlavour flavour, const std::str
 }
 
 std::vector<int8_t> FirstFrameInput(const std::string& model_path) {
-  const host::CameraFrames frames = host::LoadCameraFrames("", 1);
+  const data::CameraFrames frames = data::LoadCameraFrames("", 1);
   return peers::KestrelInputTensor(model_path, data::BgrFrame(frames.images.at(0)));
 }
 

@@ -2,7 +2,7 @@
 //               [--images DIR] [--mode window|carried] [--window L] [--json]
 //
 // Times the runtime frame by frame: camera frames (real 7-Scenes frames when the shared data is
-// there, tools/host/camera_frames.h) pushed through Session::Push, so preprocessing is included and shown as
+// there, trainer/data/camera_frames.h) pushed through Session::Push, so preprocessing is included and shown as
 // its own row. Prints the median and p99 ms per frame over the timed frames after the warm-up,
 // multiply-adds per second, and a per-operator table (mean ms per frame, through the
 // interpreter's before/after operator hooks). Speed is reported, never asserted.
@@ -19,7 +19,7 @@
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "tools/cli/commands.h"
 #include "tools/cli/session_flags.h"
-#include "tools/host/camera_frames.h"
+#include "trainer/data/camera_frames.h"
 #include "tools/host/host_session.h"
 #include "tools/host/timing.h"
 #include "trainer/data/bgr_frame.h"
@@ -101,7 +101,7 @@ int Bench(const BenchFlags& flags) {
   const Model& model = host_session.model();
   Session& session = host_session.session();
   const kernels::KernelTable& kernels = session.kernel_table();
-  const host::CameraFrames frames = host::LoadCameraFrames(flags.images, std::min(flags.frames, 150));
+  const data::CameraFrames frames = data::LoadCameraFrames(flags.images, std::min(flags.frames, 150));
   const std::string load_before = LoadAverage();
 
   OperatorClock clock(model);

@@ -5,8 +5,10 @@
 #                          standard library only, so every build has it and the trainer may link it
 #   kestrel_thread_pool  - the host's WorkerPool (std::thread); also for the runtime's
 #                          threaded-kernel tests, so built wherever tests are
-#   kestrel_host_support - timing summaries, kernel-table choice (--kernels, --threads) and camera
-#                          frames for the benchmarks (OpenCV): host builds only
+#   kestrel_host_support - timing summaries and kernel-table choice (--kernels, --threads) for the
+#                          CLI and the benchmarks: host builds only
+# Every target here depends on the runtime and the standard library only: the trainer may use
+# them, and nothing here uses the trainer (docs/architecture.md, "The parts").
 add_library(kestrel_host_session STATIC host_session.cc)
 target_include_directories(kestrel_host_session PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(kestrel_host_session PUBLIC kestrel_runtime PRIVATE kestrel_warnings)
@@ -19,10 +21,7 @@ if(KESTREL_BUILD_TESTS OR NOT KESTREL_RUNTIME_ONLY)
 endif()
 
 if(NOT KESTREL_RUNTIME_ONLY)
-  add_library(kestrel_host_support STATIC camera_frames.cc kernel_choice.cc timing.cc)
+  add_library(kestrel_host_support STATIC kernel_choice.cc timing.cc)
   target_include_directories(kestrel_host_support PUBLIC "${PROJECT_SOURCE_DIR}")
-  target_compile_definitions(kestrel_host_support PRIVATE KESTREL_SHARED_DATA_DIR="${KESTREL_SHARED_DATA}")
-  target_link_libraries(kestrel_host_support
-    PUBLIC kestrel_runtime kestrel_thread_pool opencv_core
-    PRIVATE kestrel_image_file opencv_imgcodecs opencv_imgproc kestrel_warnings)
+  target_link_libraries(kestrel_host_support PUBLIC kestrel_runtime kestrel_thread_pool PRIVATE kestrel_warnings)
 endif()

@@ -10,6 +10,7 @@
 #include "kestrel/schema/kestrel_golden_generated.h"
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "trainer/integer_reference/recording_session.h"
+#include "trainer/model_file/model_file.h"
 
 namespace kestrel::integer_reference {
 namespace {

@@ -1,8 +1,6 @@
 #include "trainer/integer_reference/recording_session.h"
 
 #include <cstring>
-#include <stdexcept>
-#include <string>
 
 namespace kestrel::integer_reference {
 namespace {
@@ -25,10 +23,13 @@ int64_t LoadElement(const uint8_t* p, fb::ElementType type) {
   return 0;
 }
 
-void Check(const Status& status, const char* what) {
-  if (!status.ok()) {
-    throw std::runtime_error(std::string(what) + ": " + StatusCodeName(status.code()) + ": " + status.message());
-  }
+SessionOptions Options(HeadMode mode, int window, kernels::KernelChoice kernels, WorkerPool* workers) {
+  SessionOptions options;
+  options.head_mode = mode;
+  options.window_length = window;
+  options.kernels = kernels;
+  options.workers = workers;
+  return options;
 }
 
 }  // namespace
@@ -56,19 +57,8 @@ std::vector<int64_t> ReadTensorValues(const fb::Tensor& tensor, const void* data
 
 RecordingSession::RecordingSession(const std::vector<uint8_t>& model_bytes, HeadMode mode, int window,
                                    kernels::KernelChoice kernels, WorkerPool* workers)
-    : bytes_(model_bytes) {
-  Check(model_.Load(bytes_.data(), bytes_.size()), "the model does not load");
-  SessionOptions options;
-  options.head_mode = mode;
-  options.window_length = window;
-  options.kernels = kernels;
-  options.workers = workers;
-  std::vector<uint8_t> scratch(MemoryPlan::BookkeepingBytes(model_));
-  MemoryReport need;
-  Check(Session::Measure(model_, options, scratch.data(), scratch.size(), &need), "planning the arena");
-  arena_ = model_file::AlignedBytes(need.arena_bytes);
-  Check(session_.Init(model_, options, arena_.data(), arena_.size()), "starting the session");
-  session_.set_observer(OperatorObserver{&RecordingSession::AfterOperator, this});
+    : host_(model_bytes, Options(mode, window, kernels, workers), "recording session") {
+  host_.session().set_observer(OperatorObserver{&RecordingSession::AfterOperator, this});
 }
 
 void RecordingSession::AfterOperator(void* context, Stage stage, int32_t op_index, int32_t output_tensor,
@@ -76,17 +66,17 @@ void RecordingSession::AfterOperator(void* context, Stage stage, int32_t op_inde
   auto* self = static_cast<RecordingSession*>(context);
   // The planner may give the input's bytes to a later tensor: read it after the first operator.
   if (self->record_input_ && stage == Stage::kBackbone && op_index == 0) {
-    const int32_t input = self->model_.input_tensor();
+    const int32_t input = self->host_.model().input_tensor();
     self->tensors_[input] =
-        ReadTensorValues(self->model_.tensor(input), self->session_.interpreter().tensor_data(input), 0);
+        ReadTensorValues(self->host_.model().tensor(input), self->host_.session().interpreter().tensor_data(input), 0);
   }
-  self->tensors_[output_tensor] = ReadTensorValues(self->model_.tensor(output_tensor), data, pixel_stride);
+  self->tensors_[output_tensor] = ReadTensorValues(self->host_.model().tensor(output_tensor), data, pixel_stride);
 }
 
 std::array<int32_t, 7> RecordingSession::Push(const std::vector<int8_t>& input, Pose* pose) {
   tensors_.clear();
   Pose result;
-  Check(session_.PushInput(input.data(), input.size(), &result), "running a frame");
+  host::CheckStatus(host_.session().PushInput(input.data(), input.size(), &result), "running a frame");
   return Finish(result, pose);
 }
 
@@ -94,17 +84,17 @@ std::array<int32_t, 7> RecordingSession::PushFrame(const Frame& frame, Pose* pos
   tensors_.clear();
   Pose result;
   record_input_ = true;
-  const Status status = session_.Push(frame, &result);
+  const Status status = host_.session().Push(frame, &result);
   record_input_ = false;
-  Check(status, "running a camera frame");
+  host::CheckStatus(status, "running a camera frame");
   return Finish(result, pose);
 }
 
 std::array<int32_t, 7> RecordingSession::Finish(const Pose& result, Pose* pose) {
   // State tensors change in place; the observer sees the operators' outputs only.
-  for (int32_t i = 0; i < model_.tensor_count(); ++i) {
-    if (model_.tensor(i).is_state()) {
-      tensors_[i] = ReadTensorValues(model_.tensor(i), session_.interpreter().tensor_data(i), 0);
+  for (int32_t i = 0; i < host_.model().tensor_count(); ++i) {
+    if (host_.model().tensor(i).is_state()) {
+      tensors_[i] = ReadTensorValues(host_.model().tensor(i), host_.session().interpreter().tensor_data(i), 0);
     }
   }
   if (pose != nullptr) *pose = result;
@@ -113,6 +103,6 @@ std::array<int32_t, 7> RecordingSession::Finish(const Pose& result, Pose* pose) 
   return raw;
 }
 
-void RecordingSession::Reset() { session_.Reset(); }
+void RecordingSession::Reset() { host_.session().Reset(); }
 
 }  // namespace kestrel::integer_reference

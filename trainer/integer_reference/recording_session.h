@@ -1,6 +1,7 @@
 // A runtime Session that records every tensor a frame writes, for bit-exact comparisons with
-// the integer reference (golden replay, `kestrel compare`). Host code: it owns its aligned model
-// copy and arena, and throws std::runtime_error with the runtime's message on any failure.
+// the integer reference (golden replay, `kestrel compare`). Host code: its session is a
+// host::HostSession (its own model copy and arena), and it throws std::runtime_error with the
+// runtime's message on any failure.
 #ifndef KESTREL_TRAINER_INTEGER_REFERENCE_RECORDING_SESSION_H_
 #define KESTREL_TRAINER_INTEGER_REFERENCE_RECORDING_SESSION_H_
 
@@ -13,8 +14,8 @@
 #include "kestrel/kernels/select.h"
 #include "kestrel/model.h"
 #include "kestrel/session.h"
+#include "tools/host/host_session.h"
 #include "trainer/integer_reference/integer_reference.h"
-#include "trainer/model_file/model_file.h"
 
 namespace kestrel::integer_reference {
 
@@ -36,8 +37,8 @@ class RecordingSession {
   // Every activation the last frame wrote (its last write, for the LSTM cells of a window) and
   // every state tensor after it, by tensor index, decoded densely (NHWC without slice strides).
   const std::map<int, std::vector<int64_t>>& tensors() const { return tensors_; }
-  const Model& model() const { return model_; }
-  const kernels::KernelTable& kernel_table() const { return session_.kernel_table(); }
+  const Model& model() const { return host_.model(); }
+  const kernels::KernelTable& kernel_table() const { return host_.session().kernel_table(); }
 
  private:
   // Records the state tensors and returns the raw pose.
@@ -45,10 +46,7 @@ class RecordingSession {
   static void AfterOperator(void* context, Stage stage, int32_t op_index, int32_t output_tensor, const void* data,
                             int32_t pixel_stride);
 
-  model_file::AlignedBytes bytes_;
-  Model model_;
-  model_file::AlignedBytes arena_;
-  Session session_;
+  host::HostSession host_;
   std::map<int, std::vector<int64_t>> tensors_;
   bool record_input_ = false;  // PushFrame: the input tensor too, while the first operator has it
 };

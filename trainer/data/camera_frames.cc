@@ -1,4 +1,4 @@
-#include "tools/host/camera_frames.h"
+#include "trainer/data/camera_frames.h"
 
 #include <algorithm>
 #include <cstdlib>
@@ -10,7 +10,7 @@
 
 #include "trainer/data/image_file.h"
 
-namespace kestrel::host {
+namespace kestrel::data {
 namespace {
 
 std::vector<std::string> ImageFiles(const std::filesystem::path& dir) {
@@ -90,4 +90,4 @@ CameraFrames LoadCameraFrames(const std::string& dir, int count) {
   return frames;
 }
 
-}  // namespace kestrel::host
+}  // namespace kestrel::data

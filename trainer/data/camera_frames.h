@@ -1,12 +1,14 @@
-// Camera frames for the benchmarks: real ones where the shared data is there, synthetic otherwise.
-#ifndef KESTREL_TOOLS_HOST_CAMERA_FRAMES_H_
-#define KESTREL_TOOLS_HOST_CAMERA_FRAMES_H_
+// Camera frames for the benchmarks (kestrel bench, bench/peers, the ONNX tests): real ones where the
+// shared data is there, synthetic otherwise; decoded through image_file.h like every image a user
+// gives.
+#ifndef KESTREL_TRAINER_DATA_CAMERA_FRAMES_H_
+#define KESTREL_TRAINER_DATA_CAMERA_FRAMES_H_
 
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
-namespace kestrel::host {
+namespace kestrel::data {
 
 struct CameraFrames {
   std::vector<cv::Mat> images;  // BGR, 8 bit
@@ -20,6 +22,6 @@ struct CameraFrames {
 // when `dir` is given but holds no readable image.
 CameraFrames LoadCameraFrames(const std::string& dir, int count);
 
-}  // namespace kestrel::host
+}  // namespace kestrel::data
 
-#endif  // KESTREL_TOOLS_HOST_CAMERA_FRAMES_H_
+#endif  // KESTREL_TRAINER_DATA_CAMERA_FRAMES_H_
