@@ -3,6 +3,7 @@
 // 20 test frames must find 0 values that differ between the runtime and the integer reference.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -11,6 +12,7 @@
 
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "tests/support/command.h"
+#include "tests/support/operator_kinds.h"
 #include "trainer/model_file/model_builder.h"
 
 namespace kestrel {
@@ -49,6 +51,14 @@ TEST_P(ExportCompare, TrainedModelIsBitExactOnRealFrames) {
   EXPECT_EQ(e.at("clamped_biases"), 0);
   EXPECT_GE(e.at("calibration_frames").get<int>(), 24);
   EXPECT_TRUE(std::filesystem::exists(dir.File("model.golden")));
+  // The exporter maps the network with the LSTM head to every operator and pool kind of the schema
+  // (docs/adding-an-operator.md); the FC head has no LSTM cell.
+  const std::string exported_bytes = test_support::ReadText(model);
+  std::vector<std::string> missing = test_support::MissingOperatorKinds(*fb::GetModel(exported_bytes.data()));
+  if (std::string(GetParam().name) != "lstm") {
+    missing.erase(std::remove(missing.begin(), missing.end(), "LstmCellOptions"), missing.end());
+  }
+  EXPECT_TRUE(missing.empty()) << "trainer/export/exporter.cc writes no operator of: " << missing.front();
 
   const auto compared =
       RunKestrel(dir, "compare --model '" + model + "' --data '" + RedKitchen() + "' --frames 20 --json");

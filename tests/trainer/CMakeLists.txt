@@ -44,3 +44,9 @@ kestrel_add_gtest(trainer_calibration_test SOURCES calibration_test.cc export_co
 # kestrel experiments: the grid plan, and the smoke grid end to end (train, eval, export, compare, report).
 kestrel_add_gtest(trainer_experiments_test SOURCES experiments_test.cc LIBS kestrel_experiments LABELS trainer
   TIMEOUT 600)
+# Every operator kind of the schema in the random models, the integer reference and the ONNX
+# export (docs/adding-an-operator.md).
+kestrel_add_gtest(trainer_operator_completeness_test
+  SOURCES operator_completeness_test.cc
+  LIBS kestrel_model_file kestrel_integer_reference kestrel_onnx_export onnx_proto
+  LABELS trainer)
