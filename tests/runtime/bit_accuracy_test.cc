@@ -80,7 +80,10 @@ PackedCount CountPacked(const Model& model) {
         case fb::OperatorOptions::LstmCellOptions:
           weights = {op.inputs()->Get(1), op.inputs()->Get(2)};
           break;
-        default:
+        case fb::OperatorOptions::Pool2DOptions:
+        case fb::OperatorOptions::ConcatOptions:
+        case fb::OperatorOptions::PoseOutputOptions:
+        case fb::OperatorOptions::NONE:
           break;
       }
       for (const int32_t w : weights) {

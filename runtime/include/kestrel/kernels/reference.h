@@ -62,8 +62,6 @@ void WithCellIntegerBits(int32_t cell_integer_bits, Step&& step) {
       return step(std::integral_constant<int, 5>());
     case 6:
       return step(std::integral_constant<int, 6>());
-    default:
-      return;
   }
 }
 
