@@ -1,26 +1,12 @@
 #include "kestrel/model.h"
 
+#include "check_support.h"
 #include "kestrel/crc32.h"
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "model_verifier.h"
 #include "ops/operator.h"
 
 namespace kestrel {
-namespace {
-
-const flatbuffers::Vector<flatbuffers::Offset<fb::Operator>>* OperatorList(const fb::Model& model, Stage stage) {
-  switch (stage) {
-    case Stage::kBackbone:
-      return model.backbone();
-    case Stage::kRecurrent:
-      return model.head_recurrent();
-    case Stage::kReadout:
-      return model.head_readout();
-  }
-  return nullptr;
-}
-
-}  // namespace
 
 const char* StageName(Stage stage) {
   switch (stage) {
@@ -89,12 +75,12 @@ const uint8_t* Model::constant_data(int32_t index) const {
 }
 
 int32_t Model::operator_count(Stage stage) const {
-  const auto* list = OperatorList(*model_, stage);
+  const auto* list = check::OperatorList(*model_, stage);
   return list == nullptr ? 0 : static_cast<int32_t>(list->size());
 }
 
 const fb::Operator& Model::op(Stage stage, int32_t index) const {
-  return *OperatorList(*model_, stage)->Get(static_cast<uint32_t>(index));
+  return *check::OperatorList(*model_, stage)->Get(static_cast<uint32_t>(index));
 }
 
 uint32_t Model::ComputeWeightsCrc() const { return WeightsCrc(*model_); }
