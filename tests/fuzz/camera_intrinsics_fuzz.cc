@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "tests/fuzz/label_fuzz_support.h"
 #include "trainer/data/camera_intrinsics.h"
@@ -35,7 +36,8 @@ std::string CheckCamera(const data::CameraIntrinsics& camera) {
   return out;
 }
 
-std::string Parse(std::string_view text, size_t lines) {
+std::string Parse(std::string_view text, const std::vector<std::string>& text_lines) {
+  const size_t lines = text_lines.size();
   std::string out;
   try {
     out += "matrix " + CheckCamera(data::ParseCameraMatrix(text, kLabelFile));
@@ -56,16 +58,10 @@ std::string Parse(std::string_view text, size_t lines) {
   return out;
 }
 
-void FuzzCameraIntrinsics(const uint8_t* data, size_t size) {
-  const std::string_view text = TextOf(data, size);
-  const size_t lines = data::SplitLines(text).size();
-  CheckParsesTheSameTwice(text, lines, Parse);
-}
-
 }  // namespace
 }  // namespace kestrel::fuzz
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  kestrel::fuzz::FuzzCameraIntrinsics(data, size);
+  kestrel::fuzz::FuzzLabelText(data, size, kestrel::fuzz::Parse);
   return 0;
 }

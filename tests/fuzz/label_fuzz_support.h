@@ -15,6 +15,7 @@
 #include <cstring>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "tests/fuzz/fuzz_check.h"
 #include "trainer/data/label_parse.h"
@@ -25,10 +26,6 @@ namespace kestrel::fuzz {
 // The name the parsers are given for the input (errors must start with it).
 constexpr const char* kLabelFile = "fuzz-root/labels.txt";
 constexpr const char* kLabelRoot = "fuzz-root";
-
-inline std::string_view TextOf(const uint8_t* data, size_t size) {
-  return std::string_view(reinterpret_cast<const char*>(data), size);
-}
 
 // `message` is "FILE: what" or "FILE:LINE: what" with LINE one of the input's `lines` lines
 // (line_wanted: it must have one), and says something after the location.
@@ -108,10 +105,13 @@ inline void CheckParsedLabels(const data::ParsedLabels& parsed, size_t lines, si
   }
 }
 
-// Runs `parse(text, lines)` (a description of what the parser gave, or of why it refused) twice:
-// the same bytes must give the same result.
-template <typename Lines, typename Parse>
-void CheckParsesTheSameTwice(std::string_view text, const Lines& lines, Parse parse) {
+// One fuzz input as label text: runs `parse(text, lines)` (a description of what the parser gave,
+// or of why it refused; `lines` the text's lines) twice, and the same bytes must give the same
+// result.
+template <typename Parse>
+void FuzzLabelText(const uint8_t* data, size_t size, Parse parse) {
+  const std::string_view text(reinterpret_cast<const char*>(data), size);
+  const std::vector<std::string> lines = data::SplitLines(text);
   const std::string first = parse(text, lines);
   FUZZ_CHECK(parse(text, lines) == first, "a second parse differs from the first: %s", first.c_str());
 }

@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "tests/fuzz/label_fuzz_support.h"
 
@@ -14,7 +15,8 @@ namespace kestrel::fuzz {
 namespace {
 
 // The pose's bits, or the error.
-std::string Parse(std::string_view text, size_t lines) {
+std::string Parse(std::string_view text, const std::vector<std::string>& text_lines) {
+  const size_t lines = text_lines.size();
   try {
     const geometry::CameraPose pose = data::ParseSevenScenesPose(text, kLabelFile);
     CheckPose(pose);
@@ -28,16 +30,10 @@ std::string Parse(std::string_view text, size_t lines) {
   }
 }
 
-void FuzzSevenScenesPose(const uint8_t* data, size_t size) {
-  const std::string_view text = TextOf(data, size);
-  const size_t lines = data::SplitLines(text).size();
-  CheckParsesTheSameTwice(text, lines, Parse);
-}
-
 }  // namespace
 }  // namespace kestrel::fuzz
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  kestrel::fuzz::FuzzSevenScenesPose(data, size);
+  kestrel::fuzz::FuzzLabelText(data, size, kestrel::fuzz::Parse);
   return 0;
 }

@@ -37,16 +37,10 @@ std::string Parse(std::string_view text, const std::vector<std::string>& lines) 
   }
 }
 
-void FuzzSevenScenesSplit(const uint8_t* data, size_t size) {
-  const std::string_view text = TextOf(data, size);
-  const std::vector<std::string> lines = data::SplitLines(text);
-  CheckParsesTheSameTwice(text, lines, Parse);
-}
-
 }  // namespace
 }  // namespace kestrel::fuzz
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  kestrel::fuzz::FuzzSevenScenesSplit(data, size);
+  kestrel::fuzz::FuzzLabelText(data, size, kestrel::fuzz::Parse);
   return 0;
 }
