@@ -24,35 +24,11 @@ constexpr uint32_t kNameChars = 32;
 // A name from the file in a form safe to print: printable ASCII, at most kNameChars characters.
 struct PrintableName {
   char text[kNameChars + 4];
-  explicit PrintableName(const flatbuffers::String* name) {
-    size_t n = 0;
-    if (name != nullptr) {
-      for (uint32_t i = 0; i < name->size() && n < kNameChars; ++i) {
-        const char c = name->c_str()[i];
-        text[n++] = (c >= 0x20 && c < 0x7f) ? c : '?';
-      }
-      if (name->size() > kNameChars) {
-        for (int i = 0; i < 3; ++i) text[n++] = '.';
-      }
-    }
-    text[n] = '\0';
-  }
+  explicit PrintableName(const flatbuffers::String* name);
 };
 
-inline Status ErrorWithPrefix(StatusCode code, const char* prefix, const char* format, va_list args) {
-  char body[Status::kMessageCapacity];
-  std::vsnprintf(body, sizeof body, format, args);
-  return Status::Error(code, "%s%s", prefix, body);
-}
-
-inline Status Invalid(const char* format, ...) __attribute__((format(printf, 1, 2)));
-inline Status Invalid(const char* format, ...) {
-  va_list args;
-  va_start(args, format);
-  Status status = ErrorWithPrefix(StatusCode::kInvalidModel, "", format, args);
-  va_end(args);
-  return status;
-}
+Status ErrorWithPrefix(StatusCode code, const char* prefix, const char* format, va_list args);
+Status Invalid(const char* format, ...) __attribute__((format(printf, 1, 2)));
 
 // The set of tensors with some property, as a bitmap (no heap: bounded by kMaxTensors).
 class TensorSet {
@@ -74,15 +50,7 @@ struct Dims {
 // "[1, 112, 112, 64]"
 struct ShapeText {
   char text[64];
-  explicit ShapeText(const Dims& dims) {
-    size_t n = 0;
-    text[n++] = '[';
-    for (int32_t i = 0; i < dims.rank; ++i) {
-      n += static_cast<size_t>(
-          std::snprintf(text + n, sizeof text - n, i == 0 ? "%lld" : ", %lld", static_cast<long long>(dims.d[i])));
-    }
-    std::snprintf(text + n, sizeof text - n, "]");
-  }
+  explicit ShapeText(const Dims& dims);
 };
 
 const char* TypeName(fb::ElementType type);  // "int8", "int16", "int32"
