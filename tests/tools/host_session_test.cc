@@ -47,8 +47,9 @@ TEST(HostSessionTest, ErrorsNameTheCallersSubjectAndTheStep) {
 
   SessionOptions too_long;
   too_long.window_length = Model::kMaxSequenceLength + 1;
-  EXPECT_EQ(OpenError(SmallModel(RandomModelHead::kLstm), too_long).rfind("m.kestrel: memory plan: invalid argument: ", 0),
-            0u);
+  EXPECT_EQ(
+      OpenError(SmallModel(RandomModelHead::kLstm), too_long).rfind("m.kestrel: memory plan: invalid argument: ", 0),
+      0u);
 }
 
 TEST(HostSessionTest, CheckStatusThrowsWhatCodeAndMessage) {

@@ -19,10 +19,10 @@
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "tools/cli/commands.h"
 #include "tools/cli/session_flags.h"
-#include "trainer/data/camera_frames.h"
 #include "tools/host/host_session.h"
 #include "tools/host/timing.h"
 #include "trainer/data/bgr_frame.h"
+#include "trainer/data/camera_frames.h"
 #include "trainer/model_file/model_file.h"
 #include "trainer/util/progress.h"
 
