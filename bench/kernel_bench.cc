@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <map>
+#include <memory>
 #include <random>
 #include <string>
 #include <vector>
@@ -24,6 +25,7 @@
 #include "kestrel/kernels/reference.h"
 #include "kestrel/kernels/select.h"
 #include "kestrel/output_shapes.h"
+#include "tools/host/kernel_workspace.h"
 #include "tools/host/thread_pool.h"
 #include "trainer/model/googlenet_spec.h"
 #include "trainer/util/progress.h"
@@ -197,7 +199,7 @@ LayerData MakeData(const Layer& l, std::mt19937& rng) {
   return d;
 }
 
-void Run(const Layer& l, LayerData& d, const KernelTable& table, WorkerPool* workers) {
+void Run(const Layer& l, LayerData& d, const KernelTable& table, const kernels::Workspace& workspace) {
   kernels::Requantization requant;
   requant.multiplier = d.multiplier.data();
   requant.shift = d.shift.data();
@@ -214,7 +216,7 @@ void Run(const Layer& l, LayerData& d, const KernelTable& table, WorkerPool* wor
       p.pad_top = p.pad_left = l.pad;
       p.input_zero_point = -5;
       p.requant = requant;
-      p.workers = workers;
+      p.workspace = workspace;
       const kernels::ConvFilter f{d.weights.data(), d.bias.data(), l.out_c,        l.kernel,
                                   l.kernel,         l.in_c,        d.packed.data()};
       table.conv2d(p, in, f, out);
@@ -226,7 +228,7 @@ void Run(const Layer& l, LayerData& d, const KernelTable& table, WorkerPool* wor
       p.filter_h = p.filter_w = l.kernel;
       p.stride_h = p.stride_w = l.stride;
       p.pad_top = p.pad_left = l.pad;
-      p.workers = workers;
+      p.workspace = workspace;
       (l.op == Op::kMaxPool ? table.max_pool2d : table.average_pool2d)(p, in, out);
       break;
     }
@@ -239,7 +241,7 @@ void Run(const Layer& l, LayerData& d, const KernelTable& table, WorkerPool* wor
       p.input_shift = p.recurrent_shift = d.shift.data();
       p.hidden_multiplier = 1 << 30;
       p.hidden_shift = -22;
-      p.workers = workers;
+      p.workspace = workspace;
       kernels::PackedLayout input_layout;
       kernels::PackedLayoutOf(kernels::WeightShape{4 * l.out_c, 1, 1, l.in_c}, &input_layout);
       const kernels::LstmWeights w{d.weights.data(), d.weights.data() + size_t(4 * l.out_c) * size_t(l.in_c),
@@ -255,7 +257,7 @@ void Run(const Layer& l, LayerData& d, const KernelTable& table, WorkerPool* wor
       p.input_zero_point = -5;
       p.requant = requant;
       p.packed_weights = d.packed.data();
-      p.workers = workers;
+      p.workspace = workspace;
       table.fully_connected_int8(p, d.input.data(), d.weights.data(), d.bias.data(), d.output.data());
       break;
     }
@@ -265,8 +267,8 @@ void Run(const Layer& l, LayerData& d, const KernelTable& table, WorkerPool* wor
 struct Config {
   const KernelTable* table;
   int threads;
-  WorkerPool* workers;
-  std::string label;  // "avx512_vnni x2"
+  std::shared_ptr<host::KernelWorkspace> workspace;  // the table's scratch for these threads
+  std::string label;                                 // "avx512_vnni x2"
   int reps;
 };
 
@@ -292,16 +294,25 @@ int Main(int argc, char** argv) {
   app.add_option("--only", only, "time only the layers whose name contains this text");
   CLI11_PARSE(app, argc, argv);
 
+  int32_t lstm_units = 0;
+  for (const Layer& l : GoogLeNetLayers()) {
+    if (l.op == Op::kLstm) lstm_units = std::max(lstm_units, l.out_c);
+  }
   std::map<int, std::unique_ptr<host::ThreadPool>> pools;
   std::vector<Config> configs;
-  if (with_reference) configs.push_back({&kernels::ReferenceKernels(), 1, nullptr, "reference x1", std::min(reps, 3)});
+  if (with_reference) {
+    configs.push_back({&kernels::ReferenceKernels(), 1,
+                       std::make_shared<host::KernelWorkspace>(kernels::ReferenceKernels(), nullptr, lstm_units),
+                       "reference x1", std::min(reps, 3)});
+  }
   for (const kernels::KernelChoice choice : {kernels::KernelChoice::kAvx2, kernels::KernelChoice::kAvx512Vnni,
                                              kernels::KernelChoice::kNeon, kernels::KernelChoice::kNeonDot}) {
     const KernelTable* table = nullptr;
     if (!kernels::SelectKernels(choice, &table).ok()) continue;
     for (const int threads : thread_counts) {
       if (!pools.count(threads)) pools[threads] = std::make_unique<host::ThreadPool>(threads);
-      configs.push_back({table, threads, threads > 1 ? pools[threads].get() : nullptr,
+      WorkerPool* const workers = threads > 1 ? pools[threads].get() : nullptr;
+      configs.push_back({table, threads, std::make_shared<host::KernelWorkspace>(*table, workers, lstm_units),
                          std::string(table->name) + " x" + std::to_string(threads), reps});
     }
   }
@@ -317,12 +328,12 @@ int Main(int argc, char** argv) {
   for (size_t i = 0; i < layers.size(); ++i) {
     LayerData data = MakeData(layers[i], rng);
     std::vector<std::vector<double>> times(configs.size());
-    for (const Config& c : configs) Run(layers[i], data, *c.table, c.workers);  // warm-up
+    for (const Config& c : configs) Run(layers[i], data, *c.table, c.workspace->get());  // warm-up
     for (int r = 0; r < reps; ++r) {
       for (size_t c = 0; c < configs.size(); ++c) {
         if (r >= configs[c].reps) continue;
         const auto start = std::chrono::steady_clock::now();
-        Run(layers[i], data, *configs[c].table, configs[c].workers);
+        Run(layers[i], data, *configs[c].table, configs[c].workspace->get());
         times[c].push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
       }
     }

@@ -47,10 +47,14 @@ kernels::Int8View Interpreter::OutputView(int32_t index) const {
 }
 
 void Interpreter::RunStage(Stage stage) const {
+  int32_t first_step = 0;  // the plan numbers operators over all stages in execution order
+  for (int s = 0; s < static_cast<int>(stage); ++s) first_step += model_->operator_count(static_cast<Stage>(s));
   for (int32_t i = 0; i < model_->operator_count(stage); ++i) {
     const fb::Operator& op = model_->op(stage, i);
     if (observer_.before_operator != nullptr) observer_.before_operator(observer_.context, stage, i);
-    ops::OperatorDefOf(op.options_type())->run(*this, op);
+    kernels::Workspace workspace = plan_->workspace(first_step + i);
+    workspace.workers = workers_;
+    ops::OperatorDefOf(op.options_type())->run(*this, op, workspace);
     if (observer_.after_operator != nullptr) {
       const int32_t output = op.outputs()->Get(0);
       observer_.after_operator(observer_.context, stage, i, output, plan_->tensor_data(output),

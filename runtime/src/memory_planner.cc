@@ -14,10 +14,23 @@ constexpr uint64_t AlignUp(uint64_t bytes) {
   return (bytes + MemoryPlan::kAlignment - 1) / MemoryPlan::kAlignment * MemoryPlan::kAlignment;
 }
 
-// Tensor offsets are stored as uint64 but must address the caller's memory.
+// Offsets and sizes are stored as uint32; the arithmetic is in uint64 and checked against this.
 constexpr uint64_t kMaxArenaBytes = uint64_t{1} << 31;
 
+// What a record stores of `bytes` (larger plans are refused before any offset is stored).
+uint32_t StoredBytes(uint64_t bytes) { return static_cast<uint32_t>(bytes > kMaxArenaBytes ? kMaxArenaBytes : bytes); }
+
 constexpr int32_t kNoStep = INT32_MAX;
+
+// Threads a plan gives task slots to at most (far above any core count it is meant for).
+constexpr int32_t kMaxThreads = 1024;
+
+// An operator's scratch block: up to 48 bytes of slack that take the 16-byte aligned block to
+// the 64-byte boundary its task slots start at, then the slots, then the shared part.
+constexpr uint64_t kTaskSlotAlignment = 64;
+
+// A kernel keeps a few values per LSTM gate row (10 bytes in the optimised tables).
+constexpr uint64_t kMaxGateRowBytes = 64;
 
 bool AliveTogether(const Record& a, const Record& b) {
   return a.first_step <= b.last_step && b.first_step <= a.last_step;
@@ -45,7 +58,9 @@ int32_t StepCount(const Model& model) {
 }
 
 // Lifetimes, sizes, uses and producers of every tensor; record `tensor_count` is the window.
-void ComputeLifetimes(const Model& model, int32_t window_length, Record* records) {
+// Returns the largest size asked for.
+uint64_t ComputeLifetimes(const Model& model, int32_t window_length, Record* records) {
+  uint64_t largest = 0;
   const int32_t tensors = model.tensor_count();
   const int32_t last = StepCount(model) - 1;
   for (int32_t i = 0; i <= tensors; ++i) {
@@ -55,7 +70,7 @@ void ComputeLifetimes(const Model& model, int32_t window_length, Record* records
     r.last_step = -1;
     r.slice_of = -1;
     r.next = -1;
-    r.producer = static_cast<int32_t>(fb::OperatorOptions::NONE);
+    r.producer = static_cast<int16_t>(fb::OperatorOptions::NONE);
   }
   ForEachOperator(model, [&](int32_t step, const fb::Operator& op) {
     for (const int32_t input : *op.inputs()) {
@@ -64,7 +79,7 @@ void ComputeLifetimes(const Model& model, int32_t window_length, Record* records
     }
     const int32_t output = op.outputs()->Get(0);
     Touch(records[output], step);
-    records[output].producer = static_cast<int32_t>(op.options_type());
+    records[output].producer = static_cast<int16_t>(op.options_type());
   });
   Touch(records[model.input_tensor()], 0);      // written by preprocessing before step 0
   Touch(records[model.output_tensor()], last);  // read by the session after the last step
@@ -80,15 +95,45 @@ void ComputeLifetimes(const Model& model, int32_t window_length, Record* records
       r.first_step = 0;
       r.last_step = last;
     }
-    r.bytes = TensorBytes(t);
+    const uint64_t bytes = TensorBytes(t);
+    if (bytes > largest) largest = bytes;
+    r.bytes = StoredBytes(bytes);
     r.pixel_stride = t.shape()->Get(t.shape()->size() - 1);
   }
   Record& window = records[tensors];
   if (window_length > 0) {
-    window.bytes = uint64_t(window_length) * TensorBytes(model.tensor(model.feature_tensor()));
+    const uint64_t bytes = uint64_t(window_length) * TensorBytes(model.tensor(model.feature_tensor()));
+    if (bytes > largest) largest = bytes;
+    window.bytes = StoredBytes(bytes);
     window.first_step = 0;
     window.last_step = last;
   }
+  return largest;
+}
+
+// One scratch record per step, alive at that step only, sized by the operator's request.
+// Returns the largest.
+uint64_t ComputeScratch(const Model& model, const PlanOptions& options, Record* records) {
+  uint64_t largest = 0;
+  ForEachOperator(model, [&](int32_t step, const fb::Operator& op) {
+    Record& r = records[step];
+    r = Record();
+    r.slice_of = -1;
+    r.next = -1;
+    r.producer = static_cast<int16_t>(fb::OperatorOptions::NONE);
+    const ops::ScratchRequest request = ops::OperatorDefOf(op.options_type())->scratch(model, op, options.scratch);
+    uint64_t bytes = 0;
+    if (request.task_slots && options.scratch.task_bytes > 0) {
+      r.task_slots = 1;
+      bytes = kTaskSlotAlignment - MemoryPlan::kAlignment + uint64_t(options.threads) * options.scratch.task_bytes;
+    }
+    bytes += AlignUp(request.shared_bytes);
+    if (bytes > largest) largest = bytes;
+    r.bytes = StoredBytes(bytes);
+    r.first_step = bytes > 0 ? step : kNoStep;
+    r.last_step = bytes > 0 ? step : -1;
+  });
+  return largest;
 }
 
 // An output read only by one concat, of an operator that may write a channel slice
@@ -117,7 +162,8 @@ void PlaceConcatSlices(const Model& model, Record* records) {
 }
 
 // Greedy by size: each record at the lowest offset clear of every placed record alive at the
-// same time. Placed records form a list in increasing offset. Returns the tensor area's size.
+// same time. Placed records form a list in increasing offset. Returns the tensor area's size,
+// or a size above kMaxArenaBytes as soon as one record would end there (nothing more is placed).
 uint64_t PlaceGreedily(Record* records, int32_t count) {
   int32_t head = -1;
   uint64_t area = 0;
@@ -142,7 +188,8 @@ uint64_t PlaceGreedily(Record* records, int32_t count) {
       const uint64_t end = placed.offset + AlignUp(placed.bytes);
       if (end > offset) offset = end;
     }
-    placing.offset = offset;
+    if (offset + size > kMaxArenaBytes) return offset + size;
+    placing.offset = static_cast<uint32_t>(offset);
     placing.placed = 1;
     if (offset + size > area) area = offset + size;
     if (head < 0 || records[head].offset > offset) {
@@ -160,7 +207,7 @@ uint64_t PlaceGreedily(Record* records, int32_t count) {
 }  // namespace
 
 size_t MemoryPlan::BookkeepingBytes(const Model& model) {
-  return static_cast<size_t>(AlignUp(uint64_t(model.tensor_count() + 1) * sizeof(Record)));
+  return static_cast<size_t>(AlignUp(uint64_t(model.tensor_count() + 1 + StepCount(model)) * sizeof(Record)));
 }
 
 Status MemoryPlan::Create(const Model& model, const PlanOptions& options, uint8_t* arena, size_t arena_size) {
@@ -185,6 +232,20 @@ Status MemoryPlan::Build(const Model& model, const PlanOptions& options, uint8_t
     return Status::Error(StatusCode::kInvalidArgument, "memory plan: window_length %" PRId32 " outside 0..%" PRId32,
                          options.window_length, Model::kMaxSequenceLength);
   }
+  if (options.threads < 1 || options.threads > kMaxThreads) {
+    return Status::Error(StatusCode::kInvalidArgument, "memory plan: threads %" PRId32 " outside 1..%" PRId32,
+                         options.threads, kMaxThreads);
+  }
+  if (options.scratch.task_bytes % kTaskSlotAlignment != 0 || options.scratch.task_bytes > kMaxArenaBytes) {
+    return Status::Error(StatusCode::kInvalidArgument,
+                         "memory plan: the kernel table's task_bytes %zu is not a multiple of %llu below 2 GiB",
+                         options.scratch.task_bytes, static_cast<unsigned long long>(kTaskSlotAlignment));
+  }
+  if (options.scratch.lstm_gate_row_bytes > kMaxGateRowBytes) {
+    return Status::Error(StatusCode::kInvalidArgument,
+                         "memory plan: the kernel table's lstm_gate_row_bytes %zu is more than %llu",
+                         options.scratch.lstm_gate_row_bytes, static_cast<unsigned long long>(kMaxGateRowBytes));
+  }
   if (arena == nullptr || reinterpret_cast<uintptr_t>(arena) % kAlignment != 0) {
     return Status::Error(StatusCode::kInvalidArgument, "memory plan: arena %p is null or not %zu-byte aligned",
                          static_cast<void*>(arena), kAlignment);
@@ -198,18 +259,28 @@ Status MemoryPlan::Build(const Model& model, const PlanOptions& options, uint8_t
                          arena_size, bookkeeping, model.tensor_count());
   }
   Record* records = reinterpret_cast<Record*>(arena);
-  const int32_t count = model.tensor_count() + 1;
-  ComputeLifetimes(model, options.window_length, records);
+  const int32_t steps = StepCount(model);
+  const int32_t count = model.tensor_count() + 1 + steps;
+  const uint64_t largest_tensor = ComputeLifetimes(model, options.window_length, records);
+  const uint64_t largest_scratch = ComputeScratch(model, options, records + model.tensor_count() + 1);
+  if (largest_tensor > kMaxArenaBytes || largest_scratch > kMaxArenaBytes) {
+    return Status::Error(
+        StatusCode::kUnsupported, "memory plan: a tensor or scratch block of %llu bytes, more than 2 GiB",
+        static_cast<unsigned long long>(largest_tensor > largest_scratch ? largest_tensor : largest_scratch));
+  }
   PlaceConcatSlices(model, records);
   const uint64_t area = PlaceGreedily(records, count);
+  if (area + bookkeeping > kMaxArenaBytes) {
+    return Status::Error(StatusCode::kUnsupported, "memory plan: more than 2 GiB of tensors (%llu bytes placed so far)",
+                         static_cast<unsigned long long>(area));
+  }
 
   // Slices take their concat's memory.
   for (int32_t i = 0; i < count; ++i) {
     Record& r = records[i];
-    if (r.slice_of >= 0) r.offset = records[r.slice_of].offset + uint64_t(r.channel_offset);
+    if (r.slice_of >= 0) r.offset = records[r.slice_of].offset + static_cast<uint32_t>(r.channel_offset);
   }
   uint64_t lower_bound = 0;
-  const int32_t steps = StepCount(model);
   for (int32_t step = 0; step < steps; ++step) {
     uint64_t alive = 0;
     for (int32_t i = 0; i < count; ++i) {
@@ -218,21 +289,21 @@ Status MemoryPlan::Build(const Model& model, const PlanOptions& options, uint8_t
     }
     if (alive > lower_bound) lower_bound = alive;
   }
-  if (area + bookkeeping > kMaxArenaBytes) {
-    return Status::Error(StatusCode::kUnsupported, "memory plan: %llu bytes of tensors, more than 2 GiB",
-                         static_cast<unsigned long long>(area));
-  }
   report_.bookkeeping_bytes = bookkeeping;
   report_.tensor_bytes = static_cast<size_t>(area);
   report_.arena_bytes = bookkeeping + static_cast<size_t>(area);
   report_.lower_bound_bytes = static_cast<size_t>(lower_bound);
+  report_.largest_scratch_bytes = static_cast<size_t>(largest_scratch);
   if (need_tensor_area && arena_size < report_.arena_bytes) {
     return Status::Error(StatusCode::kArenaTooSmall,
                          "arena of %zu bytes is too small: the plan needs %zu (%zu bookkeeping + %zu tensors)",
                          arena_size, report_.arena_bytes, bookkeeping, report_.tensor_bytes);
   }
   records_ = records;
+  tensor_count_ = model.tensor_count();
   record_count_ = count;
+  task_bytes_ = options.scratch.task_bytes;
+  threads_ = options.threads;
   window_length_ = options.window_length;
   if (need_tensor_area) tensor_area_ = arena + bookkeeping;
   return Status::Ok();
@@ -244,6 +315,21 @@ uint8_t* MemoryPlan::tensor_data(int32_t index) const {
   return tensor_area_ + r.offset;
 }
 
-uint8_t* MemoryPlan::window_data() const { return tensor_data(record_count_ - 1); }
+uint8_t* MemoryPlan::window_data() const { return tensor_data(tensor_count_); }
+
+kernels::Workspace MemoryPlan::workspace(int32_t step) const {
+  kernels::Workspace workspace;
+  const Record& r = records_[tensor_count_ + 1 + step];
+  if (r.bytes == 0 || tensor_area_ == nullptr) return workspace;
+  uint8_t* const block = tensor_area_ + r.offset;
+  workspace.shared = block;
+  if (r.task_slots != 0) {
+    const uintptr_t misalignment = reinterpret_cast<uintptr_t>(block) % kTaskSlotAlignment;
+    workspace.tasks = block + (misalignment == 0 ? 0 : kTaskSlotAlignment - misalignment);
+    workspace.task_bytes = task_bytes_;
+    workspace.shared = workspace.tasks + static_cast<size_t>(threads_) * task_bytes_;
+  }
+  return workspace;
+}
 
 }  // namespace kestrel

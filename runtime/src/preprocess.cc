@@ -397,7 +397,7 @@ constexpr int64_t kMinParallelValues = int64_t{1} << 15;
 
 // Output rows of task `part` (steps 2 to 4 of preprocess.h), for kChannels output channels.
 template <bool kLuma, int kChannels, class Reader>
-void ResampleTask(void* context, int32_t part) {
+void ResampleTask(void* context, int32_t part, int32_t /*thread*/) {
   const ResampleJob& job = *static_cast<const ResampleJob*>(context);
   const Frame& frame = *job.frame;
   const InputTransform& transform = *job.transform;
@@ -529,7 +529,7 @@ void AreaColumns(const ResampleJob& job, const kernels::optimized::Range& rows, 
 // Output rows of task `part` on the area path (steps 2', 3 and 4' of preprocess.h), a chunk of
 // columns at a time.
 template <bool kLuma, int kChannels, int kBytes, class Reader>
-void AreaTask(void* context, int32_t part) {
+void AreaTask(void* context, int32_t part, int32_t /*thread*/) {
   const ResampleJob& job = *static_cast<const ResampleJob*>(context);
   const int32_t width = job.transform->width;
   const kernels::optimized::Range rows = kernels::optimized::PartOf(job.transform->height, job.row_parts, part);

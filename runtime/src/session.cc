@@ -22,18 +22,24 @@ void FillWithZeroPoint(uint8_t* data, const fb::Tensor& tensor) {
 
 }  // namespace
 
-PlanOptions Session::PlanOptionsFor(const Model& model, const SessionOptions& options) {
-  PlanOptions plan;
+Status Session::PlanOptionsFor(const Model& model, const SessionOptions& options, PlanOptions* plan) {
+  *plan = PlanOptions();
   if (model.has_recurrent_head() && options.head_mode == HeadMode::kSlidingWindow) {
-    plan.window_length = options.window_length > 0 ? options.window_length : model.fb().sequence_length();
+    plan->window_length = options.window_length > 0 ? options.window_length : model.fb().sequence_length();
   }
-  return plan;
+  const kernels::KernelTable* table = nullptr;
+  KESTREL_RETURN_IF_ERROR(kernels::SelectKernels(options.kernels, &table));
+  plan->scratch = table->scratch;
+  plan->threads = options.workers != nullptr ? options.workers->thread_count() : 1;
+  return Status::Ok();
 }
 
 Status Session::Measure(const Model& model, const SessionOptions& options, uint8_t* scratch, size_t scratch_size,
                         MemoryReport* report) {
   if (!model.loaded()) return Status::Error(StatusCode::kInvalidArgument, "session: the model is not loaded");
-  return MemoryPlan::Measure(model, PlanOptionsFor(model, options), scratch, scratch_size, report);
+  PlanOptions plan;
+  KESTREL_RETURN_IF_ERROR(PlanOptionsFor(model, options, &plan));
+  return MemoryPlan::Measure(model, plan, scratch, scratch_size, report);
 }
 
 Status Session::Init(const Model& model, const SessionOptions& options, uint8_t* arena, size_t arena_size) {
@@ -49,7 +55,9 @@ Status Session::Init(const Model& model, const SessionOptions& options, uint8_t*
   }
   const kernels::KernelTable* table = nullptr;
   KESTREL_RETURN_IF_ERROR(kernels::SelectKernels(options.kernels, &table));
-  KESTREL_RETURN_IF_ERROR(plan_.Create(model, PlanOptionsFor(model, options), arena, arena_size));
+  PlanOptions plan;
+  KESTREL_RETURN_IF_ERROR(PlanOptionsFor(model, options, &plan));
+  KESTREL_RETURN_IF_ERROR(plan_.Create(model, plan, arena, arena_size));
   kernels_ = table;
   interpreter_.Init(model, plan_, *table, options.workers);
   transform_ = ModelInputTransform(model);

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "fw_sim_test_support.h"
+#include "kestrel/kernels/select.h"
 #include "kestrel/memory_planner.h"
 #include "kestrel/model.h"
 #include "kestrel/session.h"
@@ -116,6 +117,40 @@ TEST(FwSimRun, ReportsEveryKeyAndAllocatesNothing) {
   }
   std::sort(position_errors.begin(), position_errors.end());
   EXPECT_NEAR(j["position_error_m_median"].get<double>(), 0.5 * (position_errors[7] + position_errors[8]), 1e-4);
+}
+
+// The kernels' scratch lives in the arena (the planner places it), so a frame's push needs at
+// most 16 KiB of stack on every kernel table this build and CPU have (issue 20's bound for an
+// RTOS task), and the arena the simulator reports is the one planned for that table.
+TEST(FwSimRun, PushStackStaysWithin16KiBOnEveryTable) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "AddressSanitizer moves frames to a fake stack: nothing to measure";
+#else
+  Fixture f;
+  int tables = 0;
+  for (const char* name : {"reference", "avx2", "avx512_vnni", "neon", "neon_dot"}) {
+    kernels::KernelChoice choice;
+    ASSERT_TRUE(kernels::ParseKernelChoice(name, &choice));
+    if (!kernels::KernelChoiceAvailable(choice)) continue;
+    ++tables;
+    SCOPED_TRACE(name);
+    const auto run = RunFwSim(f.dir, f.Args(std::string("--json --kernels ") + name));
+    ASSERT_EQ(run.exit_code, 0) << run.err;
+    const nlohmann::json j = run.json();
+    EXPECT_EQ(j["kernels"], name);
+    EXPECT_LE(j["stack_bytes_push"].get<int64_t>(), 16 * 1024);
+    model_file::AlignedBytes bytes(f.model_bytes);
+    Model model;
+    ASSERT_TRUE(model.Load(bytes.data(), bytes.size()).ok());
+    model_file::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
+    SessionOptions options;
+    options.kernels = choice;
+    MemoryReport need;
+    ASSERT_TRUE(Session::Measure(model, options, scratch.data(), scratch.size(), &need).ok());
+    EXPECT_EQ(j["arena_bytes"].get<size_t>(), need.arena_bytes);
+  }
+  EXPECT_GE(tables, 2);  // the reference and at least one optimised table on x86-64 and AArch64
+#endif
 }
 
 TEST(FwSimRun, TextModePrintsEveryPoseAndASummary) {

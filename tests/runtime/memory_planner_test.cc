@@ -1,9 +1,11 @@
 // The memory planner: exact arena size, no two live tensors share bytes, concat branches are
-// channel slices, the lower bound is a bound, and all bookkeeping fits in the arena.
+// channel slices, the lower bound is a bound, each operator's scratch is its step's alone, and
+// all bookkeeping fits in the arena.
 #include "kestrel/memory_planner.h"
 
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -182,6 +184,83 @@ TEST(MemoryPlanner, LowerBoundIsABoundAndStateLivesForever) {
   }
   EXPECT_EQ(plan.first_step(model.input_tensor()), 0);
   EXPECT_EQ(plan.last_step(model.output_tensor()), steps - 1);
+}
+
+// Each operator that runs tasks gets a slot per thread, 64-byte aligned, the LSTM cell its gate
+// rows after them, in bytes no tensor alive at that step uses; the others get none. Both
+// figures of the report count the scratch.
+TEST(MemoryPlanner, OperatorScratchIsItsStepsAlone) {
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
+  const Model& model = loaded.model;
+  PlanOptions options = Window(3);
+  options.scratch = kernels::KernelScratch{1024, 10};
+  options.threads = 3;
+  const MemoryReport none = Measure(model, Window(3));
+  const MemoryReport need = Measure(model, options);
+  EXPECT_EQ(none.largest_scratch_bytes, 0u);
+  EXPECT_GE(need.largest_scratch_bytes, 3u * 1024);
+  EXPECT_GE(need.lower_bound_bytes, none.lower_bound_bytes + 3 * 1024);
+  EXPECT_LE(need.lower_bound_bytes, need.tensor_bytes);
+
+  model_file::AlignedBytes arena(need.arena_bytes);
+  MemoryPlan plan;
+  ASSERT_TRUE(plan.Create(model, options, arena.data(), arena.size()).ok());
+  const uint8_t* const arena_end = arena.data() + arena.size();
+  int32_t step = 0;
+  int32_t with_scratch = 0;
+  for (int s = 0; s < kStageCount; ++s) {
+    const Stage stage = static_cast<Stage>(s);
+    for (int32_t i = 0; i < model.operator_count(stage); ++i, ++step) {
+      const fb::Operator& op = model.op(stage, i);
+      const kernels::Workspace w = plan.workspace(step);
+      EXPECT_EQ(w.workers, nullptr);
+      const fb::OperatorOptions type = op.options_type();
+      if (type == fb::OperatorOptions::ConcatOptions || type == fb::OperatorOptions::PoseOutputOptions) {
+        EXPECT_EQ(w.tasks, nullptr) << "step " << step;
+        continue;
+      }
+      ++with_scratch;
+      ASSERT_NE(w.tasks, nullptr) << "step " << step;
+      EXPECT_EQ(reinterpret_cast<uintptr_t>(w.tasks) % 64, 0u);
+      EXPECT_EQ(w.task_bytes, 1024u);
+      EXPECT_EQ(w.TaskScratch(2), w.tasks + 2048);
+      size_t shared = 0;
+      if (type == fb::OperatorOptions::LstmCellOptions)
+        shared = 4 * size_t(model.tensor(op.inputs()->Get(4)).shape()->Get(1)) * 10;
+      EXPECT_EQ(w.shared, w.tasks + 3 * 1024);
+      const uint8_t* const begin = w.tasks;
+      const uint8_t* const end = w.shared + shared;
+      EXPECT_GE(begin, arena.data());
+      EXPECT_LE(end, arena_end);
+      for (int32_t t = 0; t < model.tensor_count(); ++t) {
+        const uint8_t* data = plan.tensor_data(t);
+        if (data == nullptr || plan.first_step(t) > step || plan.last_step(t) < step) continue;
+        const uint8_t* data_end = data + TensorBytes(model.tensor(t));
+        EXPECT_TRUE(data_end <= begin || end <= data) << "step " << step << " scratch overlaps tensor " << t;
+      }
+      if (plan.window_data() != nullptr) {
+        const uint8_t* window_end = plan.window_data() + 3 * TensorBytes(model.tensor(model.feature_tensor()));
+        EXPECT_TRUE(window_end <= begin || end <= plan.window_data()) << "step " << step;
+      }
+    }
+  }
+  EXPECT_GT(with_scratch, 3);
+}
+
+TEST(MemoryPlanner, RefusesThreadCountsAndSlotSizesItCannotPlace) {
+  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
+  model_file::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(loaded.model));
+  MemoryReport report;
+  PlanOptions options;
+  options.threads = 0;
+  Status status = MemoryPlan::Measure(loaded.model, options, scratch.data(), scratch.size(), &report);
+  EXPECT_EQ(status.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(std::string(status.message()).find("threads 0"), std::string::npos) << status.message();
+  options.threads = 2;
+  options.scratch.task_bytes = 100;
+  status = MemoryPlan::Measure(loaded.model, options, scratch.data(), scratch.size(), &report);
+  EXPECT_EQ(status.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(std::string(status.message()).find("task_bytes 100"), std::string::npos) << status.message();
 }
 
 }  // namespace

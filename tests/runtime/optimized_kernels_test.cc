@@ -17,6 +17,7 @@
 #include "kestrel/kernels/requantize.h"
 #include "kestrel/kernels/select.h"
 #include "kestrel/output_shapes.h"
+#include "tools/host/kernel_workspace.h"
 #include "tools/host/thread_pool.h"
 
 namespace kestrel::kernels {
@@ -176,7 +177,8 @@ void CheckConv(const ConvShape& s, Random& random, bool corner_requant, host::Th
     for (WorkerPool* workers : {static_cast<WorkerPool*>(nullptr), static_cast<WorkerPool*>(pool)}) {
       SCOPED_TRACE(std::string(table->name) + (workers != nullptr ? " threaded" : ""));
       StridedTensor actual = blank;
-      params.workers = workers;
+      const host::KernelWorkspace workspace(*table, workers);
+      params.workspace = workspace.get();
       table->conv2d(params, input.ConstView(), conv_filter, actual.View());
       const int64_t diff = FirstDifference(expected.storage(), actual.storage());
       ASSERT_EQ(diff, -1) << "storage byte " << diff << ": reference " << int(expected.storage()[size_t(diff)]) << ", "
@@ -270,7 +272,8 @@ TEST(OptimizedKernelsTest, FullyConnected) {
     for (const KernelTable* table : OptimizedTables()) {
       for (WorkerPool* workers : {static_cast<WorkerPool*>(nullptr), static_cast<WorkerPool*>(&pool)}) {
         SCOPED_TRACE(std::string(table->name) + (workers != nullptr ? " threaded" : ""));
-        params.workers = workers;
+        const host::KernelWorkspace workspace(*table, workers);
+        params.workspace = workspace.get();
         if (int32_output) {
           std::vector<int32_t> expected(size_t(o) + 16, 7), actual(size_t(o) + 16, 7);
           ReferenceKernels().fully_connected_int32(params, x.data(), w.data(), bias.data(), expected.data());
@@ -354,6 +357,8 @@ TEST(OptimizedKernelsTest, LstmCell) {
       SCOPED_TRACE(table->name);
       std::vector<int8_t> h_ref(size_t(units), 0), h_opt(size_t(units), 0);
       std::vector<int16_t> c_ref(size_t(units), 0), c_opt(size_t(units), 0);
+      const host::KernelWorkspace workspace(*table, nullptr, units);
+      params.workspace = workspace.get();
       for (int step = 0; step < 5; ++step) {
         const std::vector<int8_t> x = random.Int8s(size_t(k));
         std::vector<int8_t> out_ref(size_t(units) + 8, 9), out_opt(size_t(units) + 8, 9);
@@ -459,7 +464,8 @@ TEST(OptimizedKernelsTest, Pools) {
     for (const KernelTable* table : OptimizedTables()) {
       for (WorkerPool* workers : {static_cast<WorkerPool*>(nullptr), static_cast<WorkerPool*>(&pool)}) {
         SCOPED_TRACE(std::string(table->name) + (workers != nullptr ? " threaded" : ""));
-        params.workers = workers;
+        const host::KernelWorkspace workspace(*table, workers);
+        params.workspace = workspace.get();
         StridedTensor actual = blank;
         table->max_pool2d(params, input.ConstView(), actual.View());
         ASSERT_EQ(expected_max.storage(), actual.storage()) << "max pool";
@@ -489,15 +495,17 @@ TEST(OptimizedKernelsTest, ThreadCountDoesNotChangeResults) {
     SCOPED_TRACE(table->name);
     const StridedTensor blank = testing::RandomLayoutTensor(28, 28, 96, random);
     StridedTensor single = blank;
+    const host::KernelWorkspace alone(*table, nullptr);
+    params.workspace = alone.get();
     table->conv2d(params, input.ConstView(), conv_filter, single.View());
     for (int32_t threads = 1; threads <= 4; ++threads) {
       host::ThreadPool pool(threads);
-      params.workers = &pool;
+      const host::KernelWorkspace workspace(*table, &pool);
+      params.workspace = workspace.get();
       StridedTensor threaded = blank;
       table->conv2d(params, input.ConstView(), conv_filter, threaded.View());
       EXPECT_EQ(single.storage(), threaded.storage()) << threads << " threads";
     }
-    params.workers = nullptr;
   }
 }
 

@@ -9,6 +9,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <map>
 #include <mutex>
 #include <set>
 #include <stdexcept>
@@ -24,18 +25,32 @@ struct Counts {
   std::vector<std::atomic<int32_t>> runs;
   std::mutex mutex;
   std::set<std::thread::id> threads;
+  // Per thread number: tasks running with it now (must never exceed 1), and the OS thread that
+  // had it (one number is always the same thread).
+  std::atomic<int32_t> busy[8] = {};
+  std::atomic<int32_t> thread_out_of_range{0};
+  std::atomic<int32_t> number_shared{0};
+  std::map<int32_t, std::thread::id> owner;
   explicit Counts(size_t n) : runs(n) {}
 };
 
-void CountTask(void* context, int32_t index) {
+void CountTask(void* context, int32_t index, int32_t thread) {
   Counts& c = *static_cast<Counts*>(context);
   c.runs[size_t(index)].fetch_add(1);
+  if (thread < 0 || thread >= 8) {
+    c.thread_out_of_range.fetch_add(1);
+    return;
+  }
+  if (c.busy[thread].fetch_add(1) != 0) c.number_shared.fetch_add(1);
   // Long enough that the other threads get to claim tasks too.
   const auto until = std::chrono::steady_clock::now() + std::chrono::microseconds(200);
   while (std::chrono::steady_clock::now() < until) {
   }
+  c.busy[thread].fetch_sub(1);
   std::lock_guard<std::mutex> lock(c.mutex);
   c.threads.insert(std::this_thread::get_id());
+  const auto [it, inserted] = c.owner.emplace(thread, std::this_thread::get_id());
+  if (!inserted && it->second != std::this_thread::get_id()) c.number_shared.fetch_add(1);
 }
 
 TEST(ThreadPoolTest, EveryTaskRunsOnce) {
@@ -47,6 +62,10 @@ TEST(ThreadPoolTest, EveryTaskRunsOnce) {
         Counts c{static_cast<size_t>(count)};
         pool.ParallelFor(count, &CountTask, &c);
         for (int32_t i = 0; i < count; ++i) ASSERT_EQ(c.runs[size_t(i)].load(), 1) << threads << " " << count;
+        // The thread numbers the tasks were given: inside [0, thread_count()), one OS thread each.
+        ASSERT_EQ(c.thread_out_of_range.load(), 0) << threads << " " << count;
+        ASSERT_EQ(c.number_shared.load(), 0) << threads << " " << count;
+        for (const auto& [number, id] : c.owner) ASSERT_LT(number, threads);
       }
     }
   }
@@ -55,7 +74,7 @@ TEST(ThreadPoolTest, EveryTaskRunsOnce) {
 // Thousands of jobs of instant tasks back to back: workers still finishing one job while the
 // next is published must neither take a task of the new job with the old one's context nor lose
 // one (which would hang ParallelFor).
-void CountOnly(void* context, int32_t index) {
+void CountOnly(void* context, int32_t index, int32_t) {
   static_cast<std::vector<std::atomic<int32_t>>*>(context)->at(size_t(index)).fetch_add(1);
 }
 
@@ -87,7 +106,7 @@ struct FirstShare {
   std::atomic<int32_t> caller_first{-1};
 };
 
-void RecordFirstShare(void* context, int32_t index) {
+void RecordFirstShare(void* context, int32_t index, int32_t) {
   auto& c = *static_cast<FirstShare*>(context);
   if (std::this_thread::get_id() == c.caller) {
     int32_t none = -1;

@@ -1,9 +1,9 @@
-// kestrel inspect MODEL [--json] [--mode window|carried] [--window L]
+// kestrel inspect MODEL [--json] [--mode window|carried] [--window L] [--kernels K] [--threads N]
 //
 // Verifies a model file as the runtime loads it and prints its operators, multiply-adds,
-// parameters, weight bytes, the arena a session needs (and the planner's lower bound), and the
-// CRC status. A file the verifier rejects fails with its message (exit 1); a CRC mismatch is
-// reported and gives exit 2.
+// parameters, weight bytes, the arena a session with that kernel table and thread count needs
+// (and the planner's lower bound, and the largest operator scratch in it), and the CRC status. A file the verifier
+// rejects fails with its message (exit 1); a CRC mismatch is reported and gives exit 2.
 #include <cinttypes>
 #include <cstdio>
 #include <memory>
@@ -29,6 +29,7 @@ struct InspectFlags {
   std::string model;
   bool json = false;
   SessionFlags session;
+  KernelFlags kernels;
 };
 
 std::string Name(const flatbuffers::String* s) { return s == nullptr ? std::string() : s->str(); }
@@ -73,11 +74,17 @@ int Inspect(const InspectFlags& flags) {
   const char* integrity = IntegrityCoverageName(model.integrity_coverage());
   const ModelStats stats = ComputeModelStats(model);
 
-  const SessionOptions session_options = flags.session.ToOptions();
+  SessionOptions session_options = flags.session.ToOptions();
+  const std::unique_ptr<host::ThreadPool> workers = flags.kernels.Apply(&session_options);
+  const kernels::KernelTable* table = nullptr;
+  const Status selected = kernels::SelectKernels(session_options.kernels, &table);
+  if (!selected.ok()) throw std::runtime_error(std::string("kernels: ") + selected.message());
   MemoryReport memory;
   const Status measured = host::HostSession::MeasureArena(model, session_options, &memory);
   if (!measured.ok()) throw std::runtime_error(std::string("memory plan: ") + measured.message());
-  const PlanOptions plan_options = Session::PlanOptionsFor(model, session_options);
+  PlanOptions plan_options;
+  const Status planned = Session::PlanOptionsFor(model, session_options, &plan_options);
+  if (!planned.ok()) throw std::runtime_error(std::string("memory plan: ") + planned.message());
 
   nlohmann::json ops = nlohmann::json::array();
   for (int s = 0; s < kStageCount; ++s) {
@@ -131,6 +138,9 @@ int Inspect(const InspectFlags& flags) {
                           {"arena_tensor_bytes", memory.tensor_bytes},
                           {"arena_bookkeeping_bytes", memory.bookkeeping_bytes},
                           {"arena_waste_bytes", memory.waste_bytes()},
+                          {"arena_largest_scratch_bytes", memory.largest_scratch_bytes},
+                          {"kernels", table->name},
+                          {"threads", plan_options.threads},
                           {"crc_ok", crc_ok},
                           {"crc_stored", model.fb().weights_crc32()},
                           {"crc_computed", crc},
@@ -168,9 +178,11 @@ int Inspect(const InspectFlags& flags) {
                 HeadModeName(session_options.head_mode), plan_options.window_length, memory.tensor_bytes,
                 memory.bookkeeping_bytes);
     std::printf(
-        "lower bound     %zu bytes of tensors alive at once; planner waste %zu bytes (%.1f%%)\n",
+        "lower bound     %zu bytes of tensors and scratch alive at once; planner waste %zu bytes (%.1f%%)\n",
         memory.lower_bound_bytes, memory.waste_bytes(),
         memory.lower_bound_bytes ? 100.0 * double(memory.waste_bytes()) / double(memory.lower_bound_bytes) : 0.0);
+    std::printf("scratch         %zu bytes at most, for one operator's kernel (%s table, %d thread%s)\n",
+                memory.largest_scratch_bytes, table->name, plan_options.threads, plan_options.threads == 1 ? "" : "s");
     if (crc_ok) {
       std::printf("weights CRC-32  0x%08x ok\n", crc);
     } else {
@@ -210,6 +222,7 @@ void AddInspectCommand(CLI::App& app) {
   command->add_option("model", flags->model, "model file (.kestrel)")->required();
   command->add_flag("--json", flags->json, "print JSON instead of a table");
   flags->session.AddTo(command);
+  flags->kernels.AddTo(command);
   command->callback([flags] { ExitCode() = Inspect(*flags); });
 }
 

@@ -65,7 +65,7 @@ ThreadPool::~ThreadPool() { Stop(); }
 void ThreadPool::ParallelFor(int32_t count, Task task, void* context) {
   if (count <= 0) return;
   if (workers_.empty() || count == 1) {
-    for (int32_t i = 0; i < count; ++i) task(context, i);
+    for (int32_t i = 0; i < count; ++i) task(context, i, 0);
     return;
   }
   // The previous job has finished (ParallelFor returned), so no task of it can still be claimed:
@@ -123,7 +123,7 @@ void ThreadPool::RunTasks(uint32_t generation, int32_t slot) {
     const int32_t victim = (slot + i) % slots;  // its own share first, then the others' in turn
     int32_t index = 0;
     while (Claim(generation, victim, &index)) {
-      task(context, index);
+      task(context, index, slot);
       ++finished;
     }
   }

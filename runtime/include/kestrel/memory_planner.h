@@ -6,6 +6,9 @@
 // before it is read on each repetition, so one pass's lifetimes are enough). A tensor lives from
 // the step that writes it (the input: step 0) to the last step that reads it (the output: the
 // last step). State tensors and the sliding-window feature buffer live for every step.
+// Each operator's scratch (what its kernel works in: a slot per thread for its tasks, and the
+// LSTM cell's gate rows; kernels::Workspace) is one more block, alive during its step only, so it
+// shares memory with tensors that are dead by then, as TFLM's scratch buffers do.
 //
 // Placement is TFLM's greedy planner: tensors in decreasing size, each at the lowest 16-byte
 // aligned offset that overlaps no already placed tensor alive at the same time. A branch that
@@ -21,6 +24,7 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "kestrel/kernels/kernel_types.h"
 #include "kestrel/model.h"
 #include "kestrel/status.h"
 
@@ -29,6 +33,10 @@ namespace kestrel {
 struct PlanOptions {
   // Feature vectors kept for a sliding-window head; 0 for none (carried state, FC head).
   int32_t window_length = 0;
+  // The scratch the chosen kernel table needs (KernelTable::scratch), and the threads its tasks
+  // may run on (WorkerPool::thread_count(), 1 without a pool): one task slot each.
+  kernels::KernelScratch scratch;
+  int32_t threads = 1;
 };
 
 struct MemoryReport {
@@ -38,6 +46,8 @@ struct MemoryReport {
   // The largest total of tensor bytes alive at one step: no placement of these tensors can use a
   // smaller tensor area. tensor_bytes - lower_bound_bytes is the planner's waste.
   size_t lower_bound_bytes = 0;
+  // The largest operator scratch (in both figures above at its step; 0 for the reference table).
+  size_t largest_scratch_bytes = 0;
   size_t waste_bytes() const { return tensor_bytes - lower_bound_bytes; }
 };
 
@@ -73,20 +83,24 @@ class MemoryPlan {
   int32_t last_step(int32_t index) const { return records_[index].last_step; }
   // window_length feature slots of TensorBytes(feature) bytes each.
   uint8_t* window_data() const;
+  // The scratch of the operator at `step` (in execution order over the stages), without workers.
+  kernels::Workspace workspace(int32_t step) const;
 
-  // One per tensor plus one for the feature window; public only so its size is known.
+  // One per tensor, one for the feature window, one per operator's scratch; public only so its
+  // size is known.
   struct Record {
-    uint64_t offset;  // in the tensor area
-    uint64_t bytes;   // 0: not in the arena
+    uint32_t offset;  // in the tensor area (a plan has at most 2 GiB)
+    uint32_t bytes;   // 0: not in the arena
     int32_t first_step;
     int32_t last_step;
     int32_t slice_of;        // concat output this tensor is a channel slice of, or -1
     int32_t channel_offset;  // first channel of that slice
     int32_t pixel_stride;
-    int32_t uses;  // operators reading it
-    int32_t next;  // next placed record in increasing offset
-    int32_t placed;
-    int32_t producer;  // operator type writing it (fb::OperatorOptions), NONE if none
+    int32_t uses;      // operators reading it
+    int32_t next;      // next placed record in increasing offset
+    int16_t producer;  // operator type writing it (fb::OperatorOptions), NONE if none
+    uint8_t placed;
+    uint8_t task_slots;  // a scratch record whose block holds a task slot per thread
   };
 
  private:
@@ -94,7 +108,10 @@ class MemoryPlan {
                bool need_tensor_area);
 
   Record* records_ = nullptr;
+  int32_t tensor_count_ = 0;
   int32_t record_count_ = 0;
+  size_t task_bytes_ = 0;
+  int32_t threads_ = 1;
   uint8_t* tensor_area_ = nullptr;
   int32_t window_length_ = 0;
   MemoryReport report_;

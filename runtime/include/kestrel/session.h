@@ -60,8 +60,10 @@ struct Pose {
 
 class Session {
  public:
-  // The planner options a session with `options` uses on `model`.
-  static PlanOptions PlanOptionsFor(const Model& model, const SessionOptions& options);
+  // The planner options a session with `options` uses on `model`: its window, and the scratch of
+  // the kernel table it chooses for as many threads as `options.workers` has. Fails with
+  // kUnsupported for a table this build or CPU lacks.
+  static Status PlanOptionsFor(const Model& model, const SessionOptions& options, PlanOptions* plan);
   // The arena a session needs, computed in `scratch` (MemoryPlan::BookkeepingBytes(model) bytes).
   static Status Measure(const Model& model, const SessionOptions& options, uint8_t* scratch, size_t scratch_size,
                         MemoryReport* report);

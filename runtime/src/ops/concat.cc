@@ -41,7 +41,9 @@ Status Check(OperatorChecker& c, const OpRef& op) {
 }
 
 // Branches the planner placed as channel slices are already in place; the others are copied.
-void Run(const Interpreter& interpreter, const fb::Operator& op) {
+ScratchRequest Scratch(const Model&, const fb::Operator&, const kernels::KernelScratch&) { return {false, 0}; }
+
+void Run(const Interpreter& interpreter, const fb::Operator& op, const kernels::Workspace& /*workspace*/) {
   const int32_t output = op.outputs()->Get(0);
   const kernels::Int8View whole = interpreter.OutputView(output);
   int32_t channel = 0;
@@ -68,6 +70,7 @@ bool HasKernels(const kernels::KernelTable& table) { return table.copy_channels 
 
 }  // namespace
 
-const OperatorDef kConcat = {"Concat", StageBit(Stage::kBackbone), 0, false, Check, Run, Macs, Describe, HasKernels};
+const OperatorDef kConcat = {"Concat",  StageBit(Stage::kBackbone), 0, false, Check, Scratch, Run, Macs, Describe,
+                             HasKernels};
 
 }  // namespace kestrel::ops

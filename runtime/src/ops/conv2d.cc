@@ -52,7 +52,9 @@ Status Check(OperatorChecker& c, const OpRef& op) {
   return c.CheckAccumulator(op, "filter", f.d[1] * f.d[2] * f.d[3], bias);
 }
 
-void Run(const Interpreter& interpreter, const fb::Operator& op) {
+ScratchRequest Scratch(const Model&, const fb::Operator&, const kernels::KernelScratch&) { return {true, 0}; }
+
+void Run(const Interpreter& interpreter, const fb::Operator& op, const kernels::Workspace& workspace) {
   const fb::Conv2DOptions& o = *op.options_as_Conv2DOptions();
   const int32_t input = op.inputs()->Get(0), filter = op.inputs()->Get(1), bias = op.inputs()->Get(2);
   const int32_t output = op.outputs()->Get(0);
@@ -64,7 +66,7 @@ void Run(const Interpreter& interpreter, const fb::Operator& op) {
   params.pad_left = o.pad_left();
   params.input_zero_point = ZeroPoint(interpreter.model().tensor(input));
   params.requant = MakeRequantization(*o.requant(), interpreter.model().tensor(output), o.activation());
-  params.workers = interpreter.workers();
+  params.workspace = workspace;
   kernels::ConvFilter weights;
   weights.data = reinterpret_cast<const int8_t*>(interpreter.tensor_data(filter));
   weights.bias = reinterpret_cast<const int32_t*>(interpreter.tensor_data(bias));
@@ -97,6 +99,7 @@ bool HasKernels(const kernels::KernelTable& table) { return table.conv2d != null
 
 }  // namespace
 
-const OperatorDef kConv2D = {"Conv2D", StageBit(Stage::kBackbone), 3, true, Check, Run, Macs, Describe, HasKernels};
+const OperatorDef kConv2D = {"Conv2D",  StageBit(Stage::kBackbone), 3, true, Check, Scratch, Run, Macs, Describe,
+                             HasKernels};
 
 }  // namespace kestrel::ops

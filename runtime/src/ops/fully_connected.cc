@@ -48,7 +48,9 @@ Status Check(OperatorChecker& c, const OpRef& op) {
   return c.CheckAccumulator(op, "weights", input_size, bias);
 }
 
-void Run(const Interpreter& interpreter, const fb::Operator& op) {
+ScratchRequest Scratch(const Model&, const fb::Operator&, const kernels::KernelScratch&) { return {true, 0}; }
+
+void Run(const Interpreter& interpreter, const fb::Operator& op, const kernels::Workspace& workspace) {
   const fb::FullyConnectedOptions& o = *op.options_as_FullyConnectedOptions();
   const int32_t input = op.inputs()->Get(0), weights = op.inputs()->Get(1), bias = op.inputs()->Get(2);
   const int32_t output = op.outputs()->Get(0);
@@ -59,7 +61,7 @@ void Run(const Interpreter& interpreter, const fb::Operator& op) {
   params.input_zero_point = ZeroPoint(interpreter.model().tensor(input));
   params.requant = MakeRequantization(*o.requant(), out, o.activation());
   params.packed_weights = PackedWeights(interpreter.model().fb(), weights);
-  params.workers = interpreter.workers();
+  params.workspace = workspace;
   const auto* x = reinterpret_cast<const int8_t*>(interpreter.tensor_data(input));
   const auto* w = reinterpret_cast<const int8_t*>(interpreter.tensor_data(weights));
   const auto* b = reinterpret_cast<const int32_t*>(interpreter.tensor_data(bias));
@@ -86,8 +88,15 @@ bool HasKernels(const kernels::KernelTable& table) {
 
 }  // namespace
 
-const OperatorDef kFullyConnected = {
-    "FullyConnected", StageBit(Stage::kBackbone) | StageBit(Stage::kReadout), 3, false, Check, Run, Macs, Describe,
-    HasKernels};
+const OperatorDef kFullyConnected = {"FullyConnected",
+                                     StageBit(Stage::kBackbone) | StageBit(Stage::kReadout),
+                                     3,
+                                     false,
+                                     Check,
+                                     Scratch,
+                                     Run,
+                                     Macs,
+                                     Describe,
+                                     HasKernels};
 
 }  // namespace kestrel::ops

@@ -85,7 +85,13 @@ Status Check(OperatorChecker& c, const OpRef& op) {
   return c.CheckAccumulator(op, "recurrent_weights", units, -1);
 }
 
-void Run(const Interpreter& interpreter, const fb::Operator& op) {
+// The gate products run as tasks; the cell keeps its 4U gate rows in the shared part.
+ScratchRequest Scratch(const Model& model, const fb::Operator& op, const kernels::KernelScratch& scratch) {
+  const int64_t units = model.tensor(op.inputs()->Get(4)).shape()->Get(1);
+  return {true, static_cast<uint64_t>(4 * units) * scratch.lstm_gate_row_bytes};
+}
+
+void Run(const Interpreter& interpreter, const fb::Operator& op, const kernels::Workspace& workspace) {
   const fb::LstmCellOptions& o = *op.options_as_LstmCellOptions();
   const auto& in = *op.inputs();
   const int32_t x = in.Get(0), h_state = in.Get(4), c_state = in.Get(5);
@@ -102,7 +108,7 @@ void Run(const Interpreter& interpreter, const fb::Operator& op) {
   params.hidden_multiplier = o.hidden_requant()->multiplier()->Get(0);
   params.hidden_shift = o.hidden_requant()->shift()->Get(0);
   params.cell_integer_bits = o.cell_integer_bits();
-  params.workers = interpreter.workers();
+  params.workspace = workspace;
   kernels::LstmWeights weights;
   weights.input_weights = reinterpret_cast<const int8_t*>(interpreter.tensor_data(in.Get(1)));
   weights.recurrent_weights = reinterpret_cast<const int8_t*>(interpreter.tensor_data(in.Get(2)));
@@ -131,7 +137,7 @@ bool HasKernels(const kernels::KernelTable& table) {
 
 }  // namespace
 
-const OperatorDef kLstmCell = {"LstmCell", StageBit(Stage::kRecurrent), 6, false, Check, Run, Macs, Describe,
+const OperatorDef kLstmCell = {"LstmCell", StageBit(Stage::kRecurrent), 6, false, Check, Scratch, Run, Macs, Describe,
                                HasKernels};
 
 }  // namespace kestrel::ops

@@ -23,6 +23,13 @@ namespace kestrel::ops {
 // Bit (1 << Stage) per stage an operator may stand in.
 constexpr uint8_t StageBit(Stage stage) { return static_cast<uint8_t>(1u << static_cast<uint8_t>(stage)); }
 
+// What an operator's kernel asks of the arena for its step (the planner places it; the
+// interpreter hands it over as a kernels::Workspace).
+struct ScratchRequest {
+  bool task_slots;        // its kernel runs tasks: one KernelScratch::task_bytes slot per thread
+  uint64_t shared_bytes;  // for the kernel's calling thread (Workspace::shared)
+};
+
 struct OperatorDef {
   const char* name;  // "Conv2D", as messages and `kestrel inspect` print it
   uint8_t stages;    // StageBit of every stage it may stand in
@@ -34,8 +41,11 @@ struct OperatorDef {
   // Its own semantic checks, after the common ones (input and output indices in range, options
   // of its type present) have passed.
   Status (*check)(OperatorChecker& checker, const OpRef& op);
-  // Runs a verified operator: its kernel parameters from the model, then the kernel table's entry.
-  void (*run)(const Interpreter& interpreter, const fb::Operator& op);
+  // The scratch its kernel needs from a table with `scratch` (KernelTable::scratch).
+  ScratchRequest (*scratch)(const Model& model, const fb::Operator& op, const kernels::KernelScratch& scratch);
+  // Runs a verified operator: its kernel parameters from the model and `workspace` (the threads
+  // and the scratch the planner placed for it), then the kernel table's entry.
+  void (*run)(const Interpreter& interpreter, const fb::Operator& op, const kernels::Workspace& workspace);
   // Multiply-adds of one run (0 for operators without dot products).
   int64_t (*macs)(const Model& model, const fb::Operator& op);
   // What tells one operator of this kind from another ("3x3/2 pad 1 relu"); at most `size` bytes

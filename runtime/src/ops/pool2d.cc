@@ -67,7 +67,9 @@ Status Check(OperatorChecker& c, const OpRef& op) {
   return c.ExpectSameQuantization(op, "output", out, in, "pools keep the input's quantization");
 }
 
-void Run(const Interpreter& interpreter, const fb::Operator& op) {
+ScratchRequest Scratch(const Model&, const fb::Operator&, const kernels::KernelScratch&) { return {true, 0}; }
+
+void Run(const Interpreter& interpreter, const fb::Operator& op, const kernels::Workspace& workspace) {
   const fb::Pool2DOptions& o = *op.options_as_Pool2DOptions();
   kernels::Pool2DParams params;
   params.filter_h = o.filter_h();
@@ -76,7 +78,7 @@ void Run(const Interpreter& interpreter, const fb::Operator& op) {
   params.stride_w = o.stride_w();
   params.pad_top = o.pad_top();
   params.pad_left = o.pad_left();
-  params.workers = interpreter.workers();
+  params.workspace = workspace;
   PoolKernel(interpreter.kernels(), o.kind())(params, interpreter.InputView(op.inputs()->Get(0)),
                                               interpreter.OutputView(op.outputs()->Get(0)));
 }
@@ -102,6 +104,7 @@ bool HasKernels(const kernels::KernelTable& table) {
 
 }  // namespace
 
-const OperatorDef kPool2D = {"Pool2D", StageBit(Stage::kBackbone), 1, true, Check, Run, Macs, Describe, HasKernels};
+const OperatorDef kPool2D = {"Pool2D",  StageBit(Stage::kBackbone), 1, true, Check, Scratch, Run, Macs, Describe,
+                             HasKernels};
 
 }  // namespace kestrel::ops

@@ -42,7 +42,9 @@ Status Check(OperatorChecker& c, const OpRef& op) {
                         position_scale * std::ldexp(1.0, kernels::kPositionFractionBits), nullptr);
 }
 
-void Run(const Interpreter& interpreter, const fb::Operator& op) {
+ScratchRequest Scratch(const Model&, const fb::Operator&, const kernels::KernelScratch&) { return {false, 0}; }
+
+void Run(const Interpreter& interpreter, const fb::Operator& op, const kernels::Workspace& /*workspace*/) {
   const fb::PoseOutputOptions& o = *op.options_as_PoseOutputOptions();
   kernels::PoseOutputParams params;
   params.position_multiplier = o.position_requant()->multiplier()->Get(0);
@@ -61,7 +63,7 @@ bool HasKernels(const kernels::KernelTable& table) { return table.pose_output !=
 
 }  // namespace
 
-const OperatorDef kPoseOutput = {"PoseOutput", StageBit(Stage::kReadout), 2, false, Check, Run, Macs, Describe,
+const OperatorDef kPoseOutput = {"PoseOutput", StageBit(Stage::kReadout), 2, false, Check, Scratch, Run, Macs, Describe,
                                  HasKernels};
 
 }  // namespace kestrel::ops

@@ -4,6 +4,7 @@
 #ifndef KESTREL_KERNELS_KERNEL_TYPES_H_
 #define KESTREL_KERNELS_KERNEL_TYPES_H_
 
+#include <cstddef>
 #include <cstdint>
 
 namespace kestrel {
@@ -25,6 +26,28 @@ struct ActivationView {
 };
 using ConstInt8View = ActivationView<const int8_t>;
 using Int8View = ActivationView<int8_t>;
+
+// Where an operator's kernel runs: the threads it may split its work over, and the scratch
+// memory its tasks work in, which the memory planner placed in the arena for this operator's
+// step (KernelTable::scratch says how much; no kernel keeps a large buffer on its stack). A task
+// given thread number t (WorkerPool::Task) uses only TaskScratch(t); the kernel's calling
+// thread may use `shared` between its tasks. The reference kernels need neither.
+struct Workspace {
+  WorkerPool* workers = nullptr;  // nullptr: the calling thread only; results never depend on it
+  uint8_t* shared = nullptr;      // KernelScratch::lstm_gate_row_bytes per gate row (lstm_cell)
+  uint8_t* tasks = nullptr;       // one slot of task_bytes per thread, 64-byte aligned
+  size_t task_bytes = 0;
+  uint8_t* TaskScratch(int32_t thread) const { return tasks + static_cast<size_t>(thread) * task_bytes; }
+};
+
+// What a table's kernels need of the Workspace. The planner gives an operator that runs tasks
+// (conv2d, the pools, the fully connected layer, the LSTM cell's products) task_bytes (a multiple
+// of 64) for each of the thread_count() threads, and the LSTM cell lstm_gate_row_bytes * 4U
+// more as `shared` (at most 64 bytes a row). Zero for a table that needs none (the reference).
+struct KernelScratch {
+  size_t task_bytes = 0;
+  size_t lstm_gate_row_bytes = 0;
+};
 
 // Requantization of int32 accumulators into the output type (docs/integer-arithmetic.md):
 //   out = clamp(MultiplyByQuantizedMultiplier(acc, multiplier[c], shift[c]) + output_zero_point,
@@ -50,9 +73,7 @@ struct Conv2DParams {
   int32_t pad_left = 0;
   int32_t input_zero_point = 0;
   Requantization requant;
-  // Optional threads for the optimised kernels (nullptr: the calling thread only). The
-  // reference kernels ignore it; results never depend on it.
-  WorkerPool* workers = nullptr;
+  Workspace workspace;  // the optimised kernels' threads and scratch; the reference ignores it
 };
 struct ConvFilter {
   const int8_t* data = nullptr;
@@ -77,7 +98,7 @@ struct Pool2DParams {
   int32_t stride_w = 1;
   int32_t pad_top = 0;
   int32_t pad_left = 0;
-  WorkerPool* workers = nullptr;  // as in Conv2DParams
+  Workspace workspace;  // as in Conv2DParams
 };
 
 // out[o] = requant(bias[o] + sum_k (in[k] - input_zero_point) * weights[o * input_size + k]).
@@ -90,7 +111,7 @@ struct FullyConnectedParams {
   // Optional BLOCKED_16X4 copy of the [O, K] weights, packed as an O x 1 x 1 x K filter
   // (kestrel/kernels/packed_layout.h); as ConvFilter::packed.
   const uint8_t* packed_weights = nullptr;
-  WorkerPool* workers = nullptr;  // as in Conv2DParams
+  Workspace workspace;  // as in Conv2DParams
 };
 
 // One LSTM step in TFLite's 8x8_16 scheme (docs/integer-arithmetic.md, "LSTM cell").
@@ -115,7 +136,7 @@ struct LstmCellParams {
   int32_t hidden_multiplier = 0;
   int32_t hidden_shift = 0;
   int32_t cell_integer_bits = 4;
-  WorkerPool* workers = nullptr;  // as in Conv2DParams
+  Workspace workspace;  // as in Conv2DParams
 };
 struct LstmWeights {
   const int8_t* input_weights = nullptr;      // [4U, K]
@@ -140,6 +161,7 @@ struct PoseOutputParams {
 // table must give the reference table's bits for every input.
 struct KernelTable {
   const char* name;
+  KernelScratch scratch;
   void (*conv2d)(const Conv2DParams& params, const ConstInt8View& input, const ConvFilter& filter,
                  const Int8View& output);
   void (*max_pool2d)(const Pool2DParams& params, const ConstInt8View& input, const Int8View& output);

@@ -21,13 +21,14 @@
 //
 // Work: output pixels in tiles of Isa::kTilePixels (row-major over the whole output, so a tile
 // may span rows), output channels in blocks of 16, Isa::kTileBlocks blocks per micro-kernel call.
-// For each pixel tile the receptive fields are copied into a panel on the stack (im2col: one row
-// of Isa::kPanelStride elements per pixel, converted to the ISA's panel type); depths beyond
+// For each pixel tile the receptive fields are copied into a panel (im2col: one row of
+// Isa::kPanelStride elements per pixel, converted to the ISA's panel type); depths beyond
 // kPanelDepth are processed in chunks, refilling the panel. Where the kernel rows are short (the
 // 7x7 stem on 3 channels: 21 values), the direct path instead converts whole input rows once
-// into a band on the stack and the micro-kernel reads the receptive fields there in place
-// (panel_runs.h). Tasks are contiguous ranges of pixel tiles crossed with ranges of channel
-// tiles, so they write disjoint outputs.
+// into a band and the micro-kernel reads the receptive fields there in place (panel_runs.h).
+// Tasks are contiguous ranges of pixel tiles crossed with ranges of channel tiles, so they write
+// disjoint outputs. A task's panel or band, accumulators and block constants live in its
+// thread's slot of the Workspace (ConvTaskScratch), in the arena, not on the stack.
 //
 // Everything here and in the isa_*.h headers sits in an anonymous namespace: the same inline
 // function compiled with -mavx512f in one file and without it in another must not be merged by
@@ -56,8 +57,7 @@ constexpr int64_t kPanelDepth = 2048;
 // The direct path (DirectConvTask) is taken where an im2col copy would move only short runs:
 // kernel rows of at most kDirectMaxRowValues values: short rows (the stem, the 5x5 branches) gain
 // from the band, the 3x3 layers on wide inputs lose (the panel keeps their reads in fewer cache
-// lines); the measurements behind the bound are in docs/results/benchmark/README.md. Its band of
-// input rows lives on the task's stack.
+// lines); the measurements behind the bound are in docs/results/benchmark/README.md.
 constexpr int64_t kDirectMaxRowValues = 256;
 constexpr size_t kDirectBandBytes = 24 * 1024;
 
@@ -92,6 +92,7 @@ struct ConvProblem {
   int64_t channel_tiles = 0;
   int64_t chunks = 0;
   int32_t pixel_parts = 1, channel_parts = 1;
+  const Workspace* workspace = nullptr;
   // The direct path (ChooseDirect): tiles per output row, band row length in panel elements,
   // output rows per band.
   bool direct = false;
@@ -109,7 +110,7 @@ struct BlockConstants {
   int32_t bias[kPackedBlockChannels];
   int32_t multiplier[kPackedBlockChannels];
   int32_t shift[kPackedBlockChannels];
-  int32_t count = 0;  // real channels
+  int32_t count;  // real channels
 };
 
 inline void ComputeBlockConstants(const ConvProblem& p, int64_t block, int32_t zero_point_offset, BlockConstants* c) {
@@ -293,8 +294,32 @@ struct MacForTile<Isa, PixelStride, 0> {
 };
 
 // Channel tiles per task at most (RunConv splits the channels further when there are more), so
-// that the task's block constants fit a stack array.
+// that the task's block constants have a bound.
 constexpr int64_t kMaxTaskChannelTiles = 16;
+
+constexpr size_t AlignTo64(size_t bytes) { return (bytes + 63) / 64 * 64; }
+
+// A conv task's memory, carved from its thread's Workspace slot: the accumulators of one tile,
+// the block constants of its channels, and the panel (im2col path) or band (direct path).
+template <class Isa>
+struct ConvTaskScratch {
+  using Element = typename Isa::PanelElement;
+  static constexpr size_t kAccBytes =
+      AlignTo64(sizeof(int32_t) * Isa::kTileBlocks * Isa::kTilePixels * kPackedBlockChannels);
+  static constexpr size_t kConstantsBytes = AlignTo64(sizeof(BlockConstants) * kMaxTaskChannelTiles * Isa::kTileBlocks);
+  static constexpr size_t kPanelBytes = sizeof(Element) * Isa::kTilePixels * Isa::kPanelStride;
+  static constexpr size_t kRowsBytes = AlignTo64(kPanelBytes > kDirectBandBytes ? kPanelBytes : kDirectBandBytes);
+  static constexpr size_t kBytes = kAccBytes + kConstantsBytes + kRowsBytes;
+
+  int32_t* acc;
+  BlockConstants* constants;
+  Element* rows;  // the panel or the band
+
+  explicit ConvTaskScratch(uint8_t* slot)
+      : acc(reinterpret_cast<int32_t*>(slot)),
+        constants(reinterpret_cast<BlockConstants*>(slot + kAccBytes)),
+        rows(reinterpret_cast<Element*>(slot + kAccBytes + kConstantsBytes)) {}
+};
 
 // A task's share: pixel tiles crossed with channel tiles, and the block constants of its channels.
 struct TaskWork {
@@ -344,15 +369,16 @@ void RunTile(const ConvProblem& p, const TaskWork& work, const BlockConstants* c
 }
 
 // The im2col path: tiles of kTilePixels consecutive output pixels (row-major over the whole
-// output), their receptive fields copied into a panel on the stack.
+// output), their receptive fields copied into the task's panel.
 template <class Isa, typename Out>
-void PanelConvTask(void* context, int32_t task) {
+void PanelConvTask(void* context, int32_t task, int32_t thread) {
   const ConvProblem& p = *static_cast<const ConvProblem*>(context);
   constexpr int32_t kN = Isa::kTilePixels;
   constexpr int64_t kStride = Isa::kPanelStride;
-  alignas(64) typename Isa::PanelElement panel[kN * kStride];
-  alignas(64) int32_t acc[Isa::kTileBlocks * kN * kPackedBlockChannels];
-  BlockConstants constants[kMaxTaskChannelTiles * Isa::kTileBlocks];
+  const ConvTaskScratch<Isa> scratch(p.workspace->TaskScratch(thread));
+  typename Isa::PanelElement* const panel = scratch.rows;
+  int32_t* const acc = scratch.acc;
+  BlockConstants* const constants = scratch.constants;
   const TaskWork work = StartTask<Isa>(p, task, constants);
   PanelRuns<typename Isa::PanelElement, FixedStride<kStride>> source;
   source.data = panel;
@@ -407,12 +433,13 @@ void FillBand(const ConvProblem& p, int64_t first_row, int64_t end_row, typename
 }
 
 template <class Isa, typename Out>
-void DirectConvTask(void* context, int32_t task) {
+void DirectConvTask(void* context, int32_t task, int32_t thread) {
   const ConvProblem& p = *static_cast<const ConvProblem*>(context);
   constexpr int32_t kN = Isa::kTilePixels;
-  alignas(64) typename Isa::PanelElement band[kDirectBandBytes / sizeof(typename Isa::PanelElement)];
-  alignas(64) int32_t acc[Isa::kTileBlocks * kN * kPackedBlockChannels];
-  BlockConstants constants[kMaxTaskChannelTiles * Isa::kTileBlocks];
+  const ConvTaskScratch<Isa> scratch(p.workspace->TaskScratch(thread));
+  typename Isa::PanelElement* const band = scratch.rows;
+  int32_t* const acc = scratch.acc;
+  BlockConstants* const constants = scratch.constants;
   const TaskWork work = StartTask<Isa>(p, task, constants);
   if (work.tiles.begin >= work.tiles.end) return;
   PanelRuns<typename Isa::PanelElement, ptrdiff_t> source;
@@ -469,7 +496,9 @@ void ChooseDirect(ConvProblem& p) {
 
 // Splits the work over the caller's threads and runs it.
 template <class Isa, typename Out>
-void RunConv(ConvProblem& p, WorkerPool* workers) {
+void RunConv(ConvProblem& p, const Workspace& workspace) {
+  WorkerPool* const workers = workspace.workers;
+  p.workspace = &workspace;
   p.pixels = int64_t{p.out_h} * p.out_w;
   p.channel_tiles = (p.layout.blocks + Isa::kTileBlocks - 1) / Isa::kTileBlocks;
   p.chunks = (p.layout.depth + kPanelDepth - 1) / kPanelDepth;
@@ -527,7 +556,7 @@ void Conv2D(const Conv2DParams& params, const ConstInt8View& input, const ConvFi
   p.out_w = output.width;
   p.out_pixel_stride = output.pixel_stride;
   p.requant = &params.requant;
-  RunConv<Isa, int8_t>(p, params.workers);
+  RunConv<Isa, int8_t>(p, params.workspace);
 }
 
 // out[o] = requant(bias[o] + sum_k (input[k] - input_zero_point) * w[o][k]) for the
@@ -536,7 +565,7 @@ void Conv2D(const Conv2DParams& params, const ConstInt8View& input, const ConvFi
 template <class Isa, typename Out>
 void MatrixVector(const int8_t* input, int32_t input_size, int32_t input_zero_point, const uint8_t* packed,
                   const PackedLayout& layout, const int32_t* bias, int32_t output_size, const Requantization& requant,
-                  Out* output, WorkerPool* workers) {
+                  Out* output, const Workspace& workspace) {
   ConvProblem p;
   p.layout = layout;
   p.input = input;
@@ -556,7 +585,7 @@ void MatrixVector(const int8_t* input, int32_t input_size, int32_t input_zero_po
   p.out_h = p.out_w = 1;
   p.out_pixel_stride = output_size;
   p.requant = &requant;
-  RunConv<Isa, Out>(p, workers);
+  RunConv<Isa, Out>(p, workspace);
 }
 
 template <class Isa, typename Out>
@@ -571,7 +600,7 @@ void FullyConnected(const FullyConnectedParams& params, const int8_t* input, con
     return;
   }
   MatrixVector<Isa>(input, params.input_size, params.input_zero_point, params.packed_weights, layout, bias,
-                    params.output_size, params.requant, output, params.workers);
+                    params.output_size, params.requant, output, params.workspace);
 }
 
 }  // namespace

@@ -29,9 +29,19 @@ void FullyConnectedToInt32(const FullyConnectedParams& params, const int8_t* inp
   FullyConnected<Isa>(params, input, weights, bias, output, &reference::FullyConnectedInt32);
 }
 
+// The largest slot any of the table's tasks needs: a conv task's (also the fully connected
+// layer's and the LSTM cell's products) or a pool task's.
+template <class Isa>
+constexpr KernelScratch ScratchOf() {
+  constexpr size_t conv = ConvTaskScratch<Isa>::kBytes;
+  constexpr size_t pool = AlignTo64(kPoolTaskScratchBytes);
+  return KernelScratch{conv > pool ? conv : pool, kLstmGateRowBytes};
+}
+
 template <class Isa>
 constexpr KernelTable MakeKernelTable(const char* name) {
   return KernelTable{name,
+                     ScratchOf<Isa>(),
                      &Conv2D<Isa>,
                      &MaxPool2D<Isa>,
                      &AveragePool2D,

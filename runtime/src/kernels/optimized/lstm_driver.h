@@ -17,9 +17,9 @@
 namespace kestrel::kernels::optimized {
 namespace {  // internal linkage: every ISA translation unit keeps its own copy (see conv_driver.h)
 
-// Gate rows (4 U) up to which the LSTM cell keeps its gate pre-activations on the stack
-// (10 bytes a row); larger cells run the reference kernel.
-constexpr int32_t kMaxLstmGateRows = 1024;
+// Bytes per gate row (4 U) of the cell's own scratch (Workspace::shared): the two int32 products
+// and the int16 pre-activation.
+constexpr size_t kLstmGateRowBytes = 2 * sizeof(int32_t) + sizeof(int16_t);
 
 // One LSTM step (docs/integer-arithmetic.md, "LSTM cell"): the two gate matrix-vector products
 // through the packed-weight path, each requantized per row to Q3.12 (MBQM without a clamp: an
@@ -31,7 +31,7 @@ void LstmCell(const LstmCellParams& params, const int8_t* x, const LstmWeights& 
   const int32_t rows = 4 * params.units;
   PackedLayout input_layout, recurrent_layout;
   if (weights.packed_input_weights == nullptr || weights.packed_recurrent_weights == nullptr ||
-      rows > kMaxLstmGateRows || !PackedLayoutOf(WeightShape{rows, 1, 1, params.input_size}, &input_layout) ||
+      !PackedLayoutOf(WeightShape{rows, 1, 1, params.input_size}, &input_layout) ||
       !PackedLayoutOf(WeightShape{rows, 1, 1, params.units}, &recurrent_layout)) {
     reference::LstmCell(params, x, weights, h_state, c_state, h_out);
     return;
@@ -41,16 +41,17 @@ void LstmCell(const LstmCellParams& params, const int8_t* x, const LstmWeights& 
   requant.output_zero_point = 0;
   requant.output_min = INT32_MIN;
   requant.output_max = INT32_MAX;
-  int32_t from_input[kMaxLstmGateRows], from_recurrent[kMaxLstmGateRows];
+  int32_t* const from_input = reinterpret_cast<int32_t*>(params.workspace.shared);
+  int32_t* const from_recurrent = from_input + rows;
+  int16_t* const pre = reinterpret_cast<int16_t*>(from_recurrent + rows);
   requant.multiplier = params.input_multiplier;
   requant.shift = params.input_shift;
   MatrixVector<Isa>(x, params.input_size, params.input_zero_point, weights.packed_input_weights, input_layout,
-                    weights.bias, rows, requant, from_input, params.workers);
+                    weights.bias, rows, requant, from_input, params.workspace);
   requant.multiplier = params.recurrent_multiplier;
   requant.shift = params.recurrent_shift;
   MatrixVector<Isa>(h_state, params.units, params.hidden_zero_point, weights.packed_recurrent_weights, recurrent_layout,
-                    static_cast<const int32_t*>(nullptr), rows, requant, from_recurrent, params.workers);
-  int16_t pre[kMaxLstmGateRows];
+                    static_cast<const int32_t*>(nullptr), rows, requant, from_recurrent, params.workspace);
   for (int32_t r = 0; r < rows; ++r) {
     const int64_t sum = int64_t{from_input[r]} + from_recurrent[r];
     pre[r] = static_cast<int16_t>(sum < INT16_MIN ? INT16_MIN : (sum > INT16_MAX ? INT16_MAX : sum));

@@ -25,7 +25,7 @@ inline int32_t ThreadCount(WorkerPool* workers, int64_t work) {
 
 inline void RunTasks(WorkerPool* workers, int32_t count, WorkerPool::Task task, void* context) {
   if (workers == nullptr || count <= 1) {
-    for (int32_t i = 0; i < count; ++i) task(context, i);
+    for (int32_t i = 0; i < count; ++i) task(context, i, 0);
   } else {
     workers->ParallelFor(count, task, context);
   }

@@ -83,7 +83,8 @@ inline void MaxOfRuns(const int8_t* first, ptrdiff_t stride, int64_t runs, int64
 }
 
 // The max pool runs separably (the maximum is exact in any order): for each output row, the
-// maxima over its window rows of every input column it needs go into a buffer on the stack,
+// maxima over its window rows of every input column it needs go into a buffer (the task's
+// Workspace slot),
 // then each output pixel takes the maximum over its window columns there. Each input value is
 // read once per output row instead of once per window that holds it, and the loops run over
 // whole rows (one run of W * C bytes for a dense input) instead of per window tap. Rows too wide
@@ -92,7 +93,7 @@ inline void MaxOfRuns(const int8_t* first, ptrdiff_t stride, int64_t runs, int64
 constexpr int64_t kMaxPoolBufferBytes = 16 * 1024;
 
 template <int kBytes>
-void MaxPoolTask(void* context, int32_t task) {
+void MaxPoolTask(void* context, int32_t task, int32_t thread) {
   const PoolProblem& p = *static_cast<const PoolProblem*>(context);
   const Pool2DParams& params = *p.params;
   const int64_t channels = p.output.channels;
@@ -100,7 +101,7 @@ void MaxPoolTask(void* context, int32_t task) {
       channels < kMaxPoolBufferBytes / params.filter_w ? channels : kMaxPoolBufferBytes / params.filter_w;
   const bool dense = p.input.pixel_stride == channels && chunk == channels;
   const ptrdiff_t row_stride = ptrdiff_t{p.input.width} * p.input.pixel_stride;
-  alignas(64) int8_t columns[kMaxPoolBufferBytes];
+  int8_t* const columns = reinterpret_cast<int8_t*>(params.workspace.TaskScratch(thread));
   const Range rows = PartOf(p.output.height, p.row_parts, task);
   for (int64_t oy = rows.begin; oy < rows.end; ++oy) {
     const Window wy = ClippedWindow(oy, params.stride_h, params.pad_top, params.filter_h, p.input.height);
@@ -141,6 +142,9 @@ void MaxPoolTask(void* context, int32_t task) {
 
 constexpr int32_t kAverageChannelChunk = 512;
 
+// A pool task's scratch: the max pool's column buffer (the average pool's sums are on its stack).
+constexpr size_t kPoolTaskScratchBytes = kMaxPoolBufferBytes;
+
 inline void AddInto(int32_t* __restrict sums, const int8_t* __restrict in, int32_t n) {
   for (int32_t i = 0; i < n; ++i) sums[i] += in[i];
 }
@@ -158,11 +162,11 @@ inline void DivideRounded(int8_t* __restrict out, const int32_t* __restrict sums
   }
 }
 
-inline void AveragePoolTask(void* context, int32_t task) {
+inline void AveragePoolTask(void* context, int32_t task, int32_t /*thread*/) {
   const PoolProblem& p = *static_cast<const PoolProblem*>(context);
   const Pool2DParams& params = *p.params;
   const int32_t channels = p.output.channels;
-  alignas(64) int32_t sums[kAverageChannelChunk];
+  alignas(64) int32_t sums[kAverageChannelChunk];  // 2 KB: small enough for any stack
   const Range rows = PartOf(p.output.height, p.row_parts, task);
   for (int64_t oy = rows.begin; oy < rows.end; ++oy) {
     const Window wy = ClippedWindow(oy, params.stride_h, params.pad_top, params.filter_h, p.input.height);
@@ -189,10 +193,10 @@ inline void RunPool(const Pool2DParams& params, const ConstInt8View& input, cons
   p.input = input;
   p.output = output;
   const int64_t work = int64_t{output.height} * output.width * output.channels * params.filter_h * params.filter_w;
-  const int32_t threads = ThreadCount(params.workers, work);
+  const int32_t threads = ThreadCount(params.workspace.workers, work);
   const int64_t wanted = int64_t{threads} * kTasksPerThread;
   p.row_parts = threads == 1 ? 1 : static_cast<int32_t>(output.height < wanted ? output.height : wanted);
-  RunTasks(params.workers, p.row_parts, task, &p);
+  RunTasks(params.workspace.workers, p.row_parts, task, &p);
 }
 
 template <class Isa>

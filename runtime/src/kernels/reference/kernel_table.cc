@@ -6,6 +6,7 @@ namespace kestrel::kernels {
 const KernelTable& ReferenceKernels() {
   static constexpr KernelTable kTable = {
       "reference",
+      KernelScratch{},  // the reference kernels need no scratch
       reference::Conv2D,
       reference::MaxPool2D,
       reference::AveragePool2D,
