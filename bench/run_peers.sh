@@ -5,8 +5,10 @@
 #
 #   bench/run_peers.sh [--model FILE] [--out DIR] [any other kestrel_peers flag ...]
 #
-# Without --model it generates the full GoogLeNet 224 + LSTM head test model (random weights,
-# realistic activations) into OUT. Installs onnxruntime-node into bench/peers/node_modules from
+# Without --model it runs the three standard sizes one after the other, each generated into OUT
+# (random weights, realistic activations) and reported in OUT/<size>/: the full GoogLeNet 224 +
+# LSTM head ("full"), width 0.5 at 128 x 128 ("w050_128") and width 0.25 at 96 x 96 ("w025_96",
+# the demo's size: what a small vehicle runs). Installs onnxruntime-node into bench/peers/node_modules from
 # package-lock.json when it is missing (CPU binaries only), and builds what it needs in
 # $KESTREL_BUILD_DIR (default build/, configured with `cmake --preset release`).
 set -euo pipefail
@@ -34,11 +36,22 @@ fi
 [ -f "$build/build.ninja" ] || cmake --preset release -S "$root" >&2
 cmake --build "$build" --target kestrel kestrel_peers -j2 >&2
 
-if [ -z "$model" ]; then
-  model=$out/googlenet_lstm_224.kestrel
-  [ -f "$model" ] || "$build/bin/kestrel" testmodel --arch googlenet --head lstm --input 224 --out "$model" >&2
-fi
+run() {  # run MODEL OUT_DIR
+  mkdir -p "$2"
+  echo "run_peers: $1: uptime before: $(uptime)" >&2
+  "$build/bin/kestrel_peers" --model "$1" --out "$2" --ort-server "$root/bench/peers/ort_server.js" "${args[@]}"
+  echo "run_peers: $1: uptime after: $(uptime)" >&2
+}
 
-echo "run_peers: uptime before: $(uptime)" >&2
-"$build/bin/kestrel_peers" --model "$model" --out "$out" --ort-server "$root/bench/peers/ort_server.js" "${args[@]}"
-echo "run_peers: uptime after: $(uptime)" >&2
+if [ -n "$model" ]; then
+  run "$model" "$out"
+  exit 0
+fi
+# name, input side, width multiplier
+for size in "full 224 1" "w050_128 128 0.5" "w025_96 96 0.25"; do
+  read -r name input width <<< "$size"
+  file=$out/googlenet_lstm_$name.kestrel
+  [ -f "$file" ] || "$build/bin/kestrel" testmodel --arch googlenet --head lstm --input "$input" --width "$width" \
+    --out "$file" >&2
+  run "$file" "$out/$name"
+done
