@@ -27,6 +27,7 @@ TEST(OperatorCompleteness, EveryKindOfTheSchemaHasADefinition) {
     EXPECT_STREQ(OperatorTypeName(type), def->name);
     EXPECT_NE(def->stages, 0) << kind << " may stand in no stage";
     EXPECT_NE(def->check, nullptr) << kind;
+    EXPECT_NE(def->scratch, nullptr) << kind;
     EXPECT_NE(def->run, nullptr) << kind;
     EXPECT_NE(def->macs, nullptr) << kind;
     EXPECT_NE(def->describe, nullptr) << kind;
