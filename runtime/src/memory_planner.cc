@@ -57,6 +57,17 @@ int32_t StepCount(const Model& model) {
   return steps;
 }
 
+// A record of nothing: not alive at any step, no bytes, no slice, no producer.
+Record EmptyRecord() {
+  Record r = Record();
+  r.first_step = kNoStep;
+  r.last_step = -1;
+  r.slice_of = -1;
+  r.next = -1;
+  r.producer = static_cast<int16_t>(fb::OperatorOptions::NONE);
+  return r;
+}
+
 // Lifetimes, sizes, uses and producers of every tensor; record `tensor_count` is the window.
 // Returns the largest size asked for.
 uint64_t ComputeLifetimes(const Model& model, int32_t window_length, Record* records) {
@@ -64,13 +75,7 @@ uint64_t ComputeLifetimes(const Model& model, int32_t window_length, Record* rec
   const int32_t tensors = model.tensor_count();
   const int32_t last = StepCount(model) - 1;
   for (int32_t i = 0; i <= tensors; ++i) {
-    Record& r = records[i];
-    r = Record();
-    r.first_step = kNoStep;
-    r.last_step = -1;
-    r.slice_of = -1;
-    r.next = -1;
-    r.producer = static_cast<int16_t>(fb::OperatorOptions::NONE);
+    records[i] = EmptyRecord();
   }
   ForEachOperator(model, [&](int32_t step, const fb::Operator& op) {
     for (const int32_t input : *op.inputs()) {
@@ -117,10 +122,7 @@ uint64_t ComputeScratch(const Model& model, const PlanOptions& options, Record* 
   uint64_t largest = 0;
   ForEachOperator(model, [&](int32_t step, const fb::Operator& op) {
     Record& r = records[step];
-    r = Record();
-    r.slice_of = -1;
-    r.next = -1;
-    r.producer = static_cast<int16_t>(fb::OperatorOptions::NONE);
+    r = EmptyRecord();
     const ops::ScratchRequest request = ops::OperatorDefOf(op.options_type())->scratch(model, op, options.scratch);
     uint64_t bytes = 0;
     if (request.task_slots && options.scratch.task_bytes > 0) {

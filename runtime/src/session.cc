@@ -20,17 +20,23 @@ void FillWithZeroPoint(uint8_t* data, const fb::Tensor& tensor) {
   }
 }
 
+// The planner options for `options` once its kernel table is chosen.
+PlanOptions PlanOptionsWith(const Model& model, const SessionOptions& options, const kernels::KernelTable& table) {
+  PlanOptions plan;
+  if (model.has_recurrent_head() && options.head_mode == HeadMode::kSlidingWindow) {
+    plan.window_length = options.window_length > 0 ? options.window_length : model.fb().sequence_length();
+  }
+  plan.scratch = table.scratch;
+  plan.threads = options.workers != nullptr ? options.workers->thread_count() : 1;
+  return plan;
+}
+
 }  // namespace
 
 Status Session::PlanOptionsFor(const Model& model, const SessionOptions& options, PlanOptions* plan) {
-  *plan = PlanOptions();
-  if (model.has_recurrent_head() && options.head_mode == HeadMode::kSlidingWindow) {
-    plan->window_length = options.window_length > 0 ? options.window_length : model.fb().sequence_length();
-  }
   const kernels::KernelTable* table = nullptr;
   KESTREL_RETURN_IF_ERROR(kernels::SelectKernels(options.kernels, &table));
-  plan->scratch = table->scratch;
-  plan->threads = options.workers != nullptr ? options.workers->thread_count() : 1;
+  *plan = PlanOptionsWith(model, options, *table);
   return Status::Ok();
 }
 
@@ -55,9 +61,7 @@ Status Session::Init(const Model& model, const SessionOptions& options, uint8_t*
   }
   const kernels::KernelTable* table = nullptr;
   KESTREL_RETURN_IF_ERROR(kernels::SelectKernels(options.kernels, &table));
-  PlanOptions plan;
-  KESTREL_RETURN_IF_ERROR(PlanOptionsFor(model, options, &plan));
-  KESTREL_RETURN_IF_ERROR(plan_.Create(model, plan, arena, arena_size));
+  KESTREL_RETURN_IF_ERROR(plan_.Create(model, PlanOptionsWith(model, options, *table), arena, arena_size));
   kernels_ = table;
   interpreter_.Init(model, plan_, *table, options.workers);
   transform_ = ModelInputTransform(model);
