@@ -286,9 +286,12 @@ INSTANTIATE_TEST_SUITE_P(WorldSizes, SynchronisedBatchNormTest, ::testing::Value
 // (relative) moves its gradients by up to 4e-5 (relative, measured), so 1e-4 is float
 // tolerance here, while per-rank BatchNorm statistics instead of the synchronised ones move them
 // by 0.4 to 2. (With the LSTM head and the beta loss the same perturbation moves them by 1e-2:
-// that configuration cannot be compared this way in float.)
+// that configuration cannot be compared this way in float.) NCHW memory: in channels-last the
+// whole batch's native BatchNorm rounds differently from the ranks' synchronised one (in double),
+// and the gradients of some BatchNorm weights then differ by 1.1-1.2e-4 (docs/distributed.md).
 TEST(DataParallelNetworkTest, TwoRanksOnPartsGiveTheWholeBatchsGradient) {
   TrainConfig config;
+  config.channels_last = false;
   config.input.width = 64;
   config.input.height = 64;
   config.width_multiplier = 0.25;
@@ -577,9 +580,11 @@ TEST_P(GroupEqualsOneProcessTest, ParametersAfterKStepsEqualThoseOfOneProcessOnT
   // lr / eps = 1e-5, which does not amplify rounding). docs/distributed.md has the figures.
   // Bilinear input: with the area rule (the default for new runs) the group ended 2.3e-2 of the
   // weights' size away after these 2 steps (train loss 1.3e-3 apart; the untrained test errors
-  // equal), against 5.4e-6 with bilinear input. Not yet explained: docs/distributed.md.
+  // equal), against 5.4e-6 with bilinear input. Not yet explained: docs/distributed.md. NCHW
+  // memory for the same reason: in channels-last (the default) it ends 4.0e-4 away.
   const std::vector<std::string> args =
-      Join(SmallRun("0.01"), Join(c.flags, {"--dropout", "0", "--adam-eps", "1000", "--input-resample", "bilinear"}));
+      Join(SmallRun("0.01"),
+           Join(c.flags, {"--dropout", "0", "--adam-eps", "1000", "--input-resample", "bilinear", "--nchw"}));
   const fs::path single = FreshDir(std::string(c.name) + "_single");
   const fs::path group = FreshDir(std::string(c.name) + "_group");
   const fs::path rank1_out = FreshDir(std::string(c.name) + "_rank1");

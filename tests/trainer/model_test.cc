@@ -90,6 +90,56 @@ TEST(PoseNetTest, DequantizesInt8NhwcToFloatNchw) {
   EXPECT_FLOAT_EQ(x[1][2][5][7].item<float>(), static_cast<float>(0.05 * (q + 3)));
 }
 
+// Channels-last (the default) and NCHW are two memory orders of one network: the input is the
+// frames' memory itself, every stage keeps the order, and outputs and gradients agree to float
+// rounding. That is 1e-3 relative for the gradients: BatchNorm over 6 frames of a random network
+// amplifies rounding (some BatchNorm weights' gradients differ by 1.1e-4; a layout mistake moves
+// them by their whole size).
+TEST(PoseNetTest, ChannelsLastRunsTheSameNetworkAsNchw) {
+  const PoseNetOptions options = SmallOptions(HeadKind::kLstm).aux_heads(true);
+  torch::manual_seed(5);
+  PoseNet fast(options);
+  torch::manual_seed(5);
+  PoseNet plain(PoseNetOptions(options).channels_last(false));
+  const torch::Tensor frames = RandomFrames(2, 3, options);
+
+  const torch::Tensor x = fast->Dequantize(frames);
+  EXPECT_TRUE(x.is_contiguous(torch::MemoryFormat::ChannelsLast));
+  EXPECT_FALSE(x.is_contiguous());
+  EXPECT_TRUE(plain->Dequantize(frames).is_contiguous());
+  EXPECT_TRUE(torch::equal(x, plain->Dequantize(frames)));
+  torch::Tensor y = x;
+  const auto& stages = fast->backbone->stages();
+  for (size_t i = 0; i < stages.size(); ++i) {
+    torch::nn::AnyModule module = stages[i].module;  // shares the module
+    y = module.forward(y);
+    EXPECT_TRUE(y.is_contiguous(torch::MemoryFormat::ChannelsLast)) << "stage " << i;
+  }
+
+  fast->train();
+  plain->train();
+  auto loss = [&](PoseNet& net) {
+    const PoseNetOutput out = net->forward(frames);
+    torch::Tensor total = out.pose.position.square().sum() + out.pose.orientation.square().sum();
+    for (const PosePrediction& aux : out.aux)
+      total = total + aux.position.square().sum() + aux.orientation.square().sum();
+    total.backward();
+    return total.item<double>();
+  };
+  // Dropout draws its masks in the same order in both.
+  torch::manual_seed(9);
+  const double fast_loss = loss(fast);
+  torch::manual_seed(9);
+  const double plain_loss = loss(plain);
+  EXPECT_NEAR(fast_loss, plain_loss, 1e-4 * std::abs(plain_loss));
+  auto plain_parameters = plain->named_parameters();
+  for (const auto& p : fast->named_parameters()) {
+    const torch::Tensor& want = plain_parameters[p.key()].grad();
+    const double difference = (p.value().grad() - want).norm().item<double>();
+    EXPECT_LE(difference, 1e-3 * want.norm().item<double>() + 1e-7) << p.key();
+  }
+}
+
 TEST(PoseNetTest, RejectsFramesOfTheWrongTypeOrSize) {
   PoseNet net(SmallOptions(HeadKind::kFc));
   net->eval();

@@ -484,5 +484,20 @@ TEST(TrainConfigTest, AStoredConfigWithoutInputResampleMeansBilinear) {
   fs::remove(file);
 }
 
+// New runs train in channels-last memory; a configuration stored before the key existed ran in
+// NCHW, and resuming it keeps NCHW (the same network, its rounding unchanged).
+TEST(TrainConfigTest, AStoredConfigWithoutChannelsLastMeansNchw) {
+  EXPECT_TRUE(TrainConfig{}.channels_last);
+  EXPECT_EQ(ToJson(TrainConfig{}).at("channels_last"), true);
+  EXPECT_TRUE(ModelOptions(TrainConfig{}).channels_last());
+  nlohmann::json old = ToJson(SmallConfig());
+  old.erase("channels_last");
+  EXPECT_FALSE(ApplyStoredJson(old, "config.json").channels_last);
+  EXPECT_TRUE(ApplyJson(TrainConfig{}, old, "--config").channels_last);
+  old["channels_last"] = true;
+  EXPECT_TRUE(ApplyStoredJson(old, "config.json").channels_last);
+  EXPECT_THROW(ApplyJson(TrainConfig{}, {{"channels_last", "yes"}}, "--flags"), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace kestrel::train

@@ -252,6 +252,9 @@ void AddTrainCommand(CLI::App& app) {
   KeyOption<double>(cmd, a, "--grad-clip", "grad_clip_norm", "Clip gradients to this global L2 norm (0: off)");
   KeyOption<uint64_t>(cmd, a, "--seed", "seed", "Seed of weights, batch order and augmentation");
   KeyFlag(cmd, a, "--deterministic", "deterministic", true, "Deterministic kernels only");
+  KeyFlag(cmd, a, "--nchw", "channels_last", false,
+          "Activations in NCHW memory instead of channels-last (slower on the CPU; the same values up to float "
+          "rounding)");
   KeyOption<int64_t>(cmd, a, "--max-steps", "max_steps", "Stop after this many optimiser steps in all");
   KeyOption<int>(cmd, a, "--checkpoint-every", "checkpoint_every_steps",
                  "Also checkpoint every N steps (default: at the end of each epoch)");

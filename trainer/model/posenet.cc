@@ -230,7 +230,7 @@ torch::Tensor PoseNetImpl::Dequantize(const torch::Tensor& frames) const {
       .sub(static_cast<double>(options.input_zero_point()))
       .mul(options.input_scale())
       .permute({0, 3, 1, 2})
-      .contiguous();
+      .contiguous(options.channels_last() ? torch::MemoryFormat::ChannelsLast : torch::MemoryFormat::Contiguous);
 }
 
 PoseNetOutput PoseNetImpl::forward(const torch::Tensor& frames) {

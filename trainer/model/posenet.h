@@ -193,6 +193,9 @@ struct PoseNetOptions {
   TORCH_ARG(FcHeadOptions, fc_head);      // kFc
   TORCH_ARG(LstmHeadOptions, lstm_head);  // kLstm
   TORCH_ARG(bool, aux_heads) = false;
+  // Activations in channels-last memory (NHWC strides, the frames' own order): oneDNN's faster
+  // path on the CPU (docs/training.md, "Speed"). The values are the same up to float rounding.
+  TORCH_ARG(bool, channels_last) = true;
 };
 
 struct PoseNetOutput {
@@ -206,7 +209,8 @@ class PoseNetImpl : public torch::nn::Module {
   // frames: int8 [B, L, H, W, C] or [B, H, W, C], H, W, C as in the options.
   PoseNetOutput forward(const torch::Tensor& frames);
 
-  // real = scale * (q - zero_point), NHWC -> NCHW, float: [B, L, H, W, C] -> [B * L, C, H, W].
+  // real = scale * (q - zero_point), float: [B, L, H, W, C] -> [B * L, C, H, W], in channels-last
+  // memory (no copy: the frames' order) or NCHW as the options say; every layer keeps it.
   torch::Tensor Dequantize(const torch::Tensor& frames) const;
 
   // The main head on backbone features [B, L, C]: [B, L, 3] positions in metres (the position

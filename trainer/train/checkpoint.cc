@@ -30,7 +30,8 @@ model::PoseNetOptions ModelOptions(const TrainConfig& c) {
       .head(c.head)
       .fc_head(model::FcHeadOptions().fc_features(c.fc_features).dropout(c.dropout))
       .lstm_head(model::LstmHeadOptions().hidden(c.lstm_hidden).dropout(c.dropout))
-      .aux_heads(c.aux_heads);
+      .aux_heads(c.aux_heads)
+      .channels_last(c.channels_last);
 }
 
 PoseLossOptions LossOptions(const TrainConfig& c) {

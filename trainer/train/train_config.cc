@@ -138,6 +138,7 @@ void VisitFields(Config& c, Visitor&& visit) {
   visit("grad_clip_norm", c.grad_clip_norm);
   visit("seed", c.seed);
   visit("deterministic", c.deterministic);
+  visit("channels_last", c.channels_last);
   visit("max_steps", c.max_steps);
   visit("checkpoint_every_steps", c.checkpoint_every_steps);
   visit("eval_every_epochs", c.eval_every_epochs);
@@ -279,6 +280,7 @@ TrainConfig ApplyJson(const TrainConfig& base, const json& j, const std::string&
 TrainConfig ApplyStoredJson(const json& j, const std::string& source) {
   TrainConfig before_the_key;
   before_the_key.input.resample = ResampleFilter::kBilinear;  // runs stored before input_resample existed
+  before_the_key.channels_last = false;                       // ... before channels_last existed
   return ApplyJson(before_the_key, j, source);
 }
 

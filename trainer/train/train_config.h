@@ -108,6 +108,7 @@ struct TrainConfig {
   double grad_clip_norm = 0;     // > 0: gradients rescaled to at most this global L2 norm
   uint64_t seed = 1;
   bool deterministic = false;      // deterministic kernels only (slower on some devices)
+  bool channels_last = true;       // the network's activations in channels-last memory (faster on the CPU)
   int64_t max_steps = 0;           // > 0: stop after this many optimiser steps in all (tests, smoke runs)
   int checkpoint_every_steps = 0;  // 0: a checkpoint at the end of every epoch only
   int eval_every_epochs = 1;       // test-split errors every N epochs (0: never)
@@ -136,7 +137,8 @@ nlohmann::json ToJson(const TrainConfig& config);
 // or "--flags").
 TrainConfig ApplyJson(const TrainConfig& base, const nlohmann::json& json, const std::string& source);
 // A configuration a run stored (config.json, a checkpoint): ApplyJson on the defaults, except
-// that a key the file predates keeps the meaning it had then (no input_resample: bilinear).
+// that a key the file predates keeps the meaning it had then (no input_resample: bilinear; no
+// channels_last: NCHW).
 TrainConfig ApplyStoredJson(const nlohmann::json& json, const std::string& source);
 // Checks the combination (sizes > 0, L > 1 only with the LSTM head, ...) and the network's size
 // (EstimateNetworkSize: at most model::kMaxParameters parameters, no weight or per-frame
