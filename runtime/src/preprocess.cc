@@ -391,9 +391,10 @@ class OutputQuantizer {
 
 // Output columns whose taps a task computes at a time (on the stack), for all its rows.
 constexpr int32_t kColumnChunk = 256;
-// Below this many output values a frame is resampled on the calling thread (a value costs about
-// as much as 50 multiply-adds, kernels::optimized::kMinParallelWork's unit).
-constexpr int64_t kMinParallelValues = int64_t{1} << 15;
+// Below this many output values a frame is resampled on the calling thread. A value costs about
+// 4 ns (the time of ~600 of the network's multiply-adds), so 2^12 of them are ~16 us of work, well
+// above a fork and join of the worker pool (docs/results/benchmark, 2026-12-25).
+constexpr int64_t kMinParallelValues = int64_t{1} << 12;
 
 // Output rows of task `part` (steps 2 to 4 of preprocess.h), for kChannels output channels.
 template <bool kLuma, int kChannels, class Reader>
