@@ -168,7 +168,7 @@ def measure_pytorch(config, threads, args, variant):
             "images_per_second": images / seconds}
 
 
-def measure_cpp(config, threads, args, variant):
+def measure_cpp(config, threads, args):
     command = [args.cpp, "--batch", str(config["batch"]), "--size", str(config["size"]), "--width",
                str(config["width"]), "--head", config["head"], "--sequence-length", str(config["length"]),
                "--threads", str(threads), "--steps", str(args.steps), "--warmup", str(args.warmup), "--json"]
@@ -192,13 +192,15 @@ def main():
     args = parser.parse_args()
     check_against_torchvision()
 
-    measures = [(measure_pytorch, None)] + [(measure_pytorch, v) for v in args.variants] + [(measure_cpp, None)]
+    # Each: (config, threads) -> one measurement.
+    measures = [lambda c, t, v=v: measure_pytorch(c, t, args, v) for v in [None] + args.variants]
+    measures.append(lambda c, t: measure_cpp(c, t, args))
     results = {}
     for round_index in range(args.rounds):
         for name in args.configs:
             for threads in args.threads:
-                for measure, variant in measures:
-                    m = measure(CONFIGS[name], threads, args, variant)
+                for measure in measures:
+                    m = measure(CONFIGS[name], threads)
                     results.setdefault((name, threads), {}).setdefault(m["engine"], []).append(m)
                     if not args.json:
                         print("round %d  %-5s %d thread(s)  %-21s %.3f s/step  %.3f CPU s/step  %7.1f images/s" % (
