@@ -9,6 +9,7 @@
 #include <fstream>
 #include <limits>
 #include <map>
+#include <set>
 #include <sstream>
 
 #include <dlfcn.h>
@@ -223,6 +224,7 @@ TEST(ResumeTest, ResumedRunEqualsUninterruptedRun) {
   config.lr_schedule = LrSchedule::kCosine;
   config.lr_warmup_steps = 2;
   config.grad_clip_norm = 1.0;
+  config.weight_decay = 1e-3;  // two parameter groups in Adam's stored state
 
   const fs::path straight = TempDir("straight");
   ASSERT_EQ(Train(config, straight).outcome, TrainResult::Outcome::kReachedMaxSteps);
@@ -253,6 +255,41 @@ TEST(ResumeTest, ResumedRunEqualsUninterruptedRun) {
       torch::equal(want.at("backbone.conv1.conv.weight"), untrained->named_parameters()["backbone.conv1.conv.weight"]));
 
   EXPECT_THROW(Resume(interrupted, {{"learning_rate", 0.1}}), std::invalid_argument);
+}
+
+TEST(OptimizerTest, WeightDecayShrinksOnlyTheMatrices) {
+  TrainConfig config = SmallConfig();
+  config.head = model::HeadKind::kLstm;
+  model::PoseNet model(ModelOptions(config));
+  PoseLoss loss(LossOptions(config));
+  std::set<const void*> matrices, others;
+  for (const torch::Tensor& p : model->parameters()) (p.dim() >= 2 ? matrices : others).insert(p.data_ptr());
+  for (const torch::Tensor& p : loss->parameters()) others.insert(p.data_ptr());
+  ASSERT_EQ(loss->parameters().size(), 2u);  // sx, sq
+
+  // Without decay: one group, the model's parameters and then the loss's, in the order checkpoints store.
+  const auto plain = MakeOptimizer(config, model, loss);
+  ASSERT_EQ(plain->param_groups().size(), 1u);
+  const std::vector<torch::Tensor>& all = plain->param_groups()[0].params();
+  ASSERT_EQ(all.size(), matrices.size() + others.size());
+  EXPECT_EQ(all.back().data_ptr(), loss->parameters().back().data_ptr());
+  EXPECT_EQ(all.front().data_ptr(), model->parameters().front().data_ptr());
+
+  config.weight_decay = 5e-4;
+  const auto decayed = MakeOptimizer(config, model, loss);
+  ASSERT_EQ(decayed->param_groups().size(), 2u);
+  auto decay_of = [](const torch::optim::OptimizerParamGroup& g) {
+    return static_cast<const torch::optim::AdamOptions&>(g.options()).weight_decay();
+  };
+  EXPECT_EQ(decay_of(decayed->param_groups()[0]), 5e-4);
+  EXPECT_EQ(decay_of(decayed->param_groups()[1]), 0);
+  std::set<const void*> got_matrices, got_others;
+  for (const torch::Tensor& p : decayed->param_groups()[0].params()) got_matrices.insert(p.data_ptr());
+  for (const torch::Tensor& p : decayed->param_groups()[1].params()) got_others.insert(p.data_ptr());
+  EXPECT_EQ(got_matrices, matrices);  // every conv, LSTM and linear weight
+  EXPECT_EQ(got_others, others);      // biases, BatchNorm, sx and sq
+  EXPECT_GT(matrices.size(), 50u);
+  EXPECT_GT(others.size(), 50u);
 }
 
 TEST(ResumeTest, NewRunRefusesADirectoryWithARun) {

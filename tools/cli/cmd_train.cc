@@ -241,7 +241,9 @@ void AddTrainCommand(CLI::App& app) {
   KeyOption<double>(cmd, a, "--adam-beta1", "adam_beta1", "Adam beta1 (0.9)");
   KeyOption<double>(cmd, a, "--adam-beta2", "adam_beta2", "Adam beta2 (0.999)");
   KeyOption<double>(cmd, a, "--adam-eps", "adam_eps", "Adam epsilon (1e-8)");
-  KeyOption<double>(cmd, a, "--weight-decay", "weight_decay", "Adam weight decay (0)");
+  KeyOption<double>(
+      cmd, a, "--weight-decay", "weight_decay",
+      "Adam weight decay (L2) of the conv, LSTM and linear matrices; biases, BatchNorm and sx, sq are not decayed (0)");
   KeyOption<std::string>(cmd, a, "--lr-schedule", "lr_schedule",
                          "constant, cosine (down to --lr-final-ratio) or step (x --lr-step-gamma every "
                          "--lr-step-epochs)");

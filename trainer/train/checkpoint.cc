@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "trainer/train/engine.h"
 #include "trainer/util/atomic_file.h"
@@ -36,6 +38,24 @@ model::PoseNetOptions ModelOptions(const TrainConfig& c) {
 
 PoseLossOptions LossOptions(const TrainConfig& c) {
   return PoseLossOptions().kind(c.loss).norm(c.loss_norm).beta(c.beta).sx_init(c.sx_init).sq_init(c.sq_init);
+}
+
+std::unique_ptr<torch::optim::Adam> MakeOptimizer(const TrainConfig& c, model::PoseNet& model, PoseLoss& loss) {
+  const torch::optim::AdamOptions adam =
+      torch::optim::AdamOptions(c.learning_rate).betas({c.adam_beta1, c.adam_beta2}).eps(c.adam_eps);
+  if (c.weight_decay == 0) {  // Adam's state is stored by position: the model's parameters, then the loss's
+    std::vector<torch::Tensor> all = model->parameters();
+    for (const torch::Tensor& p : loss->parameters()) all.push_back(p);
+    return std::make_unique<torch::optim::Adam>(all, adam);
+  }
+  std::vector<torch::Tensor> matrices, others;
+  for (const torch::Tensor& p : model->parameters()) (p.dim() >= 2 ? matrices : others).push_back(p);
+  for (const torch::Tensor& p : loss->parameters()) others.push_back(p);
+  std::vector<torch::optim::OptimizerParamGroup> groups;
+  groups.emplace_back(matrices, std::make_unique<torch::optim::AdamOptions>(
+                                    torch::optim::AdamOptions(adam).weight_decay(c.weight_decay)));
+  groups.emplace_back(others, std::make_unique<torch::optim::AdamOptions>(adam));
+  return std::make_unique<torch::optim::Adam>(std::move(groups), adam);
 }
 
 void SaveCheckpoint(const fs::path& file, const TrainConfig& config, model::PoseNet& model, PoseLoss& loss,

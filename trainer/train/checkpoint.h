@@ -1,4 +1,4 @@
-// The network a TrainConfig describes, and checkpoints of a training run.
+// The network, loss and optimiser a TrainConfig describes, and checkpoints of a training run.
 //
 // RUN_DIR/checkpoint.pt (and best.pt, checkpoint_files.h) is one libtorch archive (torch::serialize::OutputArchive):
 //   "model"           PoseNet parameters and buffers, named as in posenet.h
@@ -20,6 +20,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -35,6 +36,13 @@ namespace kestrel::train {
 
 model::PoseNetOptions ModelOptions(const TrainConfig& config);
 PoseLossOptions LossOptions(const TrainConfig& config);
+
+// Adam over the model's and the loss's parameters. With weight_decay > 0 it decays only the
+// convolution, LSTM and linear matrices (parameters of two or more dimensions): a bias or a
+// BatchNorm scale has no size to shrink towards, and decaying the loss's sx, sq would pull its
+// weighting of position against orientation towards 1. Without decay it is one group, as
+// before decay had groups, so that the checkpoints written then load.
+std::unique_ptr<torch::optim::Adam> MakeOptimizer(const TrainConfig& config, model::PoseNet& model, PoseLoss& loss);
 
 struct TrainingState {
   int64_t epoch = 0;          // the epoch in progress (0-based)

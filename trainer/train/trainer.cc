@@ -282,10 +282,7 @@ void TrainingRun::Prepare() {
   loss_->to(engine_.device);
   parameters_ = model_->parameters();
   for (const torch::Tensor& p : loss_->parameters()) parameters_.push_back(p);
-  optimizer_ = std::make_unique<torch::optim::Adam>(parameters_, torch::optim::AdamOptions(config_.learning_rate)
-                                                                     .betas({config_.adam_beta1, config_.adam_beta2})
-                                                                     .eps(config_.adam_eps)
-                                                                     .weight_decay(config_.weight_decay));
+  optimizer_ = MakeOptimizer(config_, model_, loss_);
   if (resume_ && IsRoot()) {
     // Bit for bit only on the frames it was trained on (a checkpoint from before fingerprints has none).
     const std::string trained_on = ReadCheckpointFingerprint(CheckpointPath(run_dir_));
