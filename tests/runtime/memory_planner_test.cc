@@ -26,6 +26,14 @@ PlanOptions Window(int32_t length) {
   return options;
 }
 
+// A window of 3, 1 KB task slots and 10-byte gate rows, three threads.
+PlanOptions ThreeThreads() {
+  PlanOptions options = Window(3);
+  options.scratch = kernels::KernelScratch{1024, 10};
+  options.threads = 3;
+  return options;
+}
+
 MemoryReport Measure(const Model& model, const PlanOptions& options) {
   model_file::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
   MemoryReport report;
@@ -197,9 +205,7 @@ TEST(MemoryPlanner, LowerBoundIsABoundAndStateLivesForever) {
 TEST(MemoryPlanner, OperatorScratchIsItsStepsAlone) {
   const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   const Model& model = loaded.model;
-  PlanOptions options = Window(3);
-  options.scratch = kernels::KernelScratch{1024, 10};
-  options.threads = 3;
+  PlanOptions options = ThreeThreads();
   options.parallel_sections = false;  // ParallelSectionsShareOneScratchBlock covers them
   const MemoryReport none = Measure(model, Window(3));
   const MemoryReport need = Measure(model, options);
@@ -262,9 +268,7 @@ TEST(MemoryPlanner, OperatorScratchIsItsStepsAlone) {
 TEST(MemoryPlanner, ParallelSectionsShareOneScratchBlock) {
   const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   const Model& model = loaded.model;
-  PlanOptions options = Window(3);
-  options.scratch = kernels::KernelScratch{1024, 10};
-  options.threads = 3;
+  const PlanOptions options = ThreeThreads();
   const MemoryReport need = Measure(model, options);
   ASSERT_EQ(need.parallel_sections, 2);
   PlanOptions off = options;

@@ -34,15 +34,23 @@ std::vector<RawPose> PushAll(Session& session, const std::vector<testing::TestFr
   return poses;
 }
 
+// The kernel tables this build and CPU have.
+std::vector<kernels::KernelChoice> AvailableChoices() {
+  std::vector<kernels::KernelChoice> available;
+  for (const kernels::KernelChoice choice :
+       {kernels::KernelChoice::kReference, kernels::KernelChoice::kAvx2, kernels::KernelChoice::kAvx512Vnni,
+        kernels::KernelChoice::kNeon, kernels::KernelChoice::kNeonDot}) {
+    if (kernels::KernelChoiceAvailable(choice)) available.push_back(choice);
+  }
+  return available;
+}
+
 TEST(SessionThreads, TwoSessionsOnOneModelEqualOneThread) {
   const testing::LoadedModel loaded(testing::SmallModel(RandomModelHead::kLstm));
   // Different frames and head modes per session, so a session reading the other's memory shows.
   const auto frames_a = testing::RandomFrames(20, 1);
   const auto frames_b = testing::RandomFrames(20, 2);
-  for (const kernels::KernelChoice choice :
-       {kernels::KernelChoice::kReference, kernels::KernelChoice::kAvx2, kernels::KernelChoice::kAvx512Vnni,
-        kernels::KernelChoice::kNeon, kernels::KernelChoice::kNeonDot}) {
-    if (!kernels::KernelChoiceAvailable(choice)) continue;
+  for (const kernels::KernelChoice choice : AvailableChoices()) {
     SCOPED_TRACE(kernels::KernelChoiceName(choice));
     SessionOptions options_a;
     options_a.kernels = choice;
@@ -84,10 +92,7 @@ TEST(SessionThreads, ParallelSectionsGiveTheOneThreadPoses) {
   const testing::LoadedModel loaded(model_file::GenerateRandomModel(generate));
   const auto frames = testing::RandomFrames(4, 3);
   host::ThreadPool two(2), three(3);
-  for (const kernels::KernelChoice choice :
-       {kernels::KernelChoice::kReference, kernels::KernelChoice::kAvx2, kernels::KernelChoice::kAvx512Vnni,
-        kernels::KernelChoice::kNeon, kernels::KernelChoice::kNeonDot}) {
-    if (!kernels::KernelChoiceAvailable(choice)) continue;
+  for (const kernels::KernelChoice choice : AvailableChoices()) {
     SCOPED_TRACE(kernels::KernelChoiceName(choice));
     SessionOptions options;
     options.kernels = choice;
