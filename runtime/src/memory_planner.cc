@@ -1,4 +1,5 @@
 #include "kestrel/memory_planner.h"
+#include "kernels/optimized/parallel.h"
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "ops/operator.h"
 
@@ -152,12 +153,12 @@ void ComputeScratch(const Model& model, const PlanOptions& options, Record* reco
 // The estimate behind the choice of parallel sections, in nanoseconds: every operator costs a
 // fixed kOperatorNs (its set-up, block constants, the interpreter) plus its work (multiply-adds,
 // or the elements a pool reads) at kWorkPerNs per thread; splitting an operator over the threads,
-// which the kernels do from kMinSplitWork on (kernels/optimized/parallel.h), adds a fork and join.
+// which the kernels do from kernels::optimized::kMinParallelWork on, adds a fork and join.
 // The figures are this project's x86-64 measurements at width 0.25 (docs/results/benchmark).
 constexpr int64_t kOperatorNs = 1000;
 constexpr int64_t kForkJoinNs = 1500;
 constexpr int64_t kWorkPerNs = 100;
-constexpr int64_t kMinSplitWork = int64_t{1} << 18;
+constexpr int64_t kMinSplitWork = kernels::optimized::kMinParallelWork;
 
 static_assert(Model::kMaxOperators <= INT16_MAX, "Record's section fields hold steps in int16");
 
