@@ -315,11 +315,16 @@ int32_t PlanParallelSections(const Model& model, const PlanOptions& options, Rec
 
 // An output read only by one concat, of an operator that may write a channel slice
 // (OperatorDef::output_may_be_concat_slice), becomes that concat's channel slice; the concat
-// output then lives from the first slice's producer on.
-void PlaceConcatSlices(const Model& model, Record* records) {
+// output then lives from the first slice's producer on. Not for the concat that ends a parallel
+// section: its branches, written by different threads, would share every cache line of it (a
+// pixel's channels), so there each writes its own tensor and the concat copies.
+void PlaceConcatSlices(const Model& model, Record* records, const Record* scratch, int32_t steps) {
   const int32_t special[] = {model.input_tensor(), model.feature_tensor(), model.output_tensor()};
-  ForEachOperator(model, [&](int32_t, const fb::Operator& op) {
+  ForEachOperator(model, [&](int32_t step, const fb::Operator& op) {
     if (ops::OperatorDefOf(op.options_type()) != &ops::kConcat) return;
+    for (int32_t s = 0; s < steps; ++s) {
+      if (scratch[s].section_end == step) return;
+    }
     const int32_t output = op.outputs()->Get(0);
     int32_t channel = 0;
     for (const int32_t input : *op.inputs()) {
@@ -451,7 +456,7 @@ Status MemoryPlan::Build(const Model& model, const PlanOptions& options, uint8_t
         StatusCode::kUnsupported, "memory plan: a tensor or scratch block of %llu bytes, more than 2 GiB",
         static_cast<unsigned long long>(largest_tensor > largest_scratch ? largest_tensor : largest_scratch));
   }
-  PlaceConcatSlices(model, records);
+  PlaceConcatSlices(model, records, scratch, steps);
   const uint64_t area = PlaceGreedily(records, count);
   if (area + bookkeeping > kMaxArenaBytes) {
     return Status::Error(StatusCode::kUnsupported, "memory plan: more than 2 GiB of tensors (%llu bytes placed so far)",
