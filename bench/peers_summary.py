@@ -2,8 +2,7 @@
 """The peer table over repeated runs of bench/run_peers.sh: for every model size and thread count,
 the median and the range over the runs of Kestrel int8's median frame time, its share of the int8
 peak measured in the same run, its ratio to ONNX Runtime int8 in the same run, and its speed-up
-over one thread in the same run; with `--sections-off` rows, also what parallel sections gained
-(the sections-off row's median over Kestrel int8's, in the same run).
+over one thread in the same run.
 
   bench/peers_summary.py OUT [--json]
 
@@ -17,9 +16,8 @@ import statistics
 
 
 def kestrel_rows(report):
-    """Kestrel int8's row, and the medians of ONNX Runtime int8 and of Kestrel with sections off,
-    per thread count of one peers.json."""
-    rows, ort, sections_off = {}, {}, {}
+    """Kestrel int8's row and ONNX Runtime int8's median per thread count of one peers.json."""
+    rows, ort = {}, {}
     for r in report["results"]:
         if "median_ms" not in r:
             continue
@@ -27,9 +25,7 @@ def kestrel_rows(report):
             rows[r["threads"]] = r
         elif r["peer"] == "ONNX Runtime int8 (QDQ)":
             ort[r["threads"]] = r["median_ms"]
-        elif r["peer"] == "Kestrel int8, sections off":
-            sections_off[r["threads"]] = r["median_ms"]
-    return rows, ort, sections_off
+    return rows, ort
 
 
 def collect(out):
@@ -41,7 +37,7 @@ def collect(out):
     for path in files:
         report = json.loads(path.read_text())
         loads.append(report["load_average_before"].split()[0])
-        rows, ort, sections_off = kestrel_rows(report)
+        rows, ort = kestrel_rows(report)
         if not rows:
             raise SystemExit("%s: no Kestrel int8 timing" % path)
         first = rows[min(rows)]["median_ms"]
@@ -53,8 +49,6 @@ def collect(out):
             if threads in ort:
                 f.setdefault("x_ort_int8", []).append(r["median_ms"] / ort[threads])
             f.setdefault("speedup_over_first", []).append(first / r["median_ms"])
-            if threads in sections_off:
-                f.setdefault("sections_speedup", []).append(sections_off[threads] / r["median_ms"])
     return figures, loads
 
 
@@ -78,16 +72,14 @@ def main():
         return
     print("Kestrel int8 over %d runs (load average before each: %s); median (min-max)\n" % (
         len(figures[keys[0]]["median_ms"]), ", ".join(loads)))
-    print("| model | threads | median ms | % of int8 peak | x ORT int8 | speed-up over 1 thread "
-          "| sections off / on |")
-    print("|---|---|---|---|---|---|---|")
+    print("| model | threads | median ms | % of int8 peak | x ORT int8 | speed-up over 1 thread |")
+    print("|---|---|---|---|---|---|")
     for k in keys:
         f = figures[k]
-        print("| %s | %d | %s | %s | %s | %s | %s |" % (
+        print("| %s | %d | %s | %s | %s | %s |" % (
             k[0], k[1], spread(f["median_ms"], digits=3),
             spread(f["share_of_peak"], 100, 1) if "share_of_peak" in f else "-",
-            spread(f["x_ort_int8"]) if "x_ort_int8" in f else "-", spread(f["speedup_over_first"]),
-            spread(f["sections_speedup"]) if "sections_speedup" in f else "-"))
+            spread(f["x_ort_int8"]) if "x_ort_int8" in f else "-", spread(f["speedup_over_first"])))
 
 
 if __name__ == "__main__":

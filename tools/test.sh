@@ -2,7 +2,7 @@
 # The README's test command: installs what is missing, builds everything and runs every test:
 #   build/              the whole project, optimised, with all GoogleTest suites (ctest)
 #   build-asan/         the runtime and its tests again under AddressSanitizer + UndefinedBehaviorSanitizer
-#   build-tsan/         two sessions on one model in two threads, and parallel sections, under ThreadSanitizer
+#   build-tsan/         two sessions on one model in two threads under ThreadSanitizer
 #   build-aarch64/      the runtime, its tests and firmware-sim cross-built for AArch64 and run under
 #                       qemu-aarch64 (the golden fixture replays there bit for bit on every NEON table)
 #   build-cortex-m7/    the runtime library for bare-metal Cortex-M7 (arm-none-eabi-gcc); its code size

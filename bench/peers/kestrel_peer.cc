@@ -12,12 +12,11 @@
 namespace kestrel::peers {
 namespace {
 
-SessionOptions CarriedState(kernels::KernelChoice kernels, WorkerPool* workers, bool parallel_sections) {
+SessionOptions CarriedState(kernels::KernelChoice kernels, WorkerPool* workers) {
   SessionOptions options;
   options.head_mode = HeadMode::kCarriedState;
   options.kernels = kernels;
   options.workers = workers;
-  options.parallel_sections = parallel_sections;
   return options;
 }
 
@@ -28,16 +27,13 @@ float Dequantize(const fb::Tensor& t, int32_t q) {
 }  // namespace
 
 KestrelPeer::KestrelPeer(const std::string& model_path, kernels::KernelChoice kernels, int threads,
-                         std::vector<int8_t> input, std::string name, bool parallel_sections)
+                         std::vector<int8_t> input, std::string name)
     : workers_(host::MakeWorkers(threads)),
-      session_(model_file::ReadFileAligned(model_path), CarriedState(kernels, workers_.get(), parallel_sections),
-               model_path),
+      session_(model_file::ReadFileAligned(model_path), CarriedState(kernels, workers_.get()), model_path),
       input_(std::move(input)),
       name_(std::move(name)) {
   details_ = std::string("kernels ") + session_.session().kernel_table().name + ", " + std::to_string(threads) +
-             (threads == 1 ? " thread" : " threads") + ", " +
-             std::to_string(session_.session().plan().report().parallel_sections) +
-             " parallel sections, Session::PushInput (carried state, reset per frame)";
+             (threads == 1 ? " thread" : " threads") + ", Session::PushInput (carried state, reset per frame)";
 }
 
 std::vector<double> KestrelPeer::Time(int frames) {

@@ -19,10 +19,9 @@ namespace kestrel::peers {
 class KestrelPeer : public Peer {
  public:
   // `input` is the int8 input tensor (NHWC) every frame gets; `threads` > 1 gives the kernels a
-  // worker pool of that many threads (SessionOptions::parallel_sections as given). `name` labels
-  // the peer's row.
+  // worker pool of that many threads. `name` labels the peer's row.
   KestrelPeer(const std::string& model_path, kernels::KernelChoice kernels, int threads, std::vector<int8_t> input,
-              std::string name = "Kestrel int8", bool parallel_sections = true);
+              std::string name = "Kestrel int8");
 
   std::string name() const override { return name_; }
   std::string details() const override { return details_; }

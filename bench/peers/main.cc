@@ -51,7 +51,6 @@ struct Flags {
   int crosscheck_frames = 3;
   std::string kernels = "auto";
   bool reference = false;
-  bool sections_off = false;
   std::string out = "bench-out";
   std::string images;
   std::string node = "node";
@@ -187,10 +186,6 @@ std::vector<std::unique_ptr<Peer>> MakePeers(const PeerSetup& setup, int threads
   const OnnxFiles& onnx = setup.onnx;
   const PeerInput& input = setup.input;
   peers.push_back(std::make_unique<KestrelPeer>(flags.model, setup.kernels, threads, setup.input_tensor));
-  if (flags.sections_off && threads > 1) {
-    peers.push_back(std::make_unique<KestrelPeer>(flags.model, setup.kernels, threads, setup.input_tensor,
-                                                  "Kestrel int8, sections off", /*parallel_sections=*/false));
-  }
   if (flags.reference && threads == flags.threads.front()) {
     // The portable path, once: the reference kernels run on the calling thread only.
     peers.push_back(std::make_unique<KestrelPeer>(flags.model, kernels::KernelChoice::kReference, 1, setup.input_tensor,
@@ -564,9 +559,6 @@ int main(int argc, char** argv) {
   app.add_flag("--reference", flags.reference,
                "also time Kestrel's reference kernels (the portable path; about 0.9 s per GoogLeNet frame), at the "
                "first thread count");
-  app.add_flag("--sections-off", flags.sections_off,
-               "also time Kestrel with parallel sections off (every operator split over the threads instead of an "
-               "inception block's branches at once), at each thread count above 1: the A/B in one run");
   app.add_option("--images", flags.images, "folder of frames (default: the shared 7-Scenes frames)");
   app.add_option("--out", flags.out, "folder for the ONNX files and the report")->capture_default_str();
   app.add_option("--node", flags.node, "node executable")->capture_default_str();

@@ -46,75 +46,20 @@ kernels::Int8View Interpreter::OutputView(int32_t index) const {
   return view;
 }
 
-void Interpreter::RunOperator(Stage stage, int32_t first_step, int32_t step,
-                              const kernels::Workspace& workspace) const {
-  const int32_t i = step - first_step;
-  const fb::Operator& op = model_->op(stage, i);
-  if (observer_.before_operator != nullptr) observer_.before_operator(observer_.context, stage, i);
-  ops::OperatorDefOf(op.options_type())->run(*this, op, workspace);
-  if (observer_.after_operator != nullptr) {
-    const int32_t output = op.outputs()->Get(0);
-    observer_.after_operator(observer_.context, stage, i, output, plan_->tensor_data(output),
-                             plan_->pixel_stride(output));
-  }
-}
-
-namespace {
-
-// A parallel section as its tasks see it: task t runs the t-th chain of the plan's list.
-struct SectionJob {
-  const Interpreter* interpreter;
-  Stage stage;
-  int32_t first_step;  // the stage's
-  int32_t begin;       // the section's
-};
-
-// The section's scratch block as one thread's: its slot, on which the kernel runs alone.
-kernels::Workspace ThreadWorkspace(const MemoryPlan& plan, int32_t section_begin, int32_t thread) {
-  kernels::Workspace workspace = plan.workspace(section_begin);
-  if (workspace.tasks != nullptr) workspace.tasks = workspace.TaskScratch(thread);
-  return workspace;
-}
-
-}  // namespace
-
-void Interpreter::RunChain(void* context, int32_t index, int32_t thread) {
-  const SectionJob& job = *static_cast<const SectionJob*>(context);
-  const MemoryPlan& plan = *job.interpreter->plan_;
-  int32_t chain = plan.first_chain(job.begin);
-  for (int32_t k = 0; k < index; ++k) chain = plan.next_chain(chain);
-  const kernels::Workspace workspace = ThreadWorkspace(plan, job.begin, thread);
-  for (int32_t step = chain; step < plan.chain_end(chain); ++step) {
-    job.interpreter->RunOperator(job.stage, job.first_step, step, workspace);
-  }
-}
-
 void Interpreter::RunStage(Stage stage) const {
   int32_t first_step = 0;  // the plan numbers operators over all stages in execution order
   for (int s = 0; s < static_cast<int>(stage); ++s) first_step += model_->operator_count(static_cast<Stage>(s));
-  const int32_t end_step = first_step + model_->operator_count(stage);
-  const bool observed = observer_.before_operator != nullptr || observer_.after_operator != nullptr;
-  for (int32_t step = first_step; step < end_step;) {
-    const int32_t section_end = plan_->section_end(step);
-    if (section_end < 0) {
-      kernels::Workspace workspace = plan_->workspace(step);
-      workspace.workers = workers_;
-      RunOperator(stage, first_step, step, workspace);
-      ++step;
-      continue;
+  for (int32_t i = 0; i < model_->operator_count(stage); ++i) {
+    const fb::Operator& op = model_->op(stage, i);
+    if (observer_.before_operator != nullptr) observer_.before_operator(observer_.context, stage, i);
+    kernels::Workspace workspace = plan_->workspace(first_step + i);
+    workspace.workers = workers_;
+    ops::OperatorDefOf(op.options_type())->run(*this, op, workspace);
+    if (observer_.after_operator != nullptr) {
+      const int32_t output = op.outputs()->Get(0);
+      observer_.after_operator(observer_.context, stage, i, output, plan_->tensor_data(output),
+                               plan_->pixel_stride(output));
     }
-    if (observed || workers_ == nullptr) {
-      // Observers see the operators in order, one at a time.
-      const kernels::Workspace workspace = ThreadWorkspace(*plan_, step, 0);
-      for (int32_t s = step; s < section_end; ++s) RunOperator(stage, first_step, s, workspace);
-      step = section_end;
-      continue;
-    }
-    SectionJob job{this, stage, first_step, step};
-    int32_t chains = 0;
-    for (int32_t chain = plan_->first_chain(step); chain >= 0; chain = plan_->next_chain(chain)) ++chains;
-    workers_->ParallelFor(chains, &Interpreter::RunChain, &job);
-    step = section_end;
   }
 }
 

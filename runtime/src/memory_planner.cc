@@ -1,5 +1,4 @@
 #include "kestrel/memory_planner.h"
-#include "kernels/optimized/parallel.h"
 #include "kestrel/schema/kestrel_model_generated.h"
 #include "ops/operator.h"
 
@@ -58,7 +57,7 @@ int32_t StepCount(const Model& model) {
   return steps;
 }
 
-// A record of nothing: not alive at any step, no bytes, no slice, no producer, no section.
+// A record of nothing: not alive at any step, no bytes, no slice, no producer.
 Record EmptyRecord() {
   Record r = Record();
   r.first_step = kNoStep;
@@ -66,22 +65,7 @@ Record EmptyRecord() {
   r.slice_of = -1;
   r.next = -1;
   r.producer = static_cast<int16_t>(fb::OperatorOptions::NONE);
-  r.section_end = -1;
-  r.first_chain = -1;
-  r.next_chain = -1;
-  r.chain_end = -1;
   return r;
-}
-
-// The operator at `step` (execution order over the stages) and its stage.
-const fb::Operator& OperatorAt(const Model& model, int32_t step, Stage* stage) {
-  int s = 0;
-  while (s + 1 < kStageCount && step >= model.operator_count(static_cast<Stage>(s))) {
-    step -= model.operator_count(static_cast<Stage>(s));
-    ++s;
-  }
-  *stage = static_cast<Stage>(s);
-  return model.op(*stage, step);
 }
 
 // Lifetimes, sizes, uses and producers of every tensor; record `tensor_count` is the window.
@@ -133,7 +117,9 @@ uint64_t ComputeLifetimes(const Model& model, int32_t window_length, Record* rec
 }
 
 // One scratch record per step, alive at that step only, sized by the operator's request.
-void ComputeScratch(const Model& model, const PlanOptions& options, Record* records) {
+// Returns the largest.
+uint64_t ComputeScratch(const Model& model, const PlanOptions& options, Record* records) {
+  uint64_t largest = 0;
   ForEachOperator(model, [&](int32_t step, const fb::Operator& op) {
     Record& r = records[step];
     r = EmptyRecord();
@@ -144,187 +130,21 @@ void ComputeScratch(const Model& model, const PlanOptions& options, Record* reco
       bytes = kTaskSlotAlignment - MemoryPlan::kAlignment + uint64_t(options.threads) * options.scratch.task_bytes;
     }
     bytes += AlignUp(request.shared_bytes);
+    if (bytes > largest) largest = bytes;
     r.bytes = StoredBytes(bytes);
     r.first_step = bytes > 0 ? step : kNoStep;
     r.last_step = bytes > 0 ? step : -1;
   });
-}
-
-// The estimate behind the choice of parallel sections, in nanoseconds: every operator costs a
-// fixed kOperatorNs (its set-up, block constants, the interpreter) plus its work (multiply-adds,
-// or the elements a pool reads) at kWorkPerNs per thread; splitting an operator over the threads,
-// which the kernels do from kernels::optimized::kMinParallelWork on, adds a fork and join.
-// The figures are this project's x86-64 measurements at width 0.25 (docs/results/benchmark).
-constexpr int64_t kOperatorNs = 1000;
-constexpr int64_t kForkJoinNs = 1500;
-constexpr int64_t kWorkPerNs = 100;
-constexpr int64_t kMinSplitWork = kernels::optimized::kMinParallelWork;
-
-static_assert(Model::kMaxOperators <= INT16_MAX, "Record's section fields hold steps in int16");
-
-// A Concat's inputs at most that may form a section.
-constexpr int32_t kMaxChains = 16;
-
-int64_t OperatorWork(const Model& model, const fb::Operator& op) {
-  const int64_t macs = ops::OperatorDefOf(op.options_type())->macs(model, op);
-  return macs > 0 ? macs : ElementCount(model.tensor(op.inputs()->Get(0)));
-}
-
-// The one input of `op` that lives in the arena, or -1 if it has none or several.
-int32_t OnlyActivationInput(const fb::Operator& op, const Record* records) {
-  int32_t found = -1;
-  for (const int32_t input : *op.inputs()) {
-    if (records[input].bytes == 0) continue;
-    if (found >= 0) return -1;
-    found = input;
-  }
-  return found;
-}
-
-struct Chain {
-  int32_t begin, end;  // steps
-  int64_t ns;          // alone, on one thread
-};
-
-// The chains ending in the inputs of the Concat at step `concat`, if they tile the steps before
-// it (each operator reading only the previous one of its chain, the first only tensors from
-// before the section) and none of their operators asks for shared scratch; returns how many, 0
-// if not.
-int32_t ChainsOf(const Model& model, const PlanOptions& options, const fb::Operator& concat_op, int32_t concat,
-                 const Record* records, Chain* chains) {
-  const int32_t count = static_cast<int32_t>(concat_op.inputs()->size());
-  if (count < 2 || count > kMaxChains) return 0;
-  const int32_t special[] = {model.input_tensor(), model.feature_tensor(), model.output_tensor()};
-  auto internal = [&](int32_t tensor) {  // a tensor one chain passes from one operator to the next
-    const Record& r = records[tensor];
-    bool ok = r.bytes > 0 && r.uses == 1 && !model.tensor(tensor).is_state() &&
-              r.producer != static_cast<int16_t>(fb::OperatorOptions::NONE);
-    for (const int32_t s : special) ok = ok && tensor != s;
-    return ok;
-  };
-  for (int32_t j = 0; j < count; ++j) {
-    const int32_t tensor = concat_op.inputs()->Get(j);
-    if (!internal(tensor) || records[tensor].first_step >= concat) return 0;
-    Chain& chain = chains[j];
-    chain.end = records[tensor].first_step + 1;
-    chain.begin = chain.end - 1;
-    for (;;) {
-      Stage stage;
-      const int32_t x = OnlyActivationInput(OperatorAt(model, chain.begin, &stage), records);
-      if (x < 0) return 0;
-      if (!internal(x) || records[x].first_step != chain.begin - 1) break;
-      --chain.begin;
-    }
-  }
-  // In step order they must follow each other up to the Concat.
-  for (int32_t i = 1; i < count; ++i) {
-    for (int32_t j = i; j > 0 && chains[j].begin < chains[j - 1].begin; --j) {
-      const Chain t = chains[j];
-      chains[j] = chains[j - 1];
-      chains[j - 1] = t;
-    }
-  }
-  for (int32_t j = 0; j + 1 < count; ++j) {
-    if (chains[j].end != chains[j + 1].begin) return 0;
-  }
-  if (chains[count - 1].end != concat) return 0;
-  Stage first_stage, concat_stage;
-  OperatorAt(model, chains[0].begin, &first_stage);
-  OperatorAt(model, concat, &concat_stage);
-  if (first_stage != concat_stage) return 0;
-  const int32_t section_begin = chains[0].begin;
-  for (int32_t j = 0; j < count; ++j) {
-    Stage stage;
-    const int32_t x = OnlyActivationInput(OperatorAt(model, chains[j].begin, &stage), records);
-    if (model.tensor(x).is_state() || records[x].first_step >= section_begin) return 0;
-    chains[j].ns = 0;
-    for (int32_t step = chains[j].begin; step < chains[j].end; ++step) {
-      const fb::Operator& op = OperatorAt(model, step, &stage);
-      if (ops::OperatorDefOf(op.options_type())->scratch(model, op, options.scratch).shared_bytes != 0) return 0;
-      chains[j].ns += kOperatorNs + OperatorWork(model, op) / kWorkPerNs;
-    }
-  }
-  return count;
-}
-
-// Finds the blocks that run faster as parallel sections on options.threads threads, marks them
-// in the scratch records, gives the section one scratch block (its first step's, as large as the
-// largest of its operators', a task slot per thread) and widens the lifetimes of everything its
-// operators touch to the whole section. Returns how many.
-int32_t PlanParallelSections(const Model& model, const PlanOptions& options, Record* records, int32_t count,
-                             Record* scratch) {
-  if (options.threads < 2 || !options.parallel_sections) return 0;
-  int32_t sections = 0;
-  const int64_t threads = options.threads;
-  ForEachOperator(model, [&](int32_t step, const fb::Operator& op) {
-    if (ops::OperatorDefOf(op.options_type()) != &ops::kConcat) return;
-    Chain chains[kMaxChains];
-    const int32_t chain_count = ChainsOf(model, options, op, step, records, chains);
-    if (chain_count == 0) return;
-    const int32_t begin = chains[0].begin;
-    int64_t split_ns = 0, longest = 0, total = 0;
-    Stage stage;
-    for (int32_t s = begin; s < step; ++s) {
-      const int64_t work = OperatorWork(model, OperatorAt(model, s, &stage));
-      split_ns +=
-          kOperatorNs + (work >= kMinSplitWork ? kForkJoinNs + work / (kWorkPerNs * threads) : work / kWorkPerNs);
-    }
-    for (int32_t j = 0; j < chain_count; ++j) {
-      total += chains[j].ns;
-      if (chains[j].ns > longest) longest = chains[j].ns;
-    }
-    const int64_t section_ns = kForkJoinNs + (longest > total / threads ? longest : total / threads);
-    if (section_ns >= split_ns) return;
-    ++sections;
-    // Chains in decreasing cost, so that the longest starts first.
-    Record& head = scratch[begin];
-    head.section_end = static_cast<int16_t>(step);
-    int16_t* link = &head.first_chain;
-    bool taken[kMaxChains] = {};
-    for (int32_t n = 0; n < chain_count; ++n) {
-      int32_t pick = -1;
-      for (int32_t j = 0; j < chain_count; ++j) {
-        if (!taken[j] && (pick < 0 || chains[j].ns > chains[pick].ns)) pick = j;
-      }
-      taken[pick] = true;
-      *link = static_cast<int16_t>(chains[pick].begin);
-      scratch[chains[pick].begin].chain_end = static_cast<int16_t>(chains[pick].end);
-      link = &scratch[chains[pick].begin].next_chain;
-    }
-    // A thread runs one operator at a time: the section's operators share the per-thread slots.
-    for (int32_t s = begin + 1; s < step; ++s) {
-      if (scratch[s].bytes > head.bytes) head.bytes = scratch[s].bytes;
-      if (scratch[s].task_slots != 0) head.task_slots = 1;
-      scratch[s].bytes = 0;
-      scratch[s].task_slots = 0;
-      scratch[s].first_step = kNoStep;
-      scratch[s].last_step = -1;
-    }
-    if (head.bytes > 0) {
-      head.first_step = begin;
-      head.last_step = step - 1;
-    }
-    for (int32_t i = 0; i < count; ++i) {
-      Record& r = records[i];
-      if (r.first_step >= begin && r.first_step < step) r.first_step = begin;
-      if (r.last_step >= begin && r.last_step < step) r.last_step = step - 1;
-    }
-  });
-  return sections;
+  return largest;
 }
 
 // An output read only by one concat, of an operator that may write a channel slice
 // (OperatorDef::output_may_be_concat_slice), becomes that concat's channel slice; the concat
-// output then lives from the first slice's producer on. Not for the concat that ends a parallel
-// section: its branches, written by different threads, would share every cache line of it (a
-// pixel's channels), so there each writes its own tensor and the concat copies.
-void PlaceConcatSlices(const Model& model, Record* records, const Record* scratch, int32_t steps) {
+// output then lives from the first slice's producer on.
+void PlaceConcatSlices(const Model& model, Record* records) {
   const int32_t special[] = {model.input_tensor(), model.feature_tensor(), model.output_tensor()};
-  ForEachOperator(model, [&](int32_t step, const fb::Operator& op) {
+  ForEachOperator(model, [&](int32_t, const fb::Operator& op) {
     if (ops::OperatorDefOf(op.options_type()) != &ops::kConcat) return;
-    for (int32_t s = 0; s < steps; ++s) {
-      if (scratch[s].section_end == step) return;
-    }
     const int32_t output = op.outputs()->Get(0);
     int32_t channel = 0;
     for (const int32_t input : *op.inputs()) {
@@ -444,19 +264,13 @@ Status MemoryPlan::Build(const Model& model, const PlanOptions& options, uint8_t
   const int32_t steps = StepCount(model);
   const int32_t count = model.tensor_count() + 1 + steps;
   const uint64_t largest_tensor = ComputeLifetimes(model, options.window_length, records);
-  Record* const scratch = records + model.tensor_count() + 1;
-  ComputeScratch(model, options, scratch);
-  const int32_t sections = PlanParallelSections(model, options, records, count, scratch);
-  uint64_t largest_scratch = 0;
-  for (int32_t step = 0; step < steps; ++step) {
-    if (scratch[step].bytes > largest_scratch) largest_scratch = scratch[step].bytes;
-  }
+  const uint64_t largest_scratch = ComputeScratch(model, options, records + model.tensor_count() + 1);
   if (largest_tensor > kMaxArenaBytes || largest_scratch > kMaxArenaBytes) {
     return Status::Error(
         StatusCode::kUnsupported, "memory plan: a tensor or scratch block of %llu bytes, more than 2 GiB",
         static_cast<unsigned long long>(largest_tensor > largest_scratch ? largest_tensor : largest_scratch));
   }
-  PlaceConcatSlices(model, records, scratch, steps);
+  PlaceConcatSlices(model, records);
   const uint64_t area = PlaceGreedily(records, count);
   if (area + bookkeeping > kMaxArenaBytes) {
     return Status::Error(StatusCode::kUnsupported, "memory plan: more than 2 GiB of tensors (%llu bytes placed so far)",
@@ -482,7 +296,6 @@ Status MemoryPlan::Build(const Model& model, const PlanOptions& options, uint8_t
   report_.arena_bytes = bookkeeping + static_cast<size_t>(area);
   report_.lower_bound_bytes = static_cast<size_t>(lower_bound);
   report_.largest_scratch_bytes = static_cast<size_t>(largest_scratch);
-  report_.parallel_sections = sections;
   if (need_tensor_area && arena_size < report_.arena_bytes) {
     return Status::Error(StatusCode::kArenaTooSmall,
                          "arena of %zu bytes is too small: the plan needs %zu (%zu bookkeeping + %zu tensors)",

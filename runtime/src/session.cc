@@ -28,7 +28,6 @@ PlanOptions PlanOptionsWith(const Model& model, const SessionOptions& options, c
   }
   plan.scratch = table.scratch;
   plan.threads = options.workers != nullptr ? options.workers->thread_count() : 1;
-  plan.parallel_sections = options.parallel_sections;
   return plan;
 }
 

@@ -46,7 +46,7 @@ kestrel_add_gtest(runtime_c_api_test
 find_package(Threads REQUIRED)
 kestrel_add_gtest(runtime_session_threads_test
   SOURCES session_threads_test.cc
-  LIBS kestrel_runtime kestrel_model_file kestrel_thread_pool Threads::Threads
+  LIBS kestrel_runtime kestrel_model_file Threads::Threads
   LABELS runtime)
 # Every operator kind of the schema has its runtime parts (docs/adding-an-operator.md): it reads
 # the runtime's internal operator table, so it sees runtime/src.

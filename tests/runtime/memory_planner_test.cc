@@ -26,14 +26,6 @@ PlanOptions Window(int32_t length) {
   return options;
 }
 
-// A window of 3, 1 KB task slots and 10-byte gate rows, three threads.
-PlanOptions ThreeThreads() {
-  PlanOptions options = Window(3);
-  options.scratch = kernels::KernelScratch{1024, 10};
-  options.threads = 3;
-  return options;
-}
-
 MemoryReport Measure(const Model& model, const PlanOptions& options) {
   model_file::AlignedBytes scratch(MemoryPlan::BookkeepingBytes(model));
   MemoryReport report;
@@ -94,55 +86,50 @@ TEST(MemoryPlanner, RejectsUnusableArenas) {
 // Every pair of tensors alive at the same step occupies disjoint bytes (slices: inside their
 // concat output), every offset is aligned, everything lies inside the tensor area.
 TEST(MemoryPlanner, LiveTensorsNeverOverlap) {
-  PlanOptions sections = Window(3);  // two threads: the small model's blocks run as sections
-  sections.threads = 2;
-  sections.scratch = kernels::KernelScratch{1024, 10};
-  for (const RandomModelHead head : {RandomModelHead::kLstm, RandomModelHead::kFullyConnected})
-    for (const PlanOptions& options : {Window(3), sections}) {
-      const LoadedModel loaded(SmallModel(head));
-      const Model& model = loaded.model;
-      const MemoryReport need = Measure(model, options);
-      EXPECT_EQ(need.parallel_sections, options.threads > 1 ? 2 : 0);
-      model_file::AlignedBytes arena(need.arena_bytes);
-      MemoryPlan plan;
-      ASSERT_TRUE(plan.Create(model, options, arena.data(), arena.size()).ok());
-      const uint8_t* area = arena.data() + need.bookkeeping_bytes;
-      struct Block {
-        int32_t tensor;
-        size_t begin, end;
-      };
-      std::vector<Block> blocks;
-      for (int32_t t = 0; t < model.tensor_count(); ++t) {
-        const uint8_t* data = plan.tensor_data(t);
-        if (model.tensor(t).buffer() != 0) {
-          EXPECT_EQ(data, nullptr);
-          continue;
-        }
-        if (data == nullptr) continue;
-        // A channel slice is interleaved with its siblings: it spans its concat output's bytes.
-        const int32_t owner = plan.slice_of(t) < 0 ? t : plan.slice_of(t);
-        const size_t begin = size_t(plan.tensor_data(owner) - area);
-        const size_t end = begin + TensorBytes(model.tensor(owner));
-        EXPECT_LE(end, need.tensor_bytes) << "tensor " << t;
-        EXPECT_EQ(begin % MemoryPlan::kAlignment, 0u) << "tensor " << t;
-        blocks.push_back({t, begin, end});
+  for (const RandomModelHead head : {RandomModelHead::kLstm, RandomModelHead::kFullyConnected}) {
+    const LoadedModel loaded(SmallModel(head));
+    const Model& model = loaded.model;
+    const MemoryReport need = Measure(model, Window(3));
+    model_file::AlignedBytes arena(need.arena_bytes);
+    MemoryPlan plan;
+    ASSERT_TRUE(plan.Create(model, Window(3), arena.data(), arena.size()).ok());
+    const uint8_t* area = arena.data() + need.bookkeeping_bytes;
+    struct Block {
+      int32_t tensor;
+      size_t begin, end;
+    };
+    std::vector<Block> blocks;
+    for (int32_t t = 0; t < model.tensor_count(); ++t) {
+      const uint8_t* data = plan.tensor_data(t);
+      if (model.tensor(t).buffer() != 0) {
+        EXPECT_EQ(data, nullptr);
+        continue;
       }
-      const size_t window_begin = size_t(plan.window_data() - area);
-      const size_t window_bytes = 3 * TensorBytes(model.tensor(model.feature_tensor()));
-      for (const Block& a : blocks) {
-        EXPECT_TRUE(a.end <= window_begin || window_begin + window_bytes <= a.begin) << "tensor " << a.tensor;
-        for (const Block& b : blocks) {
-          if (a.tensor >= b.tensor) continue;
-          const bool together = plan.first_step(a.tensor) <= plan.last_step(b.tensor) &&
-                                plan.first_step(b.tensor) <= plan.last_step(a.tensor);
-          const bool related = plan.slice_of(a.tensor) == b.tensor || plan.slice_of(b.tensor) == a.tensor ||
-                               (plan.slice_of(a.tensor) >= 0 && plan.slice_of(a.tensor) == plan.slice_of(b.tensor));
-          if (together && !related) {
-            EXPECT_TRUE(a.end <= b.begin || b.end <= a.begin) << "tensors " << a.tensor << " and " << b.tensor;
-          }
+      if (data == nullptr) continue;
+      // A channel slice is interleaved with its siblings: it spans its concat output's bytes.
+      const int32_t owner = plan.slice_of(t) < 0 ? t : plan.slice_of(t);
+      const size_t begin = size_t(plan.tensor_data(owner) - area);
+      const size_t end = begin + TensorBytes(model.tensor(owner));
+      EXPECT_LE(end, need.tensor_bytes) << "tensor " << t;
+      EXPECT_EQ(begin % MemoryPlan::kAlignment, 0u) << "tensor " << t;
+      blocks.push_back({t, begin, end});
+    }
+    const size_t window_begin = size_t(plan.window_data() - area);
+    const size_t window_bytes = 3 * TensorBytes(model.tensor(model.feature_tensor()));
+    for (const Block& a : blocks) {
+      EXPECT_TRUE(a.end <= window_begin || window_begin + window_bytes <= a.begin) << "tensor " << a.tensor;
+      for (const Block& b : blocks) {
+        if (a.tensor >= b.tensor) continue;
+        const bool together = plan.first_step(a.tensor) <= plan.last_step(b.tensor) &&
+                              plan.first_step(b.tensor) <= plan.last_step(a.tensor);
+        const bool related = plan.slice_of(a.tensor) == b.tensor || plan.slice_of(b.tensor) == a.tensor ||
+                             (plan.slice_of(a.tensor) >= 0 && plan.slice_of(a.tensor) == plan.slice_of(b.tensor));
+        if (together && !related) {
+          EXPECT_TRUE(a.end <= b.begin || b.end <= a.begin) << "tensors " << a.tensor << " and " << b.tensor;
         }
       }
     }
+  }
 }
 
 TEST(MemoryPlanner, ConcatBranchesAreChannelSlices) {
@@ -205,8 +192,9 @@ TEST(MemoryPlanner, LowerBoundIsABoundAndStateLivesForever) {
 TEST(MemoryPlanner, OperatorScratchIsItsStepsAlone) {
   const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
   const Model& model = loaded.model;
-  PlanOptions options = ThreeThreads();
-  options.parallel_sections = false;  // ParallelSectionsShareOneScratchBlock covers them
+  PlanOptions options = Window(3);
+  options.scratch = kernels::KernelScratch{1024, 10};
+  options.threads = 3;
   const MemoryReport none = Measure(model, Window(3));
   const MemoryReport need = Measure(model, options);
   EXPECT_EQ(none.largest_scratch_bytes, 0u);
@@ -257,81 +245,6 @@ TEST(MemoryPlanner, OperatorScratchIsItsStepsAlone) {
     }
   }
   EXPECT_GT(with_scratch, 3);
-}
-
-// With several threads each inception block of the small model is a parallel section: its
-// chains (the branches) tile the steps up to its Concat, every tensor its operators read or
-// write lives for the whole section, and its operators share one scratch block (the first
-// step's: a slot per thread, as large as any of theirs) that no tensor alive in the section
-// touches; the others have none, so the arena grows by little. One thread, or
-// parallel_sections off, plans none.
-TEST(MemoryPlanner, ParallelSectionsShareOneScratchBlock) {
-  const LoadedModel loaded(SmallModel(RandomModelHead::kLstm));
-  const Model& model = loaded.model;
-  const PlanOptions options = ThreeThreads();
-  const MemoryReport need = Measure(model, options);
-  ASSERT_EQ(need.parallel_sections, 2);
-  PlanOptions off = options;
-  off.parallel_sections = false;
-  const MemoryReport without = Measure(model, off);
-  EXPECT_EQ(without.parallel_sections, 0);
-  EXPECT_EQ(need.largest_scratch_bytes, without.largest_scratch_bytes);
-  PlanOptions one = options;
-  one.threads = 1;
-  EXPECT_EQ(Measure(model, one).parallel_sections, 0);
-
-  model_file::AlignedBytes arena(need.arena_bytes);
-  MemoryPlan plan;
-  ASSERT_TRUE(plan.Create(model, options, arena.data(), arena.size()).ok());
-  const int32_t steps = model.operator_count(Stage::kBackbone);
-  int sections = 0;
-  for (int32_t begin = 0; begin < steps; ++begin) {
-    const int32_t end = plan.section_end(begin);
-    if (end < 0) continue;
-    ++sections;
-    SCOPED_TRACE("section at step " + std::to_string(begin));
-    EXPECT_EQ(model.op(Stage::kBackbone, end).options_type(), fb::OperatorOptions::ConcatOptions);
-    // The chains tile [begin, end), one per Concat input.
-    std::vector<bool> covered(size_t(end - begin), false);
-    int chains = 0;
-    for (int32_t chain = plan.first_chain(begin); chain >= 0; chain = plan.next_chain(chain), ++chains) {
-      ASSERT_GE(chain, begin);
-      ASSERT_LE(plan.chain_end(chain), end);
-      for (int32_t s = chain; s < plan.chain_end(chain); ++s) {
-        EXPECT_FALSE(covered[size_t(s - begin)]) << "step " << s << " in two chains";
-        covered[size_t(s - begin)] = true;
-      }
-    }
-    EXPECT_EQ(chains, static_cast<int>(model.op(Stage::kBackbone, end).inputs()->size()));
-    for (const bool c : covered) EXPECT_TRUE(c);
-    const kernels::Workspace block = plan.workspace(begin);
-    ASSERT_NE(block.tasks, nullptr);
-    EXPECT_EQ(block.task_bytes, 1024u);
-    EXPECT_EQ(block.shared, block.tasks + 3 * 1024);  // a slot per thread
-    for (int32_t s = begin; s < end; ++s) {
-      const fb::Operator& op = model.op(Stage::kBackbone, s);
-      for (const int32_t t : *op.inputs()) {
-        if (plan.tensor_data(t) == nullptr) continue;
-        EXPECT_LE(plan.first_step(t), begin) << "tensor " << t;
-        EXPECT_GE(plan.last_step(t), end - 1) << "tensor " << t;
-      }
-      const int32_t output = op.outputs()->Get(0);
-      EXPECT_EQ(plan.first_step(output), begin);
-      EXPECT_GE(plan.last_step(output), end - 1);
-      if (s > begin) {
-        EXPECT_EQ(plan.workspace(s).tasks, nullptr) << "step " << s;
-      }
-    }
-    for (int32_t t = 0; t < model.tensor_count(); ++t) {
-      const uint8_t* data = plan.tensor_data(t);
-      if (data == nullptr || plan.first_step(t) > end - 1 || plan.last_step(t) < begin) continue;
-      const int32_t owner = plan.slice_of(t) < 0 ? t : plan.slice_of(t);
-      const uint8_t* first = plan.tensor_data(owner);
-      const uint8_t* last = first + TensorBytes(model.tensor(owner));
-      EXPECT_TRUE(last <= block.tasks || block.shared <= first) << "the section's scratch overlaps tensor " << t;
-    }
-  }
-  EXPECT_EQ(sections, 2);
 }
 
 TEST(MemoryPlanner, RefusesThreadCountsAndSlotSizesItCannotPlace) {

@@ -189,11 +189,6 @@ int Bench(const BenchFlags& flags) {
   std::printf("kestrel bench %s\n", flags.model.c_str());
   std::printf("kernels %s, threads %d", kernels.name, flags.kernels.threads);
   std::printf("; head mode %s, window %d\n", HeadModeName(session.head_mode()), window);
-  if (flags.kernels.threads > 1) {
-    std::printf(
-        "(timed per operator, so no parallel sections: every operator splits over the threads; "
-        "bench/run_peers.sh times sections)\n");
-  }
   std::printf("input: %s; %d warm-up + %d timed frames through Session::Push (preprocessing included)\n",
               frames.description.c_str(), flags.warmup, flags.frames);
   std::printf("load average before %s, after %s\n\n", load_before.c_str(), load_after.c_str());
@@ -227,7 +222,7 @@ void AddBenchCommand(CLI::App& app) {
   command->add_option("--warmup", flags->warmup, "untimed frames first")
       ->check(CLI::Range(0, 100000))
       ->capture_default_str();
-  flags->kernels.AddTo(command, /*with_sections=*/false);
+  flags->kernels.AddTo(command);
   command->add_option("--images", flags->images, "folder of .jpg/.png frames (default: the shared 7-Scenes frames)");
   command->add_flag("--json", flags->json, "print JSON");
   flags->session.AddTo(command);

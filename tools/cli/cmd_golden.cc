@@ -100,7 +100,7 @@ void AddGoldenCommand(CLI::App& app) {
   command->add_option("--seed", flags->seed, "seed of the inputs (std::mt19937)")->capture_default_str();
   command->add_flag("--json", flags->json, "print the replay as JSON");
   flags->session.AddTo(command);
-  flags->kernels.AddTo(command, /*with_sections=*/false);
+  flags->kernels.AddTo(command);
   command->callback([flags, out, replay] {
     if (out->count() == 0 && replay->count() == 0) throw CLI::RequiredError("--out or --replay");
     ExitCode() = out->count() > 0 ? Generate(*flags) : Replay(*flags);

@@ -141,7 +141,6 @@ int Inspect(const InspectFlags& flags) {
                           {"arena_largest_scratch_bytes", memory.largest_scratch_bytes},
                           {"kernels", table->name},
                           {"threads", plan_options.threads},
-                          {"parallel_sections", memory.parallel_sections},
                           {"crc_ok", crc_ok},
                           {"crc_stored", model.fb().weights_crc32()},
                           {"crc_computed", crc},
@@ -184,10 +183,6 @@ int Inspect(const InspectFlags& flags) {
         memory.lower_bound_bytes ? 100.0 * double(memory.waste_bytes()) / double(memory.lower_bound_bytes) : 0.0);
     std::printf("scratch         %zu bytes at most, for one operator's kernel (%s table, %d thread%s)\n",
                 memory.largest_scratch_bytes, table->name, plan_options.threads, plan_options.threads == 1 ? "" : "s");
-    if (plan_options.threads > 1) {
-      std::printf("sections        %d inception blocks run their branches at the same time (--sections %s)\n",
-                  memory.parallel_sections, flags.kernels.sections.c_str());
-    }
     if (crc_ok) {
       std::printf("weights CRC-32  0x%08x ok\n", crc);
     } else {

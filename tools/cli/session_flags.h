@@ -39,24 +39,11 @@ struct SessionFlags {
 struct KernelFlags {
   std::string kernels = "auto";
   int threads = 1;
-  std::string sections = "on";
 
-  // `with_sections`: the command offers --sections (one that observes every operator cannot run
-  // a section's operators at once, so it does not).
-  void AddTo(CLI::App* command, bool with_sections = true) {
+  void AddTo(CLI::App* command) {
     command->add_option("--kernels", kernels, "kernel table: " + host::KernelNamesHelp())->capture_default_str();
     command->add_option("--threads", threads, "threads the kernels use, at most the cores this process may use")
         ->check(CLI::Range(1, 256))
-        ->capture_default_str();
-    if (!with_sections) {
-      sections = "off";
-      return;
-    }
-    command
-        ->add_option("--sections", sections,
-                     "with several threads: 'on' runs the inception blocks the planner estimates faster that way with "
-                     "their branches at the same time, 'off' splits every operator over the threads (the same bits)")
-        ->check(CLI::IsMember({"on", "off"}))
         ->capture_default_str();
   }
 
@@ -68,7 +55,6 @@ struct KernelFlags {
     options->kernels = host::ChooseKernels(kernels);
     std::unique_ptr<host::ThreadPool> workers = host::MakeWorkers(threads);
     options->workers = workers.get();
-    options->parallel_sections = sections == "on";
     return workers;
   }
 };

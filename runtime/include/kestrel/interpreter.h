@@ -31,8 +31,6 @@ class Interpreter {
   // `model`, `plan`, `kernels` and `workers` must outlive the interpreter. `workers` (nullptr:
   // the calling thread only) lends threads to the kernels that split their work; the results
   // are the same bytes for every thread count.
-  // The plan's parallel sections (memory_planner.h) run their chains on `workers` at the same
-  // time, unless an observer is set: then every operator runs in order on the calling thread.
   void Init(const Model& model, const MemoryPlan& plan, const kernels::KernelTable& kernels,
             WorkerPool* workers = nullptr);
   void set_observer(const OperatorObserver& observer) { observer_ = observer; }
@@ -49,11 +47,6 @@ class Interpreter {
   kernels::Int8View OutputView(int32_t index) const;
 
  private:
-  // The operator at plan step `step` of `stage` (whose first step is `first_step`) in `workspace`.
-  void RunOperator(Stage stage, int32_t first_step, int32_t step, const kernels::Workspace& workspace) const;
-  // WorkerPool::Task of a parallel section: one chain of its operators.
-  static void RunChain(void* context, int32_t index, int32_t thread);
-
   const Model* model_ = nullptr;
   const MemoryPlan* plan_ = nullptr;
   const kernels::KernelTable* kernels_ = nullptr;

@@ -10,17 +10,6 @@
 // LSTM cell's gate rows; kernels::Workspace) is one more block, alive during its step only, so it
 // shares memory with tensors that are dead by then, as TFLM's scratch buffers do.
 //
-// Parallel sections: with threads > 1 a block whose branches are independent chains of
-// operators (an inception block: the steps before its Concat, each branch reading only the
-// block's input and its own previous operator) may run its chains at the same time, one thread
-// each, instead of one operator after another with each split over the threads. The planner
-// chooses per block, by an estimate of both (a fixed cost per operator and per fork and join,
-// multiply-adds at a rate; memory_planner.cc): small blocks, whose operators cost little more
-// than their fixed cost, run as sections; large ones split each operator. In a section every
-// tensor its operators read or write lives for the whole section, and its operators share one
-// scratch block of a task slot per thread (a thread runs one of them at a time; each runs its
-// kernel on the slot of the thread its chain runs on).
-//
 // Placement is TFLM's greedy planner: tensors in decreasing size, each at the lowest 16-byte
 // aligned offset that overlaps no already placed tensor alive at the same time. A branch that
 // feeds only a concat is placed as its channel slice of the concat output (its producer writes
@@ -48,8 +37,6 @@ struct PlanOptions {
   // may run on (WorkerPool::thread_count(), 1 without a pool): one task slot each.
   kernels::KernelScratch scratch;
   int32_t threads = 1;
-  // With threads > 1: run the blocks the estimate favours as parallel sections (see above).
-  bool parallel_sections = true;
 };
 
 struct MemoryReport {
@@ -61,7 +48,6 @@ struct MemoryReport {
   size_t lower_bound_bytes = 0;
   // The largest operator scratch (in both figures above at its step; 0 for the reference table).
   size_t largest_scratch_bytes = 0;
-  int32_t parallel_sections = 0;  // blocks whose branches run at the same time
   size_t waste_bytes() const { return tensor_bytes - lower_bound_bytes; }
 };
 
@@ -97,17 +83,8 @@ class MemoryPlan {
   int32_t last_step(int32_t index) const { return records_[index].last_step; }
   // window_length feature slots of TensorBytes(feature) bytes each.
   uint8_t* window_data() const;
-  // The scratch of the operator at `step` (in execution order over the stages), without workers;
-  // in a parallel section, the section's block is its first step's and the others have none.
+  // The scratch of the operator at `step` (in execution order over the stages), without workers.
   kernels::Workspace workspace(int32_t step) const;
-  // Parallel sections. At a section's first step: the step after its last operator (its
-  // Concat's step), else -1. At a section's first step, its costliest chain's first step; at a
-  // chain's first step, the next chain's (in decreasing estimated cost), -1 after the last.
-  // At a chain's first step, the step after its last operator.
-  int32_t section_end(int32_t step) const { return records_[tensor_count_ + 1 + step].section_end; }
-  int32_t first_chain(int32_t step) const { return records_[tensor_count_ + 1 + step].first_chain; }
-  int32_t next_chain(int32_t step) const { return records_[tensor_count_ + 1 + step].next_chain; }
-  int32_t chain_end(int32_t step) const { return records_[tensor_count_ + 1 + step].chain_end; }
 
   // One per tensor, one for the feature window, one per operator's scratch; public only so its
   // size is known.
@@ -124,12 +101,6 @@ class MemoryPlan {
     int16_t producer;  // operator type writing it (fb::OperatorOptions), NONE if none
     uint8_t placed;
     uint8_t task_slots;  // a scratch record whose block holds a task slot per thread
-    // Scratch records only: parallel sections (see the accessors above), steps (at most
-    // Model::kMaxOperators); -1 where none.
-    int16_t section_end;
-    int16_t first_chain;
-    int16_t next_chain;
-    int16_t chain_end;
   };
 
  private:

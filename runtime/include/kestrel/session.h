@@ -43,9 +43,6 @@ struct SessionOptions {
   kernels::KernelChoice kernels = kernels::KernelChoice::kAuto;
   // Threads for the kernels (nullptr: the calling thread only); must outlive the session.
   WorkerPool* workers = nullptr;
-  // With several threads, run the inception blocks the planner estimates faster that way with
-  // their branches at the same time (PlanOptions::parallel_sections); the same bits either way.
-  bool parallel_sections = true;
 };
 
 struct Pose {
