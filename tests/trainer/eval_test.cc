@@ -70,6 +70,41 @@ TEST(MetricsTest, MeanPoseAveragesRotationsWhateverTheirSign) {
   EXPECT_THROW(MeanPose({}), std::invalid_argument);
 }
 
+TEST(MetricsTest, NearestPoseBoundTakesEachQuantityFromItsOwnNearestFrame) {
+  data::Dataset train;
+  for (const CameraPose& pose : {Pose(0, 0, 0, 40), Pose(3, 0, 0, 5)}) {
+    data::FrameRecord frame;
+    frame.pose = pose;
+    train.frames.push_back(frame);
+  }
+  data::Dataset test;
+  for (const CameraPose& pose : {Pose(0.5, 0, 0, 0), Pose(3, 4, 0, 42)}) {
+    data::FrameRecord frame;
+    frame.pose = pose;
+    test.frames.push_back(frame);
+  }
+  const std::vector<FrameError> bound = NearestTrainingPoseBound(train, test);
+  ASSERT_EQ(bound.size(), 2u);
+  // Frame 0: nearest in position is training frame 0 (0.5 m), in orientation frame 1 (5 deg).
+  EXPECT_NEAR(bound[0].position_m, 0.5, 1e-12);
+  EXPECT_NEAR(bound[0].orientation_deg, 5, 1e-9);
+  // Frame 1: 4 m from frame 1, 2 deg from frame 0.
+  EXPECT_NEAR(bound[1].position_m, 4, 1e-12);
+  EXPECT_NEAR(bound[1].orientation_deg, 2, 1e-9);
+  EXPECT_THROW(NearestTrainingPoseBound(data::Dataset{}, test), std::invalid_argument);
+}
+
+TEST(MetricsTest, MeanPositionOffsetIsTheSharedShift) {
+  const std::vector<CameraPose> truth = {Pose(0, 0, 0), Pose(1, 2, 3), Pose(-1, 0, 5)};
+  const std::vector<CameraPose> predicted = {Pose(0.5, -1, 0), Pose(1.5, 0, 3.3), Pose(-0.5, 0, 5.3)};
+  const Eigen::Vector3d offset = MeanPositionOffset(truth, predicted);
+  EXPECT_NEAR(offset.x(), 0.5, 1e-12);
+  EXPECT_NEAR(offset.y(), -1, 1e-12);
+  EXPECT_NEAR(offset.z(), 0.2, 1e-12);
+  EXPECT_THROW(MeanPositionOffset(truth, {predicted[0]}), std::invalid_argument);
+  EXPECT_THROW(MeanPositionOffset({}, {}), std::invalid_argument);
+}
+
 TEST(MetricsTest, BaselinesOnRedKitchen) {
   const fs::path root = SharedData() / "7scenes-redkitchen";
   data::Dataset train = data::LoadDataset(root, data::Split::kTrain);
@@ -87,6 +122,10 @@ TEST(MetricsTest, BaselinesOnRedKitchen) {
   EXPECT_EQ(mean.frames, 15);
   EXPECT_GT(mean.median_position_m, 0);
   EXPECT_LT(nearest.median_position_m, mean.median_position_m) << "the images carry information";
+  const ErrorSummary bound = Summarize(NearestTrainingPoseBound(train, test));
+  EXPECT_LE(bound.median_position_m, nearest.median_position_m);
+  EXPECT_LE(bound.median_orientation_deg, nearest.median_orientation_deg);
+  EXPECT_GT(bound.median_position_m, 0) << "seq-02 does not retrace seq-01's poses";
   // A training frame is its own nearest neighbour.
   const std::vector<CameraPose> self = NearestThumbnailBaseline(train, train);
   for (size_t i = 0; i < self.size(); ++i) {

@@ -162,6 +162,8 @@ TEST_F(SmokeGridTest, RunsReportsAndSkipsFinishedRuns) {
   EXPECT_EQ(row.at("variant"), "whole-lstm2-rot");
   EXPECT_EQ(row.at("median_position_m").at("values").size(), 2u);
   EXPECT_EQ(report.at("baselines").at("mean_pose").at("frames").get<int>(), 6);
+  EXPECT_LE(report.at("baselines").at("nearest_pose_bound").at("median_position_m").get<double>(),
+            report.at("baselines").at("nearest_thumbnail").at("median_position_m").get<double>());
   EXPECT_EQ(report.at("findings").size(), 1u);
 
   const std::string md = ReadText(first.report_md);

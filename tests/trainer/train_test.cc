@@ -327,8 +327,13 @@ TEST(EvaluateTest, WritesFramesSummaryAndPlots) {
   EvalOptions options;
   options.run_dir = run;
   options.threads = 1;
+  options.baselines = true;
   const EvalResult result = Evaluate(options);
   EXPECT_EQ(result.summary.frames, 16);
+  // One shift shared by all frames is never longer than the mean error.
+  EXPECT_LE(result.mean_position_offset_m.norm(), result.summary.mean_position_m + 1e-9);
+  ASSERT_TRUE(result.nearest_pose_bound);
+  EXPECT_LE(result.nearest_pose_bound->median_position_m, result.nearest_thumbnail_baseline->median_position_m);
   EXPECT_EQ(result.epochs_trained, 2);
   for (const char* file : {"eval_test_frames.csv", "eval_test.json", "trajectory_test.png", "error_curves.png"}) {
     EXPECT_TRUE(fs::exists(run / file)) << file;
@@ -341,6 +346,10 @@ TEST(EvaluateTest, WritesFramesSummaryAndPlots) {
   for (const char* key : {"frames", "median_position_m", "median_orientation_deg", "mean_position_m",
                           "mean_orientation_deg", "within_025m_2deg", "within_05m_5deg", "within_5m_10deg"}) {
     EXPECT_TRUE(summary.contains(key)) << key;
+  }
+  EXPECT_EQ(summary.at("mean_position_offset_m").size(), 3u);
+  for (const char* key : {"mean_pose", "nearest_thumbnail", "nearest_pose_bound"}) {
+    EXPECT_EQ(summary.at("baselines").at(key).at("frames"), 16) << key;
   }
 }
 

@@ -28,10 +28,9 @@ void RunEval(EvalArgs& args) {
     j["epochs_trained"] = result.epochs_trained;
     j["skipped_items"] = result.skipped_items;
     for (const auto& file : result.files) j["files"].push_back(file.string());
-    if (result.mean_pose_baseline) {
-      j["baselines"] = {{"mean_pose", eval::ToJson(*result.mean_pose_baseline)},
-                        {"nearest_thumbnail", eval::ToJson(*result.nearest_thumbnail_baseline)}};
-    }
+    const Eigen::Vector3d& offset = result.mean_position_offset_m;
+    j["mean_position_offset_m"] = {offset.x(), offset.y(), offset.z()};
+    if (result.mean_pose_baseline) j["baselines"] = train::BaselinesJson(result);
     std::printf("%s\n", j.dump(2).c_str());
     return;
   }
@@ -41,11 +40,17 @@ void RunEval(EvalArgs& args) {
               s.mean_position_m, s.mean_orientation_deg);
   std::printf("  within (0.25 m, 2 deg) %.1f%%, (0.5 m, 5 deg) %.1f%%, (5 m, 10 deg) %.1f%%\n",
               100 * s.within_025m_2deg, 100 * s.within_05m_5deg, 100 * s.within_5m_10deg);
+  const Eigen::Vector3d& offset = result.mean_position_offset_m;
+  std::printf("  mean offset (predicted - true) x %+.3f  y %+.3f  z %+.3f m: %.3f m of one shift for every frame\n",
+              offset.x(), offset.y(), offset.z(), offset.norm());
   if (result.mean_pose_baseline) {
     for (const auto& [name, b] : {std::pair{"mean training pose", *result.mean_pose_baseline},
                                   std::pair{"nearest thumbnail", *result.nearest_thumbnail_baseline}}) {
       std::printf("  baseline, %s: median %.3f m  %.2f deg\n", name, b.median_position_m, b.median_orientation_deg);
     }
+    const eval::ErrorSummary& bound = *result.nearest_pose_bound;
+    std::printf("  bound, nearest training pose (chosen with the true pose): median %.3f m  %.2f deg\n",
+                bound.median_position_m, bound.median_orientation_deg);
   }
   for (const auto& file : result.files) std::printf("  wrote %s\n", file.c_str());
 }
@@ -70,7 +75,8 @@ void AddEvalCommand(CLI::App& app) {
       "Leave out frames with a bad label or image (each is named, with a count per reason) instead of failing");
   cmd->add_flag("--baselines", args->options.baselines,
                 "Also the mean training pose and the nearest training thumbnail on the same frames (what a "
-                "network must beat)");
+                "network must beat), and the bound of the nearest training pose (chosen with the true pose: what "
+                "no answer from the training poses can beat)");
   cmd->add_flag("--json", args->json_output, "Print the summary as JSON");
   cmd->callback([args] { RunEval(*args); });
 }

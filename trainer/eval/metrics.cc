@@ -188,6 +188,33 @@ std::vector<geometry::CameraPose> NearestThumbnailBaseline(const data::Dataset& 
   return predicted;
 }
 
+std::vector<FrameError> NearestTrainingPoseBound(const data::Dataset& train, const data::Dataset& test) {
+  if (train.frames.empty()) throw std::invalid_argument("nearest training pose: no training frames");
+  std::vector<FrameError> bound;
+  bound.reserve(test.frames.size());
+  for (const data::FrameRecord& query : test.frames) {
+    FrameError best{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+    for (const data::FrameRecord& frame : train.frames) {
+      const FrameError e = ComputeFrameError(query.pose, frame.pose);
+      best.position_m = std::min(best.position_m, e.position_m);
+      best.orientation_deg = std::min(best.orientation_deg, e.orientation_deg);
+    }
+    bound.push_back(best);
+  }
+  return bound;
+}
+
+Eigen::Vector3d MeanPositionOffset(const std::vector<geometry::CameraPose>& truth,
+                                   const std::vector<geometry::CameraPose>& predicted) {
+  if (truth.size() != predicted.size() || truth.empty()) {
+    throw std::invalid_argument("position offset: " + std::to_string(truth.size()) + " true poses and " +
+                                std::to_string(predicted.size()) + " predictions");
+  }
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < truth.size(); ++i) sum += predicted[i].position - truth[i].position;
+  return sum / double(truth.size());
+}
+
 void WriteFrameCsv(const std::filesystem::path& path, const data::Dataset& dataset,
                    const std::vector<geometry::CameraPose>& predicted) {
   const std::vector<FrameError> errors = ComputeFrameErrors(Poses(dataset), predicted);

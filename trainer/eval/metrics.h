@@ -61,6 +61,19 @@ struct ThumbnailOptions {
 std::vector<geometry::CameraPose> NearestThumbnailBaseline(const data::Dataset& train, const data::Dataset& test,
                                                            const ThumbnailOptions& options = {});
 
+// A bound, not a baseline: for each test frame, the smallest position error and (on its own)
+// the smallest orientation error of any training pose, chosen with the test frame's label. No
+// method that answers with a training frame's pose (a retrieval, or a regressor that places new
+// views near old ones) can have lower errors; beating it takes poses between or beyond the
+// training poses. Throws std::invalid_argument for no training frames.
+std::vector<FrameError> NearestTrainingPoseBound(const data::Dataset& train, const data::Dataset& test);
+
+// The mean of predicted minus true camera centre (world axes, metres): the part of the position
+// error that is one offset for every frame. Throws std::invalid_argument when the sizes differ
+// or there are no frames.
+Eigen::Vector3d MeanPositionOffset(const std::vector<geometry::CameraPose>& truth,
+                                   const std::vector<geometry::CameraPose>& predicted);
+
 // How checkpoints are ranked on a validation split (lower is better): the median position error
 // over the reference's plus the median orientation error over the reference's, the reference
 // being the mean-pose baseline on the same frames. Each quantity counts by how much of the

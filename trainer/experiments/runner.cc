@@ -444,6 +444,7 @@ ExperimentResult Runner::Run() {
         eval::Summarize(eval::ComputeFrameErrors(truth, eval::MeanPoseBaseline(train_images, test_set)));
     result_.nearest_thumbnail_baseline =
         eval::Summarize(eval::ComputeFrameErrors(truth, eval::NearestThumbnailBaseline(train_images, test_set)));
+    result_.nearest_pose_bound = eval::Summarize(eval::NearestTrainingPoseBound(train_images, test_set));
   }
 
   const std::vector<PlannedRun> fixed = FixedRuns();

@@ -72,6 +72,7 @@ struct ExperimentResult {
   std::map<std::string, int> best_lengths;  // table id -> the LSTM length that did best
   eval::ErrorSummary mean_pose_baseline;
   eval::ErrorSummary nearest_thumbnail_baseline;
+  eval::ErrorSummary nearest_pose_bound;  // eval::NearestTrainingPoseBound: not a baseline, a floor
   int64_t train_frames = 0;
   int64_t test_frames = 0;
   nlohmann::json int8;      // kestrel compare's report of the final model, plus its file and size

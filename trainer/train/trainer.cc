@@ -807,6 +807,13 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, con
   return RunInGroup(group, AgreeOnConfig(group, own, overrides), run_dir, /*resume=*/true, resume_anyway);
 }
 
+nlohmann::json BaselinesJson(const EvalResult& result) {
+  if (!result.mean_pose_baseline) return nullptr;
+  return {{"mean_pose", eval::ToJson(*result.mean_pose_baseline)},
+          {"nearest_thumbnail", eval::ToJson(*result.nearest_thumbnail_baseline)},
+          {"nearest_pose_bound", eval::ToJson(*result.nearest_pose_bound)}};
+}
+
 EvalResult Evaluate(const EvalOptions& options) {
   const fs::path checkpoint = SelectCheckpoint(options.run_dir, options.checkpoint);
   TrainConfig config = ReadCheckpointConfig(checkpoint);
@@ -830,6 +837,7 @@ EvalResult Evaluate(const EvalOptions& options) {
   result.epochs_trained = state.epoch;
   result.skipped_items = dataset.skipped.size();
   result.summary = eval::Summarize(eval::ComputeFrameErrors(eval::Poses(dataset), predicted));
+  result.mean_position_offset_m = eval::MeanPositionOffset(eval::Poses(dataset), predicted);
   const fs::path frames_csv = options.run_dir / ("eval_" + split + "_frames.csv");
   eval::WriteFrameCsv(frames_csv, dataset, predicted);
   const fs::path summary_json = options.run_dir / ("eval_" + split + ".json");
@@ -840,6 +848,8 @@ EvalResult Evaluate(const EvalOptions& options) {
   summary["epochs_trained"] = state.epoch;
   summary["global_step"] = state.global_step;
   summary["skipped_items"] = dataset.skipped.size();
+  summary["mean_position_offset_m"] = {result.mean_position_offset_m.x(), result.mean_position_offset_m.y(),
+                                       result.mean_position_offset_m.z()};
   if (options.baselines) {
     data::LoadOptions images;
     images.skip_bad = options.skip_bad;
@@ -849,8 +859,8 @@ EvalResult Evaluate(const EvalOptions& options) {
         eval::Summarize(eval::ComputeFrameErrors(truth, eval::MeanPoseBaseline(train_images, dataset)));
     result.nearest_thumbnail_baseline =
         eval::Summarize(eval::ComputeFrameErrors(truth, eval::NearestThumbnailBaseline(train_images, dataset)));
-    summary["baselines"] = {{"mean_pose", eval::ToJson(*result.mean_pose_baseline)},
-                            {"nearest_thumbnail", eval::ToJson(*result.nearest_thumbnail_baseline)}};
+    result.nearest_pose_bound = eval::Summarize(eval::NearestTrainingPoseBound(train_images, dataset));
+    summary["baselines"] = BaselinesJson(result);
   }
   util::WriteFileAtomically(summary_json, summary.dump(2) + "\n");
   result.files = {frames_csv, summary_json};

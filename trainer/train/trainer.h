@@ -87,7 +87,8 @@ struct EvalOptions {
   int threads = 0;        // 0: every core
   bool skip_bad = false;  // leave bad frames out (data::LoadOptions::skip_bad) instead of failing
   // Also the two baselines on the same frames, from the run's training images: the mean
-  // training pose and the nearest thumbnail (eval/metrics.h).
+  // training pose and the nearest thumbnail, and the bound of the nearest training pose
+  // (eval/metrics.h).
   bool baselines = false;
 };
 
@@ -99,12 +100,18 @@ struct EvalResult {
   std::vector<std::filesystem::path> files;              // what was written into the run directory
   std::optional<eval::ErrorSummary> mean_pose_baseline;  // EvalOptions::baselines
   std::optional<eval::ErrorSummary> nearest_thumbnail_baseline;
+  std::optional<eval::ErrorSummary> nearest_pose_bound;
+  Eigen::Vector3d mean_position_offset_m = Eigen::Vector3d::Zero();  // eval::MeanPositionOffset
 };
 
 // Predicts every frame of the split with the run's checkpoint (SelectCheckpoint); writes eval_<split>_frames.csv,
 // eval_<split>.json (the summary), trajectory_<split>.png and error_curves.png (from log.csv)
 // into the run directory.
 EvalResult Evaluate(const EvalOptions& options);
+
+// The baselines and the bound of an evaluation made with EvalOptions::baselines, as JSON: keys
+// mean_pose, nearest_thumbnail, nearest_pose_bound (each eval::ToJson); null without them.
+nlohmann::json BaselinesJson(const EvalResult& result);
 
 }  // namespace kestrel::train
 
