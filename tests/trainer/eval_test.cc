@@ -94,15 +94,31 @@ TEST(MetricsTest, NearestPoseBoundTakesEachQuantityFromItsOwnNearestFrame) {
   EXPECT_THROW(NearestTrainingPoseBound(data::Dataset{}, test), std::invalid_argument);
 }
 
-TEST(MetricsTest, MeanPositionOffsetIsTheSharedShift) {
-  const std::vector<CameraPose> truth = {Pose(0, 0, 0), Pose(1, 2, 3), Pose(-1, 0, 5)};
-  const std::vector<CameraPose> predicted = {Pose(0.5, -1, 0), Pose(1.5, 0, 3.3), Pose(-0.5, 0, 5.3)};
-  const Eigen::Vector3d offset = MeanPositionOffset(truth, predicted);
-  EXPECT_NEAR(offset.x(), 0.5, 1e-12);
-  EXPECT_NEAR(offset.y(), -1, 1e-12);
-  EXPECT_NEAR(offset.z(), 0.2, 1e-12);
-  EXPECT_THROW(MeanPositionOffset(truth, {predicted[0]}), std::invalid_argument);
-  EXPECT_THROW(MeanPositionOffset({}, {}), std::invalid_argument);
+TEST(MetricsTest, SharedOffsetIsOneShiftAndOneTurnInTheCameraAxes) {
+  // Truth at other places and headings; every prediction moved by the same vector plus
+  // +-0.1 m along z, and turned by the same 10 deg about the camera's own y axis.
+  const Eigen::Vector3d shift(0.5, -1, 0.2);
+  const Eigen::Quaterniond turn(Eigen::AngleAxisd(10 * M_PI / 180, Eigen::Vector3d::UnitY()));
+  std::vector<CameraPose> truth;
+  std::vector<CameraPose> predicted;
+  for (int i = 0; i < 6; ++i) {
+    CameraPose pose = Pose(i, 2 - i, 0.5 * i, 25 * i);
+    pose.orientation = Eigen::AngleAxisd(0.2 * i, Eigen::Vector3d::UnitX()) * pose.orientation;
+    truth.push_back(pose);
+    pose.position += shift + Eigen::Vector3d(0, 0, i % 2 == 0 ? 0.1 : -0.1);
+    pose.orientation = pose.orientation * turn;
+    predicted.push_back(pose);
+  }
+  const SharedOffset offset = ComputeSharedOffset(truth, predicted);
+  EXPECT_LT((offset.position_m - shift).norm(), 1e-12);
+  EXPECT_LT(geometry::OrientationErrorDeg(offset.orientation, turn), 1e-6);
+  EXPECT_NEAR(offset.without.median_position_m, 0.1, 1e-12) << "what is not shared stays";
+  EXPECT_LT(offset.without.median_orientation_deg, 1e-5);
+  const nlohmann::json json = ToJson(offset);
+  EXPECT_NEAR(json.at("orientation_deg").get<double>(), 10, 1e-6);
+  EXPECT_NEAR(json.at("orientation_axis_camera").at(1).get<double>(), 1, 1e-9);
+  EXPECT_THROW(ComputeSharedOffset(truth, {predicted[0]}), std::invalid_argument);
+  EXPECT_THROW(ComputeSharedOffset({}, {}), std::invalid_argument);
 }
 
 TEST(MetricsTest, BaselinesOnRedKitchen) {

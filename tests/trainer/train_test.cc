@@ -331,7 +331,7 @@ TEST(EvaluateTest, WritesFramesSummaryAndPlots) {
   const EvalResult result = Evaluate(options);
   EXPECT_EQ(result.summary.frames, 16);
   // One shift shared by all frames is never longer than the mean error.
-  EXPECT_LE(result.mean_position_offset_m.norm(), result.summary.mean_position_m + 1e-9);
+  EXPECT_LE(result.shared_offset.position_m.norm(), result.summary.mean_position_m + 1e-9);
   ASSERT_TRUE(result.nearest_pose_bound);
   EXPECT_LE(result.nearest_pose_bound->median_position_m, result.nearest_thumbnail_baseline->median_position_m);
   EXPECT_EQ(result.epochs_trained, 2);
@@ -347,7 +347,7 @@ TEST(EvaluateTest, WritesFramesSummaryAndPlots) {
                           "mean_orientation_deg", "within_025m_2deg", "within_05m_5deg", "within_5m_10deg"}) {
     EXPECT_TRUE(summary.contains(key)) << key;
   }
-  EXPECT_EQ(summary.at("mean_position_offset_m").size(), 3u);
+  EXPECT_EQ(summary.at("shared_offset").at("position_m").size(), 3u);
   for (const char* key : {"mean_pose", "nearest_thumbnail", "nearest_pose_bound"}) {
     EXPECT_EQ(summary.at("baselines").at(key).at("frames"), 16) << key;
   }

@@ -28,8 +28,7 @@ void RunEval(EvalArgs& args) {
     j["epochs_trained"] = result.epochs_trained;
     j["skipped_items"] = result.skipped_items;
     for (const auto& file : result.files) j["files"].push_back(file.string());
-    const Eigen::Vector3d& offset = result.mean_position_offset_m;
-    j["mean_position_offset_m"] = {offset.x(), offset.y(), offset.z()};
+    j["shared_offset"] = eval::ToJson(result.shared_offset);
     if (result.mean_pose_baseline) j["baselines"] = train::BaselinesJson(result);
     std::printf("%s\n", j.dump(2).c_str());
     return;
@@ -40,9 +39,11 @@ void RunEval(EvalArgs& args) {
               s.mean_position_m, s.mean_orientation_deg);
   std::printf("  within (0.25 m, 2 deg) %.1f%%, (0.5 m, 5 deg) %.1f%%, (5 m, 10 deg) %.1f%%\n",
               100 * s.within_025m_2deg, 100 * s.within_05m_5deg, 100 * s.within_5m_10deg);
-  const Eigen::Vector3d& offset = result.mean_position_offset_m;
-  std::printf("  mean offset (predicted - true) x %+.3f  y %+.3f  z %+.3f m: %.3f m of one shift for every frame\n",
-              offset.x(), offset.y(), offset.z(), offset.norm());
+  const eval::SharedOffset& offset = result.shared_offset;
+  std::printf("  shared offset: %.3f m (x %+.3f  y %+.3f  z %+.3f) and %.2f deg; without it median %.3f m  %.2f deg\n",
+              offset.position_m.norm(), offset.position_m.x(), offset.position_m.y(), offset.position_m.z(),
+              geometry::OrientationErrorDeg(offset.orientation, Eigen::Quaterniond::Identity()),
+              offset.without.median_position_m, offset.without.median_orientation_deg);
   if (result.mean_pose_baseline) {
     for (const auto& [name, b] : {std::pair{"mean training pose", *result.mean_pose_baseline},
                                   std::pair{"nearest thumbnail", *result.nearest_thumbnail_baseline}}) {

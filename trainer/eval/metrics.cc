@@ -57,6 +57,20 @@ std::vector<Eigen::VectorXd> Thumbnails(const data::Dataset& dataset, const Thum
   return thumbnails;
 }
 
+// Markley et al.'s average: the eigenvector of sum q q^T with the largest eigenvalue, which
+// ignores the sign of each q; w >= 0.
+Eigen::Quaterniond MeanRotation(const std::vector<Eigen::Quaterniond>& rotations) {
+  Eigen::Matrix4d scatter = Eigen::Matrix4d::Zero();
+  for (const Eigen::Quaterniond& rotation : rotations) {
+    const Eigen::Vector4d q = rotation.normalized().coeffs();
+    scatter += q * q.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> solver(scatter);
+  Eigen::Quaterniond q;
+  q.coeffs() = solver.eigenvectors().col(3);  // eigenvalues ascend
+  return geometry::CanonicalQuaternion(q);
+}
+
 // A CSV field: quoted when it holds a comma, quote or line break.
 std::string CsvField(const std::string& text) {
   if (text.find_first_of(",\"\r\n") == std::string::npos) return text;
@@ -147,17 +161,14 @@ geometry::CameraPose MeanPose(const std::vector<geometry::CameraPose>& poses) {
   if (poses.empty()) throw std::invalid_argument("mean pose: no poses");
   geometry::CameraPose mean;
   mean.position.setZero();
-  Eigen::Matrix4d scatter = Eigen::Matrix4d::Zero();
+  std::vector<Eigen::Quaterniond> orientations;
+  orientations.reserve(poses.size());
   for (const geometry::CameraPose& pose : poses) {
     mean.position += pose.position;
-    const Eigen::Vector4d q = pose.orientation.normalized().coeffs();
-    scatter += q * q.transpose();
+    orientations.push_back(pose.orientation);
   }
   mean.position /= double(poses.size());
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> solver(scatter);
-  Eigen::Quaterniond q;
-  q.coeffs() = solver.eigenvectors().col(3);  // eigenvalues ascend
-  mean.orientation = geometry::CanonicalQuaternion(q);
+  mean.orientation = MeanRotation(orientations);
   return mean;
 }
 
@@ -204,15 +215,39 @@ std::vector<FrameError> NearestTrainingPoseBound(const data::Dataset& train, con
   return bound;
 }
 
-Eigen::Vector3d MeanPositionOffset(const std::vector<geometry::CameraPose>& truth,
-                                   const std::vector<geometry::CameraPose>& predicted) {
+SharedOffset ComputeSharedOffset(const std::vector<geometry::CameraPose>& truth,
+                                 const std::vector<geometry::CameraPose>& predicted) {
   if (truth.size() != predicted.size() || truth.empty()) {
-    throw std::invalid_argument("position offset: " + std::to_string(truth.size()) + " true poses and " +
+    throw std::invalid_argument("shared offset: " + std::to_string(truth.size()) + " true poses and " +
                                 std::to_string(predicted.size()) + " predictions");
   }
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  for (size_t i = 0; i < truth.size(); ++i) sum += predicted[i].position - truth[i].position;
-  return sum / double(truth.size());
+  SharedOffset offset;
+  std::vector<Eigen::Quaterniond> turns;
+  turns.reserve(truth.size());
+  for (size_t i = 0; i < truth.size(); ++i) {
+    offset.position_m += predicted[i].position - truth[i].position;
+    turns.push_back(truth[i].orientation.normalized().conjugate() * predicted[i].orientation.normalized());
+  }
+  offset.position_m /= double(truth.size());
+  offset.orientation = MeanRotation(turns);
+  std::vector<geometry::CameraPose> corrected = predicted;
+  for (geometry::CameraPose& pose : corrected) {
+    pose.position -= offset.position_m;
+    pose.orientation = pose.orientation.normalized() * offset.orientation.conjugate();
+  }
+  offset.without = Summarize(ComputeFrameErrors(truth, corrected));
+  return offset;
+}
+
+nlohmann::json ToJson(const SharedOffset& offset) {
+  const Eigen::AngleAxisd turn(offset.orientation);
+  const Eigen::Vector3d axis = turn.angle() > 0 ? turn.axis() : Eigen::Vector3d::Zero();
+  return nlohmann::json{
+      {"position_m", {offset.position_m.x(), offset.position_m.y(), offset.position_m.z()}},
+      {"orientation_deg", geometry::OrientationErrorDeg(offset.orientation, Eigen::Quaterniond::Identity())},
+      {"orientation_axis_camera", {axis.x(), axis.y(), axis.z()}},
+      {"median_position_without_m", offset.without.median_position_m},
+      {"median_orientation_without_deg", offset.without.median_orientation_deg}};
 }
 
 void WriteFrameCsv(const std::filesystem::path& path, const data::Dataset& dataset,

@@ -68,11 +68,22 @@ std::vector<geometry::CameraPose> NearestThumbnailBaseline(const data::Dataset& 
 // training poses. Throws std::invalid_argument for no training frames.
 std::vector<FrameError> NearestTrainingPoseBound(const data::Dataset& train, const data::Dataset& test);
 
-// The mean of predicted minus true camera centre (world axes, metres): the part of the position
-// error that is one offset for every frame. Throws std::invalid_argument when the sizes differ
-// or there are no frames.
-Eigen::Vector3d MeanPositionOffset(const std::vector<geometry::CameraPose>& truth,
-                                   const std::vector<geometry::CameraPose>& predicted);
+// How much of an evaluation's error is one offset shared by every frame: the mean of predicted
+// minus true centre (world axes), and the mean turn from the true to the predicted orientation in
+// the camera's axes (q_true^-1 q_pred, averaged as MeanPose averages), with the median errors left
+// once both are taken out. A network that answers a new recording with the poses of the training
+// frames that looked alike (Sattler et al. 2019) shows offsets close to its median errors.
+struct SharedOffset {
+  Eigen::Vector3d position_m = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();  // predicted ~ true * orientation
+  ErrorSummary without;                                             // the errors with both removed
+};
+// Throws std::invalid_argument when the sizes differ or there are no frames.
+SharedOffset ComputeSharedOffset(const std::vector<geometry::CameraPose>& truth,
+                                 const std::vector<geometry::CameraPose>& predicted);
+// Keys: position_m [x, y, z], orientation_deg, orientation_axis_camera [x, y, z] (zeros for no
+// turn), median_position_without_m, median_orientation_without_deg.
+nlohmann::json ToJson(const SharedOffset& offset);
 
 // How checkpoints are ranked on a validation split (lower is better): the median position error
 // over the reference's plus the median orientation error over the reference's, the reference

@@ -837,7 +837,7 @@ EvalResult Evaluate(const EvalOptions& options) {
   result.epochs_trained = state.epoch;
   result.skipped_items = dataset.skipped.size();
   result.summary = eval::Summarize(eval::ComputeFrameErrors(eval::Poses(dataset), predicted));
-  result.mean_position_offset_m = eval::MeanPositionOffset(eval::Poses(dataset), predicted);
+  result.shared_offset = eval::ComputeSharedOffset(eval::Poses(dataset), predicted);
   const fs::path frames_csv = options.run_dir / ("eval_" + split + "_frames.csv");
   eval::WriteFrameCsv(frames_csv, dataset, predicted);
   const fs::path summary_json = options.run_dir / ("eval_" + split + ".json");
@@ -848,8 +848,7 @@ EvalResult Evaluate(const EvalOptions& options) {
   summary["epochs_trained"] = state.epoch;
   summary["global_step"] = state.global_step;
   summary["skipped_items"] = dataset.skipped.size();
-  summary["mean_position_offset_m"] = {result.mean_position_offset_m.x(), result.mean_position_offset_m.y(),
-                                       result.mean_position_offset_m.z()};
+  summary["shared_offset"] = eval::ToJson(result.shared_offset);
   if (options.baselines) {
     data::LoadOptions images;
     images.skip_bad = options.skip_bad;

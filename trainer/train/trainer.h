@@ -101,7 +101,7 @@ struct EvalResult {
   std::optional<eval::ErrorSummary> mean_pose_baseline;  // EvalOptions::baselines
   std::optional<eval::ErrorSummary> nearest_thumbnail_baseline;
   std::optional<eval::ErrorSummary> nearest_pose_bound;
-  Eigen::Vector3d mean_position_offset_m = Eigen::Vector3d::Zero();  // eval::MeanPositionOffset
+  eval::SharedOffset shared_offset;  // of the summary's errors
 };
 
 // Predicts every frame of the split with the run's checkpoint (SelectCheckpoint); writes eval_<split>_frames.csv,
