@@ -18,6 +18,7 @@
 
 #include "tests/trainer/test_data.h"
 #include "trainer/data/bgr_frame.h"
+#include "trainer/data/view_synthesis.h"
 
 namespace kestrel::data {
 namespace {
@@ -534,6 +535,61 @@ TEST(BatchLoaderTest, RotatedFramesShowThePointsWhereTheirLabelProjectsThem) {
   EXPECT_GT(largest_angle, 5) << "the epoch holds rotated frames";
   EXPECT_LT(worst_px, 0.5);
   RecordProperty("worst_px", std::to_string(worst_px));
+}
+
+// With view_fixate a moved camera looks at the point its frame's centre saw: its optical axis
+// meets the old one at the median depth of the frame's central half. Without it, the camera
+// moved sideways keeps its heading and looks past that point.
+TEST(BatchLoaderTest, FixatedViewsLookAtWhatTheFrameCentreSaw) {
+  const Dataset dataset = RedKitchen(4);
+  for (const bool fixate : {true, false}) {
+    LoaderOptions options;
+    options.batch_size = 8;
+    options.seed = 5;
+    options.input.width = options.input.height = 32;
+    options.augment_views = 2;
+    options.view_translation_m = 0.4;
+    options.view_fixate = fixate;
+    BatchLoader loader(dataset, MakeSequences(dataset, 1, 1), options);
+    double worst_miss_m = 0;
+    double smallest_miss_m = 1e9;
+    int views = 0;
+    for (const Batch& batch : WholeEpoch(loader, 0)) {
+      for (size_t k = 0; k < batch.frames.size(); ++k) {
+        const FrameRef& ref = batch.frames[k];
+        if (ref.view < 0) continue;
+        ++views;
+        const FrameRecord& frame = dataset.frames[ref.frame_index];
+        const cv::Mat depth = ReadDepthPng(frame.depth);
+        const cv::Mat centre = depth(cv::Rect(depth.cols / 4, depth.rows / 4, depth.cols / 2, depth.rows / 2));
+        std::vector<float> values;
+        for (int y = 0; y < centre.rows; ++y) {
+          for (int x = 0; x < centre.cols; ++x) {
+            if (centre.at<float>(y, x) > 0) values.push_back(centre.at<float>(y, x));
+          }
+        }
+        ASSERT_FALSE(values.empty());
+        std::sort(values.begin(), values.end());
+        const double d = values[values.size() / 2];
+        const Eigen::Vector3d point = frame.pose.position + frame.pose.orientation * Eigen::Vector3d(0, 0, d);
+        const Eigen::Vector3d centre_now(batch.positions[k * 3], batch.positions[k * 3 + 1],
+                                         batch.positions[k * 3 + 2]);
+        const Eigen::Quaterniond q(batch.orientations[k * 4], batch.orientations[k * 4 + 1],
+                                   batch.orientations[k * 4 + 2], batch.orientations[k * 4 + 3]);
+        const Eigen::Vector3d seen = q.normalized().conjugate() * (point - centre_now);
+        ASSERT_GT(seen.z(), 0) << "the point lies ahead";
+        const double miss_m = std::hypot(seen.x(), seen.y());  // off the new optical axis
+        worst_miss_m = std::max(worst_miss_m, miss_m);
+        smallest_miss_m = std::min(smallest_miss_m, miss_m);
+      }
+    }
+    EXPECT_EQ(views, 8);
+    if (fixate) {
+      EXPECT_LT(worst_miss_m, 1e-5) << "float labels";
+    } else {
+      EXPECT_GT(smallest_miss_m, 0.01) << "a moved camera that keeps its heading";
+    }
+  }
 }
 
 }  // namespace

@@ -203,6 +203,9 @@ void AddTrainCommand(CLI::App& app) {
                     "Those views' camera moves up to M metres (uniform in a ball)");
   KeyOption<double>(cmd, a, "--view-rotation", "view_rotation_deg",
                     "... and turns by U(-DEG, DEG) in pan, tilt and roll");
+  KeyFlag(cmd, a, "--view-fixate", "view_fixate", true,
+          "... after first turning to keep looking at the point the frame's centre saw (its content seen again "
+          "from elsewhere)");
   KeyOption<std::vector<double>>(cmd, a, "--intrinsics", "intrinsics",
                                  "FX,FY,CX,CY (pixels) of frames whose dataset has no camera-intrinsics.txt or "
                                  "cameras.json (Cambridge)")

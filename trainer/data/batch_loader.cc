@@ -1,5 +1,6 @@
 #include "trainer/data/batch_loader.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -65,12 +66,34 @@ struct Sample {
 // U(-range, range).
 double Symmetric(Random* random, double range) { return (2 * random->Uniform01() - 1) * range; }
 
-// The camera's new pose for a sample (the frame's own when the sample is the frame as is).
-geometry::CameraPose SamplePose(const geometry::CameraPose& pose, const Sample& sample) {
+// The median depth (metres) of the central half of a depth image in each axis; 0 when none of
+// those pixels has depth.
+double CentreDepth(const cv::Mat& depth_m) {
+  const cv::Mat centre = depth_m(cv::Rect(depth_m.cols / 4, depth_m.rows / 4, depth_m.cols / 2, depth_m.rows / 2));
+  std::vector<float> depths;
+  for (int y = 0; y < centre.rows; ++y) {
+    for (int x = 0; x < centre.cols; ++x) {
+      if (centre.at<float>(y, x) > 0) depths.push_back(centre.at<float>(y, x));
+    }
+  }
+  if (depths.empty()) return 0;
+  std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
+  return depths[depths.size() / 2];
+}
+
+// The camera's new pose for a sample (the frame's own when the sample is the frame as is). A
+// moved camera with fixation_depth > 0 first turns (the least turn) so that its optical axis
+// passes through the point at that depth on the old one.
+geometry::CameraPose SamplePose(const geometry::CameraPose& pose, const Sample& sample, double fixation_depth) {
   constexpr double kRad = M_PI / 180.0;
   if (sample.view >= 0) {
     const Eigen::Vector3d a = sample.view_angles_deg * kRad;
-    return geometry::MoveCamera(pose, geometry::CameraRotation(a[0], a[1], a[2]), sample.view_move);
+    Eigen::Matrix3d turn = geometry::CameraRotation(a[0], a[1], a[2]);
+    if (fixation_depth > 0) {
+      const Eigen::Vector3d to_point = Eigen::Vector3d(0, 0, fixation_depth) - sample.view_move;
+      turn = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), to_point).toRotationMatrix() * turn;
+    }
+    return geometry::MoveCamera(pose, turn, sample.view_move);
   }
   if (sample.pan_deg != 0 || sample.tilt_deg != 0) {
     return geometry::MoveCamera(
@@ -363,7 +386,8 @@ class BatchLoader::Impl {
         ref.pan_deg = sample.pan_deg;
         ref.tilt_deg = sample.tilt_deg;
         ref.view = sample.view;
-        const geometry::CameraPose pose = SamplePose(dataset_.frames[frame_index].pose, sample);
+        const double fixation = sample.view >= 0 && options_.view_fixate ? CentreDepth(*DecodedDepth(frame_index)) : 0;
+        const geometry::CameraPose pose = SamplePose(dataset_.frames[frame_index].pose, sample, fixation);
         WriteFrame(frame_index, sample, pose, batch->images.data() + k * frame_values_, &ref);
         for (int i = 0; i < 3; ++i) batch->positions[k * 3 + i] = float(pose.position[i]);
         const Eigen::Quaterniond& q = pose.orientation;

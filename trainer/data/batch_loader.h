@@ -12,7 +12,10 @@
 // drawn from its own range. With augment_views N, each window gets N more samples seen from a
 // camera moved by up to view_translation_m and turned by up to view_rotation_deg about each axis
 // (one move for the whole window, in each frame's camera axes), synthesized from the frame's
-// depth (data::WarpToPose). Every draw comes from (seed, epoch, sample) as above.
+// depth (data::WarpToPose). With view_fixate the moved camera first turns to keep looking at the
+// point its frame's centre saw (at the median depth of the frame's central half), and then by the
+// drawn turn: the frame's content seen again from elsewhere, as a later pass of a recording sees
+// it. Every draw comes from (seed, epoch, sample) as above.
 //
 // Per sample and frame: decode once with OpenCV (cached in memory within `cache_bytes`, depth
 // images too), make the new view from the ORIGINAL image (a roll: cv::warpAffine about the
@@ -46,6 +49,7 @@ struct LoaderOptions {
   int augment_views = 0;                           // depth-synthesized samples per window and epoch
   double view_translation_m = 0;                   // their camera moved up to this far (uniform in a ball) ...
   double view_rotation_deg = 0;                    // ... and turned by up to this about each of its axes
+  bool view_fixate = false;                        // ... after turning to the point its frame's centre saw
   bool random_crop = true;                         // InputResize::kCrop: random (true) or centred (false) crops
   InputConfig input;
   // Drop the last, smaller batch of an epoch. Without it the last batch holds the rest, and an

@@ -102,6 +102,7 @@ void VisitFields(Config& c, Visitor&& visit) {
   visit("augment_views", c.augment_views);
   visit("view_translation_m", c.view_translation_m);
   visit("view_rotation_deg", c.view_rotation_deg);
+  visit("view_fixate", c.view_fixate);
   visit("intrinsics", c.intrinsics);
   visit("workers", c.workers);
   visit("sequence_stride", c.sequence_stride);
@@ -297,6 +298,8 @@ void Validate(const TrainConfig& c) {
   Require(c.augment_views >= 0, "augment_views must be >= 0");
   Require(c.augment_views == 0 || c.view_translation_m > 0 || c.view_rotation_deg > 0,
           "augment_views needs view_translation_m or view_rotation_deg above 0 (else the views are copies)");
+  Require(!c.view_fixate || (c.augment_views > 0 && c.view_translation_m > 0),
+          "view_fixate turns moved cameras: it needs augment_views and view_translation_m above 0");
   Require(c.view_translation_m >= 0 && c.view_translation_m <= 100, "view_translation_m must lie in [0, 100]");
   Require(c.view_rotation_deg >= 0 && c.view_rotation_deg <= 90, "view_rotation_deg must lie in [0, 90]");
   Require(c.intrinsics.empty() || (c.intrinsics.size() == 4 && c.intrinsics[0] > 0 && c.intrinsics[1] > 0 &&

@@ -61,6 +61,7 @@ struct TrainConfig {
   int augment_views = 0;
   double view_translation_m = 0;
   double view_rotation_deg = 0;
+  bool view_fixate = false;  // data::LoaderOptions::view_fixate
   // fx, fy, cx, cy (pixels at the images' own size) of frames the dataset has no intrinsics for
   // (data::LoadOptions::camera); empty: none.
   std::vector<double> intrinsics;

@@ -455,6 +455,7 @@ data::LoaderOptions TrainingRun::TrainLoaderOptions() const {
   options.augment_views = config_.augment_views;
   options.view_translation_m = config_.view_translation_m;
   options.view_rotation_deg = config_.view_rotation_deg;
+  options.view_fixate = config_.view_fixate;
   options.random_crop = config_.crop_train == TrainCrop::kRandom;
   options.input = config_.input;
   if (group_ != nullptr) {
