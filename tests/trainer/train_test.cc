@@ -332,8 +332,9 @@ TEST(EvaluateTest, WritesFramesSummaryAndPlots) {
   EXPECT_EQ(result.summary.frames, 16);
   // One shift shared by all frames is never longer than the mean error.
   EXPECT_LE(result.shared_offset.position_m.norm(), result.summary.mean_position_m + 1e-9);
-  ASSERT_TRUE(result.nearest_pose_bound);
-  EXPECT_LE(result.nearest_pose_bound->median_position_m, result.nearest_thumbnail_baseline->median_position_m);
+  ASSERT_TRUE(result.baselines);
+  EXPECT_LE(result.baselines->nearest_pose_bound.median_position_m,
+            result.baselines->nearest_thumbnail.median_position_m);
   EXPECT_EQ(result.epochs_trained, 2);
   for (const char* file : {"eval_test_frames.csv", "eval_test.json", "trajectory_test.png", "error_curves.png"}) {
     EXPECT_TRUE(fs::exists(run / file)) << file;

@@ -29,7 +29,7 @@ void RunEval(EvalArgs& args) {
     j["skipped_items"] = result.skipped_items;
     for (const auto& file : result.files) j["files"].push_back(file.string());
     j["shared_offset"] = eval::ToJson(result.shared_offset);
-    if (result.mean_pose_baseline) j["baselines"] = train::BaselinesJson(result);
+    if (result.baselines) j["baselines"] = eval::ToJson(*result.baselines);
     std::printf("%s\n", j.dump(2).c_str());
     return;
   }
@@ -44,12 +44,12 @@ void RunEval(EvalArgs& args) {
               offset.position_m.norm(), offset.position_m.x(), offset.position_m.y(), offset.position_m.z(),
               geometry::OrientationErrorDeg(offset.orientation, Eigen::Quaterniond::Identity()),
               offset.without.median_position_m, offset.without.median_orientation_deg);
-  if (result.mean_pose_baseline) {
-    for (const auto& [name, b] : {std::pair{"mean training pose", *result.mean_pose_baseline},
-                                  std::pair{"nearest thumbnail", *result.nearest_thumbnail_baseline}}) {
+  if (result.baselines) {
+    for (const auto& [name, b] : {std::pair{"mean training pose", result.baselines->mean_pose},
+                                  std::pair{"nearest thumbnail", result.baselines->nearest_thumbnail}}) {
       std::printf("  baseline, %s: median %.3f m  %.2f deg\n", name, b.median_position_m, b.median_orientation_deg);
     }
-    const eval::ErrorSummary& bound = *result.nearest_pose_bound;
+    const eval::ErrorSummary& bound = result.baselines->nearest_pose_bound;
     std::printf("  bound, nearest training pose (chosen with the true pose): median %.3f m  %.2f deg\n",
                 bound.median_position_m, bound.median_orientation_deg);
   }

@@ -215,6 +215,19 @@ std::vector<FrameError> NearestTrainingPoseBound(const data::Dataset& train, con
   return bound;
 }
 
+Baselines ComputeBaselines(const data::Dataset& train, const data::Dataset& test) {
+  const std::vector<geometry::CameraPose> truth = Poses(test);
+  return Baselines{Summarize(ComputeFrameErrors(truth, MeanPoseBaseline(train, test))),
+                   Summarize(ComputeFrameErrors(truth, NearestThumbnailBaseline(train, test))),
+                   Summarize(NearestTrainingPoseBound(train, test))};
+}
+
+nlohmann::json ToJson(const Baselines& baselines) {
+  return nlohmann::json{{"mean_pose", ToJson(baselines.mean_pose)},
+                        {"nearest_thumbnail", ToJson(baselines.nearest_thumbnail)},
+                        {"nearest_pose_bound", ToJson(baselines.nearest_pose_bound)}};
+}
+
 SharedOffset ComputeSharedOffset(const std::vector<geometry::CameraPose>& truth,
                                  const std::vector<geometry::CameraPose>& predicted) {
   if (truth.size() != predicted.size() || truth.empty()) {

@@ -68,6 +68,17 @@ std::vector<geometry::CameraPose> NearestThumbnailBaseline(const data::Dataset& 
 // training poses. Throws std::invalid_argument for no training frames.
 std::vector<FrameError> NearestTrainingPoseBound(const data::Dataset& train, const data::Dataset& test);
 
+// The two baselines and the bound on the same test frames, each summarised.
+struct Baselines {
+  ErrorSummary mean_pose;
+  ErrorSummary nearest_thumbnail;
+  ErrorSummary nearest_pose_bound;
+};
+// Reads every image of both datasets once (the thumbnails).
+Baselines ComputeBaselines(const data::Dataset& train, const data::Dataset& test);
+// Keys: mean_pose, nearest_thumbnail, nearest_pose_bound (each ToJson(ErrorSummary)).
+nlohmann::json ToJson(const Baselines& baselines);
+
 // How much of an evaluation's error is one offset shared by every frame: the mean of predicted
 // minus true centre (world axes), and the mean turn from the true to the predicted orientation in
 // the camera's axes (q_true^-1 q_pred, averaged as MeanPose averages), with the median errors left

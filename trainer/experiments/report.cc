@@ -198,16 +198,15 @@ void ReportWriter::Baselines(std::ostream& md) {
        << Format("%.2f", s.median_orientation_deg) << " | " << Format("%.3f", s.mean_position_m) << " | "
        << Format("%.2f", s.mean_orientation_deg) << " |\n";
   };
-  row("mean training pose", in_.result.mean_pose_baseline);
-  row("nearest training thumbnail (16 x 12 gray, zero mean, L2)", in_.result.nearest_thumbnail_baseline);
-  row("bound: nearest training pose, chosen with the true pose", in_.result.nearest_pose_bound);
+  const eval::Baselines& baselines = in_.result.baselines;
+  row("mean training pose", baselines.mean_pose);
+  row("nearest training thumbnail (16 x 12 gray, zero mean, L2)", baselines.nearest_thumbnail);
+  row("bound: nearest training pose, chosen with the true pose", baselines.nearest_pose_bound);
   md << "\nThe bound is no method: for each test frame the smallest position error, and on its own the smallest "
         "orientation error, of any training pose. An answer taken from the training poses (a retrieval, or a "
         "network that places a new view near the training views) cannot be better; below it, a network "
         "places frames between or beyond the poses it was trained on.\n\n";
-  json_["baselines"] = {{"mean_pose", eval::ToJson(in_.result.mean_pose_baseline)},
-                        {"nearest_thumbnail", eval::ToJson(in_.result.nearest_thumbnail_baseline)},
-                        {"nearest_pose_bound", eval::ToJson(in_.result.nearest_pose_bound)}};
+  json_["baselines"] = eval::ToJson(baselines);
 }
 
 void ReportWriter::Tables(std::ostream& md) {

@@ -437,15 +437,7 @@ ExperimentResult Runner::Run() {
   test_frames_ = static_cast<int64_t>(test_set.frames.size());
   result_.train_frames = static_cast<int64_t>(train_set_.frames.size());
   result_.test_frames = test_frames_;
-  {
-    const data::Dataset train_images = data::LoadDataset(options_.data, data::Split::kTrain);
-    const std::vector<geometry::CameraPose> truth = eval::Poses(test_set);
-    result_.mean_pose_baseline =
-        eval::Summarize(eval::ComputeFrameErrors(truth, eval::MeanPoseBaseline(train_images, test_set)));
-    result_.nearest_thumbnail_baseline =
-        eval::Summarize(eval::ComputeFrameErrors(truth, eval::NearestThumbnailBaseline(train_images, test_set)));
-    result_.nearest_pose_bound = eval::Summarize(eval::NearestTrainingPoseBound(train_images, test_set));
-  }
+  result_.baselines = eval::ComputeBaselines(data::LoadDataset(options_.data, data::Split::kTrain), test_set);
 
   const std::vector<PlannedRun> fixed = FixedRuns();
   size_t total = fixed.size() + LaterRuns(ProvisionalBestLengths()).size();

@@ -70,9 +70,7 @@ nlohmann::json RunOutcomeJson(const RunRecord& r);
 struct ExperimentResult {
   std::vector<RunRecord> runs;              // in the order they were planned
   std::map<std::string, int> best_lengths;  // table id -> the LSTM length that did best
-  eval::ErrorSummary mean_pose_baseline;
-  eval::ErrorSummary nearest_thumbnail_baseline;
-  eval::ErrorSummary nearest_pose_bound;  // eval::NearestTrainingPoseBound: not a baseline, a floor
+  eval::Baselines baselines;
   int64_t train_frames = 0;
   int64_t test_frames = 0;
   nlohmann::json int8;      // kestrel compare's report of the final model, plus its file and size

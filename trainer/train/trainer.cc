@@ -808,13 +808,6 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, con
   return RunInGroup(group, AgreeOnConfig(group, own, overrides), run_dir, /*resume=*/true, resume_anyway);
 }
 
-nlohmann::json BaselinesJson(const EvalResult& result) {
-  if (!result.mean_pose_baseline) return nullptr;
-  return {{"mean_pose", eval::ToJson(*result.mean_pose_baseline)},
-          {"nearest_thumbnail", eval::ToJson(*result.nearest_thumbnail_baseline)},
-          {"nearest_pose_bound", eval::ToJson(*result.nearest_pose_bound)}};
-}
-
 EvalResult Evaluate(const EvalOptions& options) {
   const fs::path checkpoint = SelectCheckpoint(options.run_dir, options.checkpoint);
   TrainConfig config = ReadCheckpointConfig(checkpoint);
@@ -854,13 +847,8 @@ EvalResult Evaluate(const EvalOptions& options) {
     data::LoadOptions images;
     images.skip_bad = options.skip_bad;
     const data::Dataset train_images = data::LoadDataset(config.data, data::Split::kTrain, config.format, images);
-    const std::vector<geometry::CameraPose> truth = eval::Poses(dataset);
-    result.mean_pose_baseline =
-        eval::Summarize(eval::ComputeFrameErrors(truth, eval::MeanPoseBaseline(train_images, dataset)));
-    result.nearest_thumbnail_baseline =
-        eval::Summarize(eval::ComputeFrameErrors(truth, eval::NearestThumbnailBaseline(train_images, dataset)));
-    result.nearest_pose_bound = eval::Summarize(eval::NearestTrainingPoseBound(train_images, dataset));
-    summary["baselines"] = BaselinesJson(result);
+    result.baselines = eval::ComputeBaselines(train_images, dataset);
+    summary["baselines"] = eval::ToJson(*result.baselines);
   }
   util::WriteFileAtomically(summary_json, summary.dump(2) + "\n");
   result.files = {frames_csv, summary_json};

@@ -96,22 +96,16 @@ struct EvalResult {
   eval::ErrorSummary summary;
   std::filesystem::path checkpoint_file;  // the file that was evaluated (best.pt or checkpoint.pt)
   int64_t epochs_trained = 0;
-  size_t skipped_items = 0;                              // bad frames left out of the split (skip_bad)
-  std::vector<std::filesystem::path> files;              // what was written into the run directory
-  std::optional<eval::ErrorSummary> mean_pose_baseline;  // EvalOptions::baselines
-  std::optional<eval::ErrorSummary> nearest_thumbnail_baseline;
-  std::optional<eval::ErrorSummary> nearest_pose_bound;
-  eval::SharedOffset shared_offset;  // of the summary's errors
+  size_t skipped_items = 0;                  // bad frames left out of the split (skip_bad)
+  std::vector<std::filesystem::path> files;  // what was written into the run directory
+  std::optional<eval::Baselines> baselines;  // EvalOptions::baselines
+  eval::SharedOffset shared_offset;          // of the summary's errors
 };
 
 // Predicts every frame of the split with the run's checkpoint (SelectCheckpoint); writes eval_<split>_frames.csv,
 // eval_<split>.json (the summary), trajectory_<split>.png and error_curves.png (from log.csv)
 // into the run directory.
 EvalResult Evaluate(const EvalOptions& options);
-
-// The baselines and the bound of an evaluation made with EvalOptions::baselines, as JSON: keys
-// mean_pose, nearest_thumbnail, nearest_pose_bound (each eval::ToJson); null without them.
-nlohmann::json BaselinesJson(const EvalResult& result);
 
 }  // namespace kestrel::train
 
