@@ -336,6 +336,8 @@ TEST(EvaluateTest, WritesFramesSummaryAndPlots) {
   EXPECT_LE(result.baselines->nearest_pose_bound.median_position_m,
             result.baselines->nearest_thumbnail.median_position_m);
   EXPECT_EQ(result.epochs_trained, 2);
+  options.split = EvalSplit::kValidation;
+  EXPECT_THROW(Evaluate(options), std::invalid_argument) << "the run has no validation split";
   for (const char* file : {"eval_test_frames.csv", "eval_test.json", "trajectory_test.png", "error_curves.png"}) {
     EXPECT_TRUE(fs::exists(run / file)) << file;
   }
@@ -396,6 +398,18 @@ TEST(ValidationTest, BestCheckpointIsTheLowestValidationScoreAndPatienceStopsThe
   const EvalResult last_eval = Evaluate(options);
   EXPECT_EQ(last_eval.checkpoint_file.filename(), "checkpoint.pt");
   EXPECT_NEAR(last_eval.summary.median_position_m, rows[last].at("test_median_position_m"), 1e-5);
+  // The validation split eval predicts is the one that chose best.pt, without the frames trained on.
+  options.split = EvalSplit::kValidation;
+  options.checkpoint = CheckpointChoice::kBest;
+  options.baselines = true;
+  const EvalResult val_eval = Evaluate(options);
+  EXPECT_EQ(val_eval.summary.frames, 4);
+  EXPECT_NEAR(val_eval.summary.median_position_m, rows[best].at("val_median_position_m"), 1e-5);
+  EXPECT_NEAR(val_eval.summary.median_orientation_deg, rows[best].at("val_median_orientation_deg"), 1e-4);
+  ASSERT_TRUE(val_eval.baselines);
+  EXPECT_GT(val_eval.baselines->nearest_pose_bound.median_position_m, 0) << "a validation frame was trained on";
+  EXPECT_TRUE(fs::exists(run / "eval_val.json"));
+  options.split = EvalSplit::kTest;
 
   // A resumed run that had stopped stays stopped, with the same best.
   const TrainResult resumed = Resume(run, {{"epochs", 14}});

@@ -17,7 +17,7 @@ struct EvalArgs {
 };
 
 void RunEval(EvalArgs& args) {
-  args.options.split = data::ParseSplit(args.split);
+  args.options.split = train::ParseEvalSplit(args.split);
   args.options.checkpoint = train::ParseCheckpointChoice(args.checkpoint);
   const train::EvalResult result = train::Evaluate(args.options);
   const eval::ErrorSummary& s = result.summary;
@@ -68,7 +68,10 @@ void AddEvalCommand(CLI::App& app) {
                   "checkpoint.pt")
       ->capture_default_str();
   cmd->add_option("--data", args->options.data, "Dataset folder (default: the run's)");
-  cmd->add_option("--split", args->split, "train, test or all")->capture_default_str();
+  cmd->add_option("--split", args->split,
+                  "train, test, all, or val: the frames the run held out of its training split for validation "
+                  "(what chose best.pt)")
+      ->capture_default_str();
   cmd->add_option("--device", args->options.device, "cpu, cuda or cuda:N (default: the run's)");
   cmd->add_option("--threads", args->options.threads, "libtorch threads (default: every core)");
   cmd->add_flag(

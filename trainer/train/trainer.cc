@@ -67,6 +67,19 @@ void ReportSkipped(const data::Dataset& dataset) {
   if (!report.empty()) std::fprintf(stderr, "%s\n", report.c_str());
 }
 
+bool HasValidationSplit(const TrainConfig& config) {
+  return config.val_fraction > 0 || !config.val_recordings.empty();
+}
+
+// The frames a run holds out of its training split for validation, as it trained.
+data::TrainValidationSplit SplitValidationOf(const TrainConfig& config, const data::Dataset& train_split) {
+  data::ValidationOptions validation;
+  validation.fraction = config.val_fraction;
+  validation.recordings = config.val_recordings;
+  validation.min_frames = config.sequence_length;
+  return data::SplitValidation(train_split, validation);
+}
+
 bool AllFinite(const std::vector<torch::Tensor>& tensors) {
   for (const torch::Tensor& t : tensors) {
     if (!torch::isfinite(t).all().item<bool>()) return false;
@@ -225,12 +238,8 @@ void TrainingRun::Prepare() {
   }
   data::Dataset train_split = data::LoadDataset(config_.data, data::Split::kTrain, config_.format, load);
   ReportSkipped(train_split);
-  if (config_.val_fraction > 0 || !config_.val_recordings.empty()) {
-    data::ValidationOptions validation;
-    validation.fraction = config_.val_fraction;
-    validation.recordings = config_.val_recordings;
-    validation.min_frames = config_.sequence_length;
-    data::TrainValidationSplit split = data::SplitValidation(train_split, validation);
+  if (HasValidationSplit(config_)) {
+    data::TrainValidationSplit split = SplitValidationOf(config_, train_split);
     train_set_ = std::move(split.train);
     val_set_ = std::move(split.validation);
     val_reference_ = eval::Summarize(
@@ -808,6 +817,27 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, con
   return RunInGroup(group, AgreeOnConfig(group, own, overrides), run_dir, /*resume=*/true, resume_anyway);
 }
 
+std::string ToString(EvalSplit split) {
+  switch (split) {
+    case EvalSplit::kTrain:
+      return "train";
+    case EvalSplit::kValidation:
+      return "val";
+    case EvalSplit::kTest:
+      return "test";
+    case EvalSplit::kAll:
+      return "all";
+  }
+  return "?";
+}
+
+EvalSplit ParseEvalSplit(const std::string& name) {
+  for (EvalSplit split : {EvalSplit::kTrain, EvalSplit::kValidation, EvalSplit::kTest, EvalSplit::kAll}) {
+    if (name == ToString(split)) return split;
+  }
+  throw std::invalid_argument("unknown split '" + name + "' (train, val, test, all)");
+}
+
 EvalResult Evaluate(const EvalOptions& options) {
   const fs::path checkpoint = SelectCheckpoint(options.run_dir, options.checkpoint);
   TrainConfig config = ReadCheckpointConfig(checkpoint);
@@ -820,16 +850,41 @@ EvalResult Evaluate(const EvalOptions& options) {
   const TrainingState state = LoadCheckpoint(checkpoint, model, nullptr, nullptr, engine.device);
   data::LoadOptions load;
   load.skip_bad = options.skip_bad;
-  const data::Dataset dataset = data::LoadDataset(config.data, options.split, config.format, load);
-  ReportSkipped(dataset);
-  const std::string split = data::ToString(options.split);
+  data::Dataset dataset;
+  std::optional<data::Dataset> trained_on;  // kValidation: the frames the run trained on
+  switch (options.split) {
+    case EvalSplit::kTrain:
+      dataset = data::LoadDataset(config.data, data::Split::kTrain, config.format, load);
+      break;
+    case EvalSplit::kTest:
+      dataset = data::LoadDataset(config.data, data::Split::kTest, config.format, load);
+      break;
+    case EvalSplit::kAll:
+      dataset = data::LoadDataset(config.data, data::Split::kAll, config.format, load);
+      break;
+    case EvalSplit::kValidation: {
+      if (!HasValidationSplit(config)) {
+        throw std::invalid_argument("eval --split val: the run " + options.run_dir.string() +
+                                    " has no validation split (its config.json sets neither val_fraction nor "
+                                    "val_recordings)");
+      }
+      data::TrainValidationSplit parts =
+          SplitValidationOf(config, data::LoadDataset(config.data, data::Split::kTrain, config.format, load));
+      dataset = std::move(parts.validation);
+      trained_on = std::move(parts.train);
+      break;
+    }
+  }
+  const data::Dataset& loaded = trained_on ? *trained_on : dataset;  // holds the bad frames left out
+  ReportSkipped(loaded);
+  const std::string split = ToString(options.split);
   const std::vector<geometry::CameraPose> predicted =
       PredictPoses(model, dataset, config, engine.device, "eval " + split);
 
   EvalResult result;
   result.checkpoint_file = checkpoint;
   result.epochs_trained = state.epoch;
-  result.skipped_items = dataset.skipped.size();
+  result.skipped_items = loaded.skipped.size();
   result.summary = eval::Summarize(eval::ComputeFrameErrors(eval::Poses(dataset), predicted));
   result.shared_offset = eval::ComputeSharedOffset(eval::Poses(dataset), predicted);
   const fs::path frames_csv = options.run_dir / ("eval_" + split + "_frames.csv");
@@ -841,13 +896,11 @@ EvalResult Evaluate(const EvalOptions& options) {
   summary["checkpoint"] = checkpoint.filename().string();
   summary["epochs_trained"] = state.epoch;
   summary["global_step"] = state.global_step;
-  summary["skipped_items"] = dataset.skipped.size();
+  summary["skipped_items"] = loaded.skipped.size();
   summary["shared_offset"] = eval::ToJson(result.shared_offset);
   if (options.baselines) {
-    data::LoadOptions images;
-    images.skip_bad = options.skip_bad;
-    const data::Dataset train_images = data::LoadDataset(config.data, data::Split::kTrain, config.format, images);
-    result.baselines = eval::ComputeBaselines(train_images, dataset);
+    result.baselines = eval::ComputeBaselines(
+        trained_on ? *trained_on : data::LoadDataset(config.data, data::Split::kTrain, config.format, load), dataset);
     summary["baselines"] = eval::ToJson(*result.baselines);
   }
   util::WriteFileAtomically(summary_json, summary.dump(2) + "\n");
@@ -856,7 +909,8 @@ EvalResult Evaluate(const EvalOptions& options) {
   data::LoadOptions labels_only;
   labels_only.require_images = false;
   labels_only.skip_bad = options.skip_bad;
-  const data::Dataset train_set = data::LoadDataset(config.data, data::Split::kTrain, config.format, labels_only);
+  const data::Dataset train_set =
+      trained_on ? *trained_on : data::LoadDataset(config.data, data::Split::kTrain, config.format, labels_only);
   const fs::path trajectory = options.run_dir / ("trajectory_" + split + ".png");
   eval::PlotTrajectory(eval::Poses(train_set), eval::Poses(dataset), predicted, trajectory,
                        RunTitle(config) + ", " + split + " split");

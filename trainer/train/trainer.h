@@ -78,17 +78,24 @@ TrainResult Train(const TrainConfig& config, const std::filesystem::path& run_di
 TrainResult Resume(const std::filesystem::path& run_dir, const nlohmann::json& overrides,
                    const DistributedSettings& distributed = {}, bool resume_anyway = false);
 
+// The frames an evaluation predicts: a split of the dataset, or kValidation, the frames the run
+// held out of its training split for validation (its val_fraction / val_recordings), where
+// the other splits' errors can be compared with the one that chose the checkpoint.
+enum class EvalSplit { kTrain, kValidation, kTest, kAll };
+std::string ToString(EvalSplit split);  // "train", "val", "test", "all"
+EvalSplit ParseEvalSplit(const std::string& name);  // throws std::invalid_argument naming the choices
+
 struct EvalOptions {
   std::filesystem::path run_dir;
   CheckpointChoice checkpoint = CheckpointChoice::kBest;
   std::string data;  // empty: the run's dataset
-  data::Split split = data::Split::kTest;
+  EvalSplit split = EvalSplit::kTest;
   std::string device;     // empty: the run's
   int threads = 0;        // 0: every core
   bool skip_bad = false;  // leave bad frames out (data::LoadOptions::skip_bad) instead of failing
-  // Also the two baselines on the same frames, from the run's training images: the mean
-  // training pose and the nearest thumbnail, and the bound of the nearest training pose
-  // (eval/metrics.h).
+  // Also the two baselines on the same frames, from the run's training images (for kValidation
+  // the frames it trained on): the mean training pose and the nearest thumbnail, and the bound
+  // of the nearest training pose (eval/metrics.h).
   bool baselines = false;
 };
 
@@ -102,7 +109,8 @@ struct EvalResult {
   eval::SharedOffset shared_offset;          // of the summary's errors
 };
 
-// Predicts every frame of the split with the run's checkpoint (SelectCheckpoint); writes eval_<split>_frames.csv,
+// Predicts every frame of the split with the run's checkpoint (SelectCheckpoint); throws
+// std::invalid_argument for kValidation when the run has no validation split. Writes eval_<split>_frames.csv,
 // eval_<split>.json (the summary), trajectory_<split>.png and error_curves.png (from log.csv)
 // into the run directory.
 EvalResult Evaluate(const EvalOptions& options);
