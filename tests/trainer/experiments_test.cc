@@ -113,7 +113,7 @@ TEST(ViewsGrid, NewViewsRowsTakeTheStepsOfThePapersRow) {
   const Grid grid = MakeGrid("views");
   ASSERT_EQ(grid.tables.size(), 1u);
   const std::vector<Row>& rows = grid.tables[0].groups[0].rows;
-  ASSERT_EQ(rows.size(), 4u);
+  ASSERT_EQ(rows.size(), 5u);
   const Budget budget = MakeBudget("cpu");
   RunEnvironment env;
   env.data = "DATA";
@@ -129,11 +129,16 @@ TEST(ViewsGrid, NewViewsRowsTakeTheStepsOfThePapersRow) {
     const std::string command = TrainCommand(c, "RUN");
     EXPECT_EQ(command.find("--augment-pan 15 --augment-tilt 10") != std::string::npos, row.variant.turn_3d) << command;
     EXPECT_EQ(command.find("--augment-views 1 --view-translation 0.3 --view-rotation 5") != std::string::npos,
-              row.variant.depth_views)
+              row.variant.depth_views && !row.variant.fixated)
+        << command;
+    EXPECT_EQ(c.view_fixate, row.variant.fixated);
+    EXPECT_EQ(command.find("--augment-views 2 --view-translation 0.5 --view-rotation 10 --view-fixate") !=
+                  std::string::npos,
+              row.variant.fixated)
         << command;
   }
   EXPECT_EQ(names, (std::vector<std::string>{"whole-lstm20-rot", "whole-lstm20-rot-3d", "whole-lstm20-rot-views",
-                                             "whole-lstm20-rot-3d-views"}));
+                                             "whole-lstm20-rot-3d-views", "whole-lstm20-rot-fixated-views"}));
 }
 
 TEST_F(SmokeGridTest, RunsReportsAndSkipsFinishedRuns) {

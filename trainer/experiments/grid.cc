@@ -62,17 +62,20 @@ Grid PaperGrid() {
 
 Grid ViewsGrid() {
   const Variant paper = Lstm(InputResize::kWholeView, 20, /*rotation=*/true);
-  Variant turned = paper, viewed = paper, both = paper;
+  Variant turned = paper, viewed = paper, both = paper, fixated = paper;
   turned.turn_3d = true;
   viewed.depth_views = true;
   both.turn_3d = both.depth_views = true;
+  fixated.depth_views = fixated.fixated = true;
   Grid grid{"views", {}};
   grid.tables.push_back({"views",
                          "New views: 3-D rotations and depth-synthesized views",
                          "beyond the paper: its final configuration (whole view, rotation augmentation, LSTM "
                          "L = 20) with the rotated copy also panned and tilted (homography K R K^-1), with views "
-                         "from a moved camera warped by the frames' depth, and with both; same steps each",
-                         {{"", {Headline(paper), Headline(turned), Headline(viewed), Headline(both)}}}});
+                         "from a moved camera warped by the frames' depth, with both, and with views from a camera "
+                         "moved further that turns back to the frame's content; same steps each",
+                         {{"",
+                           {Headline(paper), Headline(turned), Headline(viewed), Headline(both), Headline(fixated)}}}});
   return grid;
 }
 
@@ -111,7 +114,7 @@ std::string Variant::Name() const {
   name += head == HeadKind::kFc ? "-fc" : "-lstm" + std::to_string(sequence_length);
   if (rotation) name += "-rot";
   if (turn_3d) name += "-3d";
-  if (depth_views) name += "-views";
+  if (depth_views) name += fixated ? "-fixated-views" : "-views";
   return name;
 }
 
@@ -120,7 +123,7 @@ std::string Variant::Description() const {
   text += head == HeadKind::kFc ? ", FC" : ", LSTM L=" + std::to_string(sequence_length);
   if (rotation) text += ", rotation";
   if (turn_3d) text += ", 3-D rotation";
-  if (depth_views) text += ", depth views";
+  if (depth_views) text += fixated ? ", fixated depth views" : ", depth views";
   return text;
 }
 
@@ -199,6 +202,9 @@ nlohmann::json ToJson(const Budget& b) {
           {"views", b.views},
           {"view_translation_m", b.view_translation_m},
           {"view_rotation_deg", b.view_rotation_deg},
+          {"fixated_views", b.fixated_views},
+          {"fixated_translation_m", b.fixated_translation_m},
+          {"fixated_rotation_deg", b.fixated_rotation_deg},
           {"calibration_frames", b.calibration_frames},
           {"golden_frames", b.golden_frames},
           {"preset", b.preset},
@@ -230,10 +236,11 @@ train::TrainConfig RunConfig(const Variant& v, const Budget& budget, uint64_t se
   const int copies = 1 + (c.augment_rotation_deg > 0 || v.turn_3d ? 1 : 0);
   int epochs = budget.epochs;
   if (v.depth_views) {
-    c.augment_views = budget.views;
-    c.view_translation_m = budget.view_translation_m;
-    c.view_rotation_deg = budget.view_rotation_deg;
-    epochs = std::max(1, int(std::lround(double(budget.epochs) * copies / (copies + budget.views))));
+    c.augment_views = v.fixated ? budget.fixated_views : budget.views;
+    c.view_translation_m = v.fixated ? budget.fixated_translation_m : budget.view_translation_m;
+    c.view_rotation_deg = v.fixated ? budget.fixated_rotation_deg : budget.view_rotation_deg;
+    c.view_fixate = v.fixated;
+    epochs = std::max(1, int(std::lround(double(budget.epochs) * copies / (copies + c.augment_views))));
   }
   c.workers = env.workers;
   c.width_multiplier = budget.width_multiplier;
@@ -275,6 +282,7 @@ std::string TrainCommand(const train::TrainConfig& c, const std::string& run_dir
   if (c.augment_views > 0) {
     command += " --augment-views " + std::to_string(c.augment_views) + " --view-translation " +
                Number(c.view_translation_m) + " --view-rotation " + Number(c.view_rotation_deg);
+    if (c.view_fixate) command += " --view-fixate";
   }
   command += " --seed " + std::to_string(c.seed);
   if (c.threads > 0) command += " --threads " + std::to_string(c.threads);

@@ -39,8 +39,12 @@ struct Variant {
   // takes as many steps as the same row without them (RunConfig).
   bool turn_3d = false;
   bool depth_views = false;
+  // With depth_views: the views come from a camera moved further (Budget::fixated_*) that first
+  // turns to look at what the frame's centre saw (train::TrainConfig::view_fixate).
+  bool fixated = false;
 
-  // "crop-fc", "whole-fc-rot", "whole-lstm10", "whole-lstm10-rot", "whole-lstm20-rot-3d-views".
+  // "crop-fc", "whole-fc-rot", "whole-lstm10", "whole-lstm10-rot", "whole-lstm20-rot-3d-views",
+  // "whole-lstm20-rot-fixated-views".
   std::string Name() const;
   // "centre crop, FC", "whole view, LSTM L=10, rotation".
   std::string Description() const;
@@ -79,7 +83,8 @@ struct Grid {
 
 // "paper": the paper's tables 1-5 (the three changes, alone and together).
 // "views": the paper's final configuration (whole view, rotation, LSTM L = 20) against the same
-// with 3-D rotations, with depth views and with both (issue 17; docs/augmentation.md).
+// with 3-D rotations, with depth views, with both, and with fixated depth views (issue 17;
+// docs/augmentation.md).
 // "smoke": PoseNet vs the three changes together (LSTM L=2), for tests of the pipeline.
 // Throws std::invalid_argument for another name.
 Grid MakeGrid(const std::string& name);
@@ -97,6 +102,9 @@ struct Budget {
   int views = 1;  // Variant::depth_views: views per window and epoch, their camera's largest move and turn
   double view_translation_m = 0.3;
   double view_rotation_deg = 5;
+  int fixated_views = 2;  // Variant::fixated: the same, for views that turn back to the frame's content
+  double fixated_translation_m = 0.5;
+  double fixated_rotation_deg = 10;
   int calibration_frames = 200;
   int golden_frames = 8;
   // Not empty: the run configs start from this preset (train/presets.h: schedule, validation
