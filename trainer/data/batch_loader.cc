@@ -155,6 +155,7 @@ class BatchLoader::Impl {
     frame_values_ = size_t(transform_.width) * size_t(transform_.height) * size_t(OutputChannels(transform_));
     cache_.resize(dataset_.frames.size());
     depth_cache_.resize(dataset_.frames.size());
+    centre_depth_.assign(dataset_.frames.size(), -1);
     try {
       for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this] { WorkerLoop(); });
     } catch (const std::system_error& e) {
@@ -386,7 +387,7 @@ class BatchLoader::Impl {
         ref.pan_deg = sample.pan_deg;
         ref.tilt_deg = sample.tilt_deg;
         ref.view = sample.view;
-        const double fixation = sample.view >= 0 && options_.view_fixate ? CentreDepth(*DecodedDepth(frame_index)) : 0;
+        const double fixation = sample.view >= 0 && options_.view_fixate ? FixationDepth(frame_index) : 0;
         const geometry::CameraPose pose = SamplePose(dataset_.frames[frame_index].pose, sample, fixation);
         WriteFrame(frame_index, sample, pose, batch->images.data() + k * frame_values_, &ref);
         for (int i = 0; i < 3; ++i) batch->positions[k * 3 + i] = float(pose.position[i]);
@@ -437,6 +438,18 @@ class BatchLoader::Impl {
       depth_cache_[frame_index] = depth;
       cached_bytes_ += bytes;
     }
+    return depth;
+  }
+
+  // CentreDepth of the frame's depth image, computed once per frame.
+  double FixationDepth(size_t frame_index) {
+    {
+      std::lock_guard<std::mutex> lock(cache_mutex_);
+      if (centre_depth_[frame_index] >= 0) return centre_depth_[frame_index];
+    }
+    const double depth = CentreDepth(*DecodedDepth(frame_index));
+    std::lock_guard<std::mutex> lock(cache_mutex_);
+    centre_depth_[frame_index] = depth;
     return depth;
   }
 
@@ -499,6 +512,7 @@ class BatchLoader::Impl {
   std::mutex cache_mutex_;
   std::vector<std::shared_ptr<const cv::Mat>> cache_;
   std::vector<std::shared_ptr<const cv::Mat>> depth_cache_;
+  std::vector<double> centre_depth_;  // FixationDepth per frame; -1 until computed
   size_t cached_bytes_ = 0;
 
   mutable std::mutex mutex_;
