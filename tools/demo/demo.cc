@@ -215,20 +215,11 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   }
   // What needs no learning, on the same test frames: the network must beat both. They get the
   // frames the network trained on (extra views included, the validation split not).
-  data::ValidationOptions validation;
-  validation.fraction = config.val_fraction;
-  validation.recordings = config.val_recordings;
-  validation.min_frames = config.sequence_length;
-  const data::TrainValidationSplit split =
-      data::SplitValidation(data::LoadDataset(scene, data::Split::kTrain), validation);
+  const data::TrainValidationSplit split = train::SplitValidation(config, data::LoadDataset(scene, data::Split::kTrain));
   const data::Dataset& train_set = split.train;
   const data::Dataset test_set = data::LoadDataset(scene, data::Split::kTest);
-  const std::vector<geometry::CameraPose> test_truth = eval::Poses(test_set);
-  summary["baselines"] = {{"mean_pose", eval::ToJson(eval::Summarize(eval::ComputeFrameErrors(
-                                            test_truth, eval::MeanPoseBaseline(train_set, test_set))))},
-                          {"nearest_thumbnail", eval::ToJson(eval::Summarize(eval::ComputeFrameErrors(
-                                                    test_truth, eval::NearestThumbnailBaseline(train_set, test_set))))},
-                          {"training_frames", train_set.frames.size()}};
+  summary["baselines"] = eval::ToJson(eval::ComputeBaselines(train_set, test_set));
+  summary["baselines"]["training_frames"] = train_set.frames.size();
   // The same comparison on the validation split: what the demo's settings were chosen on.
   if (!split.validation.frames.empty() && trained.best) {
     const eval::ErrorSummary thumbnail = eval::Summarize(eval::ComputeFrameErrors(
@@ -283,9 +274,10 @@ std::string SummaryTable(const nlohmann::json& s) {
   std::snprintf(line, sizeof(line), "  int8 runtime          %10.3f m       %10.2f deg\n",
                 number(c, "int_median_position_m"), number(c, "int_median_orientation_deg"));
   out << line;
-  for (const char* baseline : {"mean_pose", "nearest_thumbnail"}) {
+  for (const char* baseline : {"mean_pose", "nearest_thumbnail", "nearest_pose_bound"}) {
     const nlohmann::json& b = s.at("baselines").at(baseline);
-    std::snprintf(line, sizeof(line), "  baseline: %-17s %7.3f m       %10.2f deg\n", baseline,
+    std::snprintf(line, sizeof(line), "  %-9s %-18s %6.3f m       %10.2f deg\n",
+                  std::string(baseline) == "nearest_pose_bound" ? "bound:" : "baseline:", baseline,
                   number(b, "median_position_m"), number(b, "median_orientation_deg"));
     out << line;
   }

@@ -71,15 +71,6 @@ bool HasValidationSplit(const TrainConfig& config) {
   return config.val_fraction > 0 || !config.val_recordings.empty();
 }
 
-// The frames a run holds out of its training split for validation, as it trained.
-data::TrainValidationSplit SplitValidationOf(const TrainConfig& config, const data::Dataset& train_split) {
-  data::ValidationOptions validation;
-  validation.fraction = config.val_fraction;
-  validation.recordings = config.val_recordings;
-  validation.min_frames = config.sequence_length;
-  return data::SplitValidation(train_split, validation);
-}
-
 bool AllFinite(const std::vector<torch::Tensor>& tensors) {
   for (const torch::Tensor& t : tensors) {
     if (!torch::isfinite(t).all().item<bool>()) return false;
@@ -239,7 +230,7 @@ void TrainingRun::Prepare() {
   data::Dataset train_split = data::LoadDataset(config_.data, data::Split::kTrain, config_.format, load);
   ReportSkipped(train_split);
   if (HasValidationSplit(config_)) {
-    data::TrainValidationSplit split = SplitValidationOf(config_, train_split);
+    data::TrainValidationSplit split = SplitValidation(config_, train_split);
     train_set_ = std::move(split.train);
     val_set_ = std::move(split.validation);
     val_reference_ = eval::Summarize(
@@ -817,6 +808,14 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, con
   return RunInGroup(group, AgreeOnConfig(group, own, overrides), run_dir, /*resume=*/true, resume_anyway);
 }
 
+data::TrainValidationSplit SplitValidation(const TrainConfig& config, const data::Dataset& train_split) {
+  data::ValidationOptions validation;
+  validation.fraction = config.val_fraction;
+  validation.recordings = config.val_recordings;
+  validation.min_frames = config.sequence_length;
+  return data::SplitValidation(train_split, validation);
+}
+
 std::string ToString(EvalSplit split) {
   switch (split) {
     case EvalSplit::kTrain:
@@ -869,7 +868,7 @@ EvalResult Evaluate(const EvalOptions& options) {
                                     "val_recordings)");
       }
       data::TrainValidationSplit parts =
-          SplitValidationOf(config, data::LoadDataset(config.data, data::Split::kTrain, config.format, load));
+          SplitValidation(config, data::LoadDataset(config.data, data::Split::kTrain, config.format, load));
       dataset = std::move(parts.validation);
       trained_on = std::move(parts.train);
       break;

@@ -23,6 +23,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "trainer/data/validation_split.h"
 #include "trainer/eval/metrics.h"
 #include "trainer/train/checkpoint_files.h"
 #include "trainer/train/distributed_settings.h"
@@ -77,6 +78,10 @@ TrainResult Train(const TrainConfig& config, const std::filesystem::path& run_di
 // (then it says so on stderr and goes on; the result no longer equals an uninterrupted run).
 TrainResult Resume(const std::filesystem::path& run_dir, const nlohmann::json& overrides,
                    const DistributedSettings& distributed = {}, bool resume_anyway = false);
+
+// The run's training split cut as its training cut it (val_fraction, val_recordings): the frames
+// it trained on, and its validation frames (empty without a validation split).
+data::TrainValidationSplit SplitValidation(const TrainConfig& config, const data::Dataset& train_split);
 
 // The frames an evaluation predicts: a split of the dataset, or kValidation, the frames the run
 // held out of its training split for validation (its val_fraction / val_recordings), where
