@@ -132,9 +132,9 @@ TEST(ViewsGrid, NewViewsRowsTakeTheStepsOfThePapersRow) {
               row.variant.depth_views && !row.variant.fixated)
         << command;
     EXPECT_EQ(c.view_fixate, row.variant.fixated);
-    EXPECT_EQ(command.find("--augment-views 2 --view-translation 0.5 --view-rotation 10 --view-fixate") !=
-                  std::string::npos,
-              row.variant.fixated)
+    EXPECT_EQ(
+        command.find("--augment-views 2 --view-translation 0.5 --view-rotation 10 --view-fixate") != std::string::npos,
+        row.variant.fixated)
         << command;
   }
   EXPECT_EQ(names, (std::vector<std::string>{"whole-lstm20-rot", "whole-lstm20-rot-3d", "whole-lstm20-rot-views",

@@ -215,7 +215,8 @@ nlohmann::json RunDemo(const DemoOptions& options) {
   }
   // What needs no learning, on the same test frames: the network must beat both. They get the
   // frames the network trained on (extra views included, the validation split not).
-  const data::TrainValidationSplit split = train::SplitValidation(config, data::LoadDataset(scene, data::Split::kTrain));
+  const data::TrainValidationSplit split =
+      train::SplitValidation(config, data::LoadDataset(scene, data::Split::kTrain));
   const data::Dataset& train_set = split.train;
   const data::Dataset test_set = data::LoadDataset(scene, data::Split::kTest);
   summary["baselines"] = eval::ToJson(eval::ComputeBaselines(train_set, test_set));

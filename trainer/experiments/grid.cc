@@ -68,14 +68,14 @@ Grid ViewsGrid() {
   both.turn_3d = both.depth_views = true;
   fixated.depth_views = fixated.fixated = true;
   Grid grid{"views", {}};
-  grid.tables.push_back({"views",
-                         "New views: 3-D rotations and depth-synthesized views",
-                         "beyond the paper: its final configuration (whole view, rotation augmentation, LSTM "
-                         "L = 20) with the rotated copy also panned and tilted (homography K R K^-1), with views "
-                         "from a moved camera warped by the frames' depth, with both, and with views from a camera "
-                         "moved further that turns back to the frame's content; same steps each",
-                         {{"",
-                           {Headline(paper), Headline(turned), Headline(viewed), Headline(both), Headline(fixated)}}}});
+  grid.tables.push_back(
+      {"views",
+       "New views: 3-D rotations and depth-synthesized views",
+       "beyond the paper: its final configuration (whole view, rotation augmentation, LSTM "
+       "L = 20) with the rotated copy also panned and tilted (homography K R K^-1), with views "
+       "from a moved camera warped by the frames' depth, with both, and with views from a camera "
+       "moved further that turns back to the frame's content; same steps each",
+       {{"", {Headline(paper), Headline(turned), Headline(viewed), Headline(both), Headline(fixated)}}}});
   return grid;
 }
 

@@ -67,9 +67,7 @@ void ReportSkipped(const data::Dataset& dataset) {
   if (!report.empty()) std::fprintf(stderr, "%s\n", report.c_str());
 }
 
-bool HasValidationSplit(const TrainConfig& config) {
-  return config.val_fraction > 0 || !config.val_recordings.empty();
-}
+bool HasValidationSplit(const TrainConfig& config) { return config.val_fraction > 0 || !config.val_recordings.empty(); }
 
 bool AllFinite(const std::vector<torch::Tensor>& tensors) {
   for (const torch::Tensor& t : tensors) {

@@ -87,7 +87,7 @@ data::TrainValidationSplit SplitValidation(const TrainConfig& config, const data
 // held out of its training split for validation (its val_fraction / val_recordings), where
 // the other splits' errors can be compared with the one that chose the checkpoint.
 enum class EvalSplit { kTrain, kValidation, kTest, kAll };
-std::string ToString(EvalSplit split);  // "train", "val", "test", "all"
+std::string ToString(EvalSplit split);              // "train", "val", "test", "all"
 EvalSplit ParseEvalSplit(const std::string& name);  // throws std::invalid_argument naming the choices
 
 struct EvalOptions {
