@@ -4,7 +4,7 @@
 //
 //   loader_throughput --data ../shared/data/7scenes-redkitchen --workers 1,2 [--size 224]
 //                     [--rotation 20] [--pan 15 --tilt 10] [--views 1 --view-translation 0.3
-//                     --view-rotation 5] [--fill black|border|mean] [--cache] [--json]
+//                     --view-rotation 5 [--fixate]] [--fill black|border|mean] [--cache] [--json]
 // Frames counts every sample the loader hands out: a window's rotated copy and new views too.
 #include <chrono>
 #include <cstdio>
@@ -66,6 +66,7 @@ int main(int argc, char** argv) {
   int views = 0;
   double view_translation = 0.3;
   double view_rotation = 5;
+  bool fixate = false;
   std::string fill = "black";
   bool cache = false;
   bool json = false;
@@ -80,6 +81,7 @@ int main(int argc, char** argv) {
   app.add_option("--views", views, "depth-warped views per window (needs intrinsics and depth)");
   app.add_option("--view-translation", view_translation, "their camera moved up to this far (m)");
   app.add_option("--view-rotation", view_rotation, "and turned up to this about each axis (deg)");
+  app.add_flag("--fixate", fixate, "the moved camera first turns to what the frame's centre saw (--view-fixate)");
   app.add_option("--fill", fill, "what fills pixels a new view never saw: black, border or mean");
   app.add_flag("--cache", cache, "measure with every decoded image cached (a warm second epoch)");
   app.add_flag("--json", json, "print JSON");
@@ -98,6 +100,7 @@ int main(int argc, char** argv) {
       options.augment_views = views;
       options.view_translation_m = view_translation;
       options.view_rotation_deg = view_rotation;
+      options.view_fixate = fixate;
       options.augment_fill = kestrel::data::ParseUnknownFill(fill);
       options.input.width = size;
       options.input.height = size;
@@ -112,9 +115,10 @@ int main(int argc, char** argv) {
       if (!json) {
         std::printf(
             "workers %d: %lld frames in %.2f s = %.1f frames/s, %.2f CPU ms/frame (%dx%d, rotation %g deg, pan %g, "
-            "tilt %g, %d views, %s)\n",
+            "tilt %g, %d views%s, %s)\n",
             m.workers, static_cast<long long>(m.frames), m.seconds, rate, 1000 * m.cpu_seconds / double(m.frames), size,
-            size, rotation, pan, tilt, views, cache ? "cached decode" : "decoding every frame");
+            size, rotation, pan, tilt, views, fixate ? " fixated" : "",
+            cache ? "cached decode" : "decoding every frame");
       }
     }
     if (json) {
@@ -127,6 +131,7 @@ int main(int argc, char** argv) {
                                   {"views", views},
                                   {"view_translation_m", view_translation},
                                   {"view_rotation_deg", view_rotation},
+                                  {"view_fixate", fixate},
                                   {"fill", fill},
                                   {"cache", cache},
                                   {"results", results}}
