@@ -113,7 +113,7 @@ TEST(ViewsGrid, NewViewsRowsTakeTheStepsOfThePapersRow) {
   const Grid grid = MakeGrid("views");
   ASSERT_EQ(grid.tables.size(), 1u);
   const std::vector<Row>& rows = grid.tables[0].groups[0].rows;
-  ASSERT_EQ(rows.size(), 5u);
+  ASSERT_EQ(rows.size(), 6u);
   const Budget budget = MakeBudget("cpu");
   RunEnvironment env;
   env.data = "DATA";
@@ -138,7 +138,8 @@ TEST(ViewsGrid, NewViewsRowsTakeTheStepsOfThePapersRow) {
         << command;
   }
   EXPECT_EQ(names, (std::vector<std::string>{"whole-lstm20-rot", "whole-lstm20-rot-3d", "whole-lstm20-rot-views",
-                                             "whole-lstm20-rot-3d-views", "whole-lstm20-rot-fixated-views"}));
+                                             "whole-lstm20-rot-3d-views", "whole-lstm20-rot-fixated-views",
+                                             "whole-lstm20-rot-3d-fixated-views"}));
 }
 
 TEST_F(SmokeGridTest, RunsReportsAndSkipsFinishedRuns) {

@@ -62,11 +62,12 @@ Grid PaperGrid() {
 
 Grid ViewsGrid() {
   const Variant paper = Lstm(InputResize::kWholeView, 20, /*rotation=*/true);
-  Variant turned = paper, viewed = paper, both = paper, fixated = paper;
+  Variant turned = paper, viewed = paper, both = paper, fixated = paper, turned_fixated = paper;
   turned.turn_3d = true;
   viewed.depth_views = true;
   both.turn_3d = both.depth_views = true;
   fixated.depth_views = fixated.fixated = true;
+  turned_fixated.turn_3d = turned_fixated.depth_views = turned_fixated.fixated = true;
   Grid grid{"views", {}};
   grid.tables.push_back(
       {"views",
@@ -74,8 +75,10 @@ Grid ViewsGrid() {
        "beyond the paper: its final configuration (whole view, rotation augmentation, LSTM "
        "L = 20) with the rotated copy also panned and tilted (homography K R K^-1), with views "
        "from a moved camera warped by the frames' depth, with both, and with views from a camera "
-       "moved further that turns back to the frame's content; same steps each",
-       {{"", {Headline(paper), Headline(turned), Headline(viewed), Headline(both), Headline(fixated)}}}});
+       "moved further that turns back to the frame's content, alone and with the 3-D turn; same steps each",
+       {{"",
+         {Headline(paper), Headline(turned), Headline(viewed), Headline(both), Headline(fixated),
+          Headline(turned_fixated)}}}});
   return grid;
 }
 

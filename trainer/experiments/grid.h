@@ -83,8 +83,8 @@ struct Grid {
 
 // "paper": the paper's tables 1-5 (the three changes, alone and together).
 // "views": the paper's final configuration (whole view, rotation, LSTM L = 20) against the same
-// with 3-D rotations, with depth views, with both, and with fixated depth views (issue 17;
-// docs/augmentation.md).
+// with 3-D rotations, with depth views, with both, and with fixated depth views alone and with
+// the 3-D rotations (issue 17; docs/augmentation.md).
 // "smoke": PoseNet vs the three changes together (LSTM L=2), for tests of the pipeline.
 // Throws std::invalid_argument for another name.
 Grid MakeGrid(const std::string& name);
