@@ -275,10 +275,10 @@ std::string SummaryTable(const nlohmann::json& s) {
   std::snprintf(line, sizeof(line), "  int8 runtime          %10.3f m       %10.2f deg\n",
                 number(c, "int_median_position_m"), number(c, "int_median_orientation_deg"));
   out << line;
-  for (const char* baseline : {"mean_pose", "nearest_thumbnail", "nearest_pose_bound"}) {
+  for (const auto& [kind, baseline] : {std::pair{"baseline:", "mean_pose"}, std::pair{"baseline:", "nearest_thumbnail"},
+                                       std::pair{"bound:", "nearest_pose_bound"}}) {
     const nlohmann::json& b = s.at("baselines").at(baseline);
-    std::snprintf(line, sizeof(line), "  %-9s %-18s %6.3f m       %10.2f deg\n",
-                  std::string(baseline) == "nearest_pose_bound" ? "bound:" : "baseline:", baseline,
+    std::snprintf(line, sizeof(line), "  %-9s %-18s %6.3f m       %10.2f deg\n", kind, baseline,
                   number(b, "median_position_m"), number(b, "median_orientation_deg"));
     out << line;
   }

@@ -202,12 +202,12 @@ nlohmann::json ToJson(const Budget& b) {
           {"rotation_deg", b.rotation_deg},
           {"pan_deg", b.pan_deg},
           {"tilt_deg", b.tilt_deg},
-          {"views", b.views},
-          {"view_translation_m", b.view_translation_m},
-          {"view_rotation_deg", b.view_rotation_deg},
-          {"fixated_views", b.fixated_views},
-          {"fixated_translation_m", b.fixated_translation_m},
-          {"fixated_rotation_deg", b.fixated_rotation_deg},
+          {"views", b.views.count},
+          {"view_translation_m", b.views.translation_m},
+          {"view_rotation_deg", b.views.rotation_deg},
+          {"fixated_views", b.fixated_views.count},
+          {"fixated_translation_m", b.fixated_views.translation_m},
+          {"fixated_rotation_deg", b.fixated_views.rotation_deg},
           {"calibration_frames", b.calibration_frames},
           {"golden_frames", b.golden_frames},
           {"preset", b.preset},
@@ -239,9 +239,10 @@ train::TrainConfig RunConfig(const Variant& v, const Budget& budget, uint64_t se
   const int copies = 1 + (c.augment_rotation_deg > 0 || v.turn_3d ? 1 : 0);
   int epochs = budget.epochs;
   if (v.depth_views) {
-    c.augment_views = v.fixated ? budget.fixated_views : budget.views;
-    c.view_translation_m = v.fixated ? budget.fixated_translation_m : budget.view_translation_m;
-    c.view_rotation_deg = v.fixated ? budget.fixated_rotation_deg : budget.view_rotation_deg;
+    const Budget::Views& views = v.fixated ? budget.fixated_views : budget.views;
+    c.augment_views = views.count;
+    c.view_translation_m = views.translation_m;
+    c.view_rotation_deg = views.rotation_deg;
     c.view_fixate = v.fixated;
     epochs = std::max(1, int(std::lround(double(budget.epochs) * copies / (copies + c.augment_views))));
   }

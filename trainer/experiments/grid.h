@@ -39,7 +39,7 @@ struct Variant {
   // takes as many steps as the same row without them (RunConfig).
   bool turn_3d = false;
   bool depth_views = false;
-  // With depth_views: the views come from a camera moved further (Budget::fixated_*) that first
+  // With depth_views: the views come from a camera moved further (Budget::fixated_views) that first
   // turns to look at what the frame's centre saw (train::TrainConfig::view_fixate).
   bool fixated = false;
 
@@ -99,12 +99,14 @@ struct Budget {
   double rotation_deg = 20;  // the paper's
   double pan_deg = 15;       // Variant::turn_3d
   double tilt_deg = 10;
-  int views = 1;  // Variant::depth_views: views per window and epoch, their camera's largest move and turn
-  double view_translation_m = 0.3;
-  double view_rotation_deg = 5;
-  int fixated_views = 2;  // Variant::fixated: the same, for views that turn back to the frame's content
-  double fixated_translation_m = 0.5;
-  double fixated_rotation_deg = 10;
+  // Variant::depth_views: views per window and epoch, their camera's largest move and turn.
+  struct Views {
+    int count = 1;
+    double translation_m = 0.3;
+    double rotation_deg = 5;
+  };
+  Views views;
+  Views fixated_views{2, 0.5, 10};  // Variant::fixated: views that turn back to the frame's content
   int calibration_frames = 200;
   int golden_frames = 8;
   // Not empty: the run configs start from this preset (train/presets.h: schedule, validation

@@ -828,6 +828,24 @@ std::string ToString(EvalSplit split) {
   return "?";
 }
 
+namespace {
+
+// The dataset split an evaluation's frames come from (the validation frames: from the training split).
+data::Split DatasetSplit(EvalSplit split) {
+  switch (split) {
+    case EvalSplit::kTrain:
+    case EvalSplit::kValidation:
+      return data::Split::kTrain;
+    case EvalSplit::kTest:
+      return data::Split::kTest;
+    case EvalSplit::kAll:
+      return data::Split::kAll;
+  }
+  return data::Split::kTest;
+}
+
+}  // namespace
+
 EvalSplit ParseEvalSplit(const std::string& name) {
   for (EvalSplit split : {EvalSplit::kTrain, EvalSplit::kValidation, EvalSplit::kTest, EvalSplit::kAll}) {
     if (name == ToString(split)) return split;
@@ -847,30 +865,17 @@ EvalResult Evaluate(const EvalOptions& options) {
   const TrainingState state = LoadCheckpoint(checkpoint, model, nullptr, nullptr, engine.device);
   data::LoadOptions load;
   load.skip_bad = options.skip_bad;
-  data::Dataset dataset;
+  if (options.split == EvalSplit::kValidation && !HasValidationSplit(config)) {
+    throw std::invalid_argument("eval --split val: the run " + options.run_dir.string() +
+                                " has no validation split (its config.json sets neither val_fraction nor "
+                                "val_recordings)");
+  }
+  data::Dataset dataset = data::LoadDataset(config.data, DatasetSplit(options.split), config.format, load);
   std::optional<data::Dataset> trained_on;  // kValidation: the frames the run trained on
-  switch (options.split) {
-    case EvalSplit::kTrain:
-      dataset = data::LoadDataset(config.data, data::Split::kTrain, config.format, load);
-      break;
-    case EvalSplit::kTest:
-      dataset = data::LoadDataset(config.data, data::Split::kTest, config.format, load);
-      break;
-    case EvalSplit::kAll:
-      dataset = data::LoadDataset(config.data, data::Split::kAll, config.format, load);
-      break;
-    case EvalSplit::kValidation: {
-      if (!HasValidationSplit(config)) {
-        throw std::invalid_argument("eval --split val: the run " + options.run_dir.string() +
-                                    " has no validation split (its config.json sets neither val_fraction nor "
-                                    "val_recordings)");
-      }
-      data::TrainValidationSplit parts =
-          SplitValidation(config, data::LoadDataset(config.data, data::Split::kTrain, config.format, load));
-      dataset = std::move(parts.validation);
-      trained_on = std::move(parts.train);
-      break;
-    }
+  if (options.split == EvalSplit::kValidation) {
+    data::TrainValidationSplit parts = SplitValidation(config, dataset);
+    dataset = std::move(parts.validation);
+    trained_on = std::move(parts.train);
   }
   const data::Dataset& loaded = trained_on ? *trained_on : dataset;  // holds the bad frames left out
   ReportSkipped(loaded);
