@@ -144,7 +144,7 @@ if(NOT KESTREL_RUNTIME_ONLY)
   # Losses, checkpoints, prediction and the training loop; its public entry points
   # (train/trainer.h) are libtorch-free.
   add_library(kestrel_train STATIC
-    train/checkpoint.cc train/data_parallel.cc train/engine.cc train/loss.cc train/predictor.cc
+    train/checkpoint.cc train/checkpoint_selection.cc train/data_parallel.cc train/engine.cc train/loss.cc train/predictor.cc
     train/run_log.cc train/trainer.cc train/training_group.cc)
   target_include_directories(kestrel_train PUBLIC "${PROJECT_SOURCE_DIR}")
   target_link_libraries(kestrel_train

@@ -23,6 +23,7 @@ kestrel_add_gtest(trainer_batch_loader_test SOURCES batch_loader_test.cc view_sy
 # Imports of your own flight: a COLMAP model, a video with a pose log.
 kestrel_add_gtest(trainer_import_test SOURCES colmap_import_test.cc video_import_test.cc
   LIBS kestrel_import nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_videoio LABELS trainer)
+kestrel_add_gtest(trainer_checkpoint_selection_test SOURCES checkpoint_selection_test.cc LIBS kestrel_train LABELS trainer)
 kestrel_add_gtest(trainer_eval_test SOURCES eval_test.cc LIBS kestrel_eval opencv_imgcodecs opencv_imgproc LABELS trainer)
 
 # Model and training side (libtorch): each reuses kestrel_model's precompiled libtorch header.

@@ -419,6 +419,47 @@ TEST(ValidationTest, BestCheckpointIsTheLowestValidationScoreAndPatienceStopsThe
   EXPECT_EQ(resumed.best->epoch, result.best->epoch);
 }
 
+// --val-selection within-error: best.pt is the latest epoch whose score is within the lowest
+// score's standard error (log.csv's val_score_se), the file eval loads is that epoch's, and a
+// resume replays the log to the same choice.
+TEST(ValidationTest, WithinErrorKeepsTheLatestEpochInsideTheLowestScoresBand) {
+  TrainConfig config = SmallConfig();
+  config.val_fraction = 0.25;
+  config.epochs = 8;
+  config.learning_rate = 3e-3;
+  config.val_selection = ValSelection::kWithinError;
+  const fs::path run = TempDir("within-error");
+  const TrainResult result = Train(config, run);
+  ASSERT_EQ(result.outcome, TrainResult::Outcome::kFinished) << result.message;
+  ASSERT_TRUE(result.best.has_value());
+
+  const auto rows = ReadLog(run);
+  ASSERT_EQ(rows.size(), 9u);
+  size_t lowest = 1, held = 1;
+  for (size_t i = 1; i < rows.size(); ++i) {
+    const double score = rows[i].at("val_score"), se = rows[i].at("val_score_se");
+    ASSERT_TRUE(std::isfinite(score) && std::isfinite(se)) << "epoch " << i;
+    EXPECT_GT(se, 0) << "4 validation frames with different errors";
+    if (score < rows[lowest].at("val_score")) lowest = i;
+    if (score <= rows[lowest].at("val_score") + rows[lowest].at("val_score_se")) held = i;
+  }
+  EXPECT_EQ(result.best->epoch, static_cast<int64_t>(held));
+  // With this seed (one thread: repeatable) the lowest score is epoch 5's and epochs 6 to 8 are
+  // inside its band, so the two rules keep different files.
+  EXPECT_GT(held, lowest);
+
+  EvalOptions options;
+  options.run_dir = run;
+  options.threads = 1;
+  const EvalResult best_eval = Evaluate(options);
+  EXPECT_EQ(best_eval.epochs_trained, static_cast<int64_t>(held));
+  EXPECT_NEAR(best_eval.summary.median_position_m, rows[held].at("test_median_position_m"), 1e-5);
+
+  const TrainResult resumed = Resume(run, {{"epochs", 8}});
+  ASSERT_TRUE(resumed.best.has_value());
+  EXPECT_EQ(resumed.best->epoch, result.best->epoch);
+}
+
 TEST(RunLogTest, ReadsAnOlderLogWithoutTheValidationColumns) {
   const fs::path dir = TempDir("old_log");
   {

@@ -66,6 +66,7 @@ json ResultJson(const train::TrainResult& r) {
                  {"val_median_position_m", r.best->val_position_m},
                  {"val_median_orientation_deg", r.best->val_orientation_deg},
                  {"val_score", r.best->val_score},
+                 {"val_score_se", r.best->val_score_se},
                  {"test_median_position_m", r.best->test_position_m},
                  {"test_median_orientation_deg", r.best->test_orientation_deg}};
   }
@@ -220,6 +221,9 @@ void AddTrainCommand(CLI::App& app) {
       ->delimiter(',');
   KeyOption<int>(cmd, a, "--early-stop", "early_stop_patience",
                  "Stop after N evaluations without a better validation score (0: never)");
+  KeyOption<std::string>(cmd, a, "--val-selection", "val_selection",
+                         "Which validated epoch best.pt holds: lowest (the lowest score, default) or within-error "
+                         "(the latest within one standard error of the lowest)");
   // Model.
   KeyOption<double>(cmd, a, "--width", "width_multiplier", "GoogLeNet width multiplier (1 = the real network)");
   KeyOption<std::string>(cmd, a, "--head", "head", "fc (PoseNet) or lstm (two LSTM cells)");

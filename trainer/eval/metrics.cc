@@ -1,8 +1,10 @@
 #include "trainer/eval/metrics.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <limits>
+#include <random>
 #include <stdexcept>
 #include <string>
 
@@ -113,6 +115,23 @@ double SelectionScore(const ErrorSummary& errors, const ErrorSummary& reference)
   constexpr double kFloor = 1e-9;
   return errors.median_position_m / std::max(reference.median_position_m, kFloor) +
          errors.median_orientation_deg / std::max(reference.median_orientation_deg, kFloor);
+}
+
+double SelectionScoreStandardError(const std::vector<FrameError>& errors, const ErrorSummary& reference,
+                                   int resamples) {
+  if (errors.size() < 2 || resamples < 2) return 0;
+  std::mt19937_64 random(1);
+  std::uniform_int_distribution<size_t> pick(0, errors.size() - 1);
+  std::vector<FrameError> sample(errors.size());
+  double sum = 0, sum_squares = 0;
+  for (int r = 0; r < resamples; ++r) {
+    for (FrameError& e : sample) e = errors[pick(random)];
+    const double score = SelectionScore(Summarize(sample), reference);
+    sum += score;
+    sum_squares += score * score;
+  }
+  const double mean = sum / resamples;
+  return std::sqrt(std::max(0.0, (sum_squares - resamples * mean * mean) / (resamples - 1)));
 }
 
 ErrorSummary Summarize(const std::vector<FrameError>& errors) {

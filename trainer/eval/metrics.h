@@ -103,6 +103,14 @@ nlohmann::json ToJson(const SharedOffset& offset);
 // A reference median below 1e-9 counts as 1e-9.
 double SelectionScore(const ErrorSummary& errors, const ErrorSummary& reference);
 
+// The standard error of SelectionScore over these frames: the standard deviation of the score
+// over `resamples` bootstrap resamples of the frames (drawn with replacement, from a fixed seed,
+// so the same errors give the same figure). Frames next to each other in a recording are not
+// independent, so this is a lower bound on how much the score of another sample of frames like
+// these could differ. 0 for fewer than two frames.
+double SelectionScoreStandardError(const std::vector<FrameError>& errors, const ErrorSummary& reference,
+                                   int resamples = 200);
+
 // One row per frame: recording, frame_number, image, true and predicted centre and q_wc
 // (w, x, y, z), position_error_m, orientation_error_deg. Throws when sizes differ or the file
 // cannot be written.

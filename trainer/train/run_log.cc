@@ -25,6 +25,7 @@ void VisitColumns(Row& r, Visitor&& visit) {
   visit("val_median_position_m", r.val_position_m);
   visit("val_median_orientation_deg", r.val_orientation_deg);
   visit("val_score", r.val_score);
+  visit("val_score_se", r.val_score_se);
   visit("test_median_position_m", r.test_position_m);
   visit("test_median_orientation_deg", r.test_orientation_deg);
   visit("test_mean_position_m", r.test_mean_position_m);

@@ -2,7 +2,7 @@
 // back by a resumed run, `kestrel eval` and the experiment reports. No libtorch here.
 //
 // Columns: epoch, global_step, train_loss, train_median_position_m, train_median_orientation_deg,
-// val_median_position_m, val_median_orientation_deg, val_score, test_median_position_m,
+// val_median_position_m, val_median_orientation_deg, val_score, val_score_se, test_median_position_m,
 // test_median_orientation_deg, test_mean_position_m, test_mean_orientation_deg, learning_rate,
 // seconds, images_per_second, data_wait_share, sx, sq. Row 0 holds the untrained network's
 // validation and test errors; an empty cell is a value that was not measured. Columns are read by
@@ -31,7 +31,8 @@ struct LogRow {
   double train_orientation_deg = kNotMeasured;
   double val_position_m = kNotMeasured;  // validation split (median)
   double val_orientation_deg = kNotMeasured;
-  double val_score = kNotMeasured;  // eval::SelectionScore: what picks best.pt
+  double val_score = kNotMeasured;     // eval::SelectionScore: what picks best.pt
+  double val_score_se = kNotMeasured;  // its standard error (eval::SelectionScoreStandardError)
   double test_position_m = kNotMeasured;
   double test_orientation_deg = kNotMeasured;
   double test_mean_position_m = kNotMeasured;

@@ -37,6 +37,7 @@ json Encode(LossKind v) { return ToString(v); }
 json Encode(LossNorm v) { return ToString(v); }
 json Encode(LrSchedule v) { return ToString(v); }
 json Encode(TrainCrop v) { return ToString(v); }
+json Encode(ValSelection v) { return ToString(v); }
 json Encode(data::UnknownFill v) { return data::ToString(v); }
 template <typename T>
 json Encode(const T& v) {
@@ -52,6 +53,7 @@ void Decode(const json& j, LossKind* v) { *v = ParseLossKind(j.get<std::string>(
 void Decode(const json& j, LossNorm* v) { *v = ParseLossNorm(j.get<std::string>()); }
 void Decode(const json& j, LrSchedule* v) { *v = ParseLrSchedule(j.get<std::string>()); }
 void Decode(const json& j, TrainCrop* v) { *v = ParseTrainCrop(j.get<std::string>()); }
+void Decode(const json& j, ValSelection* v) { *v = ParseValSelection(j.get<std::string>()); }
 void Decode(const json& j, data::UnknownFill* v) { *v = data::ParseUnknownFill(j.get<std::string>()); }
 template <typename T, typename = void>
 struct IsNumberList : std::false_type {};
@@ -110,6 +112,7 @@ void VisitFields(Config& c, Visitor&& visit) {
   visit("val_fraction", c.val_fraction);
   visit("val_recordings", c.val_recordings);
   visit("early_stop_patience", c.early_stop_patience);
+  visit("val_selection", c.val_selection);
   visit("width_multiplier", c.width_multiplier);
   visit("head", c.head);
   visit("sequence_length", c.sequence_length);
@@ -231,6 +234,22 @@ TrainCrop ParseTrainCrop(const std::string& name) {
   if (name == "centre" || name == "center") return TrainCrop::kCentre;
   if (name == "random") return TrainCrop::kRandom;
   throw std::invalid_argument("unknown training crop '" + name + "' (centre, random)");
+}
+
+std::string ToString(ValSelection rule) {
+  switch (rule) {
+    case ValSelection::kLowest:
+      return "lowest";
+    case ValSelection::kWithinError:
+      return "within-error";
+  }
+  return "?";
+}
+
+ValSelection ParseValSelection(const std::string& name) {
+  if (name == "lowest") return ValSelection::kLowest;
+  if (name == "within-error") return ValSelection::kWithinError;
+  throw std::invalid_argument("unknown validation selection '" + name + "' (lowest, within-error)");
 }
 
 LossKind ParseLossKind(const std::string& name) {

@@ -31,15 +31,20 @@ enum class LossNorm { kL1, kL2 };
 enum class LrSchedule { kConstant, kCosine, kStep };
 // Crop mode's training crops: centred (the paper's Table 1 baseline) or at random offsets.
 enum class TrainCrop { kCentre, kRandom };
+// Which validated epoch best.pt holds (checkpoint_selection.h): kLowest, the lowest validation
+// score; kWithinError, the latest whose score is within one standard error of the lowest.
+enum class ValSelection { kLowest, kWithinError };
 
 std::string ToString(LossKind kind);        // "learnable", "beta"
 std::string ToString(LossNorm norm);        // "l1", "l2"
 std::string ToString(LrSchedule schedule);  // "constant", "cosine", "step"
 std::string ToString(TrainCrop crop);       // "centre", "random"
+std::string ToString(ValSelection rule);    // "lowest", "within-error"
 LossKind ParseLossKind(const std::string& name);
 LossNorm ParseLossNorm(const std::string& name);
 LrSchedule ParseLrSchedule(const std::string& name);
 TrainCrop ParseTrainCrop(const std::string& name);
+ValSelection ParseValSelection(const std::string& name);
 
 // Loader threads decode and preprocess frames; beyond this many they only wait for each other
 // (and a thousand exhaust what the system grants a process).
@@ -74,6 +79,7 @@ struct TrainConfig {
   double val_fraction = 0;
   std::vector<std::string> val_recordings;
   int early_stop_patience = 0;  // > 0: stop after this many evaluations without a better validation score
+  ValSelection val_selection = ValSelection::kLowest;
 
   // Model.
   double width_multiplier = 1.0;

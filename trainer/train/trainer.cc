@@ -16,6 +16,7 @@
 #include "trainer/model/posenet.h"
 #include "trainer/model/pretrained.h"
 #include "trainer/train/checkpoint.h"
+#include "trainer/train/checkpoint_selection.h"
 #include "trainer/train/data_parallel.h"
 #include "trainer/train/engine.h"
 #include "trainer/train/loss.h"
@@ -143,7 +144,8 @@ class TrainingRun {
         resume_anyway_(resume_anyway),
         group_(group),
         engine_(ConfigureEngine({config_.threads, config_.deterministic, config_.device})),
-        log_(run_dir_ / "log.csv") {
+        log_(run_dir_ / "log.csv"),
+        selection_(config_.val_selection) {
     if (group_ != nullptr) group_->Start(engine_.device);
   }
 
@@ -159,7 +161,7 @@ class TrainingRun {
   bool ModelFinite();
   void SaveTo(const fs::path& file);
   std::vector<geometry::CameraPose> EvaluateTest(eval::ErrorSummary* summary);
-  eval::ErrorSummary EvaluateValidation();
+  std::vector<eval::FrameError> EvaluateValidation();
   // Validation and test errors of the network as it is now, into `row` (and `result`).
   std::vector<geometry::CameraPose> Evaluate(LogRow* row, TrainResult* result);
   // The best validation score so far and the evaluations since, from the log's rows.
@@ -193,8 +195,7 @@ class TrainingRun {
   std::optional<data::Dataset> val_set_;
   std::string data_fingerprint_;      // FrameFingerprint of the frames this run trains on
   eval::ErrorSummary val_reference_;  // the mean-pose baseline on the validation frames
-  std::optional<LogRow> best_;        // the log row of the epoch best.pt holds
-  int evaluations_since_best_ = 0;
+  CheckpointSelection selection_;     // which epoch best.pt holds
   int64_t steps_per_epoch_ = 1;
   model::PoseNet model_{nullptr};
   PoseLoss loss_{nullptr};
@@ -401,19 +402,21 @@ std::vector<geometry::CameraPose> TrainingRun::EvaluateTest(eval::ErrorSummary* 
   return predicted;
 }
 
-eval::ErrorSummary TrainingRun::EvaluateValidation() {
+std::vector<eval::FrameError> TrainingRun::EvaluateValidation() {
   const std::vector<geometry::CameraPose> predicted =
       PredictPoses(model_, *val_set_, config_, engine_.device, "", group_);
-  return eval::Summarize(eval::ComputeFrameErrors(eval::Poses(*val_set_), predicted));
+  return eval::ComputeFrameErrors(eval::Poses(*val_set_), predicted);
 }
 
 std::vector<geometry::CameraPose> TrainingRun::Evaluate(LogRow* row, TrainResult* result) {
   if (HasValidation()) {
-    const eval::ErrorSummary validation = EvaluateValidation();
+    const std::vector<eval::FrameError> errors = EvaluateValidation();
+    const eval::ErrorSummary validation = eval::Summarize(errors);
     result->validation = validation;
     row->val_position_m = validation.median_position_m;
     row->val_orientation_deg = validation.median_orientation_deg;
     row->val_score = eval::SelectionScore(validation, val_reference_);
+    row->val_score_se = eval::SelectionScoreStandardError(errors, val_reference_);
   }
   std::vector<geometry::CameraPose> predicted;
   if (test_set_) {
@@ -429,15 +432,7 @@ std::vector<geometry::CameraPose> TrainingRun::Evaluate(LogRow* row, TrainResult
 }
 
 void TrainingRun::RestoreSelection() {
-  for (const LogRow& row : log_.rows()) {
-    if (!std::isfinite(row.val_score) || row.epoch == 0) continue;
-    if (!best_ || row.val_score < best_->val_score) {
-      best_ = row;
-      evaluations_since_best_ = 0;
-    } else {
-      ++evaluations_since_best_;
-    }
-  }
+  for (const LogRow& row : log_.rows()) selection_.Offer(row);
 }
 
 data::LoaderOptions TrainingRun::TrainLoaderOptions() const {
@@ -485,19 +480,19 @@ TrainResult TrainingRun::Finish(TrainResult& result, TrainResult::Outcome outcom
   result.images_per_second = throughput_.seconds > 0 ? throughput_.frames / throughput_.seconds : 0;
   result.data_wait_share = throughput_.seconds > 0 ? throughput_.wait / throughput_.seconds : 0;
   result.skipped_items = train_set_->skipped.size() + (test_set_ ? test_set_->skipped.size() : 0);
-  result.best = best_;
+  result.best = selection_.held();
   return result;
 }
 
 bool TrainingRun::PatienceSpent() const {
-  return config_.early_stop_patience > 0 && evaluations_since_best_ >= config_.early_stop_patience;
+  return config_.early_stop_patience > 0 && selection_.evaluations_since_lowest() >= config_.early_stop_patience;
 }
 
 TrainResult TrainingRun::StopEarly(TrainResult& result) const {
   return Finish(result, TrainResult::Outcome::kStoppedEarly,
                 "stopped early after epoch " + std::to_string(state_.epoch) + ": no better validation score in " +
-                    std::to_string(evaluations_since_best_) + " evaluations since epoch " +
-                    std::to_string(best_ ? best_->epoch : 0) + " (best.pt)");
+                    std::to_string(selection_.evaluations_since_lowest()) + " evaluations since epoch " +
+                    std::to_string(selection_.lowest() ? selection_.lowest()->epoch : 0) + " (the lowest)");
 }
 
 TrainResult TrainingRun::StopNonFinite(TrainResult& result, double loss_value) const {
@@ -598,15 +593,10 @@ bool TrainingRun::EndEpoch(TrainResult* result, std::vector<geometry::CameraPose
   if ((test_set_ || HasValidation()) && (state_.epoch % config_.eval_every_epochs == 0 || last_epoch)) {
     *test_predictions = Evaluate(&row, result);
     if (HasValidation()) {
-      improved = !best_ || row.val_score < best_->val_score;
-      if (improved) {
-        best_ = row;
-        evaluations_since_best_ = 0;
-      } else {
-        ++evaluations_since_best_;
-      }
-      char score[48];
-      std::snprintf(score, sizeof(score), " (score %.3f%s)", row.val_score, improved ? ", best" : "");
+      improved = selection_.Offer(row);
+      char score[64];
+      std::snprintf(score, sizeof(score), " (score %.3f +- %.3f%s)", row.val_score, row.val_score_se,
+                    improved ? ", best" : "");
       summary += ", val " + ErrorsText(*result->validation) + score;
     }
     if (test_set_) summary += ", test " + ErrorsText(*result->test);
@@ -681,10 +671,10 @@ TrainResult TrainingRun::Run() {
   std::string message =
       "finished " + std::to_string(state_.epoch) + " epochs (" + std::to_string(state_.global_step) + " steps)";
   if (result.test) message += ": test " + ErrorsText(*result.test);
-  if (best_) {
+  if (const std::optional<LogRow>& held = selection_.held()) {
     char best[160];
     std::snprintf(best, sizeof(best), "; best.pt from epoch %lld (val median %.3f m, %.2f deg)",
-                  static_cast<long long>(best_->epoch), best_->val_position_m, best_->val_orientation_deg);
+                  static_cast<long long>(held->epoch), held->val_position_m, held->val_orientation_deg);
     message += best;
   }
   return Finish(result, TrainResult::Outcome::kFinished, message);
