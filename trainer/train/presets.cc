@@ -16,11 +16,11 @@ constexpr Preset kPresets[] = {
     {"cpu",
      "GoogLeNet width 0.25 at 96 x 96 from random weights, sized so that ~450 training frames converge within 20 "
      "minutes on 2 cores: cosine schedule with warm-up, 4 windows per step, validation on the last 10% of each "
-     "training recording, best.pt",
+     "training recording, best.pt (the latest epoch within one standard error of the lowest validation score)",
      R"({"input_width": 96, "input_height": 96, "width_multiplier": 0.25,
          "batch_size": 4, "epochs": 150, "learning_rate": 2e-3,
          "lr_schedule": "cosine", "lr_warmup_steps": 50, "lr_final_ratio": 0.01,
-         "val_fraction": 0.1})"},
+         "val_fraction": 0.1, "val_selection": "within-error"})"},
 };
 
 const Preset& Find(const std::string& name) {
