@@ -356,7 +356,7 @@ TEST(EvaluateTest, WritesFramesSummaryAndPlots) {
   }
 }
 
-// A run with a validation split keeps best.pt (the lowest validation score, never the test
+// A run with a validation split keeps best.pt (by default the lowest validation score, never the test
 // split's), stops when the score stops improving, and eval / a resume follow it.
 TEST(ValidationTest, BestCheckpointIsTheLowestValidationScoreAndPatienceStopsTheRun) {
   TrainConfig config = SmallConfig();

@@ -169,9 +169,9 @@ void ReportWriter::Header(std::ostream& md) {
      << (in_.budget.preset.empty()
              ? std::string("The learning rate is constant and the last epoch's checkpoint is evaluated.")
              : "The `" + in_.budget.preset +
-                   "` preset's schedule applies, and each run is evaluated with its best.pt (lowest validation "
-                   "score on the validation split carved from the training recordings; the test split chooses "
-                   "nothing).")
+                   "` preset's schedule applies, and each run is evaluated with its best.pt (chosen by the run's "
+                   "`val_selection` rule on the validation split carved from the training recordings; the test "
+                   "split chooses nothing).")
      << "\n\n";
   md << "**Sequence lengths are compared at equal cost.** Every run sees each training frame once per epoch: an "
         "LSTM run of length L trains on windows of L consecutive frames that start every L frames (sequence "

@@ -1,6 +1,6 @@
 // Where a run directory keeps its checkpoints, and which one a command reads. No libtorch.
 //   checkpoint.pt  the latest (training goes on from it: --resume)
-//   best.pt        the epoch with the lowest validation score, in a run with a validation split
+//   best.pt        the validated epoch checkpoint_selection.h picks, in a run with a validation split
 #ifndef KESTREL_TRAINER_TRAIN_CHECKPOINT_FILES_H_
 #define KESTREL_TRAINER_TRAIN_CHECKPOINT_FILES_H_
 

@@ -3,8 +3,9 @@
 // A run directory holds
 //   config.json         the full TrainConfig
 //   checkpoint.pt       the latest checkpoint (checkpoint.h), replaced atomically
-//   best.pt             with a validation split: the checkpoint of the epoch with the lowest
-//                       validation score (eval::SelectionScore), what eval and export use
+//   best.pt             with a validation split: the checkpoint of the epoch the run's
+//                       val_selection picks (checkpoint_selection.h, on eval::SelectionScore),
+//                       what eval and export use
 //   log.csv             one row per epoch (row 0: the untrained network's test errors)
 //   error_curves.png    train / test median errors per epoch
 //   trajectory.png      camera centres from above: train and test truth, test predictions
