@@ -164,7 +164,8 @@ class TrainingRun {
   std::vector<eval::FrameError> EvaluateValidation();
   // Validation and test errors of the network as it is now, into `row` (and `result`).
   std::vector<geometry::CameraPose> Evaluate(LogRow* row, TrainResult* result);
-  // The best validation score so far and the evaluations since, from the log's rows.
+  // Replays the log's rows through selection_: which epoch best.pt holds, the lowest score and the
+  // evaluations since it.
   void RestoreSelection();
   data::LoaderOptions TrainLoaderOptions() const;
   void PrintPlan(const data::BatchLoader& loader, size_t window_count);
