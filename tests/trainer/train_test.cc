@@ -21,6 +21,7 @@
 #include "trainer/data/dataset.h"
 #include "trainer/train/checkpoint.h"
 #include "trainer/train/engine.h"
+#include "trainer/train/lr_schedule.h"
 #include "trainer/train/predictor.h"
 #include "trainer/train/run_log.h"
 #include "trainer/train/trainer.h"
@@ -458,6 +459,112 @@ TEST(ValidationTest, WithinErrorKeepsTheLatestEpochInsideTheLowestScoresBand) {
   const TrainResult resumed = Resume(run, {{"epochs", 8}});
   ASSERT_TRUE(resumed.best.has_value());
   EXPECT_EQ(resumed.best->epoch, result.best->epoch);
+}
+
+std::string FileBytes(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// refit: once the validated run has ended, the same configuration trains again from step 0 on
+// all 16 frames, on the whole schedule, and stops at best.pt's epoch; refit.pt is what eval
+// uses, --use validated is best.pt; a resume of the finished run trains nothing, and a refit
+// killed before its first checkpoint goes again to the same network.
+TEST(ValidationTest, RefitTrainsEveryFrameToTheValidatedEpoch) {
+  TrainConfig config = SmallConfig();
+  config.val_fraction = 0.25;
+  config.epochs = 6;
+  config.learning_rate = 3e-3;
+  config.lr_schedule = LrSchedule::kCosine;
+  config.refit = true;
+  const fs::path run = TempDir("refit");
+  const TrainResult result = Train(config, run);
+  ASSERT_EQ(result.outcome, TrainResult::Outcome::kFinished) << result.message;
+  ASSERT_TRUE(result.best.has_value());
+  ASSERT_TRUE(result.refit.has_value());
+  const int64_t epoch = result.best->epoch;
+  EXPECT_EQ(result.refit->epoch, epoch);
+  ASSERT_TRUE(result.refit->test.has_value());
+  ASSERT_TRUE(fs::exists(run / "refit.pt"));
+
+  const TrainConfig refit = ReadCheckpointConfig(run / "refit.pt");
+  EXPECT_EQ(refit.val_fraction, 0);
+  EXPECT_FALSE(refit.refit);
+  EXPECT_EQ(refit.stop_after_epoch, epoch);
+  EXPECT_EQ(refit.epochs, 6);
+  const auto rows = ReadLog(run / "refit");
+  ASSERT_EQ(rows.size(), static_cast<size_t>(epoch) + 1);
+  EXPECT_TRUE(std::isnan(rows.back().at("val_score"))) << "the refit has no validation split";
+  const int64_t steps_per_epoch = static_cast<int64_t>(rows.back().at("global_step")) / epoch;
+  EXPECT_EQ(steps_per_epoch, 2) << "16 frames in batches of 8";
+  // The 6-epoch schedule cut short: the last rate is that schedule's there, above the final rate
+  // a schedule of `epoch` epochs would end at.
+  EXPECT_NEAR(rows.back().at("learning_rate"), LearningRateAt(refit, steps_per_epoch * epoch - 1, steps_per_epoch),
+              1e-7);  // log.csv's six digits
+  if (epoch < 6) {
+    EXPECT_GT(rows.back().at("learning_rate"), 1.5 * config.lr_final_ratio * config.learning_rate);
+  }
+
+  EvalOptions options;
+  options.run_dir = run;
+  options.threads = 1;
+  const EvalResult refit_eval = Evaluate(options);
+  EXPECT_EQ(refit_eval.checkpoint_file.filename(), "refit.pt");
+  EXPECT_EQ(refit_eval.epochs_trained, epoch);
+  EXPECT_NEAR(refit_eval.summary.median_position_m, result.refit->test->median_position_m, 1e-5);
+  options.checkpoint = CheckpointChoice::kValidated;
+  EXPECT_EQ(Evaluate(options).checkpoint_file.filename(), "best.pt");
+  options.split = EvalSplit::kValidation;
+  EXPECT_EQ(Evaluate(options).summary.frames, 4);
+  options.checkpoint = CheckpointChoice::kBest;
+  EXPECT_THROW(Evaluate(options), std::invalid_argument) << "refit.pt trained on the validation frames";
+  options.split = EvalSplit::kTest;
+
+  const std::string refit_bytes = FileBytes(run / "refit.pt");
+  const TrainResult resumed = Resume(run, nlohmann::json::object());
+  EXPECT_EQ(resumed.outcome, TrainResult::Outcome::kFinished) << resumed.message;
+  EXPECT_EQ(resumed.global_step, result.global_step);
+  ASSERT_TRUE(resumed.refit.has_value());
+  EXPECT_EQ(resumed.refit->epoch, epoch);
+  EXPECT_EQ(FileBytes(run / "refit.pt"), refit_bytes) << "nothing was trained again";
+
+  fs::remove(run / "refit.pt");
+  fs::remove(run / "refit" / "checkpoint.pt");
+  const TrainResult again = Resume(run, nlohmann::json::object());
+  ASSERT_TRUE(again.refit.has_value()) << again.message;
+  EXPECT_NEAR(Evaluate(options).summary.median_position_m, refit_eval.summary.median_position_m, 1e-6);
+}
+
+TEST(ValidationTest, RefitNeedsAValidationSplitAndOneProcess) {
+  TrainConfig config = SmallConfig();
+  config.refit = true;
+  try {
+    Validate(config);
+    ADD_FAILURE() << "refit without a validation split";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("refit"), std::string::npos) << e.what();
+  }
+  config.val_fraction = 0.25;
+  DistributedSettings group;
+  group.world_size = 2;
+  EXPECT_THROW(Train(config, TempDir("refit-group"), group), std::invalid_argument);
+}
+
+TEST(CheckpointChoiceTest, NamesRoundTripAndBestFallsBackInOrder) {
+  for (CheckpointChoice choice : {CheckpointChoice::kBest, CheckpointChoice::kValidated, CheckpointChoice::kLast}) {
+    EXPECT_EQ(ParseCheckpointChoice(ToString(choice)), choice);
+  }
+  EXPECT_THROW(ParseCheckpointChoice("refit"), std::invalid_argument);
+  const fs::path run = TempDir("choices");
+  EXPECT_THROW(SelectCheckpoint(run, CheckpointChoice::kBest), std::runtime_error);
+  std::ofstream(run / "checkpoint.pt") << "x";
+  EXPECT_EQ(SelectCheckpoint(run, CheckpointChoice::kBest).filename(), "checkpoint.pt");
+  std::ofstream(run / "best.pt") << "x";
+  EXPECT_EQ(SelectCheckpoint(run, CheckpointChoice::kBest).filename(), "best.pt");
+  std::ofstream(run / "refit.pt") << "x";
+  EXPECT_EQ(SelectCheckpoint(run, CheckpointChoice::kBest).filename(), "refit.pt");
+  EXPECT_EQ(SelectCheckpoint(run, CheckpointChoice::kValidated).filename(), "best.pt");
+  EXPECT_EQ(SelectCheckpoint(run, CheckpointChoice::kLast).filename(), "checkpoint.pt");
 }
 
 TEST(RunLogTest, ReadsAnOlderLogWithoutTheValidationColumns) {

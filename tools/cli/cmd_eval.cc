@@ -61,12 +61,9 @@ void RunEval(EvalArgs& args) {
 void AddEvalCommand(CLI::App& app) {
   auto args = std::make_shared<EvalArgs>();
   CLI::App* cmd = app.add_subcommand("eval", "Evaluate a trained run on a split of its (or another) dataset");
-  cmd->add_option("--checkpoint", args->options.run_dir, "Run directory (holds checkpoint.pt, and best.pt)")
+  cmd->add_option("--checkpoint", args->options.run_dir, "Run directory (holds checkpoint.pt, best.pt, refit.pt)")
       ->required();
-  cmd->add_option("--use", args->checkpoint,
-                  "best: best.pt (lowest validation score) where the run has one, else checkpoint.pt; last: "
-                  "checkpoint.pt")
-      ->capture_default_str();
+  cmd->add_option("--use", args->checkpoint, kCheckpointChoiceHelp)->capture_default_str();
   cmd->add_option("--data", args->options.data, "Dataset folder (default: the run's)");
   cmd->add_option("--split", args->split,
                   "train, test, all, or val: the frames the run held out of its training split for validation "

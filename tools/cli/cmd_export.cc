@@ -145,11 +145,8 @@ void AddExportCommand(CLI::App& app) {
       "export",
       "Quantize a trained run into an int8 Kestrel model: BatchNorm folded, per-channel int8 weights, activation "
       "ranges calibrated on real frames, golden vectors beside the model (MODEL.golden)");
-  cmd->add_option("--checkpoint", args->run_dir, "Run directory (holds checkpoint.pt, and best.pt)")->required();
-  cmd->add_option("--use", args->checkpoint,
-                  "best: best.pt (lowest validation score) where the run has one, else checkpoint.pt; last: "
-                  "checkpoint.pt")
-      ->capture_default_str();
+  cmd->add_option("--checkpoint", args->run_dir, "Run directory (holds checkpoint.pt, best.pt, refit.pt)")->required();
+  cmd->add_option("--use", args->checkpoint, kCheckpointChoiceHelp)->capture_default_str();
   cmd->add_option("--calib-data", args->calibration_data, "Dataset whose train split calibrates the ranges")
       ->required();
   cmd->add_option("--out", args->out, "Model file to write (atomically)")->required();

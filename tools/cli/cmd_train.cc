@@ -70,6 +70,11 @@ json ResultJson(const train::TrainResult& r) {
                  {"test_median_position_m", r.best->test_position_m},
                  {"test_median_orientation_deg", r.best->test_orientation_deg}};
   }
+  if (r.refit) {
+    j["refit"] = {{"epoch", r.refit->epoch}};
+    if (r.refit->train) j["refit"]["train"] = eval::ToJson(*r.refit->train);
+    if (r.refit->test) j["refit"]["test"] = eval::ToJson(*r.refit->test);
+  }
   return j;
 }
 
@@ -224,6 +229,9 @@ void AddTrainCommand(CLI::App& app) {
   KeyOption<std::string>(cmd, a, "--val-selection", "val_selection",
                          "Which validated epoch best.pt holds: lowest (the lowest score, default) or within-error "
                          "(the latest within one standard error of the lowest)");
+  KeyFlag(cmd, a, "--refit", "refit", true,
+          "Then train the same network again from step 0 on every training frame (the validation frames too) to "
+          "best.pt's epoch: refit.pt, what eval and export use (twice the training time)");
   // Model.
   KeyOption<double>(cmd, a, "--width", "width_multiplier", "GoogLeNet width multiplier (1 = the real network)");
   KeyOption<std::string>(cmd, a, "--head", "head", "fc (PoseNet) or lstm (two LSTM cells)");
@@ -265,6 +273,8 @@ void AddTrainCommand(CLI::App& app) {
           "Activations in NCHW memory instead of channels-last (slower on the CPU; the same values up to float "
           "rounding)");
   KeyOption<int64_t>(cmd, a, "--max-steps", "max_steps", "Stop after this many optimiser steps in all");
+  KeyOption<int64_t>(cmd, a, "--stop-after-epoch", "stop_after_epoch",
+                     "Stop after this epoch, the schedule still spanning --epochs (what a refit does)");
   KeyOption<int>(cmd, a, "--checkpoint-every", "checkpoint_every_steps",
                  "Also checkpoint every N steps (default: at the end of each epoch)");
   KeyOption<int>(cmd, a, "--eval-every", "eval_every_epochs", "Validation and test errors every N epochs (0: never)");

@@ -11,6 +11,11 @@ namespace kestrel::tools {
 // this slot; main returns it.
 int& ExitCode();
 
+// --use of eval and export: which checkpoint of a run (train::CheckpointChoice).
+inline constexpr const char* kCheckpointChoiceHelp =
+    "best: refit.pt where the run refitted, else best.pt (the epoch its validation split chose) where it has one, "
+    "else checkpoint.pt; validated: best.pt, else checkpoint.pt; last: checkpoint.pt";
+
 void AddTrainCommand(CLI::App& app);        // cmd_train.cc
 void AddEvalCommand(CLI::App& app);         // cmd_eval.cc
 void AddExportCommand(CLI::App& app);       // cmd_export.cc

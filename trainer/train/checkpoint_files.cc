@@ -8,6 +8,8 @@ std::string ToString(CheckpointChoice choice) {
   switch (choice) {
     case CheckpointChoice::kBest:
       return "best";
+    case CheckpointChoice::kValidated:
+      return "validated";
     case CheckpointChoice::kLast:
       return "last";
   }
@@ -15,19 +17,21 @@ std::string ToString(CheckpointChoice choice) {
 }
 
 CheckpointChoice ParseCheckpointChoice(const std::string& name) {
-  if (name == "best") return CheckpointChoice::kBest;
-  if (name == "last") return CheckpointChoice::kLast;
-  throw std::invalid_argument("unknown checkpoint choice '" + name + "' (best, last)");
+  for (CheckpointChoice choice : {CheckpointChoice::kBest, CheckpointChoice::kValidated, CheckpointChoice::kLast}) {
+    if (name == ToString(choice)) return choice;
+  }
+  throw std::invalid_argument("unknown checkpoint choice '" + name + "' (best, validated, last)");
 }
 
 std::filesystem::path SelectCheckpoint(const std::filesystem::path& run_dir, CheckpointChoice choice) {
   const std::filesystem::path last = CheckpointPath(run_dir);
   switch (choice) {
-    case CheckpointChoice::kBest: {
-      const std::filesystem::path best = BestCheckpointPath(run_dir);
-      if (std::filesystem::exists(best)) return best;
+    case CheckpointChoice::kBest:
+      if (std::filesystem::exists(RefitCheckpointPath(run_dir))) return RefitCheckpointPath(run_dir);
+      [[fallthrough]];
+    case CheckpointChoice::kValidated:
+      if (std::filesystem::exists(BestCheckpointPath(run_dir))) return BestCheckpointPath(run_dir);
       break;
-    }
     case CheckpointChoice::kLast:
       break;
   }

@@ -113,6 +113,7 @@ void VisitFields(Config& c, Visitor&& visit) {
   visit("val_recordings", c.val_recordings);
   visit("early_stop_patience", c.early_stop_patience);
   visit("val_selection", c.val_selection);
+  visit("refit", c.refit);
   visit("width_multiplier", c.width_multiplier);
   visit("head", c.head);
   visit("sequence_length", c.sequence_length);
@@ -144,6 +145,7 @@ void VisitFields(Config& c, Visitor&& visit) {
   visit("deterministic", c.deterministic);
   visit("channels_last", c.channels_last);
   visit("max_steps", c.max_steps);
+  visit("stop_after_epoch", c.stop_after_epoch);
   visit("checkpoint_every_steps", c.checkpoint_every_steps);
   visit("eval_every_epochs", c.eval_every_epochs);
   visit("threads", c.threads);
@@ -354,6 +356,9 @@ void Validate(const TrainConfig& c) {
   const bool validation = c.val_fraction > 0 || !c.val_recordings.empty();
   Require(c.early_stop_patience == 0 || validation,
           "early_stop_patience needs a validation split (val_fraction or val_recordings)");
+  Require(!c.refit || validation,
+          "refit needs a validation split (val_fraction or val_recordings) to choose its epoch");
+  Require(c.stop_after_epoch >= 0, "stop_after_epoch must be >= 0 (0: every epoch)");
   Require(!validation || c.eval_every_epochs > 0,
           "a validation split needs eval_every_epochs > 0 (it is evaluated then)");
   Require(c.max_steps >= 0 && c.checkpoint_every_steps >= 0 && c.eval_every_epochs >= 0,

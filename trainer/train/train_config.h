@@ -80,6 +80,10 @@ struct TrainConfig {
   std::vector<std::string> val_recordings;
   int early_stop_patience = 0;  // > 0: stop after this many evaluations without a better validation score
   ValSelection val_selection = ValSelection::kLowest;
+  // After the run: train the same network again from its first step on every training frame,
+  // the validation frames included, on the same schedule, and stop at the epoch best.pt holds
+  // (refit.pt in the run directory, trainer.h). Needs a validation split.
+  bool refit = false;
 
   // Model.
   double width_multiplier = 1.0;
@@ -117,6 +121,7 @@ struct TrainConfig {
   bool deterministic = false;      // deterministic kernels only (slower on some devices)
   bool channels_last = true;       // the network's activations in channels-last memory (faster on the CPU)
   int64_t max_steps = 0;           // > 0: stop after this many optimiser steps in all (tests, smoke runs)
+  int64_t stop_after_epoch = 0;    // > 0: stop after this epoch; the schedule still spans `epochs` (a refit)
   int checkpoint_every_steps = 0;  // 0: a checkpoint at the end of every epoch only
   int eval_every_epochs = 1;       // test-split errors every N epochs (0: never)
 

@@ -70,6 +70,11 @@ void ReportSkipped(const data::Dataset& dataset) {
 
 bool HasValidationSplit(const TrainConfig& config) { return config.val_fraction > 0 || !config.val_recordings.empty(); }
 
+// The epoch the run stops after: stop_after_epoch cuts it short without changing the schedule.
+int64_t LastEpoch(const TrainConfig& config) {
+  return config.stop_after_epoch > 0 ? std::min<int64_t>(config.stop_after_epoch, config.epochs) : config.epochs;
+}
+
 bool AllFinite(const std::vector<torch::Tensor>& tensors) {
   for (const torch::Tensor& t : tensors) {
     if (!torch::isfinite(t).all().item<bool>()) return false;
@@ -587,7 +592,7 @@ bool TrainingRun::EndEpoch(TrainResult* result, std::vector<geometry::CameraPose
     row.sx = loss_->sx.item<double>();
     row.sq = loss_->sq.item<double>();
   }
-  const bool last_epoch = state_.epoch == config_.epochs;
+  const bool last_epoch = state_.epoch == LastEpoch(config_);
   std::string summary = "epoch " + std::to_string(state_.epoch);
   if (result->train) summary += ": train " + ErrorsText(*result->train);
   bool improved = false;
@@ -627,7 +632,7 @@ TrainResult TrainingRun::Run() {
   }
   OpenRun();
   steps_per_epoch_ = loader.BatchesPerEpoch();
-  int64_t total_steps = config_.epochs * steps_per_epoch_;
+  int64_t total_steps = LastEpoch(config_) * steps_per_epoch_;
   if (config_.max_steps > 0) total_steps = std::min(total_steps, config_.max_steps);
   PrintPlan(loader, window_count);
 
@@ -647,13 +652,13 @@ TrainResult TrainingRun::Run() {
                       std::to_string(state_.global_step) + " steps (max_steps " + std::to_string(config_.max_steps) +
                       "); give a larger --max-steps to train on");
   }
-  if (state_.epoch >= config_.epochs) {
+  if (state_.epoch >= LastEpoch(config_)) {
     return Finish(result, TrainResult::Outcome::kFinished,
                   "nothing to do: " + run_dir_.string() + " already finished " + std::to_string(state_.epoch) +
                       " epochs (" + std::to_string(state_.global_step) + " steps); give a larger --epochs to train on");
   }
 
-  while (state_.epoch < config_.epochs) {
+  while (state_.epoch < LastEpoch(config_)) {
     if (std::optional<TrainResult> stopped = TrainEpoch(loader, total_steps, result)) return *stopped;
     const bool improved = EndEpoch(&result, &test_predictions);
     if (!ModelFinite()) return StopNonFinite(result, std::numeric_limits<double>::quiet_NaN());
@@ -703,10 +708,89 @@ TrainResult RunInGroup(TrainingGroup& group, const TrainConfig& config, const fs
   return result;
 }
 
+nlohmann::json ReadConfigFile(const fs::path& config_file) {
+  std::ifstream in(config_file);
+  try {
+    return nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(config_file.string() + ": " + e.what());
+  }
+}
+
+// The refit's configuration: the run's, on every training frame, stopped after `epoch`.
+TrainConfig RefitConfig(const TrainConfig& config, int64_t epoch) {
+  TrainConfig refit = config;
+  refit.val_fraction = 0;
+  refit.val_recordings.clear();
+  refit.early_stop_patience = 0;
+  refit.refit = false;
+  refit.stop_after_epoch = epoch;
+  return refit;
+}
+
+void CopyFileAtomically(const fs::path& from, const fs::path& to) {
+  std::ifstream in(from, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + from.string());
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throw std::runtime_error("cannot read " + from.string());
+  util::WriteFileAtomically(to, bytes);
+}
+
+// TrainConfig::refit, once `validated` (the run that chose best.pt) has ended: trains
+// RefitRunDir(run_dir) to best.pt's epoch and copies its checkpoint to refit.pt. A refit that was
+// interrupted goes on from its checkpoint; one made for another epoch (a resume that trained on
+// and moved best.pt) starts again.
+TrainResult Refit(const TrainConfig& config, const fs::path& run_dir, TrainResult validated) {
+  if (!config.refit) return validated;
+  if (validated.outcome != TrainResult::Outcome::kFinished &&
+      validated.outcome != TrainResult::Outcome::kStoppedEarly) {
+    validated.message += "; no refit: the run did not finish";
+    return validated;
+  }
+  if (!validated.best) throw std::logic_error("refit: a finished run with a validation split has no best.pt");
+  const int64_t epoch = validated.best->epoch;
+  const TrainConfig wanted = RefitConfig(config, epoch);
+  const fs::path refit_dir = RefitRunDir(run_dir);
+  const fs::path refit_config = refit_dir / kConfigFile;
+  if (fs::exists(refit_config)) {
+    const TrainConfig made = ApplyStoredJson(ReadConfigFile(refit_config), refit_config.string());
+    if (made.stop_after_epoch != wanted.stop_after_epoch || made.epochs != wanted.epochs) {
+      if (util::Progress::Enabled()) {
+        std::fprintf(stderr, "refit: %s was made for epoch %lld of %d; best.pt is now epoch %lld of %d: again\n",
+                     refit_dir.c_str(), static_cast<long long>(made.stop_after_epoch), made.epochs,
+                     static_cast<long long>(epoch), wanted.epochs);
+      }
+      fs::remove(RefitCheckpointPath(run_dir));
+      fs::remove_all(refit_dir);
+    }
+  }
+  if (util::Progress::Enabled()) {
+    std::fprintf(stderr,
+                 "refit: the same network again from step 0 on every training frame, to epoch %lld (best.pt's)\n",
+                 static_cast<long long>(epoch));
+  }
+  const TrainResult refit = fs::exists(refit_config) ? Resume(refit_dir, nlohmann::json::object())
+                                                     : TrainingRun(wanted, refit_dir, /*resume=*/false, nullptr).Run();
+  if (refit.outcome != TrainResult::Outcome::kFinished) {
+    validated.outcome = refit.outcome;
+    validated.message += "; refit " + refit_dir.string() + ": " + refit.message;
+    return validated;
+  }
+  CopyFileAtomically(CheckpointPath(refit_dir), RefitCheckpointPath(run_dir));
+  validated.refit = TrainResult::Refit{epoch, refit.train, refit.test};
+  validated.message += "; refit.pt: every training frame to epoch " + std::to_string(epoch);
+  if (refit.test) validated.message += ", test " + ErrorsText(*refit.test);
+  return validated;
+}
+
 }  // namespace
 
 TrainResult Train(const TrainConfig& config, const fs::path& run_dir, const DistributedSettings& distributed) {
-  if (!distributed.enabled()) return TrainingRun(config, run_dir, /*resume=*/false, nullptr).Run();
+  if (!distributed.enabled())
+    return Refit(config, run_dir, TrainingRun(config, run_dir, /*resume=*/false, nullptr).Run());
+  if (config.refit) {
+    throw std::invalid_argument("refit trains in one process: leave it out of a group's run (--world-size > 1)");
+  }
   TrainingGroup group(distributed);
   return RunInGroup(group, AgreeOnConfig(group, config, GivenKeys(config)), run_dir, /*resume=*/false);
 }
@@ -717,6 +801,7 @@ namespace {
 const std::set<std::string>& KeysAResumeMayChange() {
   static const std::set<std::string> keys = {"epochs",
                                              "max_steps",
+                                             "stop_after_epoch",
                                              "threads",
                                              "device",
                                              "workers",
@@ -726,15 +811,6 @@ const std::set<std::string>& KeysAResumeMayChange() {
                                              "skip_bad",
                                              "early_stop_patience"};
   return keys;
-}
-
-nlohmann::json ReadConfigFile(const fs::path& config_file) {
-  std::ifstream in(config_file);
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception& e) {
-    throw std::runtime_error(config_file.string() + ": " + e.what());
-  }
 }
 
 // config.json is written once, when the run starts: a checkpoint whose configuration differs from
@@ -778,13 +854,12 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, con
       }
       const TrainConfig config =
           ApplyJson(ApplyStoredJson(stored, config_file.string()), overrides, "--resume overrides");
-      return TrainingRun(config, run_dir, /*resume=*/false, nullptr).Run();
+      return Refit(config, run_dir, TrainingRun(config, run_dir, /*resume=*/false, nullptr).Run());
     }
     const TrainConfig stored = ReadCheckpointConfig(CheckpointPath(run_dir));
     RequireCheckpointOfThisRun(run_dir, stored, resume_anyway);
-    return TrainingRun(ApplyJson(stored, overrides, "--resume overrides"), run_dir, /*resume=*/true, nullptr,
-                       resume_anyway)
-        .Run();
+    const TrainConfig config = ApplyJson(stored, overrides, "--resume overrides");
+    return Refit(config, run_dir, TrainingRun(config, run_dir, /*resume=*/true, nullptr, resume_anyway).Run());
   }
   // Only rank 0 reads the run directory; the others get its configuration and state.
   TrainingGroup group(distributed);
@@ -793,6 +868,10 @@ TrainResult Resume(const fs::path& run_dir, const nlohmann::json& overrides, con
     const TrainConfig stored = ReadCheckpointConfig(CheckpointPath(run_dir));
     RequireCheckpointOfThisRun(run_dir, stored, resume_anyway);
     own = ApplyJson(stored, overrides, "--resume overrides");
+    if (own.refit) {
+      throw std::invalid_argument("--resume: " + run_dir.string() +
+                                  " refits (refit), which trains in one process: resume it without --world-size");
+    }
   }
   return RunInGroup(group, AgreeOnConfig(group, own, overrides), run_dir, /*resume=*/true, resume_anyway);
 }
@@ -856,6 +935,11 @@ EvalResult Evaluate(const EvalOptions& options) {
   const TrainingState state = LoadCheckpoint(checkpoint, model, nullptr, nullptr, engine.device);
   data::LoadOptions load;
   load.skip_bad = options.skip_bad;
+  if (options.split == EvalSplit::kValidation && checkpoint == RefitCheckpointPath(options.run_dir)) {
+    throw std::invalid_argument("eval --split val: " + checkpoint.string() +
+                                " trained on the validation frames too; --use validated evaluates best.pt, the "
+                                "network they scored");
+  }
   if (options.split == EvalSplit::kValidation && !HasValidationSplit(config)) {
     throw std::invalid_argument("eval --split val: the run " + options.run_dir.string() +
                                 " has no validation split (its config.json sets neither val_fraction nor "

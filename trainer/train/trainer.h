@@ -6,6 +6,10 @@
 //   best.pt             with a validation split: the checkpoint of the epoch the run's
 //                       val_selection picks (checkpoint_selection.h, on eval::SelectionScore),
 //                       what eval and export use
+//   refit/, refit.pt    with refit: once the run has ended, the same configuration trained
+//                       again from step 0 on every training frame (the validation frames too)
+//                       and stopped after best.pt's epoch, in a run directory of its own;
+//                       refit.pt is its last checkpoint, and then what eval and export use
 //   log.csv             one row per epoch (row 0: the untrained network's test errors)
 //   error_curves.png    train / test median errors per epoch
 //   trajectory.png      camera centres from above: train and test truth, test predictions
@@ -45,11 +49,20 @@ struct TrainResult {
   std::optional<eval::ErrorSummary> validation;  // the last evaluation (with a validation split)
   std::optional<eval::ErrorSummary> test;        // the last evaluation
   std::optional<LogRow> best;                    // log.csv's row of the epoch best.pt holds
-  size_t skipped_items = 0;                      // bad frames left out of the train and test splits (skip_bad)
+  // TrainConfig::refit: the epoch refit.pt stopped at (best.pt's) and its last evaluation
+  // (empty for a refit that had already finished before this session).
+  struct Refit {
+    int64_t epoch = 0;
+    std::optional<eval::ErrorSummary> train;
+    std::optional<eval::ErrorSummary> test;
+  };
+  std::optional<Refit> refit;
+  size_t skipped_items = 0;  // bad frames left out of the train and test splits (skip_bad)
 };
 
-// Starts a new run in `run_dir` (created; it must not hold a checkpoint yet). Throws
-// std::invalid_argument for a bad config and std::runtime_error for unreadable data.
+// Starts a new run in `run_dir` (created; it must not hold a checkpoint yet), and with
+// config.refit its refit. Throws std::invalid_argument for a bad config and std::runtime_error
+// for unreadable data.
 //
 // With distributed.world_size > 1 this process is one rank of a data-parallel group
 // (data_parallel.h): every rank calls Train with its own settings; the group trains with rank
@@ -68,7 +81,8 @@ TrainResult Train(const TrainConfig& config, const std::filesystem::path& run_di
 // the bad frames (then it no longer equals the uninterrupted run).
 //
 // A run directory killed before its first checkpoint has only config.json: the run starts
-// again from step 0, as configured there.
+// again from step 0, as configured there. A run with refit goes on to its refit (trained on
+// from refit/'s checkpoint, or again when best.pt moved); refit runs in one process only.
 // In a group rank 0 reads the checkpoint and sends its state to the others; the world size
 // may differ from the interrupted run's (batch_size stays the whole group's).
 //
