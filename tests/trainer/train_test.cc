@@ -508,12 +508,22 @@ TEST(ValidationTest, RefitTrainsEveryFrameToTheValidatedEpoch) {
   EvalOptions options;
   options.run_dir = run;
   options.threads = 1;
+  options.baselines = true;
   const EvalResult refit_eval = Evaluate(options);
   EXPECT_EQ(refit_eval.checkpoint_file.filename(), "refit.pt");
   EXPECT_EQ(refit_eval.epochs_trained, epoch);
   EXPECT_NEAR(refit_eval.summary.median_position_m, result.refit->test->median_position_m, 1e-5);
+  EXPECT_TRUE(refit_eval.baselines.has_value());
+  EXPECT_FALSE(refit_eval.baselines_trained_on.has_value()) << "refit.pt trained on every frame";
   options.checkpoint = CheckpointChoice::kValidated;
-  EXPECT_EQ(Evaluate(options).checkpoint_file.filename(), "best.pt");
+  const EvalResult validated_eval = Evaluate(options);
+  EXPECT_EQ(validated_eval.checkpoint_file.filename(), "best.pt");
+  // The test frames are the training frames here: a lookup among all of them finds each, one
+  // among the 12 best.pt trained on misses the 4 validation frames.
+  ASSERT_TRUE(validated_eval.baselines && validated_eval.baselines_trained_on);
+  EXPECT_EQ(validated_eval.baselines->nearest_pose_bound.mean_position_m, 0);
+  EXPECT_GT(validated_eval.baselines_trained_on->nearest_pose_bound.mean_position_m, 0);
+  options.baselines = false;
   options.split = EvalSplit::kValidation;
   EXPECT_EQ(Evaluate(options).summary.frames, 4);
   options.checkpoint = CheckpointChoice::kBest;

@@ -30,6 +30,7 @@ void RunEval(EvalArgs& args) {
     for (const auto& file : result.files) j["files"].push_back(file.string());
     j["shared_offset"] = eval::ToJson(result.shared_offset);
     if (result.baselines) j["baselines"] = eval::ToJson(*result.baselines);
+    if (result.baselines_trained_on) j["baselines_trained_on"] = eval::ToJson(*result.baselines_trained_on);
     std::printf("%s\n", j.dump(2).c_str());
     return;
   }
@@ -52,6 +53,13 @@ void RunEval(EvalArgs& args) {
     const eval::ErrorSummary& bound = result.baselines->nearest_pose_bound;
     std::printf("  bound, nearest training pose (chosen with the true pose): median %.3f m  %.2f deg\n",
                 bound.median_position_m, bound.median_orientation_deg);
+  }
+  if (result.baselines_trained_on) {
+    const eval::ErrorSummary& b = result.baselines_trained_on->nearest_thumbnail;
+    std::printf(
+        "  baseline, nearest thumbnail among the frames the network trained on (its validation frames "
+        "left out): median %.3f m  %.2f deg\n",
+        b.median_position_m, b.median_orientation_deg);
   }
   for (const auto& file : result.files) std::printf("  wrote %s\n", file.c_str());
 }

@@ -976,8 +976,16 @@ EvalResult Evaluate(const EvalOptions& options) {
   summary["skipped_items"] = loaded.skipped.size();
   summary["shared_offset"] = eval::ToJson(result.shared_offset);
   if (options.baselines) {
-    result.baselines = eval::ComputeBaselines(
-        trained_on ? *trained_on : data::LoadDataset(config.data, data::Split::kTrain, config.format, load), dataset);
+    if (trained_on) {
+      result.baselines = eval::ComputeBaselines(*trained_on, dataset);
+    } else {
+      const data::Dataset train_split = data::LoadDataset(config.data, data::Split::kTrain, config.format, load);
+      result.baselines = eval::ComputeBaselines(train_split, dataset);
+      if (HasValidationSplit(config)) {
+        result.baselines_trained_on = eval::ComputeBaselines(SplitValidation(config, train_split).train, dataset);
+        summary["baselines_trained_on"] = eval::ToJson(*result.baselines_trained_on);
+      }
+    }
     summary["baselines"] = eval::ToJson(*result.baselines);
   }
   util::WriteFileAtomically(summary_json, summary.dump(2) + "\n");

@@ -126,7 +126,11 @@ struct EvalResult {
   size_t skipped_items = 0;                  // bad frames left out of the split (skip_bad)
   std::vector<std::filesystem::path> files;  // what was written into the run directory
   std::optional<eval::Baselines> baselines;  // EvalOptions::baselines
-  eval::SharedOffset shared_offset;          // of the summary's errors
+  // EvalOptions::baselines, for a checkpoint that held validation frames out of its training
+  // (best.pt, checkpoint.pt of such a run) on another split than kValidation: the same baselines
+  // from only the frames it trained on, the lookup with the network's own frames.
+  std::optional<eval::Baselines> baselines_trained_on;
+  eval::SharedOffset shared_offset;  // of the summary's errors
 };
 
 // Predicts every frame of the split with the run's checkpoint (SelectCheckpoint); throws
