@@ -85,6 +85,15 @@ TrainConfig SmallConfig() {
   return c;
 }
 
+// SmallConfig with a validation split (the last 4 of the 16 frames) and a rate that moves it.
+TrainConfig ValidatedConfig(int epochs) {
+  TrainConfig c = SmallConfig();
+  c.val_fraction = 0.25;
+  c.epochs = epochs;
+  c.learning_rate = 3e-3;
+  return c;
+}
+
 // log.csv as rows of column -> value (NaN for an empty cell).
 std::vector<std::map<std::string, double>> ReadLog(const fs::path& run_dir) {
   std::ifstream in(run_dir / "log.csv");
@@ -360,10 +369,7 @@ TEST(EvaluateTest, WritesFramesSummaryAndPlots) {
 // A run with a validation split keeps best.pt (by default the lowest validation score, never the test
 // split's), stops when the score stops improving, and eval / a resume follow it.
 TEST(ValidationTest, BestCheckpointIsTheLowestValidationScoreAndPatienceStopsTheRun) {
-  TrainConfig config = SmallConfig();
-  config.val_fraction = 0.25;  // the last 4 of the 16 frames
-  config.epochs = 12;
-  config.learning_rate = 3e-3;
+  TrainConfig config = ValidatedConfig(12);
   config.early_stop_patience = 2;
   const fs::path run = TempDir("validation");
   const TrainResult result = Train(config, run);
@@ -424,10 +430,7 @@ TEST(ValidationTest, BestCheckpointIsTheLowestValidationScoreAndPatienceStopsThe
 // score's standard error (log.csv's val_score_se), the file eval loads is that epoch's, and a
 // resume replays the log to the same choice.
 TEST(ValidationTest, WithinErrorKeepsTheLatestEpochInsideTheLowestScoresBand) {
-  TrainConfig config = SmallConfig();
-  config.val_fraction = 0.25;
-  config.epochs = 8;
-  config.learning_rate = 3e-3;
+  TrainConfig config = ValidatedConfig(8);
   config.val_selection = ValSelection::kWithinError;
   const fs::path run = TempDir("within-error");
   const TrainResult result = Train(config, run);
@@ -471,10 +474,7 @@ std::string FileBytes(const fs::path& file) {
 // uses, --use validated is best.pt; a resume of the finished run trains nothing, and a refit
 // killed before its first checkpoint goes again to the same network.
 TEST(ValidationTest, RefitTrainsEveryFrameToTheValidatedEpoch) {
-  TrainConfig config = SmallConfig();
-  config.val_fraction = 0.25;
-  config.epochs = 6;
-  config.learning_rate = 3e-3;
+  TrainConfig config = ValidatedConfig(6);
   config.lr_schedule = LrSchedule::kCosine;
   config.refit = true;
   const fs::path run = TempDir("refit");

@@ -519,8 +519,9 @@ std::optional<TrainResult> TrainingRun::TrainEpoch(data::BatchLoader& loader, in
   for (int64_t s = 0; s < state_.step_in_epoch; ++s) loader.Next(&batch);
   // The steps this epoch will run: all of them, or up to max_steps.
   const int64_t epoch_end_step = std::min(steps_per_epoch_, state_.step_in_epoch + total_steps - state_.global_step);
-  util::Progress progress("epoch " + std::to_string(state_.epoch + 1) + "/" + std::to_string(config_.epochs),
-                          epoch_end_step, "step");
+  std::string label = "epoch " + std::to_string(state_.epoch + 1) + "/" + std::to_string(LastEpoch(config_));
+  if (LastEpoch(config_) < config_.epochs) label += " of " + std::to_string(config_.epochs);  // a refit's stop
+  util::Progress progress(label, epoch_end_step, "step");
   // The epoch's sums live in state_, so a checkpoint taken inside the epoch carries them.
   Clock::time_point step_start = Clock::now();
   while (loader.Next(&batch)) {
