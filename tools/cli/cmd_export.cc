@@ -68,6 +68,7 @@ void CheckOutputsBeforeWriting(const ExportArgs& args) {
   util::RequireOutputsApartFromInputs(outputs, {{"--checkpoint", run},
                                                 {"--checkpoint's checkpoint.pt", train::CheckpointPath(run)},
                                                 {"--checkpoint's best.pt", train::BestCheckpointPath(run)},
+                                                {"--checkpoint's refit.pt", train::RefitCheckpointPath(run)},
                                                 {"--checkpoint's config.json", run / "config.json"},
                                                 {"--checkpoint's log.csv", run / "log.csv"},
                                                 {"--calib-data", args.calibration_data, /*folder_contents=*/true}});
