@@ -748,7 +748,10 @@ TrainResult Refit(const TrainConfig& config, const fs::path& run_dir, TrainResul
     validated.message += "; no refit: the run did not finish";
     return validated;
   }
-  if (!validated.best) throw std::logic_error("refit: a finished run with a validation split has no best.pt");
+  if (!validated.best) {
+    throw std::runtime_error("refit: " + (run_dir / "log.csv").string() +
+                             " names no validated epoch (no evaluation row), so there is no epoch to refit to");
+  }
   const int64_t epoch = validated.best->epoch;
   const TrainConfig wanted = RefitConfig(config, epoch);
   const fs::path refit_dir = RefitRunDir(run_dir);
