@@ -11,6 +11,7 @@
 #include <torch/torch.h>
 
 #include "trainer/data/batch_loader.h"
+#include "trainer/data/text_file.h"
 #include "trainer/data/validation_split.h"
 #include "trainer/eval/plots.h"
 #include "trainer/model/posenet.h"
@@ -729,14 +730,6 @@ TrainConfig RefitConfig(const TrainConfig& config, int64_t epoch) {
   return refit;
 }
 
-void CopyFileAtomically(const fs::path& from, const fs::path& to) {
-  std::ifstream in(from, std::ios::binary);
-  if (!in) throw std::runtime_error("cannot read " + from.string());
-  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throw std::runtime_error("cannot read " + from.string());
-  util::WriteFileAtomically(to, bytes);
-}
-
 // TrainConfig::refit, once `validated` (the run that chose best.pt) has ended: trains
 // RefitRunDir(run_dir) to best.pt's epoch and copies its checkpoint to refit.pt. A refit that was
 // interrupted goes on from its checkpoint; one made for another epoch (a resume that trained on
@@ -780,7 +773,8 @@ TrainResult Refit(const TrainConfig& config, const fs::path& run_dir, TrainResul
     validated.message += "; refit " + refit_dir.string() + ": " + refit.message;
     return validated;
   }
-  CopyFileAtomically(CheckpointPath(refit_dir), RefitCheckpointPath(run_dir));
+  util::WriteFileAtomically(RefitCheckpointPath(run_dir),
+                            data::ReadText(CheckpointPath(refit_dir)));  // bytes, not text
   validated.refit = TrainResult::Refit{epoch, refit.train, refit.test};
   validated.message += "; refit.pt: every training frame to epoch " + std::to_string(epoch);
   if (refit.test) validated.message += ", test " + ErrorsText(*refit.test);
@@ -934,11 +928,6 @@ EvalResult Evaluate(const EvalOptions& options) {
   if (!options.device.empty()) config.device = options.device;
   const Engine engine = ConfigureEngine({options.threads, false, config.device});
 
-  model::PoseNet model(ModelOptions(config));
-  model->to(engine.device);
-  const TrainingState state = LoadCheckpoint(checkpoint, model, nullptr, nullptr, engine.device);
-  data::LoadOptions load;
-  load.skip_bad = options.skip_bad;
   if (options.split == EvalSplit::kValidation && checkpoint == RefitCheckpointPath(options.run_dir)) {
     throw std::invalid_argument("eval --split val: " + checkpoint.string() +
                                 " trained on the validation frames too; --use validated evaluates best.pt, the "
@@ -949,6 +938,12 @@ EvalResult Evaluate(const EvalOptions& options) {
                                 " has no validation split (its config.json sets neither val_fraction nor "
                                 "val_recordings)");
   }
+
+  model::PoseNet model(ModelOptions(config));
+  model->to(engine.device);
+  const TrainingState state = LoadCheckpoint(checkpoint, model, nullptr, nullptr, engine.device);
+  data::LoadOptions load;
+  load.skip_bad = options.skip_bad;
   data::Dataset dataset = data::LoadDataset(config.data, DatasetSplit(options.split), config.format, load);
   std::optional<data::Dataset> trained_on;  // kValidation: the frames the run trained on
   if (options.split == EvalSplit::kValidation) {
